@@ -1,0 +1,5 @@
+import sys
+
+from slapsig.cli import main
+
+sys.exit(main())

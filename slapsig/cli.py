@@ -1,0 +1,102 @@
+"""The ``slapsig`` command line.
+
+Each subcommand lives in ``slapsig.commands.<name>`` and provides
+``add_arguments(parser)`` and ``run(args) -> int``.  Errors derived from
+:class:`~slapsig.errors.SlapsigError` are printed as one ``error: ...`` line
+with exit status 2 (3 for :class:`~slapsig.errors.ModelError`); ``--debug``
+shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+import warnings
+from collections.abc import Sequence
+
+from slapsig.errors import ModelError, SlapsigError
+
+__all__ = ["main", "build_parser"]
+
+#: (name, module, one-line help) of every subcommand.
+COMMANDS: tuple[tuple[str, str, str], ...] = (
+    ("info", "slapsig.commands.info", "summarise a recording: channels, speed, cycles, pressure"),
+    ("analyse", "slapsig.commands.analyse", "band-pass, CWT and slap-event detection on a recording"),
+    ("simulate", "slapsig.commands.simulate", "run the tribodynamic model for an engine and operating point"),
+    ("mobility", "slapsig.commands.mobility", "FRFs and dynamic mass/stiffness/damping from hammer or shaker data"),
+)
+
+EXIT_BAD_INPUT = 2
+EXIT_MODEL = 3
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("slapsig")
+    except PackageNotFoundError:  # running from a source tree
+        return "unknown"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slapsig",
+        description="Piston-slap analysis of engine test-cell recordings, checked against a tribodynamic model.",
+    )
+    parser.add_argument("--version", action="version", version=f"slapsig {_version()}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show tracebacks instead of one error line")
+    common.add_argument("--no-progress", action="store_true", help="do not show progress bars")
+    common.add_argument("-q", "--quiet", action="store_true", help="hide warnings")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, module, help_ in COMMANDS:
+        if importlib.util.find_spec(module) is None:  # command not yet built in this tree
+            continue
+        mod = importlib.import_module(module)
+        p = sub.add_parser(name, help=help_, description=(mod.__doc__ or help_).strip(), parents=[common],
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:  # noqa: ANN001
+    return f"warning: {message}\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from slapsig import progress
+
+    progress.set_enabled(False if args.no_progress else None)
+    warnings.formatwarning = _format_warning
+    if args.quiet:
+        warnings.simplefilter("ignore")
+    try:
+        return int(args._run(args) or 0)
+    except ModelError as exc:
+        if args.debug:
+            raise
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_MODEL
+    except SlapsigError as exc:
+        if args.debug:
+            raise
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("error: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``slapsig`` command line, one module each."""

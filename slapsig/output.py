@@ -1,0 +1,81 @@
+"""Atomic output folders: a command writes into a temporary folder beside the
+target and renames it into place only when everything succeeded, so a failed
+run leaves no partial output (DESIGN.md, Command line)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slapsig.errors import SlapsigError
+
+__all__ = ["atomic_dir", "write_json", "to_jsonable"]
+
+
+@contextlib.contextmanager
+def atomic_dir(out: str | os.PathLike[str], inputs: tuple[str | os.PathLike[str], ...] = ()) -> Iterator[Path]:
+    """Yield a temporary folder that becomes ``out`` when the block succeeds.
+
+    An existing ``out`` is replaced only after success (its old content is
+    moved aside, then removed).  ``out`` must not be, or contain, one of
+    ``inputs``: inputs are never modified.
+    """
+    out = Path(out).resolve()
+    for inp in inputs:
+        p = Path(inp).resolve()
+        if p == out or out in p.parents:
+            raise SlapsigError(
+                f"output folder {out} holds the input {p}; choose another --out so that inputs stay untouched"
+            )
+    if out.exists() and not out.is_dir():
+        raise SlapsigError(f"output {out} exists and is not a folder; choose another --out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old.{os.getpid()}")
+        os.replace(out, old)
+    os.replace(tmp, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays, paths and dataclasses for ``json``."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {k: to_jsonable(v) for k, v in dataclasses.asdict(obj).items()}
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return obj
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write ``obj`` as indented JSON (NaN/inf become null)."""
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(to_jsonable(obj), f, indent=2, allow_nan=False)
+        f.write("\n")
