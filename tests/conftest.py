@@ -8,7 +8,18 @@ from pathlib import Path
 
 import pytest
 
-REAL = Path(os.environ.get("SLAPSIG_REAL_DATA", Path(__file__).resolve().parents[2] / "shared" / "real"))
+def _find_real() -> Path:
+    """The shared real-file folder: $SLAPSIG_REAL_DATA, else ../shared/real
+    beside the checkout, else /work/shared/real."""
+    if "SLAPSIG_REAL_DATA" in os.environ:
+        return Path(os.environ["SLAPSIG_REAL_DATA"])
+    for cand in (Path(__file__).resolve().parents[2] / "shared" / "real", Path("/work/shared/real")):
+        if cand.is_dir():
+            return cand
+    return Path(__file__).resolve().parents[2] / "shared" / "real"
+
+
+REAL = _find_real()
 
 
 @pytest.fixture(autouse=True)
