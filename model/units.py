@@ -411,7 +411,7 @@ def _canonical(dims: Dims) -> str:
 
 @functools.lru_cache(maxsize=512)
 def _parse(text: str, gram: bool) -> tuple[Unit, Dims]:
-    stripped = text.strip()
+    stripped = re.sub(r"^U\s*/\s*min$", "rpm", text.strip())  # German "U/min"
     if stripped in ("", "-", "1"):
         return Unit(text, 1.0, 0.0, "1"), _ZERO
     p = _Parser(stripped, gram)
@@ -584,9 +584,11 @@ def sensitivity_scale(
             f"sensitivity unit {unit!r} is not '<raw unit>/<measured unit>'; write e.g. "
             "'mV/g', 'mV/(m/s^2)', 'mV/Pa', 'pC/bar' or 'mV/N'"
         )
-    raw = parse_unit(parts[0])
-    raw_dims = _parse(parts[0], False)[1]
-    meas, meas_dims = _parse(parts[1], False)
+    try:
+        raw, raw_dims = _parse(parts[0], False)
+        meas, meas_dims = _parse(parts[1], False)
+    except UnitError as e:
+        raise UnitError(f"sensitivity unit {unit!r}: {e}") from None
     s_si = s * raw.factor / meas.factor  # raw SI per measured SI
     raw_si = raw.si
     if charge_gain is not None or charge_gain_unit is not None:

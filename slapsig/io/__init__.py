@@ -1,0 +1,163 @@
+"""Read recordings: one :func:`read` for every file format.
+
+``slapsig.read(path, channels=None)`` picks the reader from the file
+extension (one module per format), applies the channel map (or guesses
+roles), checks for NaN/inf samples and returns a calibrated
+:class:`~slapsig.recording.Recording`:
+
+=================  =====================================  ============
+extension          reader                                 needs
+=================  =====================================  ============
+.tdms              :func:`slapsig.io.tdms.read_tdms`      npTDMS
+.csv .tsv .txt     :func:`slapsig.io.delimited.read_delimited`
+.wav               :func:`slapsig.io.wav.read_wav`        scipy
+.mf4 .mdf .dat     :func:`slapsig.io.mdf.read_mdf`        ``slapsig[mdf]``
+.uff .unv          :func:`slapsig.io.uff.read_uff`        ``slapsig[uff]``
+=================  =====================================  ============
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import warnings
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+from slapsig.errors import FileFormatError
+from slapsig.io.nonfinite import handle_nonfinite
+from slapsig.io.quality import ChannelQuality, quality
+from slapsig.io.raw import RangedSource, RawChannel, RawFile, check_file, sha256_of
+from slapsig.recording import Channel, Recording, RecordingMeta
+
+if TYPE_CHECKING:  # slapsig.channelmap imports slapsig.io.raw: import it where used
+    from slapsig.channelmap import ChannelMap
+
+__all__ = ["read", "read_raw", "quality", "ChannelQuality", "RawChannel", "RawFile", "READERS"]
+
+#: extension -> (module, function, format name)
+READERS: dict[str, tuple[str, str, str]] = {
+    ".tdms": ("slapsig.io.tdms", "read_tdms", "tdms"),
+    ".csv": ("slapsig.io.delimited", "read_delimited", "csv"),
+    ".tsv": ("slapsig.io.delimited", "read_delimited", "csv"),
+    ".txt": ("slapsig.io.delimited", "read_delimited", "csv"),
+    ".wav": ("slapsig.io.wav", "read_wav", "wav"),
+    ".mf4": ("slapsig.io.mdf", "read_mdf", "mdf"),
+    ".mdf": ("slapsig.io.mdf", "read_mdf", "mdf"),
+    ".dat": ("slapsig.io.mdf", "read_mdf", "mdf"),
+    ".uff": ("slapsig.io.uff", "read_uff", "uff"),
+    ".unv": ("slapsig.io.uff", "read_uff", "uff"),
+}
+
+
+def read_raw(path: str | os.PathLike[str], cmap: ChannelMap | None = None, **options: Any) -> RawFile:
+    """Read a file's uncalibrated channels with the reader its extension names.
+
+    ``cmap`` passes the map's CSV settings ([recording] time /
+    sample_rate_hz, and the sources it needs) to the CSV reader.
+
+    Raises
+    ------
+    FileFormatError
+        Missing or empty file, unknown extension, unreadable content.
+    """
+    p = check_file(path)
+    ext = p.suffix.lower()
+    if ext not in READERS:
+        raise FileFormatError(
+            f"{p}: unknown file type {ext or '(no extension)'!r}; slapsig reads "
+            f"{', '.join(sorted(READERS))}"
+        )
+    mod, fn, fmt = READERS[ext]
+    reader = getattr(importlib.import_module(mod), fn)
+    if fmt == "csv" and cmap is not None:
+        options.setdefault("time", cmap.time)
+        options.setdefault("sample_rate_hz", cmap.sample_rate_hz)
+        options.setdefault("usecols", [c.source for c in cmap.channels])
+    return reader(p, **options)
+
+
+def read(
+    path: str | os.PathLike[str],
+    channels: str | os.PathLike[str] | ChannelMap | Mapping[str, Any] | None = None,
+    *,
+    nonfinite: str = "raise",
+    max_gap: int = 0,
+    **options: Any,
+) -> Recording:
+    """Read a recording and calibrate it to SI units.
+
+    Parameters
+    ----------
+    path : path-like
+        A TDMS, CSV/TSV, WAV, MDF or UFF file.
+    channels : path, ChannelMap or dict, optional
+        Channel map (TOML path, :class:`~slapsig.channelmap.ChannelMap`, or
+        the TOML content as a dict).  Without one, roles and sides are
+        guessed from channel names and units, with a warning for each guess.
+    nonfinite : {"raise", "interpolate", "keep"}
+        What NaN/inf samples do: an error naming the channel (default),
+        linear interpolation of runs up to ``max_gap`` samples, or nothing.
+    max_gap : int
+        Longest run of NaN/inf samples that ``interpolate`` fills.
+    **options
+        Passed to the format's reader (e.g. ``lazy=True`` for TDMS,
+        ``sample_rate_hz=`` for CSV without a time column, ``resample_hz=``
+        for non-uniform MDF channels).
+
+    Returns
+    -------
+    Recording
+        Channels in SI units; ``meta`` holds the source file, its sha256,
+        the map, engine/speed/torque and the file's properties.
+
+    Raises
+    ------
+    FileFormatError, ChannelMapError, ChannelError, MissingDependencyError
+    """
+    from slapsig.channelmap import as_channel_map, build_channels
+
+    cmap = as_channel_map(channels)
+    raw = read_raw(path, cmap, **options)
+    if cmap is None:
+        for src, why in raw.skipped.items():
+            warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", stacklevel=2)
+        if not raw.channels:
+            why = "; ".join(f"{s}: {w}" for s, w in list(raw.skipped.items())[:5])
+            raise FileFormatError(f"{raw.path}: no channel with samples to read{f' ({why})' if why else ''}")
+    pairs = build_channels(raw, cmap)
+    chans = []
+    for info, rc in pairs:
+        src = rc.data if rc.daq_range is None else RangedSource(rc.data, rc.daq_range)
+        ch = Channel(info, src)
+        chans.append(handle_nonfinite(ch, nonfinite, max_gap, where=str(raw.path)))
+    props = dict(raw.properties)
+    meta = RecordingMeta(
+        engine=(cmap.engine if cmap and cmap.engine else _prop(props, "engine", str)),
+        speed_rpm=(cmap.speed_rpm if cmap and cmap.speed_rpm is not None else _prop(props, "speed_rpm", float)),
+        torque_nm=(cmap.torque_nm if cmap and cmap.torque_nm is not None else _prop(props, "torque_nm", float)),
+        source_file=str(raw.path),
+        sha256=sha256_of(raw.path),
+        channel_map=cmap.origin if cmap else "",
+        extra={
+            "format": raw.format,
+            "file_properties": props,
+            "channel_properties": {info.name: dict(rc.properties) for info, rc in pairs if rc.properties},
+            "skipped": dict(raw.skipped),
+            "unmapped": [s for s in raw.sources() if s not in {rc.source for _, rc in pairs}],
+        },
+    )
+    how = f"with channel map {cmap.origin}" if cmap else "roles guessed"
+    return Recording(tuple(chans), meta, (f"read {raw.path.name} ({raw.format}, {how})",))
+
+
+def _prop(props: Mapping[str, Any], key: str, kind: type) -> Any:
+    v = props.get(key)
+    if v is None:
+        return None
+    try:
+        return kind(v)
+    except (TypeError, ValueError):
+        return None
+
+

@@ -1,0 +1,139 @@
+"""Per-channel data quality: range, non-finite and clipped samples.
+
+Clipping is not an error (a clipped slap still has its timing); it is
+flagged.  A sample counts as clipped when it belongs to a run of at least
+:data:`MIN_RUN` consecutive samples at the channel's exact minimum or
+maximum, or at/beyond the acquisition's input range when the file states it.
+Encoder and index channels are square waves that sit at their rails by
+design, and a constant channel has no range to clip against: both report no
+clipping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from slapsig.recording import Channel
+
+__all__ = ["ChannelQuality", "quality", "MIN_RUN"]
+
+MIN_RUN = 3
+_BLOCK = 1 << 20
+
+
+@dataclass(frozen=True)
+class ChannelQuality:
+    """Quality summary of one channel (SI units of the channel).
+
+    Attributes
+    ----------
+    min, max : float
+        Extremes of the finite samples (NaN when there are none).
+    n_nan : int
+        Non-finite samples (NaN or +/-inf).
+    n_clipped : int
+        Samples in clipped runs.
+    clipped_fraction : float
+        ``n_clipped / n``.
+    n : int
+        Samples in the channel.
+    daq_range : tuple of float or None
+        The acquisition range in SI units, when known.
+    """
+
+    min: float
+    max: float
+    n_nan: int
+    n_clipped: int
+    clipped_fraction: float
+    n: int = 0
+    daq_range: tuple[float, float] | None = None
+
+
+class _RunCounter:
+    """Counts samples in runs of >= MIN_RUN True values across blocks."""
+
+    def __init__(self) -> None:
+        self.open = 0
+        self.total = 0
+
+    def feed(self, mask: np.ndarray) -> None:
+        if mask.size == 0:
+            return
+        m = np.concatenate(([False], mask, [False]))
+        d = np.diff(m.astype(np.int8))
+        starts = np.flatnonzero(d == 1)
+        ends = np.flatnonzero(d == -1)
+        lengths = ends - starts
+        if self.open:
+            if starts.size and starts[0] == 0:
+                lengths[0] += self.open
+            else:
+                self._close(self.open)
+        self.open = 0
+        if lengths.size and ends[-1] == mask.size:
+            self.open = int(lengths[-1])
+            lengths = lengths[:-1]
+        self.total += int(lengths[lengths >= MIN_RUN].sum())
+
+    def _close(self, length: int) -> None:
+        if length >= MIN_RUN:
+            self.total += length
+
+    def finish(self) -> int:
+        self._close(self.open)
+        self.open = 0
+        return self.total
+
+
+def _si_range(channel: Channel) -> tuple[float, float] | None:
+    rng = getattr(channel.source, "daq_range", None)
+    if rng is None:
+        return None
+    cal = channel.info.calibration
+    a, b = ((float(v) - cal.offset) * cal.scale for v in rng)
+    return (min(a, b), max(a, b))
+
+
+def quality(channel: Channel, *, block: int = _BLOCK) -> ChannelQuality:
+    """Range, non-finite and clipped samples of a channel, computed block-wise.
+
+    Parameters
+    ----------
+    channel : Channel
+    block : int
+        Samples read at a time (memory stays bounded for long channels).
+
+    Returns
+    -------
+    ChannelQuality
+    """
+    n = channel.n
+    lo, hi = np.inf, -np.inf
+    n_bad = 0
+    for _, x in channel.iter_blocks(block):
+        fin = np.isfinite(x)
+        nf = int(fin.sum())
+        n_bad += x.size - nf
+        if nf:
+            xf = x if nf == x.size else x[fin]
+            lo = min(lo, float(xf.min()))
+            hi = max(hi, float(xf.max()))
+    rng = _si_range(channel)
+    if not np.isfinite(lo):
+        return ChannelQuality(float("nan"), float("nan"), n_bad, 0, 0.0, n, rng)
+    if channel.role in ("encoder", "encoder_index") or (lo == hi and rng is None):
+        return ChannelQuality(lo, hi, n_bad, 0, 0.0, n, rng)
+    top, bottom = _RunCounter(), _RunCounter()
+    for _, x in channel.iter_blocks(block):
+        at_hi = x == hi
+        at_lo = x == lo
+        if rng is not None:
+            at_hi |= x >= rng[1]
+            at_lo |= x <= rng[0]
+        top.feed(at_hi)
+        bottom.feed(at_lo)
+    n_clip = top.finish() + (bottom.finish() if lo != hi else 0)
+    return ChannelQuality(lo, hi, n_bad, n_clip, n_clip / n if n else 0.0, n, rng)

@@ -1,0 +1,280 @@
+"""LabVIEW TDMS files, through npTDMS.
+
+Every group's numeric channels become raw channels with source
+``"group/channel"`` (the bare channel name is accepted where it is unique).
+The sample interval comes from ``wf_increment``; the start time is
+``wf_start_offset`` plus the channel's ``wf_start_time`` relative to the
+earliest one in the file.  npTDMS applies DAQmx raw scaling, so DAQmx
+channels come out in their scaled unit (``unit_string``).
+
+Channels that cannot be a sampled signal are skipped with the reason
+(``RawFile.skipped``): fewer than two samples, no ``wf_increment``, text or
+timestamp values.
+
+Files larger than :data:`LAZY_BYTES` (or any with ``lazy=True``) are not
+loaded: their channels read slices through ``TdmsFile.open`` and
+``TdmsChannel.read_data(offset, length)`` on demand, so a long recording is
+processed block by block with bounded memory.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import logging
+import os
+import threading
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slapsig.errors import FileFormatError
+from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, plain_properties
+
+__all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
+
+#: Files at least this big are read lazily by default.
+LAZY_BYTES = 64 * 2**20
+
+_OPEN_MAX = 8
+_open_files: collections.OrderedDict[tuple[str, int, int], Any] = collections.OrderedDict()
+_lock = threading.Lock()
+
+
+def _tdms_error(path: Path, e: BaseException) -> FileFormatError:
+    reason = str(e).strip() or type(e).__name__
+    return FileFormatError(
+        f"{path}: not a readable TDMS file (npTDMS: {reason}); the file is corrupt, truncated or not TDMS"
+    )
+
+
+class _Collect(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def _nptdms_warnings() -> Iterator[list[str]]:
+    """Collect what npTDMS logs (it reports truncation as log warnings)."""
+    h = _Collect()
+    log = logging.getLogger("nptdms")
+    log.addHandler(h)
+    try:  # npTDMS prints its warnings itself; slapsig reports them as an error or warning instead
+        from nptdms.log import log_manager
+
+        console = log_manager.console_handler
+    except Exception:  # pragma: no cover - npTDMS internals changed
+        console = None
+    level = console.level if console is not None else None
+    if console is not None:
+        console.setLevel(logging.CRITICAL)
+    try:
+        yield h.messages
+    finally:
+        log.removeHandler(h)
+        if console is not None:
+            console.setLevel(level)
+
+
+_TRUNCATED = ("less data than expected", "metadata is incomplete", "not a multiple of the chunk size",
+              "unknown size")
+
+
+def _check_truncation(path: Path, messages: list[str], allow: bool) -> None:
+    hits = [m for m in messages if any(t in m for t in _TRUNCATED)]
+    if not hits:
+        return
+    if not allow:
+        raise FileFormatError(
+            f"{path}: truncated TDMS file (npTDMS: {hits[0].rstrip('.')}); "
+            "pass allow_truncated=True to read the samples that are there"
+        )
+    warnings.warn(f"{path.name}: truncated TDMS file, reading what is there (npTDMS: {hits[0]})", stacklevel=4)
+
+
+def _opened(path: str) -> Any:
+    """An open ``TdmsFile`` for ``path``, shared by the channels reading it
+    (a small LRU cache; reopened when the file changed)."""
+    from nptdms import TdmsFile
+
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size)
+    with _lock:
+        f = _open_files.get(key)
+        if f is not None:
+            _open_files.move_to_end(key)
+            return f
+        try:
+            f = TdmsFile.open(path)
+        except Exception as e:  # npTDMS raises ValueError, struct.error, EOFError ...
+            raise _tdms_error(Path(path), e) from e
+        _open_files[key] = f
+        while len(_open_files) > _OPEN_MAX:
+            _, old = _open_files.popitem(last=False)
+            old.close()
+        return f
+
+
+def _drop_cached(path: str) -> None:
+    for key in [k for k in _open_files if k[0] == path]:
+        _open_files.pop(key).close()
+
+
+@dataclass(frozen=True, eq=False)
+class TdmsSource:
+    """Samples of one TDMS channel, read on demand (picklable: it holds the
+    path, not the open file)."""
+
+    path: str
+    group: str
+    channel: str
+    n: int
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        start = max(0, start)
+        stop = min(stop, self.n)
+        if stop <= start:
+            return np.empty(0, dtype=np.float64)
+        ch = _opened(self.path)[self.group][self.channel]
+        try:
+            return np.asarray(ch.read_data(offset=start, length=stop - start))
+        except Exception as e:
+            raise _tdms_error(Path(self.path), e) from e
+
+
+@dataclass(frozen=True, eq=False)
+class _Loaded:
+    array: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.array.shape[0])
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        return self.array[start:stop]
+
+
+_RANGE_KEYS = (("daqrangemin", "daqrangemax"), ("rangemin", "rangemax"), ("nirangemin", "nirangemax"),
+               ("inputrangemin", "inputrangemax"))
+
+
+def _daq_range(props: dict[str, Any]) -> tuple[float, float] | None:
+    norm = {"".join(ch for ch in str(k).lower() if ch.isalnum()): v for k, v in props.items()}
+    for lo_k, hi_k in _RANGE_KEYS:
+        lo, hi = norm.get(lo_k), norm.get(hi_k)
+        if isinstance(lo, (int, float, np.number)) and isinstance(hi, (int, float, np.number)) and hi > lo:
+            return float(lo), float(hi)
+    return None
+
+
+def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_truncated: bool = False) -> RawFile:
+    """Read the channels of a TDMS file.
+
+    Parameters
+    ----------
+    path : path-like
+    lazy : bool, optional
+        Read samples on demand instead of loading them; default: for files of
+        at least :data:`LAZY_BYTES`.
+    allow_truncated : bool
+        Read the samples of a truncated file (a crashed acquisition) instead
+        of refusing it.
+
+    Returns
+    -------
+    RawFile
+
+    Raises
+    ------
+    FileFormatError
+        Missing, empty, corrupt, truncated or non-TDMS file (with npTDMS's
+        reason).
+    """
+    from nptdms import TdmsFile
+
+    p = check_file(path)
+    if lazy is None:
+        lazy = p.stat().st_size >= LAZY_BYTES
+    with _nptdms_warnings() as logged:
+        try:
+            if lazy:
+                with _lock:  # a cached handle must not hide the truncation check
+                    _drop_cached(str(p))
+                tf = _opened(str(p))
+            else:
+                tf = TdmsFile.read(p)
+        except FileFormatError:
+            raise
+        except Exception as e:
+            raise _tdms_error(p, e) from e
+    _check_truncation(p, logged, allow_truncated)
+    if not any(g.channels() for g in tf.groups()):
+        raise FileFormatError(
+            f"{p}: the TDMS file holds no channels (it is empty, truncated, or only has properties)"
+        )
+
+    found: list[tuple[str, str, Any, dict[str, Any]]] = []
+    skipped: dict[str, str] = {}
+    for g in tf.groups():
+        for ch in g.channels():
+            src = f"{g.name}/{ch.name}"
+            props = dict(ch.properties)
+            n = len(ch)
+            dt = ch.dtype
+            inc = props.get("wf_increment")
+            if dt is None or not (np.issubdtype(dt, np.number) or np.issubdtype(dt, np.bool_)):
+                skipped[src] = f"its values are {dt} (not numbers)"
+            elif n < 2:
+                skipped[src] = f"it holds {n} sample{'s' if n != 1 else ''}; a signal needs at least 2"
+            elif not isinstance(inc, (int, float, np.number)) or not np.isfinite(inc) or inc <= 0:
+                skipped[src] = "it has no valid wf_increment (sample interval) property"
+            else:
+                found.append((g.name, ch.name, ch, props))
+
+    starts = [p_["wf_start_time"] for *_, p_ in found if isinstance(p_.get("wf_start_time"), np.datetime64)]
+    t_ref = min(starts) if starts else None
+    counts = collections.Counter(name for _, name, _, _ in found)
+    chans: list[RawChannel] = []
+    for gname, cname, ch, props in found:
+        t0 = float(props.get("wf_start_offset", 0.0) or 0.0)
+        st = props.get("wf_start_time")
+        if t_ref is not None and isinstance(st, np.datetime64):
+            t0 += float((st - t_ref) / np.timedelta64(1, "ns")) * 1e-9
+        n = len(ch)
+        if lazy:
+            data: Any = TdmsSource(str(p), gname, cname, n)
+        else:
+            try:
+                arr = np.asarray(ch[:])
+            except Exception as e:
+                raise _tdms_error(p, e) from e
+            arr.setflags(write=False)
+            data = _Loaded(arr)
+        unit = str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or "")
+        chans.append(RawChannel(
+            source=f"{gname}/{cname}",
+            name=cname if counts[cname] == 1 else f"{gname}/{cname}",
+            unit=unit,
+            fs=nice_rate(1.0 / float(props["wf_increment"])),
+            t0=t0,
+            data=data,
+            aliases=(cname,),
+            properties=plain_properties(props),
+            daq_range=_daq_range(props),
+        ))
+    fprops = plain_properties(dict(tf.properties))
+    for g in tf.groups():
+        gp = plain_properties(dict(g.properties))
+        if gp:
+            fprops[f"group {g.name}"] = gp
+    if t_ref is not None:
+        fprops.setdefault("wf_start_time", str(t_ref))
+    return RawFile(p, "tdms", chans, fprops, skipped)

@@ -1,0 +1,255 @@
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+from conftest import real_file
+from io_helpers import write_tdms
+
+import slapsig
+from slapsig.errors import ChannelError, FileFormatError
+from slapsig.io import tdms as tdms_mod
+from slapsig.io.tdms import TdmsSource, read_tdms
+
+
+def _quiet_read(*a, **k):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return slapsig.read(*a, **k)
+
+
+@pytest.fixture
+def two_groups(tmp_path):
+    x = np.arange(1000, dtype=np.float64) * 0.001
+    y = np.linspace(-1, 1, 250).astype(np.float32)
+    start = np.datetime64("2024-01-01T12:00:00.000000")
+    groups = {
+        "Fast": {
+            "a": (x, {"wf_increment": 1 / 51200, "wf_start_offset": 0.25, "unit_string": "g",
+                      "wf_start_time": start}),
+            "dup": (x[:100], {"wf_increment": 0.001, "wf_start_time": start}),
+        },
+        "Slow": {
+            "b": (y, {"wf_increment": 0.004, "unit_string": "bar", "wf_start_time": start + np.timedelta64(2, "s")}),
+            "dup": (x[:50], {"wf_increment": 0.01}),
+            "one": (np.ones(1), {"wf_increment": 60.0}),
+            "notime": (np.ones(20), {}),
+        },
+    }
+    return write_tdms(tmp_path / "two.tdms", groups, file_props={"author": "test", "speed_rpm": 1234.0}), x, y
+
+
+def test_exact_values_rates_offsets_groups(two_groups):
+    path, x, y = two_groups
+    with pytest.warns(UserWarning) as w:
+        rec = slapsig.read(path)
+    msgs = " | ".join(str(m.message) for m in w)
+    assert "'Slow/one' skipped: it holds 1 sample" in msgs
+    assert "'Slow/notime' skipped: it has no valid wf_increment" in msgs
+    assert rec.names == ["a", "Fast/dup", "b", "Slow/dup"]
+    a = rec["a"]
+    assert a.fs == 51200.0 and a.t0 == pytest.approx(0.25)
+    assert a.role == "acceleration" and a.unit == "m/s^2"
+    np.testing.assert_allclose(a.data, x * 9.80665, rtol=1e-15)
+    b = rec["b"]
+    assert b.fs == 250.0 and b.t0 == pytest.approx(2.0)  # wf_start_time 2 s after the earliest
+    assert b.role == "cylinder_pressure"
+    np.testing.assert_allclose(b.data, y.astype(np.float64) * 1e5, rtol=1e-7)
+    assert rec["Slow/dup"].fs == 100.0 and rec["Slow/dup"].n == 50
+    assert rec.meta.speed_rpm == 1234.0 and rec.meta.extra["file_properties"]["author"] == "test"
+    assert rec.meta.extra["channel_properties"]["a"]["wf_start_time"].startswith("2024-01-01T12:00:00")
+    assert set(rec.meta.extra["skipped"]) == {"Slow/one", "Slow/notime"}
+    assert len(rec.meta.sha256) == 64 and rec.meta.source_file == str(path)
+    import hashlib
+
+    assert rec.meta.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_map_sources_group_and_bare_names(two_groups):
+    path, x, _ = two_groups
+    rec = slapsig.read(path, {"channels": {
+        "acc": {"source": "a", "role": "acceleration", "side": "ATS"},
+        "d": {"source": "Slow/dup", "role": "other"},
+    }})
+    assert rec.names == ["acc", "d"] and rec["acc"].side == "ATS"
+    assert rec.meta.extra["unmapped"] == ["Fast/dup", "Slow/b"] or set(rec.meta.extra["unmapped"]) == {"Fast/dup", "Slow/b"}
+    from slapsig.errors import ChannelMapError
+
+    with pytest.raises(ChannelMapError, match=r"source = 'dup' matches several channels.*'Fast/dup', 'Slow/dup'"):
+        slapsig.read(path, {"channels": {"d": {"source": "dup", "role": "other"}}})
+    with pytest.raises(ChannelError, match=r"source 'notime'.*no valid wf_increment"):
+        slapsig.read(path, {"channels": {"d": {"source": "notime", "role": "other"}}})
+
+
+def test_lazy_reading_reads_slices_only(tmp_path, monkeypatch):
+    n = 200_000
+    x = np.sin(np.arange(n) * 0.01).astype(np.float64)
+    path = write_tdms(tmp_path / "big.tdms",
+                      {"G": {"acc_ts": (x, {"wf_increment": 1e-4, "unit_string": "m/s^2"})}}, segments=7)
+    from nptdms import TdmsFile
+
+    def no_full_read(*a, **k):
+        raise AssertionError("lazy reading must not load the whole file")
+
+    monkeypatch.setattr(TdmsFile, "read", staticmethod(no_full_read))
+    monkeypatch.setattr(tdms_mod, "LAZY_BYTES", 1000)  # this file counts as big
+    calls = []
+    orig = TdmsSource.read
+
+    def spy(self, start, stop):
+        calls.append((start, stop))
+        return orig(self, start, stop)
+
+    monkeypatch.setattr(TdmsSource, "read", spy)
+    rec = _quiet_read(path)
+    ch = rec["acc_ts"]
+    assert isinstance(ch.source, TdmsSource) and ch.n == n
+    # a slice across segment boundaries (segments are ~28571 samples)
+    np.testing.assert_array_equal(ch.read(28_000, 60_000), x[28_000:60_000])
+    assert calls[-1] == (28_000, 60_000)
+    c = ch.crop(10.0, 10.5)
+    np.testing.assert_array_equal(c.data, x[100_000:105_000])
+    blocks = list(ch.iter_blocks(65_536))
+    assert all(len(b) <= 65_536 for _, b in blocks)
+    np.testing.assert_array_equal(np.concatenate([b for _, b in blocks]), x)
+    # the source pickles without the open file (for parallel batch work)
+    src2 = pickle.loads(pickle.dumps(ch.source))
+    np.testing.assert_array_equal(src2.read(5, 9), x[5:9])
+
+
+def test_lazy_false_loads(two_groups):
+    path, x, _ = two_groups
+    raw = read_tdms(path, lazy=False)
+    assert not isinstance(raw.channels[0].data, TdmsSource)
+    raw2 = read_tdms(path, lazy=True)
+    assert isinstance(raw2.channels[0].data, TdmsSource)
+    np.testing.assert_array_equal(raw2.channels[0].data.read(0, 1000), raw.channels[0].data.read(0, 1000))
+
+
+def test_garbage_truncated_empty_missing(tmp_path, two_groups):
+    path, _, _ = two_groups
+    g = tmp_path / "garbage.tdms"
+    g.write_bytes(b"this is not a TDMS file at all" * 20)
+    with pytest.raises(FileFormatError, match=r"garbage.tdms: not a readable TDMS file \(npTDMS: Segment does not start with b'TDSm'"):
+        slapsig.read(g)
+    data = path.read_bytes()
+    for cut, what in ((len(data) - 7, "truncated"), (30, "truncated|holds no channels")):
+        t = tmp_path / f"cut{cut}.tdms"
+        t.write_bytes(data[:cut])
+        with pytest.raises(FileFormatError, match=rf"cut{cut}.tdms: .*({what})"):
+            slapsig.read(t)
+    t = tmp_path / f"cut{len(data) - 7}.tdms"
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        rec = slapsig.read(t, allow_truncated=True)
+    assert any("truncated TDMS file, reading what is there" in str(m.message) for m in w)
+    assert rec.names[0] == "a"
+    e = tmp_path / "empty.tdms"
+    e.write_bytes(b"")
+    with pytest.raises(FileFormatError, match=r"empty.tdms is empty \(0 bytes\)"):
+        slapsig.read(e)
+    with pytest.raises(FileFormatError, match=r"missing.tdms does not exist"):
+        slapsig.read(tmp_path / "missing.tdms")
+    with pytest.raises(FileFormatError, match=r"unknown file type '.xyz'.*\.tdms"):
+        (tmp_path / "a.xyz").write_text("1,2")
+        slapsig.read(tmp_path / "a.xyz")
+
+
+def test_nan_handling(tmp_path):
+    x = np.arange(100, dtype=np.float64)
+    x[[10, 11, 40]] = np.nan
+    x[70] = np.inf
+    path = write_tdms(tmp_path / "nan.tdms", {"G": {"p": (x, {"wf_increment": 0.01, "wf_start_offset": 1.0})}})
+    cm = {"channels": {"v": {"source": "p", "role": "other"}}}
+    with pytest.raises(ChannelError, match=r"channel 'v' \(G/p in .*nan.tdms\): 4 non-finite samples.*first at t = 1.1 s"):
+        slapsig.read(path, cm)
+    with pytest.raises(ChannelError, match=r"run of 2 non-finite samples at t = 1.1 s is longer than max_gap = 1"):
+        slapsig.read(path, cm, nonfinite="interpolate", max_gap=1)
+    rec = slapsig.read(path, cm, nonfinite="interpolate", max_gap=2)
+    np.testing.assert_allclose(rec["v"].data, np.arange(100.0))
+    np.testing.assert_allclose(rec["v"].read(9, 13), [9, 10, 11, 12])
+    kept = slapsig.read(path, cm, nonfinite="keep")
+    assert np.isnan(kept["v"].data[10])
+    from slapsig.io import quality
+
+    q = quality(kept["v"])
+    assert q.n_nan == 4 and q.min == 0 and q.max == 99
+    y = np.arange(10.0)
+    y[0] = np.nan
+    p2 = write_tdms(tmp_path / "edge.tdms", {"G": {"p": (y, {"wf_increment": 0.01})}})
+    with pytest.raises(ChannelError, match="at the start"):
+        slapsig.read(p2, cm, nonfinite="interpolate", max_gap=5)
+    with pytest.raises(ChannelError, match="nonfinite='drop'"):
+        slapsig.read(p2, cm, nonfinite="drop")
+
+
+# -- the real files in ../shared/real/tdms -----------------------------------
+
+@pytest.mark.real
+def test_real_good_tdms_1():
+    path = real_file("tdms", "good_tdms_1.tdms")
+    rec = _quiet_read(path)
+    from nptdms import TdmsFile
+
+    tf = TdmsFile.read(path)
+    assert len(rec) == 8
+    for ch in rec:
+        assert ch.fs == 30.0 and ch.n == 18000 and ch.duration == pytest.approx(600.0)
+        assert ch.role == "acceleration" and ch.unit == "m/s^2" and ch.side is None
+        ref = tf["acceleration"][ch.name][:].astype(np.float64) * 9.80665
+        np.testing.assert_allclose(ch.data, ref, rtol=1e-15)
+    assert rec.meta.extra["file_properties"]["Author"] == "BB-C01-DAQ"
+
+
+@pytest.mark.real
+def test_real_good_tdms_2_mixed_rates():
+    path = real_file("tdms", "good_tdms_2.tdms")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        rec = slapsig.read(path)
+    assert any("skipped: it holds 1 sample" in str(m.message) for m in w)
+    acc = rec.pick(role="acceleration")
+    assert len(acc) == 8 and {c.fs for c in acc} == {250.0} and {c.n for c in acc} == {15000}
+    wind = rec["wind speed avg"]
+    assert wind.fs == 1.0 and wind.n == 60
+    rain = rec["precepitation rain"]
+    assert rain.fs == pytest.approx(1 / 15) and rain.n == 4 and rain.unit == "mm"
+    assert rec["displacement max"].unit == "Â°"  # role other keeps the stored unit
+    assert set(rec.meta.extra["skipped"]) == {"ambient/temperature air", "ambient/pressure", "ambient/humidity"}
+
+
+@pytest.mark.real
+def test_real_faulty_tdms():
+    path = real_file("tdms", "faulty_tdms_01.tdms")
+    with pytest.raises(FileFormatError, match=r"faulty_tdms_01.tdms: not a readable TDMS file.*TDSm"):
+        slapsig.read(path)
+
+
+@pytest.mark.real
+def test_real_daqmx_raw_scaling():
+    path = real_file("tdms", "raw1.tdms")
+    rec = _quiet_read(path, lazy=True)
+    from nptdms import TdmsFile
+
+    with TdmsFile.open(path) as tf:
+        ch0 = tf["Layer Data"]["First  Channel"]
+        raw = ch0.read_data(scaled=False)
+        raw_codes = np.asarray(next(iter(raw.values())), dtype=np.float64)
+        slope = ch0.properties["NI_Scale[1]_Linear_Slope"]
+        icpt = ch0.properties["NI_Scale[1]_Linear_Y_Intercept"]
+    assert len(rec) == 7
+    c = rec["First  Channel"]
+    assert c.fs == 50000.0 and c.n == 2000 and c.info.calibration.raw_unit == "Volts"
+    np.testing.assert_allclose(c.data, raw_codes * slope + icpt, rtol=1e-12)
+    assert np.abs(c.data).max() < 10.0  # a +-10 V DAQ range
+
+
+@pytest.mark.real
+def test_real_digital_input():
+    path = real_file("tdms", "Digital_Input.tdms")
+    rec = _quiet_read(path)
+    assert len(rec) == 3
+    full = [c for c in rec if c.fs == 2000.0]
+    assert len(full) == 1 and full[0].n == 20000 and full[0].duration == pytest.approx(10.0)
+    assert set(np.unique(full[0].data)) == {0.0, 1.0}
+    assert sorted(c.fs for c in rec) == [0.8, 40.0, 2000.0]
