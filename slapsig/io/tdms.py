@@ -19,6 +19,7 @@ processed block by block with bounded memory.
 
 from __future__ import annotations
 
+import atexit
 import collections
 import contextlib
 import logging
@@ -126,6 +127,13 @@ def _opened(path: str) -> Any:
 def _drop_cached(path: str) -> None:
     for key in [k for k in _open_files if k[0] == path]:
         _open_files.pop(key).close()
+
+
+@atexit.register
+def _close_all() -> None:
+    with _lock:
+        while _open_files:
+            _open_files.popitem()[1].close()
 
 
 @dataclass(frozen=True, eq=False)
