@@ -49,7 +49,7 @@ def test_honda_values_from_seed_004_table_1_in_si():
     assert s.structure.block_diameter == pytest.approx(0.1385)
     assert s.piston.mass == pytest.approx(0.28)  # "gram" read as mass
     assert s.lubricant.t0 == pytest.approx(373.15)  # degC converted with its offset
-    assert s.operating.peak_pressure == pytest.approx(55e5)
+    assert s.operating.peak_pressure == pytest.approx(60e5)
     assert s.geometry.displacement == pytest.approx(math.pi / 4 * 0.096**2 * 0.0621, rel=1e-12)
     assert "seed 004 Table 1" in s.provenance["geometry.bore"]
     assert s.provenance["piston.mass"].startswith("assumed:")

@@ -1,0 +1,312 @@
+"""One entry point to the model: an engine, an operating point and an
+optional pressure trace in, a :class:`~model.result.SimulationResult` out.
+
+Pressure used, in order: the ``pressure`` argument (a
+:class:`~model.pressure.PressureTrace` or a CSV path for
+:func:`~model.pressure.load_pressure`); else a synthetic trace scaled to
+``settings["peak_pressure"]`` or ``settings["imep"]``; else to the net IMEP
+that ``torque_nm`` implies (:func:`~model.pressure.imep_from_torque`); else
+to the spec's ``operating.peak_pressure``; else to the spec's torque.
+A trace with several cycles is used cycle by cycle (cycle k of the run uses
+trace cycle k modulo its count), so cycle-to-cycle variation carries into
+the prediction; a trace with a speed per angle sets the crank speed and
+its angular acceleration (seed 003) instead of the constant ``speed_rpm``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from model.errors import ModelInputError
+from model.events import predict_events
+from model.kinematics import angular_acceleration, crank_time, slider_crank
+from model.pressure import PressureTrace, imep, imep_from_torque, load_pressure, synthetic_pressure
+from model.quasistatic import quasi_static
+from model.result import MODES, SimulationResult
+from model.spec import EngineSpec, apply_overrides, load_engine
+
+__all__ = ["simulate", "quasi_static_traces", "SETTINGS"]
+
+#: Settings of the quasi-static and lumped modes (the transient mode passes
+#: the others to ``model.transient.run_transient``).
+SETTINGS = {
+    "step_deg": "output crank-angle step, deg (default 0.25; the pressure trace's step if coarser is not wanted)",
+    "peak_pressure": "synthetic pressure: absolute peak, Pa",
+    "imep": "synthetic pressure: net IMEP, Pa",
+    "cov_imep": "synthetic pressure: cycle-to-cycle COV of the heat release (default 0)",
+    "seed": "synthetic pressure: random seed of the cycle-to-cycle variation",
+    "lumped": "lumped mode: a model.spec.Lumped or a mapping of its fields replacing the spec's [lumped]",
+    "rtol": "lumped mode: relative tolerance of solve_ivp (default 1e-6)",
+    "max_step": "lumped mode: largest solver step, s (default 2e-5)",
+    "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
+    "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
+}
+_PRE_ROLL_DEG = 30.0
+
+
+def _spec(engine: str | Path | EngineSpec, overrides: Mapping[str, Any] | None) -> EngineSpec:
+    if isinstance(engine, EngineSpec):
+        return apply_overrides(engine, overrides) if overrides else engine
+    return load_engine(engine, overrides)
+
+
+def _pressure(spec: EngineSpec, pressure, speed_rpm: float, torque_nm, settings, cycles: int) -> tuple[PressureTrace, str]:
+    if pressure is not None:
+        if isinstance(pressure, PressureTrace):
+            return pressure, pressure.source or "given PressureTrace"
+        if isinstance(pressure, (str, Path)):
+            tr = load_pressure(pressure)
+            return tr, f"measured: {pressure}"
+        raise ModelInputError(f"pressure {type(pressure).__name__}: expected a PressureTrace or a CSV path")
+    kw: dict[str, Any] = {"step_deg": 0.25}
+    cov = float(settings.get("cov_imep", 0.0))
+    if cov:
+        kw.update(cycles=cycles, cov_imep=cov, seed=settings.get("seed"))
+    if settings.get("peak_pressure") is not None:
+        tr = synthetic_pressure(spec, speed_rpm, peak_pressure=float(settings["peak_pressure"]), **kw)
+        why = "settings peak_pressure"
+    elif settings.get("imep") is not None:
+        tr = synthetic_pressure(spec, speed_rpm, imep=float(settings["imep"]), **kw)
+        why = "settings imep"
+    elif torque_nm is not None:
+        tr = synthetic_pressure(spec, speed_rpm, imep=imep_from_torque(spec, torque_nm, speed_rpm), **kw)
+        why = f"net IMEP from {torque_nm:g} N m brake torque + friction MEP"
+    elif spec.operating.peak_pressure is not None:
+        tr = synthetic_pressure(spec, speed_rpm, peak_pressure=spec.operating.peak_pressure, **kw)
+        why = "spec operating.peak_pressure"
+    else:
+        tq = spec.operating.torque_nm
+        tr = synthetic_pressure(spec, speed_rpm, imep=imep_from_torque(spec, tq, speed_rpm), **kw)
+        why = f"net IMEP from the spec's {tq:g} N m + friction MEP"
+    return tr, f"{tr.source} ({why})"
+
+
+def quasi_static_traces(
+    spec: EngineSpec,
+    pressure: PressureTrace,
+    speed_rpm: float,
+    crank_deg: np.ndarray,
+) -> pd.DataFrame:
+    """Quasi-static traces on an unwrapped crank-angle grid: time, pressure,
+    gas force, side force and tilting moment (``tilt_moment_nm``, used by the
+    lumped mode)."""
+    th = np.asarray(crank_deg, dtype=float)
+    sp = pressure.speed_at(th)
+    speed = np.full_like(th, float(speed_rpm)) if sp is None else sp
+    alpha = angular_acceleration(th, speed) if sp is not None else 0.0
+    t = crank_time(th, speed)
+    p = pressure.at(th)
+    kin = slider_crank(spec.geometry, th, speed, alpha)
+    qs = quasi_static(spec, kin, p)
+    return pd.DataFrame({
+        "time_s": t,
+        "crank_deg": th,
+        "cycle": np.floor(th / 720.0).astype(int),
+        "pressure_pa": p,
+        "gas_force_n": qs.gas_force,
+        "side_force_qs_n": qs.side_force,
+        "tilt_moment_nm": qs.tilt_moment,
+        "speed_rpm": speed,
+    })
+
+
+def _check_settings(mode: str, settings: Mapping[str, Any]) -> None:
+    if mode == "transient":
+        return
+    unknown = sorted(set(settings) - set(SETTINGS))
+    if unknown:
+        raise ModelInputError(
+            f"unknown setting(s) {', '.join(unknown)} for mode {mode!r}; known: {', '.join(SETTINGS)}"
+        )
+
+
+def simulate(
+    engine: str | Path | EngineSpec,
+    speed_rpm: float | None = None,
+    *,
+    torque_nm: float | None = None,
+    pressure: PressureTrace | str | Path | None = None,
+    mode: str = "quasi-static",
+    cycles: int = 3,
+    overrides: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    progress: bool = False,
+) -> SimulationResult:
+    """Run the model at one operating point.
+
+    Parameters
+    ----------
+    engine : str, Path or EngineSpec
+        Bundled name, TOML path or a loaded spec.
+    speed_rpm : float, optional
+        Crank speed; default the spec's ``operating.speed_rpm``.
+    torque_nm : float, optional
+        Brake torque; sets the synthetic pressure's IMEP when no pressure is given.
+    pressure : PressureTrace or path, optional
+        Measured cylinder pressure (see the module docstring).
+    mode : "quasi-static" | "lumped" | "transient"
+    cycles : int
+        Engine cycles to simulate (3 as in seed 004).
+    overrides : mapping, optional
+        Dotted spec keys, e.g. ``{"piston.clearance": 20e-6}`` (parameter sweeps).
+    settings : mapping, optional
+        See :data:`SETTINGS`; in transient mode the others go to
+        ``model.transient.run_transient``.
+    progress : bool
+        Progress bar (transient mode).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SpecError, ModelInputError
+        Bad spec, overrides, pressure or settings.
+    ModelError
+        A solver failed (CLI exit 3).
+    """
+    if mode not in MODES:
+        raise ModelInputError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if isinstance(cycles, bool) or int(cycles) != cycles or cycles < 1:
+        raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
+    cycles = int(cycles)
+    settings = dict(settings or {})
+    _check_settings(mode, settings)
+    spec = _spec(engine, overrides)
+    speed = float(spec.operating.speed_rpm if speed_rpm is None else speed_rpm)
+    if not (math.isfinite(speed) and speed > 0):
+        raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a positive number")
+    if torque_nm is not None and not math.isfinite(float(torque_nm)):
+        raise ModelInputError(f"torque_nm = {torque_nm!r}: expected a number")
+    trace, p_source = _pressure(spec, pressure, speed, torque_nm, settings, cycles)
+
+    impacts = None
+    lumped_info: dict[str, Any] = {}
+    if mode == "transient":
+        try:
+            transient = importlib.import_module("model.transient")
+        except ModuleNotFoundError as exc:
+            if exc.name != "model.transient":
+                raise
+            raise ModelInputError(
+                "transient mode not available: model.transient is not built in this installation; "
+                "use --mode quasi-static or lumped"
+            ) from None
+        tr_kw = {k: v for k, v in settings.items() if k not in SETTINGS or k in ("step_deg",)}
+        tr_kw.pop("step_deg", None)
+        out = transient.run_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
+        traces = pd.DataFrame({k: np.asarray(v) for k, v in out.items()})
+        th = traces["crank_deg"].to_numpy(float)
+        qs = quasi_static_traces(spec, trace, speed, th)
+        traces["cycle"] = qs["cycle"].to_numpy()
+        for col in ("pressure_pa", "gas_force_n", "side_force_qs_n"):
+            if col not in traces.columns:
+                traces[col] = qs[col].to_numpy()
+    else:
+        step = float(settings.get("step_deg", 0.25))
+        n_per = 720.0 / step
+        if not (step > 0 and abs(n_per - round(n_per)) < 1e-9):
+            raise ModelInputError(f"step_deg = {step!r}: 720 must be a whole multiple of the step")
+        # a short pre-roll from the end of the previous cycle lets the event
+        # methods see the reversal at firing TDC of the first cycle
+        n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
+        th_all = (np.arange(int(round(n_per)) * cycles + n_pre) - n_pre) * step
+        qs_all = quasi_static_traces(spec, trace, speed, th_all)
+        qs_all["time_s"] -= qs_all["time_s"].iloc[n_pre]
+        pre = qs_all.iloc[:n_pre].drop(columns=["tilt_moment_nm", "speed_rpm"])
+        qs = qs_all.iloc[n_pre:].reset_index(drop=True)
+        th = qs["crank_deg"].to_numpy()
+        traces = qs.drop(columns=["tilt_moment_nm", "speed_rpm"])
+        if mode == "lumped":
+            from model.lumped import run_lumped
+
+            lres = run_lumped(
+                spec,
+                qs["time_s"].to_numpy(),
+                th,
+                qs["side_force_qs_n"].to_numpy(),
+                qs["tilt_moment_nm"].to_numpy(),
+                lumped=settings.get("lumped"),
+                rtol=float(settings.get("rtol", 1e-6)),
+                max_step=float(settings.get("max_step", 2e-5)),
+            )
+            for k, v in lres.traces.items():
+                traces[k] = v
+            impacts = lres.impacts
+            lumped_info = lres.info
+    ev_kw = {k: float(settings[k]) for k in ("hysteresis_frac", "prominence_frac") if k in settings}
+    if mode == "transient":
+        events = predict_events(traces, spec, impacts=impacts, **ev_kw)
+    else:
+        events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
+        events = events[events["time_s"] >= -1e-12].reset_index(drop=True)
+    summary = _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts,
+                       settings, overrides, lumped_info)
+    return SimulationResult(traces=traces, events=events, summary=summary, spec=spec, mode=mode,
+                            impacts=impacts, pressure=trace)
+
+
+def _mean_speed(traces: pd.DataFrame, speed: float) -> float:
+    if len(traces) < 2:
+        return speed
+    th, t = traces["crank_deg"].to_numpy(float), traces["time_s"].to_numpy(float)
+    return float((th[-1] - th[0]) / (t[-1] - t[0]) / 6.0)
+
+
+def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings,
+             overrides, lumped_info) -> dict[str, Any]:
+    g = spec.geometry
+    imeps = np.atleast_1d(imep(trace.crank_deg, trace.pressure, g, "net"))
+    per_cycle = []
+    for k in range(cycles):
+        rows = traces[traces["cycle"] == k]
+        ev = events[events["cycle"] == k]
+        d: dict[str, Any] = {
+            "cycle": k,
+            "side_force_qs_max_ts_n": float(rows["side_force_qs_n"].max()) if len(rows) else None,
+            "side_force_qs_max_ats_n": float(-rows["side_force_qs_n"].min()) if len(rows) else None,
+            "events": {m: int((ev["method"] == m).sum()) for m in sorted(set(events["method"]))},
+            "force_reversals_qs": int(((ev["method"] == "lateral-force reversal")
+                                       & (ev["channel"] == "side_force_qs_n")).sum()),
+        }
+        if impacts is not None:
+            imp = impacts[impacts["cycle"] == k]
+            d["impacts_ts"] = int((imp["side"] == "TS").sum())
+            d["impacts_ats"] = int((imp["side"] == "ATS").sum())
+        per_cycle.append(d)
+    plain_settings = {k: (v if isinstance(v, (int, float, str, bool)) or v is None else repr(v))
+                      for k, v in settings.items()}
+    out: dict[str, Any] = {
+        "engine": spec.name,
+        "engine_source": spec.source,
+        "mode": mode,
+        "speed_rpm": speed,
+        "mean_speed_rpm": _mean_speed(traces, speed),
+        "torque_nm": torque_nm,
+        "cycles": cycles,
+        "pressure": {
+            "source": p_source,
+            "cycles_in_trace": trace.n_cycles,
+            "peak_pa": [float(v) for v in trace.pressure.max(axis=1)],
+            "peak_deg": [float(trace.crank_deg[i]) for i in trace.pressure.argmax(axis=1)],
+            "imep_net_pa": [float(v) for v in imeps],
+            "has_speed_trace": trace.speed_rpm is not None,
+        },
+        "overrides": {str(k): (v if isinstance(v, (int, float, str)) else repr(v)) for k, v in (overrides or {}).items()},
+        "settings": plain_settings,
+        "sign_convention": "lateral quantities positive towards the thrust side (TS); see model.spec",
+        "events_by_method": {m: int((events["method"] == m).sum()) for m in sorted(set(events["method"]))},
+        "per_cycle": per_cycle,
+        "columns": list(traces.columns),
+    }
+    if lumped_info:
+        out["lumped"] = lumped_info
+    return out
