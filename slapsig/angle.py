@@ -1,0 +1,652 @@
+"""Crank angle, speed and firing TDC of a recording; engine cycles.
+
+:func:`crank_angle` gives a :class:`CrankAngle`: the unwrapped crank angle in
+degrees (0 = firing TDC, cycle ``k`` is ``[720 k, 720 (k + 1))``; DESIGN.md,
+Conventions), the instantaneous speed and angular acceleration at any time,
+and the per-cycle table.  It uses, in this order:
+
+``"encoder"``
+    A shaft encoder (:func:`slapsig.encoder.decode`): angle by a cubic
+    spline of the shaft angle through the tooth edge times, speed and
+    acceleration from smoothed tooth intervals
+    (:func:`slapsig.encoder.tooth_kinematics`).  The reference mark (index
+    pulse or missing-tooth gap) lies ``tdc_offset_deg`` after firing TDC
+    (channel map or argument); which of the two revolutions fires is found
+    from the cylinder pressure.  Without an offset firing TDC is estimated
+    from the pressure (:func:`estimate_tdc`).
+``"pressure"``
+    No encoder: cycles from the cylinder-pressure peaks (period from the
+    nominal speed, or from the trace's autocorrelation), TDC from
+    :func:`estimate_tdc`; the speed is resolved per cycle only.
+``"nominal"``
+    Neither: a constant nominal speed (``Recording.meta.speed_rpm`` or the
+    ``speed_rpm`` argument) from the first sample; TDC unknown (warned).
+
+Firing TDC from pressure: the polytropic fit of
+:func:`slapsig.pressure.fit_polytropic` over a compression window (before
+ignition) and an expansion window (after combustion) with the TDC shift as
+a free parameter.  Not the pressure peak, which lies after TDC in a fired
+engine and moves with combustion.  The estimate is the fit of the
+ensemble-mean cycle; its uncertainty is stated at about 95 % (two standard
+errors, from the per-cycle scatter or the fit's curvature, whichever is
+larger).  Heat losses make a real compression slightly non-polytropic (the
+"loss angle", a few tenths of a degree), which this uncertainty does not
+include.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.interpolate import CubicSpline
+from scipy.signal import find_peaks
+
+from model.spec import EngineSpec, Geometry
+from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, complete_cycles, cycle_table, to_angle_grid
+from slapsig.encoder import EncoderDecode, decode, tooth_kinematics
+from slapsig.errors import ChannelError, SignalError
+from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, fit_polytropic_for
+from slapsig.recording import Channel, Recording
+
+__all__ = [
+    "CrankAngle",
+    "TdcEstimate",
+    "AngleGrid",
+    "crank_angle",
+    "estimate_tdc",
+    "to_angle_grid",
+    "complete_cycles",
+    "pressure_channel",
+    "pressure_cycles",
+    "GENERIC_GEOMETRY",
+]
+
+#: Cranktrain assumed for TDC estimation when no engine spec is known
+#: (assumed: rod/crank ratio 3.5 and compression ratio 10, typical of SI
+#: engines; only the shape of V(theta) matters for the fit, not its scale).
+GENERIC_GEOMETRY = Geometry(bore=0.08, stroke=0.08, conrod_length=0.14, compression_ratio=10.0)
+
+#: Provisional angle of the folded pressure peak after TDC (a fired peak
+#: lies 5-20 deg after TDC); the fit then finds TDC within +-25 deg of it.
+_PEAK_AFTER_TDC_DEG = 8.0
+
+
+@dataclass(frozen=True)
+class TdcEstimate:
+    """Firing TDC estimated from the cylinder pressure.
+
+    Attributes
+    ----------
+    shift_deg : float
+        Position of firing TDC on the crank-angle axis the pressure was
+        given on (the estimate).
+    uncertainty_deg : float
+        About 95 % uncertainty (2 standard errors).
+    per_cycle_deg : ndarray
+        Estimates of the cycles fitted one by one (for the scatter).
+    used : ndarray of bool
+        Which of those entered the scatter (outliers are left out).
+    exponents : tuple of float
+        Mean fitted polytropic exponents per window.
+    windows : tuple
+        The crank-angle windows of the fit (relative to the estimated TDC).
+    method : str
+        Description for reports.
+    """
+
+    shift_deg: float
+    uncertainty_deg: float
+    per_cycle_deg: np.ndarray
+    used: np.ndarray
+    exponents: tuple[float, ...]
+    windows: tuple[tuple[float, float], ...]
+    method: str = "polytropic fit of compression and expansion with the TDC shift free"
+
+
+@dataclass(frozen=True, eq=False)
+class CrankAngle:
+    """Crank angle as a function of time (see the module docstring).
+
+    Attributes
+    ----------
+    method : str
+        ``"encoder"``, ``"pressure"`` or ``"nominal"``.
+    knot_time_s, knot_deg : ndarray
+        Times and crank angles the angle is interpolated through (tooth
+        edges, per-cycle TDC times, or the two ends).
+    speed_time_s, speed_knots_rad_s, accel_knots_rad_s2 : ndarray
+        Speed and angular acceleration at these times (interpolated linearly).
+    span : tuple of float
+        Times in s within which the angle is measured (extrapolated linearly
+        with the end speed outside).
+    tdc_offset_deg : float or None
+        Crank angle of the encoder's reference mark after firing TDC, in
+        [0, 360) (None without a reference or when TDC is unknown).
+    tdc_uncertainty_deg : float or None
+        About 95 % uncertainty of firing TDC (0 when given, None when unknown).
+    tdc_source : str
+        ``"given"``, ``"pressure"`` or ``"unknown"``.
+    firing_known : bool
+        Whether the firing revolution (not just the reference) is known.
+    cycles : DataFrame
+        The per-cycle table (:data:`slapsig.cycles.CYCLE_COLUMNS`).
+    warnings : tuple of str
+        Everything assumed or repaired on the way.
+    encoder : EncoderDecode or None
+    tdc : TdcEstimate or None
+    """
+
+    method: str
+    knot_time_s: np.ndarray
+    knot_deg: np.ndarray
+    speed_time_s: np.ndarray
+    speed_knots_rad_s: np.ndarray
+    accel_knots_rad_s2: np.ndarray
+    span: tuple[float, float]
+    tdc_offset_deg: float | None = None
+    tdc_uncertainty_deg: float | None = None
+    tdc_source: str = "unknown"
+    firing_known: bool = False
+    cycles: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=list(CYCLE_COLUMNS)))
+    warnings: tuple[str, ...] = ()
+    encoder: EncoderDecode | None = None
+    tdc: TdcEstimate | None = None
+
+    # -- interpolants ---------------------------------------------------
+    @functools.cached_property
+    def _fwd(self) -> CubicSpline:
+        return CubicSpline(self.knot_time_s, self.knot_deg)
+
+    @functools.cached_property
+    def _inv(self) -> CubicSpline:
+        return CubicSpline(self.knot_deg, self.knot_time_s)
+
+    @functools.cached_property
+    def _end_rates(self) -> tuple[float, float]:
+        d = self._fwd.derivative()
+        return float(d(self.knot_time_s[0])), float(d(self.knot_time_s[-1]))
+
+    def angle(self, t: np.ndarray | float) -> np.ndarray:
+        """Unwrapped crank angle in degrees at times ``t`` (s); 0 = firing TDC."""
+        t = np.asarray(t, dtype=np.float64)
+        t0, t1 = self.knot_time_s[0], self.knot_time_s[-1]
+        w0, w1 = self._end_rates
+        out = self._fwd(np.clip(t, t0, t1))
+        out = out + np.where(t < t0, (t - t0) * w0, 0.0) + np.where(t > t1, (t - t1) * w1, 0.0)
+        return out
+
+    def time(self, deg: np.ndarray | float) -> np.ndarray:
+        """Time in s at which the crank reaches the (unwrapped) angles ``deg``."""
+        a = np.asarray(deg, dtype=np.float64)
+        a0, a1 = self.knot_deg[0], self.knot_deg[-1]
+        w0, w1 = self._end_rates
+        out = self._inv(np.clip(a, a0, a1))
+        out = out + np.where(a < a0, (a - a0) / w0, 0.0) + np.where(a > a1, (a - a1) / w1, 0.0)
+        return out
+
+    def speed_rad_s(self, t: np.ndarray | float) -> np.ndarray:
+        """Crank speed in rad/s at times ``t``."""
+        return np.interp(np.asarray(t, dtype=np.float64), self.speed_time_s, self.speed_knots_rad_s)
+
+    def speed_rpm(self, t: np.ndarray | float) -> np.ndarray:
+        """Crank speed in rpm at times ``t``."""
+        return self.speed_rad_s(t) * (60.0 / (2.0 * np.pi))
+
+    def accel_rad_s2(self, t: np.ndarray | float) -> np.ndarray:
+        """Crank angular acceleration d omega/dt in rad/s^2 at times ``t``."""
+        return np.interp(np.asarray(t, dtype=np.float64), self.speed_time_s, self.accel_knots_rad_s2)
+
+    def channel_angle(self, channel: Channel) -> np.ndarray:
+        """Crank angle of every sample of ``channel``."""
+        return self.angle(channel.times())
+
+    def cycle_of(self, t: np.ndarray | float) -> np.ndarray:
+        """Cycle number (``floor(angle / 720)``) at times ``t``."""
+        return np.floor(self.angle(t) / 720.0).astype(np.int64)
+
+    @property
+    def n_cycles(self) -> int:
+        """Number of complete cycles."""
+        return int(len(self.cycles))
+
+    @property
+    def mean_rpm(self) -> float:
+        """Mean speed over the span in rpm."""
+        a = self.angle(np.array(self.span))
+        return float((a[1] - a[0]) / (self.span[1] - self.span[0]) / 6.0)
+
+    def shifted(self, deg: float) -> CrankAngle:
+        """The same motion with ``deg`` added to every angle (no table)."""
+        return CrankAngle(self.method, self.knot_time_s, self.knot_deg + deg, self.speed_time_s,
+                          self.speed_knots_rad_s, self.accel_knots_rad_s2, self.span, encoder=self.encoder)
+
+
+# ---------------------------------------------------------------------------
+# TDC from pressure
+# ---------------------------------------------------------------------------
+def estimate_tdc(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    geometry: Geometry,
+    *,
+    windows: tuple[tuple[float, float], ...] = (COMPRESSION_WINDOW, EXPANSION_WINDOW),
+    iterations: int = 4,
+    max_scatter_cycles: int = 30,
+) -> TdcEstimate:
+    """Estimate firing TDC on a crank-angle grid from cycles of pressure.
+
+    The estimate is the fit of the ensemble-mean cycle (its windows re-centred
+    on the estimate until it moves less than 0.01 deg); up to
+    ``max_scatter_cycles`` cycles, spread evenly, are fitted one by one for
+    the scatter.  The uncertainty is twice the larger of the standard error
+    ``std(per-cycle) / sqrt(n_cycles)`` and the mean fit's curvature error.
+
+    Parameters
+    ----------
+    crank_deg : ndarray, shape (n_angles,)
+        Provisional crank angles within [0, 720) (TDC within +-25 deg of 0).
+    pressure : ndarray, shape (n_cycles, n_angles) or (n_angles,)
+        Cylinder pressure (pegging not needed: the fit has an offset).
+    geometry : Geometry
+    windows : tuple
+        Compression and expansion windows relative to TDC.
+    iterations : int
+        Re-centre the windows on the estimate this many times at most.
+    max_scatter_cycles : int
+        Cycles fitted one by one.
+
+    Returns
+    -------
+    TdcEstimate
+
+    Raises
+    ------
+    SignalError
+        If the fit runs to its bounds (no compression/expansion found).
+    """
+    p = np.atleast_2d(np.asarray(pressure, dtype=np.float64))
+    mean = p.mean(axis=0)
+    s = 0.0
+    start = None
+    for _ in range(max(iterations, 1)):
+        win = tuple((a + s, b + s) for a, b in windows)
+        fit = fit_polytropic_for(geometry, crank_deg, mean, windows=win, fit_tdc=True, start=start)
+        new = float(fit.tdc_shift_deg)
+        start = (new, np.ravel(fit.n))
+        done = abs(new - s) < 0.01
+        s = new
+        if done:
+            break
+    if abs(s) > 24.0:
+        raise SignalError(
+            f"firing TDC could not be estimated from the pressure: the polytropic fit ran to its bound ({s:+.1f} deg); "
+            "is the channel a cylinder pressure of a 4-stroke engine? give tdc_offset_deg in the channel map"
+        )
+    n = p.shape[0]
+    pick = np.unique(np.linspace(0, n - 1, min(n, max_scatter_cycles)).round().astype(np.int64))
+    per = fit_polytropic_for(geometry, crank_deg, p[pick], windows=win, fit_tdc=True, start=start).tdc_shift_deg
+    med = float(np.median(per))
+    mad = 1.4826 * float(np.median(np.abs(per - med)))
+    used = np.abs(per - med) <= max(5.0 * mad, 0.5)
+    scatter = float(np.std(per[used], ddof=1) / np.sqrt(n)) if used.sum() >= 3 else 0.0
+    curv = float(fit.tdc_shift_sd_deg)
+    return TdcEstimate(
+        shift_deg=s,
+        uncertainty_deg=2.0 * max(curv, scatter),
+        per_cycle_deg=per,
+        used=used,
+        exponents=tuple(float(v) for v in np.ravel(fit.n)),
+        windows=tuple(windows),
+    )
+
+
+# ---------------------------------------------------------------------------
+# crank angle of a recording
+# ---------------------------------------------------------------------------
+def _pick(rec: Recording, name: str | None, role: str) -> Channel | None:
+    if name is not None:
+        return rec[name]
+    found = [c for c in rec if c.role == role]
+    return found[0] if found else None
+
+
+def pressure_channel(rec: Recording, name: str | None = None) -> Channel:
+    """The cylinder-pressure channel (``name``, or the first of role ``cylinder_pressure``).
+
+    Raises
+    ------
+    ChannelError
+        If there is none.
+    """
+    ch = _pick(rec, name, "cylinder_pressure")
+    if ch is None:
+        raise ChannelError(
+            f"no cylinder-pressure channel in {rec.meta.source_file or 'the recording'} (channels: "
+            f"{', '.join(rec.names) or 'none'}); map one with role = \"cylinder_pressure\" in the channel map"
+        )
+    return ch
+
+
+def pressure_cycles(rec: Recording, ca: CrankAngle, *, pressure: str | None = None, step_deg: float = 1.0,
+                    method: str = "auto") -> AngleGrid:
+    """The cylinder pressure of every complete cycle on a crank-angle grid
+    (e.g. for the model's ``PressureTrace``)."""
+    return to_angle_grid(pressure_channel(rec, pressure), ca, step_deg, method=method)
+
+
+def _resolve_geometry(rec: Recording, spec: EngineSpec | Geometry | str | Path | None) -> Geometry | None:
+    if isinstance(spec, Geometry):
+        return spec
+    if isinstance(spec, EngineSpec):
+        return spec.geometry
+    name = spec if spec is not None else rec.meta.engine
+    if name is None:
+        return None
+    from model.spec import load_engine
+
+    return load_engine(name).geometry
+
+
+def _warn(msgs: list[str], text: str) -> None:
+    msgs.append(text)
+    warnings.warn(text, stacklevel=3)
+
+
+def _check_length(span: tuple[float, float], rpm: float, what: str) -> None:
+    cycle_s = 120.0 / rpm
+    if span[1] - span[0] < cycle_s:
+        raise SignalError(
+            f"{what} is {span[1] - span[0]:.4g} s long, shorter than one engine cycle ({cycle_s:.4g} s at "
+            f"{rpm:.0f} rpm); record at least one full cycle (720 deg)"
+        )
+
+
+def _channel_span(ch: Channel) -> tuple[float, float]:
+    return ch.t0, ch.t0 + (ch.n - 1) / ch.fs
+
+
+def _normalise(ca: CrankAngle) -> CrankAngle:
+    """Shift by whole cycles so that the first firing TDC in the span is angle 0."""
+    a0 = float(ca.angle(ca.span[0]))
+    k = np.ceil(a0 / 720.0 - 1e-9)
+    return ca.shifted(-720.0 * k) if k else ca
+
+
+def _firing_revolution(ca: CrankAngle, pch: Channel) -> int:
+    """0 if ``ca``'s TDCs at multiples of 720 fire, 1 if those 360 deg later do."""
+    phase = np.mod(ca.channel_angle(pch), 720.0)
+    p = pch.data
+    near0 = (phase < 40.0) | (phase > 680.0)
+    near360 = np.abs(phase - 360.0) < 40.0
+    if not near0.any() or not near360.any():
+        raise SignalError(f"channel {pch.name!r} is too short to tell which revolution fires")
+    return 0 if p[near0].mean() >= p[near360].mean() else 1
+
+
+def _tdc_from_pressure(
+    prov: CrankAngle, pch: Channel, geometry: Geometry, step_deg: float, msgs: list[str]
+) -> tuple[float, TdcEstimate]:
+    """Angle to add to ``prov`` (any origin) so that firing TDC is at multiples of 720."""
+    phase = np.mod(prov.channel_angle(pch), 720.0)
+    bins = np.minimum((phase / 2.0).astype(np.int64), 359)
+    sums = np.bincount(bins, weights=pch.data, minlength=360)
+    counts = np.bincount(bins, minlength=360)
+    folded = np.where(counts > 0, sums / np.maximum(counts, 1), -np.inf)
+    peak = 2.0 * np.argmax(folded) + 1.0
+    first = _normalise(prov.shifted(_PEAK_AFTER_TDC_DEG - peak))
+    try:
+        grid = to_angle_grid(pch, first, step_deg)
+    except SignalError as exc:
+        raise SignalError(f"cannot estimate firing TDC: {exc}") from None
+    est = estimate_tdc(grid.crank_deg, grid.values, geometry)
+    return _PEAK_AFTER_TDC_DEG - peak - est.shift_deg, est
+
+
+def _pressure_peaks(pch: Channel, nominal_rpm: float | None, msgs: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Times of the firing peaks and their cycle numbers (gaps of misfires counted)."""
+    x = pch.data
+    fs = pch.fs
+    if nominal_rpm is None:
+        period = _period_from_autocorrelation(x, fs, pch.name)
+        _warn(msgs, f"no nominal speed: cycle period {period * 1e3:.4g} ms ({120.0 / period:.0f} rpm) taken "
+                    f"from the autocorrelation of {pch.name!r}")
+    else:
+        period = 120.0 / nominal_rpm
+    base = float(np.median(x))
+    top = float(np.percentile(x, 99.9))
+    if not top > base:
+        raise SignalError(f"channel {pch.name!r} is flat: no pressure peaks to find cycles from")
+    pk, _ = find_peaks(x, height=base + 0.4 * (top - base), distance=max(int(0.6 * period * fs), 1))
+    if pk.size < 2:
+        raise SignalError(
+            f"channel {pch.name!r}: {pk.size} pressure peaks found, need at least two cycles to find the speed "
+            "without an encoder; record longer"
+        )
+    # quadratic refinement over +-5 deg of crank at the nominal speed
+    half = max(int(round(5.0 / 720.0 * period * fs)), 1)
+    idx = np.clip(pk[:, None] + np.arange(-half, half + 1)[None, :], 0, x.size - 1)
+    u = np.arange(-half, half + 1, dtype=np.float64)
+    coef = np.polynomial.polynomial.polyfit(u, x[idx].T, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(coef[2] < 0, -coef[1] / (2.0 * coef[2]), 0.0)
+    t_pk = pch.t0 + (pk + np.clip(vertex, -half, half)) / fs
+    dt = np.diff(t_pk)
+    local = np.median(dt)
+    k = np.rint(dt / local).astype(np.int64)
+    if (k < 1).any() or (np.abs(dt / local - k) > 0.25).any():
+        raise SignalError(
+            f"channel {pch.name!r}: pressure peaks are irregular (intervals {dt.min() * 1e3:.3g}-{dt.max() * 1e3:.3g} ms); "
+            "cannot find cycles without an encoder"
+        )
+    if (k > 1).any():
+        _warn(msgs, f"channel {pch.name!r}: {int((k - 1).sum())} cycles without a pressure peak (misfire?) bridged")
+    if nominal_rpm is not None and abs(local / period - 1.0) > 0.2:
+        _warn(msgs, f"pressure peaks are {local * 1e3:.4g} ms apart ({120 / local:.0f} rpm), not the nominal "
+                    f"{nominal_rpm:.0f} rpm")
+    return t_pk, np.concatenate(([0], np.cumsum(k)))
+
+
+def _period_from_autocorrelation(x: np.ndarray, fs: float, name: str) -> float:
+    dec = max(int(fs // 4000), 1)
+    n = (x.size // dec) * dec
+    y = x[:n].reshape(-1, dec).mean(axis=1)
+    y = y - y.mean()
+    f = np.fft.rfft(y, 2 * y.size)
+    ac = np.fft.irfft(f * np.conj(f))[: y.size]
+    fsd = fs / dec
+    lo, hi = int(120.0 / 20000.0 * fsd), min(int(120.0 / 200.0 * fsd), y.size // 2)
+    if hi <= lo + 2:
+        raise SignalError(f"channel {name!r} is too short to find the cycle period; give the nominal speed")
+    lag = lo + int(np.argmax(ac[lo:hi]))
+    return lag / fsd
+
+
+def crank_angle(
+    rec: Recording,
+    *,
+    spec: EngineSpec | Geometry | str | Path | None = None,
+    tdc_offset_deg: float | None = None,
+    speed_rpm: float | None = None,
+    encoder: str | None = None,
+    index: str | None = None,
+    pressure: str | None = None,
+    window_deg: float = 36.0,
+    accel_window_deg: float = 90.0,
+    max_repair_fraction: float = 0.01,
+    step_deg: float = 0.5,
+) -> CrankAngle:
+    """Crank angle, speed, firing TDC and cycles of a recording.
+
+    Parameters
+    ----------
+    rec : Recording
+    spec : EngineSpec, Geometry, str or Path, optional
+        Engine (for IMEP and TDC estimation); default ``rec.meta.engine``.
+    tdc_offset_deg : float, optional
+        Crank angle of the reference mark after firing TDC; default the
+        encoder channel's ``info.encoder.tdc_offset_deg``; estimated from the
+        pressure when neither gives it.
+    speed_rpm : float, optional
+        Nominal speed; default ``rec.meta.speed_rpm``.
+    encoder, index, pressure : str, optional
+        Channel names; default the first channel of role ``encoder``,
+        ``encoder_index`` and ``cylinder_pressure``.
+    window_deg, accel_window_deg : float
+        Smoothing windows of speed and acceleration (encoder).
+    max_repair_fraction : float
+        See :func:`slapsig.encoder.decode`.
+    step_deg : float
+        Crank-angle grid step for TDC estimation and IMEP.
+
+    Returns
+    -------
+    CrankAngle
+
+    Raises
+    ------
+    SignalError
+        Shorter than one cycle, no way to get an angle (no encoder, pressure
+        or nominal speed), pressure unusable.
+    EncoderError
+        Undecodable encoder.
+    ChannelError
+        A named channel is absent.
+    """
+    msgs: list[str] = []
+    geometry = _resolve_geometry(rec, spec)
+    pch = _pick(rec, pressure, "cylinder_pressure")
+    ech = _pick(rec, encoder, "encoder")
+    ich = _pick(rec, index, "encoder_index")
+    nominal = speed_rpm if speed_rpm is not None else rec.meta.speed_rpm
+    src = rec.meta.source_file or "recording"
+    tdc_est: TdcEstimate | None = None
+    dec: EncoderDecode | None = None
+    unc: float | None = None
+    firing_known = False
+    tdc_fit_geometry = geometry
+    if pch is not None and geometry is None:
+        tdc_fit_geometry = GENERIC_GEOMETRY
+
+    if ech is not None:
+        method = "encoder"
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            dec = decode(ech, index=ich, max_repair_fraction=max_repair_fraction)
+        for w in caught:
+            _warn(msgs, str(w.message))
+        kin = tooth_kinematics(dec, window_deg=window_deg, accel_window_deg=accel_window_deg)
+        span = (float(dec.edge_times[0]), float(dec.edge_times[-1]))
+        _check_length(span, dec.mean_speed_rpm, f"encoder {ech.name!r} of {src}")
+        if nominal and not 0.8 < dec.mean_speed_rpm / nominal < 1.25:
+            _warn(msgs, f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
+                        f"{nominal:.0f} rpm: check pulses_per_rev in the channel map")
+        shaft = CrankAngle("encoder", dec.edge_times, dec.angle_deg, kin.time_s, kin.speed_rad_s,
+                           kin.accel_rad_s2, span, encoder=dec)
+        offset = tdc_offset_deg
+        if offset is None and ech.info.encoder is not None:
+            offset = ech.info.encoder.tdc_offset_deg
+        if offset is not None and dec.reference == "none":
+            _warn(msgs, f"tdc_offset_deg {offset:g} ignored: encoder {ech.name!r} has no reference mark")
+            offset = None
+        if offset is not None:
+            shift = float(offset)
+            unc = 0.0
+            source = "given"
+            if pch is not None:
+                shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch)
+                firing_known = True
+            else:
+                _warn(msgs, "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
+                            f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)")
+        elif pch is not None:
+            if geometry is None:
+                _warn(msgs, "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
+                            "compression ratio 10); name the engine for a better estimate")
+            shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs)
+            unc = tdc_est.uncertainty_deg
+            source = "pressure"
+            firing_known = True
+        else:
+            shift = 0.0
+            source = "unknown"
+            _warn(msgs, "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
+                        "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)")
+                        + ", not firing TDC")
+        ca = _normalise(shaft.shifted(shift))
+        tdc_offset = float(np.mod(shift, 360.0)) if source != "unknown" and dec.reference != "none" else None
+        if source == "pressure" and dec.reference == "none":
+            tdc_offset = None
+    elif pch is not None:
+        method = "pressure"
+        span = _channel_span(pch)
+        if nominal is not None:
+            _check_length(span, nominal, f"channel {pch.name!r} of {src}")
+        t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
+        if geometry is None:
+            _warn(msgs, "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
+                        "compression ratio 10); name the engine for a better estimate")
+        prov = _from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
+        _check_length(span, prov.mean_rpm, f"channel {pch.name!r} of {src}")
+        try:
+            grid = to_angle_grid(pch, prov, step_deg)
+        except SignalError as exc:
+            raise SignalError(f"cannot estimate firing TDC: {exc}") from None
+        tdc_est = estimate_tdc(grid.crank_deg, grid.values, tdc_fit_geometry)
+        ca = _normalise(prov.shifted(-tdc_est.shift_deg))
+        unc = tdc_est.uncertainty_deg
+        source = "pressure"
+        firing_known = True
+        tdc_offset = None
+        _warn(msgs, f"no encoder: crank angle from the cylinder pressure of {pch.name!r}; the speed is resolved per "
+                    "cycle only")
+    else:
+        method = "nominal"
+        if nominal is None:
+            raise SignalError(
+                f"{src}: no encoder, no cylinder pressure and no nominal speed, so no crank angle; give speed_rpm in "
+                "the channel map's [recording] table or map an encoder channel"
+            )
+        if not nominal > 0:
+            raise SignalError(f"{src}: nominal speed {nominal!r} rpm must be positive")
+        span = (min(c.t0 for c in rec), max(c.t0 + (c.n - 1) / c.fs for c in rec)) if len(rec) else (0.0, 0.0)
+        _check_length(span, nominal, src)
+        ca = _from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
+        source = "unknown"
+        tdc_offset = None
+        _warn(msgs, f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
+                    "(angle 0 is the first sample, not firing TDC)")
+
+    table = cycle_table(ca, pch, geometry, step_deg=step_deg)
+    if table.empty:
+        raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
+    return CrankAngle(
+        method=method,
+        knot_time_s=ca.knot_time_s,
+        knot_deg=ca.knot_deg,
+        speed_time_s=ca.speed_time_s,
+        speed_knots_rad_s=ca.speed_knots_rad_s,
+        accel_knots_rad_s2=ca.accel_knots_rad_s2,
+        span=ca.span,
+        tdc_offset_deg=tdc_offset,
+        tdc_uncertainty_deg=unc if source != "unknown" else None,
+        tdc_source=source,
+        firing_known=firing_known,
+        cycles=table,
+        warnings=tuple(msgs),
+        encoder=dec,
+        tdc=tdc_est,
+    )
+
+
+def _from_knots(method: str, t: np.ndarray, deg: np.ndarray, span: tuple[float, float]) -> CrankAngle:
+    """A CrankAngle through (t, deg) knots, speed and acceleration from the spline's derivatives."""
+    spl = CubicSpline(t, deg)
+    w = np.radians(spl.derivative()(t))
+    a = np.radians(spl.derivative(2)(t)) if t.size > 2 else np.zeros_like(t)
+    return CrankAngle(method, np.asarray(t, float), np.asarray(deg, float), np.asarray(t, float), w, a, span)
+

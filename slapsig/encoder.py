@@ -1,0 +1,629 @@
+"""Shaft-encoder pulse trains: edges, tooth counting, reference mark, speed.
+
+:func:`decode` turns the samples of an encoder channel into tooth edge times
+with their tooth positions counted from a reference mark (an index channel
+or the gap of a missing-tooth wheel such as 60-2).  :func:`tooth_kinematics`
+gives the crank speed and angular acceleration at every tooth position.
+
+How it works (all steps vectorised; memory a few bytes per sample):
+
+1. Levels.  The low and high levels are robust estimates: the 0.1/99.9 %
+   percentiles give a first mid level, then the median of the samples below
+   and above it are the two levels (insensitive to noise spikes and to the
+   duty cycle, so narrow index pulses work too).
+2. Threshold with hysteresis (a Schmitt trigger): the state turns high when
+   a sample exceeds ``mid + h (high - low) / 2`` and low when it falls below
+   ``mid - h (high - low) / 2``; noise that chatters around one threshold
+   makes no edge.
+3. Sub-sample edge times: the linear interpolation of the last crossing of
+   the mid level before the high threshold.  This assumes band-limited
+   edges (a DAQ anti-alias filter, rise time over >= 2 samples); for a
+   square wave sampled without one the edge is only known to +-1/2 sample.
+4. Tooth counting from tooth-interval ratios against a local speed estimate
+   (running median of the intervals over 15 teeth): an interval of about k
+   times the local one spans k tooth positions (a missing pulse, or the gap
+   of a missing-tooth wheel, which recurs at one tooth position per
+   revolution); an interval below 0.7 of it holds an extra pulse, which is
+   removed so that the merged interval is closest to a whole number of teeth.
+   A few missing/extra pulses are repaired with a warning; more than
+   ``max_repair_fraction`` of the pulses is refused with :class:`EncoderError`
+   saying how many and where.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import median_filter
+from scipy.signal import savgol_filter
+
+from slapsig.errors import ChannelError, EncoderError
+from slapsig.recording import Channel
+
+__all__ = [
+    "Edges",
+    "Repair",
+    "EncoderDecode",
+    "ToothKinematics",
+    "threshold_edges",
+    "decode",
+    "tooth_kinematics",
+]
+
+#: Intervals shorter than this fraction of the local tooth interval hold an
+#: extra pulse.
+SHORT_RATIO = 0.7
+#: An interval whose ratio to the local one is farther than this from a whole
+#: number is irregular (neither a tooth, a gap nor a repairable pulse).
+IRREGULAR_TOL = 0.3
+#: Teeth in the running median that estimates the local tooth interval.
+LOCAL_TEETH = 15
+
+
+@dataclass(frozen=True)
+class Edges:
+    """Edges of a pulse train found by :func:`threshold_edges`.
+
+    Attributes
+    ----------
+    times : ndarray
+        Sub-sample edge times in s.
+    low, high : float
+        The two signal levels.
+    thresholds : tuple of float
+        (lower, upper) hysteresis thresholds.
+    """
+
+    times: np.ndarray
+    low: float
+    high: float
+    thresholds: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Repair:
+    """One repaired anomaly of a pulse train: ``kind`` is ``"missing"`` (``count``
+    pulses absent before ``time_s``) or ``"extra"`` (a pulse at ``time_s`` removed)."""
+
+    time_s: float
+    kind: str
+    count: int = 1
+
+
+@dataclass(frozen=True, eq=False)
+class EncoderDecode:
+    """A decoded encoder pulse train.
+
+    Attributes
+    ----------
+    edge_times : ndarray
+        Times in s of the tooth edges kept (extra pulses removed).
+    position : ndarray
+        Tooth position of each edge counted from the first reference mark
+        (float: with an index channel the mark may fall between teeth);
+        consecutive edges differ by 1, or by more where pulses are missing or
+        at the gap of a missing-tooth wheel.
+    pulses_per_rev : int
+        Tooth positions per revolution, missing teeth included.
+    missing_teeth : int
+        Teeth missing from the wheel (0 without a gap).
+    reference : str
+        ``"index"``, ``"gap"`` or ``"none"`` (angle relative to the first edge).
+    reference_times : ndarray
+        Times in s of the reference marks seen (index edges or the first edge
+        after each gap).
+    n_missing, n_extra : int
+        Pulses found missing (gaps of the wheel excluded) and extra, repaired.
+    repairs : tuple of Repair
+        Where they were.
+    levels : tuple of float
+        (low, high) levels of the pulse train.
+    warnings : tuple of str
+        What was repaired or assumed.
+    """
+
+    edge_times: np.ndarray
+    position: np.ndarray
+    pulses_per_rev: int
+    missing_teeth: int
+    reference: str
+    reference_times: np.ndarray
+    n_missing: int = 0
+    n_extra: int = 0
+    repairs: tuple[Repair, ...] = ()
+    levels: tuple[float, float] = (0.0, 1.0)
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def angle_deg(self) -> np.ndarray:
+        """Unwrapped shaft angle of each edge in degrees, 0 at the first reference mark."""
+        return self.position * (360.0 / self.pulses_per_rev)
+
+    @property
+    def revolution(self) -> np.ndarray:
+        """Revolution number of each edge (0 from the first reference mark on)."""
+        return np.floor(self.position / self.pulses_per_rev + 1e-9).astype(np.int64)
+
+    @property
+    def tooth(self) -> np.ndarray:
+        """Tooth number of each edge within its revolution (0 = first after the reference)."""
+        return np.rint(self.position - self.revolution * self.pulses_per_rev).astype(np.int64)
+
+    @property
+    def mean_speed_rpm(self) -> float:
+        """Mean shaft speed over the edges in rpm."""
+        span = self.edge_times[-1] - self.edge_times[0]
+        return float((self.position[-1] - self.position[0]) / self.pulses_per_rev / span * 60.0)
+
+
+@dataclass(frozen=True)
+class ToothKinematics:
+    """Shaft speed and angular acceleration at every tooth position.
+
+    Attributes
+    ----------
+    time_s : ndarray
+        Time of each tooth position (missing ones interpolated).
+    angle_deg : ndarray
+        Shaft angle of each, 0 at the reference mark.
+    speed_rad_s, accel_rad_s2 : ndarray
+        Angular speed and acceleration.
+    window_deg, accel_window_deg : float
+        Widths of the smoothing windows used for speed and acceleration.
+    """
+
+    time_s: np.ndarray
+    angle_deg: np.ndarray
+    speed_rad_s: np.ndarray
+    accel_rad_s2: np.ndarray
+    window_deg: float
+    accel_window_deg: float
+
+
+# ---------------------------------------------------------------------------
+# edges
+# ---------------------------------------------------------------------------
+def threshold_edges(
+    x: np.ndarray,
+    fs: float,
+    *,
+    t0: float = 0.0,
+    hysteresis: float = 0.2,
+    edge: str = "rising",
+    name: str = "encoder",
+) -> Edges:
+    """Find the edges of a two-level pulse train with a hysteresis threshold.
+
+    Parameters
+    ----------
+    x : ndarray
+        Samples (any unit).
+    fs : float
+        Sample rate in Hz.
+    t0 : float
+        Time of the first sample in s.
+    hysteresis : float
+        Distance between the two thresholds as a fraction of the level
+        difference (0 < h < 1); they lie symmetric about the mid level.
+    edge : {"rising", "falling"}
+        Which edges to report.
+    name : str
+        Channel name for messages.
+
+    Returns
+    -------
+    Edges
+
+    Raises
+    ------
+    EncoderError
+        If the samples show no two distinct levels.
+    """
+    if edge not in ("rising", "falling"):
+        raise EncoderError(f"channel {name!r}: edge {edge!r} unknown; expected 'rising' or 'falling'")
+    if not 0.0 < hysteresis < 1.0:
+        raise EncoderError(f"channel {name!r}: hysteresis {hysteresis!r} must lie between 0 and 1")
+    x = np.asarray(x, dtype=np.float64)
+    if x.size < 3 or not np.all(np.isfinite(x[[0, -1]])) or not np.isfinite(x).all():
+        raise EncoderError(f"channel {name!r}: {x.size} samples, or non-finite ones; cannot find pulses")
+    if edge == "falling":
+        x = -x
+    p_lo, p_hi = np.percentile(x, [0.1, 99.9])
+    mid0 = 0.5 * (p_lo + p_hi)
+    lower, upper = x[x < mid0], x[x >= mid0]
+    if p_hi - p_lo <= 0 or lower.size == 0 or upper.size == 0:
+        raise EncoderError(f"channel {name!r}: the samples are flat (no pulses); check the channel map source")
+    low, high = float(np.median(lower)), float(np.median(upper))
+    del lower, upper
+    mid = 0.5 * (low + high)
+    half = 0.5 * hysteresis * (high - low)
+    th_lo, th_hi = mid - half, mid + half
+    above = x > th_hi
+    below = x < th_lo
+    up = np.flatnonzero(~above[:-1] & above[1:]) + 1
+    dn = np.flatnonzero(~below[:-1] & below[1:]) + 1
+    # the state at sample 0 is a pseudo event; between the thresholds it is
+    # unknown and taken as high, so that the first edge follows a real low
+    idx = np.concatenate(([0], up, dn))
+    kind = np.concatenate(([0 if below[0] else 1], np.ones(up.size, np.int8), np.zeros(dn.size, np.int8)))
+    order = np.argsort(idx, kind="stable")
+    idx, kind = idx[order], kind[order]
+    keep = np.concatenate(([True], kind[1:] != kind[:-1]))  # Schmitt trigger: first of each run
+    idx, kind = idx[keep], kind[keep]
+    rising = idx[(kind == 1) & (idx > 0)]
+    # last upward crossing of the mid level before each edge (it exists: the
+    # state was low, below th_lo < mid, before it)
+    cm = np.flatnonzero((x[:-1] <= mid) & (x[1:] > mid))
+    j = cm[np.searchsorted(cm, rising - 1, side="right") - 1]
+    frac = (mid - x[j]) / (x[j + 1] - x[j])
+    times = t0 + (j + frac) / fs
+    sign = -1.0 if edge == "falling" else 1.0
+    lo_hi = sorted((sign * low, sign * high))
+    ths = sorted((sign * th_lo, sign * th_hi))
+    return Edges(times, lo_hi[0], lo_hi[1], (ths[0], ths[1]))
+
+
+# ---------------------------------------------------------------------------
+# tooth counting
+# ---------------------------------------------------------------------------
+def _local_interval(dt: np.ndarray) -> np.ndarray:
+    size = min(LOCAL_TEETH, dt.size if dt.size % 2 else dt.size - 1)
+    return median_filter(dt, size=max(size, 1), mode="nearest")
+
+
+class _LocalInterval:
+    """The local tooth interval as a function of time: the running median of
+    the raw intervals, fixed once so that removing edges cannot make it drift."""
+
+    def __init__(self, e: np.ndarray) -> None:
+        dt = np.diff(e)
+        self._t = 0.5 * (e[1:] + e[:-1])
+        self._ref = _local_interval(dt)
+
+    def ratio(self, e: np.ndarray) -> np.ndarray:
+        return np.diff(e) / np.interp(0.5 * (e[1:] + e[:-1]), self._t, self._ref)
+
+
+def _remove_extras(e: np.ndarray, local: _LocalInterval) -> tuple[np.ndarray, np.ndarray]:
+    """Remove edges that split a tooth interval; return (edges, removed times)."""
+    removed: list[np.ndarray] = []
+    for _ in range(50):
+        if e.size < 4:
+            break
+        r = local.ratio(e)
+        short = r < SHORT_RATIO
+        if not short.any():
+            break
+        rl = np.concatenate(([np.inf], r[:-1]))
+        rr = np.concatenate((r[1:], [np.inf]))
+        k = np.flatnonzero(short & (r <= rl) & (r <= rr))  # local minima first
+        left = rl[k] + r[k]
+        right = r[k] + rr[k]
+
+        def cost(s: np.ndarray) -> np.ndarray:
+            return np.abs(s - np.maximum(1.0, np.rint(s)))
+
+        drop = np.where(cost(left) <= cost(right), k, k + 1)  # edge k merges left, k+1 right
+        drop = np.unique(drop[(drop > 0) & (drop < e.size - 1)])
+        if drop.size == 0:  # a short interval at an end: drop the outer edge
+            drop = np.array([0 if short[0] else e.size - 1])
+        removed.append(e[drop])
+        e = np.delete(e, drop)
+    return e, (np.concatenate(removed) if removed else np.empty(0))
+
+
+def _where(times: np.ndarray, n: int = 5) -> str:
+    shown = ", ".join(f"{t:.6g}" for t in times[:n])
+    more = f" and {times.size - n} more" if times.size > n else ""
+    return f"t = {shown}{more} s"
+
+
+def decode(
+    encoder: Channel | np.ndarray,
+    fs: float | None = None,
+    pulses_per_rev: int | None = None,
+    *,
+    missing_teeth: int | None = None,
+    index: Channel | np.ndarray | None = None,
+    t0: float | None = None,
+    index_fs: float | None = None,
+    index_t0: float | None = None,
+    hysteresis: float = 0.2,
+    edge: str = "rising",
+    max_repair_fraction: float = 0.01,
+    name: str | None = None,
+) -> EncoderDecode:
+    """Decode an encoder pulse train into tooth edges counted from a reference.
+
+    Parameters
+    ----------
+    encoder : Channel or ndarray
+        The pulse train.  A :class:`~slapsig.recording.Channel` brings its
+        sample rate, start time and (``info.encoder``) the wheel.
+    fs : float, optional
+        Sample rate in Hz (arrays only).
+    pulses_per_rev : int, optional
+        Tooth positions per revolution, missing teeth included (from
+        ``info.encoder`` for a channel unless given).
+    missing_teeth : int, optional
+        Teeth missing from the wheel (e.g. 2 for 60-2); its gap is the
+        reference mark: the first edge after the gap is position 0.
+    index : Channel or ndarray, optional
+        Once-per-revolution index pulse train; its (rising) edge is position 0.
+    t0, index_fs, index_t0 : float, optional
+        Start times in s and the index sample rate (arrays only; the index
+        defaults to the encoder's rate and start).
+    hysteresis : float
+        See :func:`threshold_edges`.
+    edge : {"rising", "falling"}
+        Which edge of each tooth to use.
+    max_repair_fraction : float
+        Largest fraction of missing + extra + irregular pulses that is
+        repaired (with a warning); more is refused.
+    name : str, optional
+        Name for messages.
+
+    Returns
+    -------
+    EncoderDecode
+
+    Raises
+    ------
+    EncoderError
+        Too few pulses, no reference gap where the wheel has one, index
+        pulses that disagree with ``pulses_per_rev``, or too many anomalies.
+    ChannelError
+        If the wheel (``pulses_per_rev``) is unknown.
+    """
+    if isinstance(encoder, Channel):
+        info = encoder.info
+        name = name or encoder.name
+        fs = encoder.fs if fs is None else fs
+        t0 = encoder.t0 if t0 is None else t0
+        if info.encoder is not None:
+            pulses_per_rev = info.encoder.pulses_per_rev if pulses_per_rev is None else pulses_per_rev
+            missing_teeth = info.encoder.missing_teeth if missing_teeth is None else missing_teeth
+        x = encoder.data
+    else:
+        x = np.asarray(encoder, dtype=np.float64)
+    name = name or "encoder"
+    t0 = 0.0 if t0 is None else float(t0)
+    missing_teeth = int(missing_teeth or 0)
+    if fs is None or not fs > 0:
+        raise ChannelError(f"channel {name!r}: sample rate {fs!r} Hz; give a positive fs")
+    if pulses_per_rev is None:
+        raise ChannelError(
+            f"channel {name!r}: pulses per revolution unknown; set pulses_per_rev in its [channels.{name}] "
+            "table of the channel map"
+        )
+    ppr = int(pulses_per_rev)
+    if ppr < 1 or not 0 <= missing_teeth < ppr // 2:
+        raise ChannelError(
+            f"channel {name!r}: pulses_per_rev {ppr} / missing_teeth {missing_teeth} impossible; expected "
+            "pulses_per_rev >= 1 and 0 <= missing_teeth < pulses_per_rev/2"
+        )
+
+    raw = threshold_edges(x, fs, t0=t0, hysteresis=hysteresis, edge=edge, name=name).times
+    if raw.size < 8:
+        raise EncoderError(
+            f"channel {name!r}: only {raw.size} pulses found; an encoder needs many (check the channel and its levels)"
+        )
+    warn: list[str] = []
+    samples_per_tooth = float(np.median(np.diff(raw))) * fs
+    if samples_per_tooth < 4.0:
+        warn.append(
+            f"encoder {name!r}: pulses only {samples_per_tooth:.2g} samples apart; edges are unreliable "
+            "(record the encoder faster, or use fewer pulses per revolution)"
+        )
+    local = _LocalInterval(raw)
+    e, extra_t = _remove_extras(raw, local)
+    r = local.ratio(e)
+    n = np.maximum(1, np.rint(r)).astype(np.int64)
+    irregular = np.abs(r - n) > IRREGULAR_TOL
+    pos = np.concatenate(([0], np.cumsum(n)))  # integer positions from the first edge
+    repairs: list[Repair] = [Repair(float(t), "extra") for t in extra_t]
+
+    # too many anomalies make the reference search meaningless: check first,
+    # counting the gaps of a missing-tooth wheel as expected
+    approx_gaps = missing_teeth * int(round(pos[-1] / ppr)) if missing_teeth else 0
+    early = [Repair(float(e[i + 1]), "missing", int(n[i] - 1)) for i in np.flatnonzero(n > 1 + missing_teeth)[:10]]
+    _refuse_if_too_many(name, max(int((n - 1).sum()) - approx_gaps, 0), int(extra_t.size), irregular, e,
+                        repairs + early, max_repair_fraction)
+
+    # -- reference and missing pulses ---------------------------------
+    gap_missing = 0
+    if missing_teeth > 0:
+        m = missing_teeth
+        cand = np.flatnonzero(n >= m + 1)
+        if cand.size == 0:
+            raise EncoderError(
+                f"channel {name!r}: no gap of the {ppr}-{m} wheel found in {e.size} pulses; check missing_teeth "
+                "and pulses_per_rev in the channel map"
+            )
+        phase = np.bincount(pos[cand] % ppr, minlength=ppr)
+        # a pulse missing right before the gap moves its start one tooth back:
+        # vote over the gap start and the tooth before it
+        s0 = int(np.argmax(phase + 0.5 * np.roll(phase, 1)))
+        gaps = s0 + ppr * np.arange(-1, pos[-1] // ppr + 2)
+        gaps = gaps[(gaps >= pos[0]) & (gaps + m + 1 <= pos[-1])]
+        # the interval that starts at or before each gap must end after it
+        k = np.searchsorted(pos, gaps, side="right") - 1
+        covered = pos[k + 1] >= gaps + m + 1
+        if not covered.all():
+            bad = e[k[~covered]]
+            raise EncoderError(
+                f"channel {name!r}: {int((~covered).sum())} of {gaps.size} gaps of the {ppr}-{m} wheel hold pulses "
+                f"({_where(bad)}): the tooth count is inconsistent (extra pulses or wrong pulses_per_rev)"
+            )
+        gap_missing = m * gaps.size
+        refs = s0 + m + 1 + ppr * np.arange(-1, pos[-1] // ppr + 2)
+        p_ref = float(refs[refs >= pos[0]][0])
+        ref_times = e[np.isin(pos, refs)]
+        reference = "gap"
+    elif index is not None:
+        if isinstance(index, Channel):
+            ix, ifs, it0, iname = index.data, index.fs, index.t0, index.name
+        else:
+            ix, ifs = np.asarray(index, dtype=np.float64), fs if index_fs is None else index_fs
+            it0, iname = (t0 if index_t0 is None else index_t0), "index"
+        ti = threshold_edges(ix, ifs, t0=it0, hysteresis=hysteresis, edge="rising", name=iname).times
+        ti = ti[(ti >= e[0]) & (ti <= e[-1])]
+        if ti.size == 0:
+            raise EncoderError(
+                f"channel {iname!r}: no index pulse within the encoder pulses ({e[0]:.6g}-{e[-1]:.6g} s); "
+                "check the index channel"
+            )
+        pi = np.interp(ti, e, pos.astype(np.float64))
+        if ti.size > 1:
+            dp = np.diff(pi)
+            revs = np.rint(dp / ppr)
+            off = np.abs(dp - revs * ppr)
+            if (revs < 1).any() or (off > 0.5).any():
+                bad = ti[1:][(revs < 1) | (off > 0.5)]
+                raise EncoderError(
+                    f"channel {iname!r}: index pulses {np.median(dp):.4g} encoder teeth apart at {_where(bad)}, "
+                    f"not a multiple of pulses_per_rev = {ppr}; check pulses_per_rev in the channel map"
+                )
+            if (revs > 1).any():
+                warn.append(f"index channel {iname!r}: {int((revs - 1).sum())} index pulses missing")
+        j = np.rint((pi - pi[0]) / ppr)
+        p_ref = float(np.mean(pi - j * ppr))
+        ref_times = ti
+        reference = "index"
+    else:
+        p_ref = 0.0
+        ref_times = np.empty(0)
+        reference = "none"
+        warn.append(
+            f"encoder {name!r} has no reference mark (no index channel, no missing teeth): the angle counts "
+            "from its first pulse"
+        )
+
+    miss_at = np.flatnonzero(n > 1)
+    n_missing = int((n - 1).sum()) - gap_missing
+    if missing_teeth > 0:
+        is_gap = np.zeros(n.size, bool)
+        is_gap[k] = True
+        # intervals at a gap carry m positions of the wheel itself
+        extra_gap = n - 1 - np.where(is_gap, missing_teeth, 0)
+        miss_at = np.flatnonzero(extra_gap > 0)
+        counts = extra_gap[miss_at]
+    else:
+        counts = n[miss_at] - 1
+    repairs += [Repair(float(e[i + 1]), "missing", int(c)) for i, c in zip(miss_at, counts, strict=True)]
+    n_extra = int(extra_t.size)
+    _refuse_if_too_many(name, n_missing, n_extra, irregular, e, repairs, max_repair_fraction)
+    n_irregular = int(irregular.sum())
+    if n_missing or n_extra or n_irregular:
+        where = np.sort(np.array([rp.time_s for rp in repairs] + list(e[1:][irregular])))
+        warn.append(
+            f"encoder {name!r}: repaired {n_missing} missing and {n_extra} extra pulses"
+            + (f", {n_irregular} irregular intervals" if n_irregular else "")
+            + f" at {_where(where)}"
+        )
+    for w in warn:
+        warnings.warn(w, stacklevel=2)
+    return EncoderDecode(
+        edge_times=e,
+        position=pos - p_ref,
+        pulses_per_rev=ppr,
+        missing_teeth=missing_teeth,
+        reference=reference,
+        reference_times=ref_times,
+        n_missing=n_missing,
+        n_extra=n_extra,
+        repairs=tuple(sorted(repairs, key=lambda rp: rp.time_s)),
+        warnings=tuple(warn),
+    )
+
+
+def _refuse_if_too_many(
+    name: str,
+    n_missing: int,
+    n_extra: int,
+    irregular: np.ndarray,
+    e: np.ndarray,
+    repairs: list[Repair],
+    max_repair_fraction: float,
+) -> None:
+    n_irregular = int(irregular.sum())
+    total = e.size + n_missing
+    bad = n_missing + n_extra + n_irregular
+    if bad > max_repair_fraction * total:
+        where = np.sort(np.concatenate((e[1:][irregular], [rp.time_s for rp in repairs])))
+        raise EncoderError(
+            f"channel {name!r}: {n_missing} missing, {n_extra} extra and {n_irregular} irregular pulses in {total} "
+            f"({100 * bad / total:.3g} %, more than the {100 * max_repair_fraction:g} % that are repaired) at "
+            f"{_where(where)}; check the signal, its threshold and pulses_per_rev"
+        )
+
+
+# ---------------------------------------------------------------------------
+# speed and acceleration
+# ---------------------------------------------------------------------------
+def _savgol_window(window_deg: float, step_deg: float, polyorder: int, n: int) -> int:
+    w = int(round(window_deg / step_deg)) | 1
+    w = max(w, polyorder + 2 if polyorder % 2 else polyorder + 1)
+    if w > n:
+        w = n if n % 2 else n - 1
+    if w <= polyorder:
+        raise EncoderError(f"only {n} tooth positions; too few to estimate speed")
+    return w
+
+
+def tooth_kinematics(
+    dec: EncoderDecode,
+    *,
+    window_deg: float = 36.0,
+    accel_window_deg: float = 90.0,
+    polyorder: int = 3,
+    accel_polyorder: int = 4,
+) -> ToothKinematics:
+    """Speed and angular acceleration at every tooth position.
+
+    The time of every tooth position (missing ones from a cubic spline of
+    time against angle) is smoothed and differentiated with Savitzky-Golay
+    filters along the (uniform) angle: ``w = 1/t'`` and
+    ``alpha = -t'' / t'^3`` with ``t' = dt/dtheta``.  The second derivative
+    amplifies edge-timing noise far more than the first, hence its wider
+    window; a quartic over 90 deg follows speed harmonics down to a period
+    of about 120 deg (the 6th order of a 4-stroke cycle) within ~10 %.
+
+    Parameters
+    ----------
+    dec : EncoderDecode
+    window_deg, accel_window_deg : float
+        Smoothing windows in degrees for speed and acceleration (at least
+        ``polyorder + 2`` teeth).
+    polyorder, accel_polyorder : int
+        Polynomial orders of the two filters.
+
+    Returns
+    -------
+    ToothKinematics
+    """
+    step = 360.0 / dec.pulses_per_rev
+    base = np.rint(dec.position - dec.position[0]).astype(np.int64)
+    full = np.arange(base[-1] + 1)
+    if full.size == base.size:
+        t = dec.edge_times.copy()
+    else:
+        t = CubicSpline(base.astype(np.float64), dec.edge_times)(full.astype(np.float64))
+        t[base] = dec.edge_times
+    dth = np.radians(step)
+    w1 = _savgol_window(window_deg, step, polyorder, t.size)
+    w2 = _savgol_window(accel_window_deg, step, accel_polyorder, t.size)
+    speed = 1.0 / savgol_filter(t, w1, polyorder, deriv=1, delta=dth)
+    t1 = savgol_filter(t, w2, accel_polyorder, deriv=1, delta=dth)
+    t2 = savgol_filter(t, w2, accel_polyorder, deriv=2, delta=dth)
+    return ToothKinematics(
+        time_s=t,
+        angle_deg=(full + dec.position[0]) * step,
+        speed_rad_s=speed,
+        accel_rad_s2=-t2 / t1**3,
+        window_deg=w1 * step,
+        accel_window_deg=w2 * step,
+    )

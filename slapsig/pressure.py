@@ -1,0 +1,472 @@
+"""Cylinder pressure: volume, pegging, gas force, IMEP and its COV.
+
+Plain functions on arrays with the cranktrain geometry as keyword arguments
+(``bore, stroke, conrod_length, compression_ratio, pin_offset,
+crank_offset`` in m / -), plus ``*_for(geometry, ...)`` wrappers that take a
+:class:`model.spec.Geometry`.  Crank angles in degrees, 0 = firing TDC, a
+cycle spans [0, 720); pressures in Pa.  Arrays of pressure may hold one
+cycle ``(n_angles,)`` or many ``(n_cycles, n_angles)`` on the same angles.
+
+Pegging (piezoelectric transducers measure pressure changes only; the
+offset of each cycle must be fixed):
+
+- :func:`peg_intake` -- to a known intake pressure near intake BDC (540 deg);
+- :func:`peg_absolute` -- to an absolute (piezo-resistive) transducer at a
+  reference angle; seed 003 section 5 relates it to the cylinder pressure at
+  10 deg after BDC at the start of compression (550 deg) and applies the
+  difference to the whole cycle;
+- :func:`peg_polytropic` -- so that the compression follows
+  ``(p + a) V^n = const`` with a given exponent n (two-point when the
+  window holds two angles; least squares over the window otherwise).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from model import pressure as _model_pressure
+from model.spec import Geometry
+from slapsig.errors import SignalError
+
+__all__ = [
+    "Pegged",
+    "Imep",
+    "PolytropicFit",
+    "cylinder_volume",
+    "cylinder_volume_for",
+    "gas_force",
+    "gas_force_for",
+    "imep",
+    "imep_for",
+    "cov",
+    "peg_intake",
+    "peg_absolute",
+    "peg_polytropic",
+    "peg_polytropic_for",
+    "fit_polytropic",
+    "fit_polytropic_for",
+    "geometry_kwargs",
+]
+
+#: Default windows (crank deg) of the polytropic fits: compression after
+#: IVC and before any spark, expansion after combustion and before EVO.
+COMPRESSION_WINDOW = (600.0, 685.0)
+EXPANSION_WINDOW = (70.0, 120.0)
+
+
+@dataclass(frozen=True)
+class Pegged:
+    """Pegged pressure.
+
+    Attributes
+    ----------
+    pressure : ndarray
+        Absolute pressure in Pa, the input's shape.
+    offset_pa : ndarray
+        Offset added to each cycle (shape ``pressure.shape[:-1]``).
+    method : str
+        ``"intake"``, ``"absolute"`` or ``"polytropic"``.
+    """
+
+    pressure: np.ndarray
+    offset_pa: np.ndarray
+    method: str
+
+
+@dataclass(frozen=True)
+class Imep:
+    """Indicated mean effective pressures in Pa (per cycle where the input had cycles).
+
+    gross_pa : compression + power strokes (540-720 and 0-180 deg)
+    net_pa : the whole cycle
+    pumping_pa : net - gross (negative for a pumping loss)
+    """
+
+    gross_pa: np.ndarray
+    net_pa: np.ndarray
+    pumping_pa: np.ndarray
+
+
+@dataclass(frozen=True)
+class PolytropicFit:
+    """Fit of ``p = -offset + K_i V(theta - shift)^-n_i`` over one or more windows.
+
+    Attributes
+    ----------
+    offset_pa : ndarray
+        Pressure to add to the measured trace to make it absolute (per cycle).
+    k : ndarray
+        ``K_i`` per cycle and window, shape ``(..., n_windows)``.
+    n : ndarray
+        Polytropic exponents ``n_i``, shape ``(..., n_windows)``.
+    tdc_shift_deg : ndarray
+        Angle of the true TDC on the given crank-angle axis (0 when not fitted).
+    tdc_shift_sd_deg : ndarray
+        Its standard error from the fit's curvature (residual variance times
+        the inverse Gauss-Newton Hessian); NaN when not fitted.
+    rms_pa : ndarray
+        RMS residual.
+    windows : tuple
+        The crank-angle windows used.
+    """
+
+    offset_pa: np.ndarray
+    k: np.ndarray
+    n: np.ndarray
+    tdc_shift_deg: np.ndarray
+    tdc_shift_sd_deg: np.ndarray
+    rms_pa: np.ndarray
+    windows: tuple[tuple[float, float], ...]
+
+
+def geometry_kwargs(geometry: Geometry) -> dict[str, float]:
+    """The geometry keyword arguments of this module's functions from a Geometry."""
+    return {
+        "bore": geometry.bore,
+        "stroke": geometry.stroke,
+        "conrod_length": geometry.conrod_length,
+        "compression_ratio": geometry.compression_ratio,
+        "pin_offset": geometry.pin_offset,
+        "crank_offset": geometry.crank_offset,
+    }
+
+
+def _geometry(bore: float, stroke: float, conrod_length: float, compression_ratio: float,
+              pin_offset: float, crank_offset: float) -> Geometry:
+    if not (bore > 0 and stroke > 0 and conrod_length > 0 and compression_ratio > 1):
+        raise SignalError(
+            f"geometry bore={bore!r} m, stroke={stroke!r} m, conrod_length={conrod_length!r} m, "
+            f"compression_ratio={compression_ratio!r}: expected positive lengths and a compression ratio > 1"
+        )
+    return Geometry(bore=bore, stroke=stroke, conrod_length=conrod_length, compression_ratio=compression_ratio,
+                    pin_offset=pin_offset, crank_offset=crank_offset)
+
+
+# ---------------------------------------------------------------------------
+# volume and gas force
+# ---------------------------------------------------------------------------
+def cylinder_volume(
+    crank_deg: np.ndarray | float,
+    *,
+    bore: float,
+    stroke: float,
+    conrod_length: float,
+    compression_ratio: float,
+    pin_offset: float = 0.0,
+    crank_offset: float = 0.0,
+) -> np.ndarray:
+    """Cylinder volume in m^3 at the crank angles: ``V = V_c + A x(theta)``.
+
+    ``x`` is the piston displacement from its top position, ``A`` the bore
+    area and ``V_c = V_d / (CR - 1)`` the clearance volume (the model's
+    :func:`model.pressure.cylinder_volume`, the one implementation).
+    """
+    g = _geometry(bore, stroke, conrod_length, compression_ratio, pin_offset, crank_offset)
+    return _model_pressure.cylinder_volume(g, crank_deg)
+
+
+def cylinder_volume_for(geometry: Geometry, crank_deg: np.ndarray | float) -> np.ndarray:
+    """:func:`cylinder_volume` for a :class:`~model.spec.Geometry`."""
+    return cylinder_volume(crank_deg, **geometry_kwargs(geometry))
+
+
+def gas_force(pressure: np.ndarray, *, bore: float, crankcase_pressure: float = 101325.0) -> np.ndarray:
+    """Axial gas force on the piston crown in N: ``(p - p_crankcase) pi bore^2 / 4``
+    (seed 003 section 5: net cylinder pressure times the bore area; the
+    crankcase of its engine is open to the atmosphere)."""
+    if not bore > 0:
+        raise SignalError(f"bore {bore!r} m: expected a positive length")
+    return (np.asarray(pressure, dtype=np.float64) - crankcase_pressure) * (np.pi * bore**2 / 4.0)
+
+
+def gas_force_for(geometry: Geometry, pressure: np.ndarray, crankcase_pressure: float = 101325.0) -> np.ndarray:
+    """:func:`gas_force` for a :class:`~model.spec.Geometry`."""
+    return gas_force(pressure, bore=geometry.bore, crankcase_pressure=crankcase_pressure)
+
+
+# ---------------------------------------------------------------------------
+# IMEP
+# ---------------------------------------------------------------------------
+def _cycle_axis(crank_deg: np.ndarray, pressure: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    th = np.asarray(crank_deg, dtype=np.float64)
+    p = np.asarray(pressure, dtype=np.float64)
+    if th.ndim != 1 or p.shape[-1:] != th.shape:
+        raise SignalError(f"pressure of shape {p.shape} does not match {th.size} crank angles on its last axis")
+    if th.size < 8 or np.any(np.diff(th) <= 0) or th[0] < 0 or th[-1] >= 720.0:
+        raise SignalError(
+            "crank angles must increase strictly within one cycle [0, 720) deg with at least 8 of them "
+            f"(got {th.size} from {th[0] if th.size else float('nan'):g} to {th[-1] if th.size else float('nan'):g})"
+        )
+    return th, p
+
+
+def imep(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    *,
+    bore: float,
+    stroke: float,
+    conrod_length: float,
+    compression_ratio: float,
+    pin_offset: float = 0.0,
+    crank_offset: float = 0.0,
+) -> Imep:
+    """Gross and net IMEP from ``W = integral of p dV`` divided by the swept volume.
+
+    The integration is the model's (:func:`model.pressure.imep`, the one
+    implementation): the trapezoid rule in V (exact for a constant p, so a
+    pegging offset cancels over a closed path), error of order (step)^2.
+
+    Parameters
+    ----------
+    crank_deg : ndarray, shape (n_angles,)
+        Uniform crank angles over [0, 720) (e.g. from
+        :func:`slapsig.angle.to_angle_grid`).
+    pressure : ndarray, shape (n_angles,) or (n_cycles, n_angles)
+        Pressure in Pa.
+
+    Returns
+    -------
+    Imep
+        Net over the whole cycle, gross over 540-900 deg (compression and
+        power strokes), pumping = net - gross.
+    """
+    th, p = _cycle_axis(crank_deg, pressure)
+    step = np.diff(th)
+    if not np.allclose(step, step[0], rtol=1e-6) or abs(th[-1] + step[0] - th[0] - 720.0) > 1e-6:
+        raise SignalError(f"IMEP needs a uniform crank-angle grid over the whole cycle [0, 720); got {th[0]:g}..{th[-1]:g} deg")
+    g = _geometry(bore, stroke, conrod_length, compression_ratio, pin_offset, crank_offset)
+    net = np.asarray(_model_pressure.imep(th, p, g, kind="net"))
+    gross = np.asarray(_model_pressure.imep(th, p, g, kind="gross"))
+    return Imep(gross_pa=gross, net_pa=net, pumping_pa=net - gross)
+
+
+def imep_for(geometry: Geometry, crank_deg: np.ndarray, pressure: np.ndarray) -> Imep:
+    """:func:`imep` for a :class:`~model.spec.Geometry`."""
+    return imep(crank_deg, pressure, **geometry_kwargs(geometry))
+
+
+def cov(values: Sequence[float] | np.ndarray) -> float:
+    """Coefficient of variation ``std(ddof=1) / |mean|`` (a fraction; x100 for %).
+
+    NaN with fewer than two finite values or a zero mean.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size < 2 or np.mean(v) == 0:
+        return float("nan")
+    return float(np.std(v, ddof=1) / abs(np.mean(v)))
+
+
+# ---------------------------------------------------------------------------
+# pegging
+# ---------------------------------------------------------------------------
+def _window(th: np.ndarray, lo: float, hi: float, what: str) -> np.ndarray:
+    lo, hi = lo % 720.0, hi % 720.0
+    m = (th >= lo) & (th <= hi) if lo <= hi else (th >= lo) | (th <= hi)
+    if not m.any():
+        raise SignalError(f"no crank angle within the {what} window {lo:g}-{hi:g} deg; use a finer grid or a wider window")
+    return m
+
+
+def peg_intake(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    intake_pressure: float,
+    *,
+    ref_deg: float = 540.0,
+    window_deg: float = 10.0,
+) -> Pegged:
+    """Peg each cycle so that its mean pressure within ``ref_deg +- window_deg/2``
+    (intake BDC by default) equals ``intake_pressure`` (Pa, e.g. the manifold pressure)."""
+    th, p = _cycle_axis(crank_deg, pressure)
+    m = _window(th, ref_deg - window_deg / 2, ref_deg + window_deg / 2, "pegging")
+    off = intake_pressure - p[..., m].mean(axis=-1)
+    return Pegged(p + off[..., None], np.asarray(off), "intake")
+
+
+def peg_absolute(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    absolute: np.ndarray,
+    *,
+    ref_deg: float = 550.0,
+    window_deg: float = 2.0,
+) -> Pegged:
+    """Peg to an absolute transducer: the offset of each cycle is the mean of
+    ``absolute - pressure`` within ``ref_deg +- window_deg/2`` (seed 003 section 5:
+    10 deg after BDC at the start of compression, where the cylinder pressure
+    changes least), applied to the whole cycle.  ``absolute`` has the shape of
+    ``pressure`` (same angles)."""
+    th, p = _cycle_axis(crank_deg, pressure)
+    a = np.asarray(absolute, dtype=np.float64)
+    if a.shape != p.shape:
+        raise SignalError(f"absolute pressure of shape {a.shape} does not match the pressure's {p.shape}")
+    m = _window(th, ref_deg - window_deg / 2, ref_deg + window_deg / 2, "pegging")
+    off = (a[..., m] - p[..., m]).mean(axis=-1)
+    return Pegged(p + off[..., None], np.asarray(off), "absolute")
+
+
+def peg_polytropic(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    *,
+    bore: float,
+    stroke: float,
+    conrod_length: float,
+    compression_ratio: float,
+    pin_offset: float = 0.0,
+    crank_offset: float = 0.0,
+    n: float | None = 1.32,
+    window: tuple[float, float] = (590.0, 660.0),
+) -> Pegged:
+    """Peg so that the compression in ``window`` is polytropic: ``(p + a) V^n = K``.
+
+    With a given exponent ``n`` this is linear least squares for ``a`` and
+    ``K`` (the classic two-point method when the window holds two angles);
+    ``n=None`` fits ``n`` too (three-parameter pegging, which needs low noise).
+    """
+    geo = {"bore": bore, "stroke": stroke, "conrod_length": conrod_length, "compression_ratio": compression_ratio,
+           "pin_offset": pin_offset, "crank_offset": crank_offset}
+    fit = fit_polytropic(crank_deg, pressure, windows=(window,), n=n, fit_tdc=False, **geo)
+    p = np.asarray(pressure, dtype=np.float64)
+    return Pegged(p + fit.offset_pa[..., None], fit.offset_pa, "polytropic")
+
+
+def peg_polytropic_for(geometry: Geometry, crank_deg: np.ndarray, pressure: np.ndarray, **kw) -> Pegged:
+    """:func:`peg_polytropic` for a :class:`~model.spec.Geometry`."""
+    return peg_polytropic(crank_deg, pressure, **geometry_kwargs(geometry), **kw)
+
+
+# ---------------------------------------------------------------------------
+# polytropic fit (pegging and TDC estimation)
+# ---------------------------------------------------------------------------
+def fit_polytropic(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    *,
+    bore: float,
+    stroke: float,
+    conrod_length: float,
+    compression_ratio: float,
+    pin_offset: float = 0.0,
+    crank_offset: float = 0.0,
+    windows: Sequence[tuple[float, float]] = (COMPRESSION_WINDOW, EXPANSION_WINDOW),
+    n: float | None = None,
+    fit_tdc: bool = True,
+    max_shift_deg: float = 25.0,
+    start: tuple[float, Sequence[float]] | None = None,
+) -> PolytropicFit:
+    """Fit ``p(theta) = -a + K_i V(theta - s)^(-n_i)`` in each window ``i``.
+
+    One offset ``a`` (the transducer's) is shared by all windows; each
+    window has its own ``K_i`` and exponent ``n_i`` (or the fixed ``n``).
+    With ``fit_tdc`` the TDC shift ``s`` is fitted too: the crank-angle
+    axis's true TDC lies at ``s``.  A compression window before combustion
+    and an expansion window after it shift the volume curve in opposite
+    senses, which separates ``s`` from the exponents (the polytropic
+    "loss-angle" method of TDC determination).  ``a`` and ``K_i`` enter
+    linearly and are solved for exactly inside the nonlinear least squares
+    over ``(s, n_i)`` (variable projection).
+
+    Parameters
+    ----------
+    crank_deg : ndarray, shape (n_angles,)
+        Crank angles in [0, 720).
+    pressure : ndarray, shape (..., n_angles)
+    windows : sequence of (start, end)
+        Crank-angle windows in degrees (wrapping through 720 allowed).
+    n : float, optional
+        Fixed polytropic exponent; fitted per window when None.
+    fit_tdc : bool
+        Fit the TDC shift.
+    max_shift_deg : float
+        Bound of the shift.
+    start : (shift, exponents), optional
+        Starting point of the nonlinear fit (default 0 deg and 1.3).
+
+    Returns
+    -------
+    PolytropicFit
+    """
+    geo = {"bore": bore, "stroke": stroke, "conrod_length": conrod_length, "compression_ratio": compression_ratio,
+           "pin_offset": pin_offset, "crank_offset": crank_offset}
+    th, p = _cycle_axis(crank_deg, pressure)
+    windows = tuple((float(a), float(b)) for a, b in windows)
+    masks = [_window(th, a, b, "polytropic-fit") for a, b in windows]
+    sel = [np.flatnonzero(m) for m in masks]
+    ang = [th[s] for s in sel]
+    nw = len(windows)
+    flat = p.reshape(-1, th.size)
+    out = {k: [] for k in ("a", "k", "n", "s", "sd", "rms")}
+    nvar = nw if n is None else 0
+    for row in flat:
+        ys = [row[s] for s in sel]
+        y = np.concatenate(ys)
+
+        def design(x: np.ndarray) -> np.ndarray:
+            shift = x[0] if fit_tdc else 0.0
+            exps = x[1 if fit_tdc else 0:] if n is None else np.full(nw, n)
+            cols = [np.ones(y.size)]
+            start = 0
+            for i, a_ in enumerate(ang):
+                col = np.zeros(y.size)
+                col[start:start + a_.size] = cylinder_volume(a_ - shift, **geo) ** (-exps[i])
+                cols.append(col)
+                start += a_.size
+            return np.column_stack(cols)
+
+        def solve(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            m = design(x)
+            scale = np.abs(m).max(axis=0)
+            c, *_ = np.linalg.lstsq(m / scale, y, rcond=None)
+            c = c / scale
+            return c, m @ c - y
+
+        s0, n0 = (0.0, [1.3] * nw) if start is None else (float(start[0]), list(start[1]))
+        x0 = ([min(max(s0, -max_shift_deg), max_shift_deg)] if fit_tdc else []) + [min(max(v, 1.0), 1.8) for v in n0][:nvar]
+        if x0:
+            lo = ([-max_shift_deg] if fit_tdc else []) + [1.0] * nvar
+            hi = ([max_shift_deg] if fit_tdc else []) + [1.8] * nvar
+            sol = least_squares(lambda x: solve(x)[1], x0, bounds=(lo, hi), x_scale=[1.0] * fit_tdc + [0.05] * nvar)
+            x = sol.x
+            dof = max(y.size - len(x) - nw - 1, 1)
+            s2 = float(np.sum(sol.fun**2)) / dof
+            if fit_tdc:
+                jtj = sol.jac.T @ sol.jac
+                try:
+                    sd = float(np.sqrt(np.linalg.inv(jtj)[0, 0] * s2))
+                except np.linalg.LinAlgError:
+                    sd = float("inf")
+            else:
+                sd = float("nan")
+        else:
+            x = np.empty(0)
+            sd = float("nan")
+        c, res = solve(x)
+        exps = (x[1:] if fit_tdc else x) if n is None else np.full(nw, n)
+        out["a"].append(-c[0])
+        out["k"].append(c[1:])
+        out["n"].append(exps)
+        out["s"].append(x[0] if fit_tdc else 0.0)
+        out["sd"].append(sd)
+        out["rms"].append(float(np.sqrt(np.mean(res**2))))
+    shape = p.shape[:-1]
+    return PolytropicFit(
+        offset_pa=np.asarray(out["a"]).reshape(shape),
+        k=np.asarray(out["k"]).reshape(shape + (nw,)),
+        n=np.asarray(out["n"]).reshape(shape + (nw,)),
+        tdc_shift_deg=np.asarray(out["s"]).reshape(shape),
+        tdc_shift_sd_deg=np.asarray(out["sd"]).reshape(shape),
+        rms_pa=np.asarray(out["rms"]).reshape(shape),
+        windows=windows,
+    )
+
+
+def fit_polytropic_for(geometry: Geometry, crank_deg: np.ndarray, pressure: np.ndarray, **kw) -> PolytropicFit:
+    """:func:`fit_polytropic` for a :class:`~model.spec.Geometry`."""
+    return fit_polytropic(crank_deg, pressure, **geometry_kwargs(geometry), **kw)

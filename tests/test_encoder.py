@@ -1,0 +1,170 @@
+"""Encoder decoding against synthetic pulse trains with known edge angles."""
+
+import warnings
+
+import numpy as np
+import pytest
+from synth_engine import Motion, encoder_signal, index_signal
+
+from slapsig import Channel
+from slapsig.encoder import decode, threshold_edges, tooth_kinematics
+from slapsig.errors import ChannelError, EncoderError
+from slapsig.recording import EncoderInfo
+
+FS = 51200.0
+T = np.arange(0.0, 0.25, 1.0 / FS)
+STEADY = Motion(rpm=3500.0)
+FLUCT = Motion(rpm=3500.0, fluct=((0.05, 1.0, 0.3), (0.03, 2.0, 1.0)))
+
+
+def _edge_error(motion, dec, ref_deg):
+    """Decoded shaft angle of each edge minus the true one (the reference mark at ref_deg)."""
+    return dec.angle_deg + ref_deg - motion.theta(dec.edge_times)
+
+
+def test_threshold_edges_subsample_and_hysteresis():
+    fs, f = 10000.0, 37.3
+    t = np.arange(0, 0.5, 1 / fs)
+    rng = np.random.default_rng(1)
+    x = np.sin(2 * np.pi * f * t) + rng.normal(0, 0.02, t.size)  # noise chatters around 0
+    e = threshold_edges(x, fs, hysteresis=0.2)
+    k = np.arange(1, int(0.5 * f) + 1)
+    truth = k / f  # rising zero crossings
+    truth = truth[truth < t[-1]]
+    assert e.times.size == truth.size  # one edge per period despite the noise
+    # sub-sample accuracy: noise/slope = 0.02/(2 pi f) s ~ 8.5e-5 s; sample period 1e-4 s
+    assert np.abs(e.times - truth).max() < 4e-4
+    assert np.abs(e.times - truth).std() < 1e-4
+    clean = threshold_edges(np.sin(2 * np.pi * f * t), fs)
+    mid = 0.5 * (clean.low + clean.high)  # the edge is the crossing of the mid level
+    at_mid = truth + np.arcsin(mid) / (2 * np.pi * f)
+    assert np.abs(clean.times - at_mid).max() < 1e-3 / fs  # linear interpolation of a slow sine
+    assert e.low == pytest.approx(-0.70, abs=0.05) and e.high == pytest.approx(0.70, abs=0.05)
+
+
+def test_plain_encoder_with_index_constant_speed():
+    x = encoder_signal(STEADY, T, 60)
+    idx = index_signal(STEADY, T, 100.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a clean train decodes without any warning
+        dec = decode(x, FS, 60, index=idx)
+    assert dec.reference == "index" and dec.n_missing == 0 and dec.n_extra == 0
+    err = _edge_error(STEADY, dec, 100.0)
+    assert np.abs(err).max() < 0.03
+    assert dec.mean_speed_rpm == pytest.approx(3500.0, rel=1e-4)
+    # the reference times are the index edges, one per revolution
+    np.testing.assert_allclose(STEADY.theta(dec.reference_times) % 360.0, 100.0, atol=0.02)
+    assert np.all(np.diff(dec.revolution) >= 0) and set(np.unique(dec.tooth)) <= set(range(60))
+
+
+def test_missing_tooth_wheel_60_2_reference_is_the_gap():
+    x = encoder_signal(FLUCT, T, 60, missing_teeth=2)
+    dec = decode(x, FS, 60, missing_teeth=2)
+    assert dec.reference == "gap" and dec.n_missing == 0
+    # teeth 0 and 1 are absent: the first edge after the gap is tooth 2 at 12 deg
+    err = _edge_error(FLUCT, dec, 12.0)
+    assert np.abs(err).max() < 0.03
+    np.testing.assert_allclose(FLUCT.theta(dec.reference_times) % 360.0, 12.0, atol=0.03)
+    assert np.all(np.isin(np.unique(dec.tooth), np.arange(58)))
+
+
+def test_60_1_wheel_counts_a_dropped_pulse_apart_from_the_gap():
+    x = encoder_signal(STEADY, T, 60, missing_teeth=1, drop=(100,))
+    with pytest.warns(UserWarning, match="repaired 1 missing"):
+        dec = decode(x, FS, 60, missing_teeth=1)
+    assert dec.reference == "gap" and dec.n_missing == 1
+    assert np.abs(_edge_error(STEADY, dec, 6.0)).max() < 0.03
+
+
+def test_channel_brings_rate_start_and_wheel():
+    x = encoder_signal(STEADY, T, 60, missing_teeth=2)
+    ch = Channel.from_array(x, FS, "crank", role="encoder", t0=5.0, encoder=EncoderInfo(60, 2))
+    dec = decode(ch)
+    assert dec.pulses_per_rev == 60 and dec.missing_teeth == 2
+    assert dec.edge_times[0] > 5.0  # times include the channel's start
+    err = dec.angle_deg + 12.0 - STEADY.theta(dec.edge_times - 5.0)
+    assert np.abs(err).max() < 0.03
+
+
+def test_jitter_and_noise_decode_without_repairs():
+    x = encoder_signal(FLUCT, T, 60, jitter_deg=0.03, noise=0.2, seed=3)
+    dec = decode(x, FS, 60, index=index_signal(FLUCT, T, 100.0))
+    assert dec.n_missing == 0 and dec.n_extra == 0
+    err = _edge_error(FLUCT, dec, 100.0)
+    err -= err.mean()  # the index sits on a jittered tooth scale
+    # tooth jitter 0.03 deg plus the noise's timing error (~0.03 deg)
+    assert 0.02 < err.std() < 0.07
+
+
+def test_two_missing_and_one_extra_pulse_repaired_with_warning():
+    x = encoder_signal(FLUCT, T, 60, drop=(100, 205), extra=(300,))
+    with pytest.warns(UserWarning, match="repaired 2 missing and 1 extra"):
+        dec = decode(x, FS, 60, index=index_signal(FLUCT, T, 100.0))
+    assert (dec.n_missing, dec.n_extra) == (2, 1)
+    kinds = sorted((r.kind, r.count) for r in dec.repairs)
+    assert kinds == [("extra", 1), ("missing", 1), ("missing", 1)]
+    # repaired where they were: the edge after each dropped tooth, the spike in tooth 300
+    t_drop = FLUCT.time_of(np.array([101.0, 206.0]) * 6.0)
+    got = np.sort([r.time_s for r in dec.repairs if r.kind == "missing"])
+    np.testing.assert_allclose(got, t_drop, atol=2 / FS)
+    t_extra = FLUCT.time_of(np.array([300.75 * 6.0]))[0]
+    assert abs([r.time_s for r in dec.repairs if r.kind == "extra"][0] - t_extra) < 2 / FS
+    assert np.abs(_edge_error(FLUCT, dec, 100.0)).max() < 0.03
+    assert any("missing" in w for w in dec.warnings)
+
+
+def test_thirty_percent_missing_refused_with_count_and_times():
+    rng = np.random.default_rng(7)
+    n_teeth = int(STEADY.theta(T[-1]) / 6.0)
+    drop = tuple(int(k) for k in rng.choice(np.arange(5, n_teeth - 5), size=int(0.3 * n_teeth), replace=False))
+    x = encoder_signal(STEADY, T, 60, drop=drop)
+    with pytest.raises(EncoderError, match=r"missing.*t = \d") as exc:
+        decode(x, FS, 60, index=index_signal(STEADY, T, 100.0))
+    msg = str(exc.value)
+    n_missing = int(msg.split(": ")[1].split(" missing")[0])
+    # at such rates the local speed estimate itself is disturbed: the count is approximate
+    assert abs(n_missing - len(drop)) <= 0.15 * len(drop)
+    assert "\n" not in msg
+
+
+def test_index_disagreeing_with_pulses_per_rev_is_refused():
+    x = encoder_signal(STEADY, T, 60)
+    with pytest.raises(EncoderError, match="pulses_per_rev = 50"):
+        decode(x, FS, 50, index=index_signal(STEADY, T, 100.0))
+
+
+def test_flat_channel_and_unknown_wheel_are_refused():
+    with pytest.raises(EncoderError, match="flat"):
+        decode(np.zeros(1000), FS, 60)
+    ch = Channel.from_array(encoder_signal(STEADY, T, 60), FS, "enc", role="encoder")
+    with pytest.raises(ChannelError, match="pulses_per_rev"):
+        decode(ch)
+    with pytest.raises(EncoderError, match="no gap"):
+        decode(encoder_signal(STEADY, T, 60), FS, 60, missing_teeth=2)
+
+
+def test_no_reference_warns_and_counts_from_first_pulse():
+    with pytest.warns(UserWarning, match="no reference mark"):
+        dec = decode(encoder_signal(STEADY, T, 60), FS, 60)
+    assert dec.reference == "none" and dec.position[0] == 0.0
+
+
+def test_tooth_kinematics_speed_and_acceleration():
+    m = Motion(rpm=3500.0, fluct=((0.05, 1.0, 0.3), (0.03, 2.0, 1.0), (0.01, 6.0, 0.0)))
+    dec = decode(encoder_signal(m, T, 60, missing_teeth=2), FS, 60, missing_teeth=2)
+    kin = tooth_kinematics(dec)
+    inner = slice(20, -20)  # Savitzky-Golay end effects
+    w_true = m.speed_rad_s(kin.time_s)[inner]
+    a_true = m.accel_rad_s2(kin.time_s)[inner]
+    assert np.abs(kin.speed_rad_s[inner] / w_true - 1).max() < 0.005
+    assert np.sqrt(np.mean((kin.accel_rad_s2[inner] - a_true) ** 2)) < 0.15 * a_true.std()
+    # the gap positions are filled: one time per tooth position
+    assert kin.time_s.size == int(round(dec.position[-1] - dec.position[0])) + 1
+    np.testing.assert_allclose(np.diff(kin.angle_deg), 6.0)
+
+
+def test_long_train_is_vectorised():
+    # 2.5 million samples (about 50 s at 51.2 kHz would be 2.6 M): must decode in seconds, not minutes
+    t = np.arange(0.0, 2.5e6) / FS
+    dec = decode(encoder_signal(STEADY, t, 60, missing_teeth=2), FS, 60, missing_teeth=2)
+    assert dec.edge_times.size == pytest.approx(STEADY.theta(t[-1]) / 6.0 * 58 / 60, abs=60)
