@@ -204,16 +204,17 @@ def cycle_table(
     cyc = complete_cycles(ca)
     t_start = ca.time(720.0 * cyc)
     t_end = ca.time(720.0 * (cyc + 1))
+    nan = np.full(cyc.size, np.nan)
     table = pd.DataFrame(
         {
             "cycle": cyc,
             "t_start_s": t_start,
             "t_end_s": t_end,
-            "mean_rpm": 120.0 / (t_end - t_start) if cyc.size else np.empty(0),
-            "peak_pressure_pa": np.nan,
-            "peak_pressure_deg": np.nan,
-            "imep_gross_pa": np.nan,
-            "imep_net_pa": np.nan,
+            "mean_rpm": 120.0 / (t_end - t_start) if cyc.size else nan,
+            "peak_pressure_pa": nan,
+            "peak_pressure_deg": nan.copy(),
+            "imep_gross_pa": nan.copy(),
+            "imep_net_pa": nan.copy(),
         },
         columns=list(CYCLE_COLUMNS),
     )

@@ -181,3 +181,55 @@ def fired_pressure(
     ind = (th > 360.0) & (th < ivc_deg)
     out[ind] = np.where(th[ind] < 380.0, p_exhaust + (p_intake - p_exhaust) * (th[ind] - 360.0) / 20.0, p_intake)
     return out
+
+
+def engine_recording(
+    motion: Motion,
+    *,
+    duration_s: float = 0.4,
+    fs: float = 51200.0,
+    tdc_shaft_deg: float = 250.0,
+    ppr: int = 60,
+    missing_teeth: int = 0,
+    index_deg: float | None = 100.0,
+    tdc_offset_deg: float | None = None,
+    pressure=None,
+    pressure_noise_pa: float = 0.0,
+    encoder: bool = True,
+    speed_rpm: float | None = None,
+    engine: str | None = None,
+    seed: int = 0,
+):
+    """A Recording of a single-cylinder engine with known crank angle.
+
+    Firing TDC is at shaft angle ``tdc_shaft_deg`` (+ 720 k), so the crank
+    angle is ``motion.theta(t) - tdc_shaft_deg``.  ``pressure`` is a
+    ``model.pressure.PressureTrace`` (or None for no pressure channel).
+    Returns ``(recording, crank(t) function)``.
+    """
+    from slapsig import Channel, Recording
+    from slapsig.recording import EncoderInfo, RecordingMeta
+
+    t = np.arange(0.0, duration_s, 1.0 / fs)
+    chans = []
+    if encoder:
+        info = EncoderInfo(ppr, missing_teeth, tdc_offset_deg)
+        chans.append(Channel.from_array(encoder_signal(motion, t, ppr, missing_teeth=missing_teeth, seed=seed), fs,
+                                        "encoder", role="encoder", encoder=info))
+        if index_deg is not None and missing_teeth == 0:
+            chans.append(Channel.from_array(index_signal(motion, t, index_deg), fs, "index", role="encoder_index"))
+
+    def crank(tt):
+        return motion.theta(tt) - tdc_shaft_deg
+
+    if pressure is not None:
+        p = pressure.at(crank(t))
+        if pressure_noise_pa:
+            p = p + np.random.default_rng(seed + 1).normal(0.0, pressure_noise_pa, t.size)
+        chans.append(Channel.from_array(p, fs, "pressure", role="cylinder_pressure"))
+    # an accelerometer at another rate and start, to check angles of other channels
+    ta = 0.0013 + np.arange(0.0, duration_s - 0.003, 1.0 / 25600.0)
+    chans.append(Channel.from_array(np.sin(np.radians(crank(ta))), 25600.0, "acc_ts", role="acceleration",
+                                    side="TS", t0=0.0013))
+    meta = RecordingMeta(engine=engine, speed_rpm=speed_rpm, source_file="synthetic")
+    return Recording(tuple(chans), meta), crank

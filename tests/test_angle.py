@@ -1,0 +1,178 @@
+"""Crank angle, firing TDC and cycles against synthetic engines with known angle."""
+
+import numpy as np
+import pytest
+from synth_engine import Motion, engine_recording
+
+from model.pressure import imep as model_imep
+from model.pressure import synthetic_pressure
+from model.spec import load_engine
+from slapsig import Channel, Recording
+from slapsig.angle import crank_angle, pressure_channel, pressure_cycles, to_angle_grid
+from slapsig.cycles import CYCLE_COLUMNS
+from slapsig.errors import ChannelError, SignalError
+
+SPEC = load_engine("honda-crf450r")
+TRACE = synthetic_pressure(SPEC, 3500.0, cycles=20, cov_imep=0.03, seed=1)
+STEADY = Motion(rpm=3500.0)
+FLUCT = Motion(rpm=3500.0, fluct=((0.05, 1.0, 0.3), (0.03, 2.0, 1.0)))
+TRUE_OFFSET = (100.0 - 250.0) % 360.0  # index at shaft 100 deg, firing TDC at shaft 250 deg
+
+
+def _angle_error(ca, crank, t):
+    return ca.angle(t) - crank(t)
+
+
+@pytest.mark.parametrize("motion", [STEADY, FLUCT], ids=["constant", "fluctuating"])
+def test_angle_accuracy_every_sample(motion):
+    rec, crank = engine_recording(motion, pressure=TRACE, tdc_offset_deg=TRUE_OFFSET)
+    ca = crank_angle(rec, spec=SPEC)
+    assert ca.method == "encoder" and ca.tdc_source == "given" and ca.firing_known
+    acc = rec["acc_ts"]  # another rate (25.6 kHz) and start time
+    err = ca.channel_angle(acc) - crank(acc.times())
+    inside = (acc.times() > ca.span[0]) & (acc.times() < ca.span[1])
+    assert np.abs(err[inside]).max() < 0.05
+    assert np.abs(err).max() < 0.5  # linear extrapolation within a tooth at the ends
+    t = np.linspace(ca.span[0], ca.span[1], 20000)
+    np.testing.assert_allclose(ca.time(ca.angle(t)), t, rtol=0, atol=1e-8)  # time() inverts angle() (2e-4 deg)
+    w = ca.speed_rad_s(t[100:-100]) / motion.speed_rad_s(t[100:-100])
+    assert np.abs(w - 1).max() < 0.005
+    if motion is FLUCT:
+        a_true = motion.accel_rad_s2(t[2000:-2000])
+        rms = np.sqrt(np.mean((ca.accel_rad_s2(t[2000:-2000]) - a_true) ** 2))
+        assert rms < 0.15 * a_true.std()
+
+
+def test_missing_tooth_wheel_with_offset():
+    off = (12.0 - 250.0) % 360.0  # a 60-2 wheel's first tooth after the gap is at 12 deg
+    rec, crank = engine_recording(FLUCT, pressure=TRACE, missing_teeth=2, tdc_offset_deg=off)
+    ca = crank_angle(rec, spec=SPEC)
+    t = np.linspace(ca.span[0], ca.span[1], 5000)
+    assert np.abs(_angle_error(ca, crank, t)).max() < 0.05
+    assert ca.encoder.reference == "gap" and ca.tdc_offset_deg == pytest.approx(off)
+
+
+@pytest.mark.parametrize("noise", [0.0, 3e3])
+def test_tdc_estimated_from_pressure_within_its_uncertainty(noise):
+    rec, crank = engine_recording(FLUCT, pressure=TRACE, pressure_noise_pa=noise)
+    ca = crank_angle(rec, spec=SPEC)
+    assert ca.tdc_source == "pressure" and ca.firing_known
+    assert abs(ca.tdc_offset_deg - TRUE_OFFSET) <= ca.tdc_uncertainty_deg
+    assert ca.tdc_uncertainty_deg < (0.2 if noise == 0 else 1.5)
+    # the whole angle (which revolution fires included) is right to within it
+    t = np.linspace(ca.span[0], ca.span[1], 5000)
+    assert np.abs(_angle_error(ca, crank, t)).max() < ca.tdc_uncertainty_deg + 0.05
+    # not the peak: the synthetic peak lies well after TDC
+    assert ca.cycles["peak_pressure_deg"].median() > 5.0
+
+
+def test_firing_revolution_found_from_pressure():
+    # same index position, but firing TDC one revolution later
+    rec, crank = engine_recording(STEADY, pressure=TRACE, tdc_shaft_deg=610.0, tdc_offset_deg=TRUE_OFFSET)
+    ca = crank_angle(rec, spec=SPEC)
+    t = np.linspace(ca.span[0], ca.span[1], 5000)
+    assert np.abs(_angle_error(ca, crank, t)).max() < 0.05
+
+
+def test_no_pressure_firing_revolution_unknown_is_warned():
+    rec, _ = engine_recording(STEADY, pressure=None, tdc_offset_deg=TRUE_OFFSET)
+    with pytest.warns(UserWarning, match="which revolution fires is unknown"):
+        ca = crank_angle(rec, spec=SPEC)
+    assert not ca.firing_known and ca.tdc_source == "given"
+    assert np.isnan(ca.cycles["imep_net_pa"]).all()
+
+
+def test_no_offset_no_pressure_tdc_unknown_is_warned():
+    rec, _ = engine_recording(STEADY, pressure=None)
+    with pytest.warns(UserWarning, match="TDC unknown"):
+        ca = crank_angle(rec, spec=SPEC)
+    assert ca.tdc_source == "unknown" and ca.tdc_offset_deg is None and ca.tdc_uncertainty_deg is None
+    assert any("TDC unknown" in w for w in ca.warnings)
+
+
+@pytest.mark.parametrize("nominal", [3500.0, None], ids=["nominal", "autocorrelation"])
+def test_pressure_only_at_constant_speed(nominal):
+    rec, crank = engine_recording(STEADY, pressure=TRACE, encoder=False, speed_rpm=nominal)
+    with pytest.warns(UserWarning, match="no encoder") as caught:
+        ca = crank_angle(rec, spec=SPEC)
+    assert ca.method == "pressure" and ca.tdc_source == "pressure"
+    assert any("autocorrelation" in str(w.message) for w in caught) == (nominal is None)
+    t = np.linspace(0.02, 0.38, 2000)
+    assert np.abs(_angle_error(ca, crank, t)).max() < 0.3 + ca.tdc_uncertainty_deg
+    assert ca.cycles["mean_rpm"].to_numpy() == pytest.approx(3500.0, rel=2e-3)
+
+
+def test_nominal_speed_only():
+    rec, _ = engine_recording(STEADY, pressure=None, encoder=False, speed_rpm=3000.0, duration_s=0.5)
+    with pytest.warns(UserWarning, match="TDC unknown"):
+        ca = crank_angle(rec)
+    assert ca.method == "nominal" and ca.tdc_source == "unknown"
+    span = ca.span[1] - ca.span[0]
+    assert ca.n_cycles == int(span * 3000.0 / 120.0)
+    assert ca.speed_rpm(0.1) == pytest.approx(3000.0)
+    rec, _ = engine_recording(STEADY, pressure=None, encoder=False)
+    with pytest.raises(SignalError, match="no encoder, no cylinder pressure and no nominal speed"):
+        crank_angle(rec)
+
+
+def test_shorter_than_one_cycle_is_refused():
+    rec, _ = engine_recording(STEADY, pressure=TRACE, duration_s=0.03)  # a cycle is 34 ms at 3500 rpm
+    with pytest.raises(SignalError, match="shorter than one engine cycle"):
+        crank_angle(rec, spec=SPEC)
+    rec, _ = engine_recording(STEADY, pressure=None, encoder=False, speed_rpm=3500.0, duration_s=0.03)
+    with pytest.raises(SignalError, match="shorter than one engine cycle"):
+        crank_angle(rec)
+
+
+def test_cycle_table_against_truth():
+    rec, crank = engine_recording(FLUCT, pressure=TRACE, tdc_offset_deg=TRUE_OFFSET, engine="honda-crf450r")
+    ca = crank_angle(rec)  # the engine comes from the recording's metadata
+    tab = ca.cycles
+    assert tuple(tab.columns) == CYCLE_COLUMNS and ca.n_cycles == len(tab) > 5
+    k = tab["cycle"].to_numpy()
+    np.testing.assert_array_equal(k, np.arange(k.size))
+    t_tdc = FLUCT.time_of(250.0 + 720.0 * np.arange(k.size + 1))
+    np.testing.assert_allclose(tab["t_start_s"], t_tdc[:-1], atol=2e-6)  # 2 us = 0.04 deg
+    np.testing.assert_allclose(tab["t_end_s"], t_tdc[1:], atol=2e-6)
+    np.testing.assert_allclose(tab["mean_rpm"], 120.0 / np.diff(t_tdc), rtol=1e-4)
+    rows = TRACE.pressure[k % TRACE.n_cycles]
+    # peaks from the samples: within what 51.2 kHz sampling can resolve (0.41 deg)
+    np.testing.assert_allclose(tab["peak_pressure_pa"], rows.max(axis=1), rtol=2e-3)
+    np.testing.assert_allclose(tab["peak_pressure_deg"], TRACE.crank_deg[rows.argmax(axis=1)], atol=0.75)
+    np.testing.assert_allclose(tab["imep_net_pa"], model_imep(TRACE.crank_deg, rows, SPEC.geometry), rtol=3e-3)
+    np.testing.assert_allclose(tab["imep_gross_pa"], model_imep(TRACE.crank_deg, rows, SPEC.geometry, "gross"),
+                               rtol=3e-3)
+
+
+def test_angle_grid_interp_and_mean():
+    rec, crank = engine_recording(FLUCT, pressure=TRACE, tdc_offset_deg=TRUE_OFFSET)
+    ca = crank_angle(rec, spec=SPEC)
+    g = to_angle_grid(rec["acc_ts"], ca, 1.0)  # sin(crank), 25.6 kHz: under 2 samples per degree
+    assert g.method == "interp" and g.values.shape == (g.cycles.size, 720)
+    np.testing.assert_allclose(g.values, np.broadcast_to(np.sin(np.radians(g.crank_deg)), g.values.shape),
+                               atol=2e-3)
+    # a fast channel, cos(20 theta) at 51.2 kHz, on a 2 deg grid: box-car mean over +-1 deg
+    t = np.arange(0.0, 0.4, 1 / 51200.0)
+    fast = Channel.from_array(np.cos(np.radians(20.0 * crank(t))), 51200.0, "fast")
+    gm = to_angle_grid(fast, ca, 2.0)
+    assert gm.method == "mean"
+    h = np.radians(20.0 * 1.0)
+    expected = np.cos(np.radians(20.0 * gm.crank_deg)) * np.sin(h) / h  # mean of cos over the bin
+    np.testing.assert_allclose(gm.mean(), expected, atol=0.02)
+    gi = to_angle_grid(fast, ca, 2.0, method="interp")
+    np.testing.assert_allclose(gi.mean(), np.cos(np.radians(20.0 * gi.crank_deg)), atol=0.01)
+    pc = pressure_cycles(rec, ca, step_deg=0.5)
+    assert pc.name == "pressure" and pc.values.shape[1] == 1440
+    with pytest.raises(SignalError, match="divisor of 720"):
+        to_angle_grid(fast, ca, 0.7)
+
+
+def test_missing_channels():
+    rec, _ = engine_recording(STEADY, pressure=None, tdc_offset_deg=TRUE_OFFSET)
+    with pytest.raises(ChannelError, match="no cylinder-pressure channel"):
+        pressure_channel(rec)
+    with pytest.raises(ChannelError, match="no channel 'p_cyl'"):
+        crank_angle(rec, pressure="p_cyl")
+    only_acc = Recording((rec["acc_ts"],))
+    with pytest.raises(SignalError, match="no encoder"):
+        crank_angle(only_acc)
