@@ -380,11 +380,12 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
     offset = off0 + map_offset / s0
     desc_off = f", offset {map_offset:g} {stored_unit or 'raw'}" if map_offset else ""
     full_scale_note = ""
-    if stored_unit == "FS":  # WAV: normalised to digital full scale
-        fsv = spec.full_scale if spec is not None and spec.full_scale else 1.0
+    if stored_unit == "FS" and spec is not None and (spec.full_scale or spec.sensitivity is not None):
+        # WAV: normalised to digital full scale; full_scale says how many volts that is
+        fsv = spec.full_scale or 1.0
         s0 *= fsv
         offset = off0 + map_offset / s0
-        full_scale_note = f"full scale = {fsv:g} V; "
+        full_scale_note = f"full scale = {fsv:g} V{'' if spec.full_scale else ' (assumed; give full_scale)'}; "
         stored_unit = "V"
 
     if spec is not None and spec.sensitivity is not None:
@@ -440,7 +441,9 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
         text = f"unit {stored_unit} -> {want}" if u.factor != 1.0 else f"unit {stored_unit}"
         return Calibration(scale=s0 * u.factor, offset=offset, raw_unit=stored_unit,
                            description=f"{full_scale_note}{text}{desc_off}"), want
-    if not stored_unit:
+    if stored_unit == "FS":
+        problem = "WAV samples are fractions of digital full scale"
+    elif not stored_unit:
         problem = "the file gives no unit"
     elif u is None:
         problem = f"its unit {stored_unit!r} is unknown"

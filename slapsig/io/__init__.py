@@ -122,6 +122,11 @@ def read(
     if cmap is None:
         for src, why in raw.skipped.items():
             warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", stacklevel=2)
+        if raw.format == "wav":
+            warnings.warn(
+                f"{raw.path.name}: WAV samples carry no units; read as fractions of full scale (unit FS, role "
+                "other): give a channel map with sensitivity (and full_scale in V) to calibrate them",
+                stacklevel=2)
         if not raw.channels:
             why = "; ".join(f"{s}: {w}" for s, w in list(raw.skipped.items())[:5])
             raise FileFormatError(f"{raw.path}: no channel with samples to read{f' ({why})' if why else ''}")
