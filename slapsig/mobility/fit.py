@@ -1,0 +1,680 @@
+"""Fitting lumped models to a mobility: rational start, complex nonlinear
+least squares on log-parameters, uncertainty, model choice.
+
+Procedure of :func:`fit_model`:
+
+1. The FRF is converted to mobility (dividing by s in the frequency domain)
+   and cut to the band.  Each point gets a standard deviation
+   sigma_k = |Y_k| eps_k, with eps_k the normalised random error from the
+   coherence and the number of averages (Bendat & Piersol; "coherence"
+   weighting), or sigma_k = |Y_k| (relative errors; "uniform").
+2. A linear rational least-squares fit with the model's polynomial structure
+   (Levy / Sanathanan-Koerner, :mod:`~slapsig.mobility.rational`) gives the
+   physical start values.
+3. Complex nonlinear least squares (scipy.optimize.least_squares, trust
+   region with bounds) on log-parameters minimises
+   sum |(Y_model(s_k) - Y_k) / sigma_k|^2 over real and imaginary parts,
+   with s_k = sigma_w + j omega_k so that an exponential window's added
+   damping is removed from the fitted damping exactly.  A second pass
+   replaces |Y_k| in sigma_k by the fitted |Y| (so that the noise in the
+   weights does not bias the fit).
+4. Covariance s^2 (J^T J)^-1 of the log-parameters from the Jacobian at the
+   solution (s^2 the reduced chi-square), confidence intervals exp(x +- z sd)
+   on the log scale; optionally a bootstrap over hits.
+5. Warnings where a parameter is not identifiable: model-specific physics
+   (e.g. K of the series model when zeta > 0.5, features outside the band),
+   large relative uncertainty, near-perfect correlation, or a bound reached.
+
+:func:`select_model` fits several models on the same band and weights and
+ranks them by AIC or BIC (Gaussian likelihood with unknown variance).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from slapsig.errors import FitError
+from slapsig.mobility.frequency import Frequency, as_frequency
+from slapsig.mobility.frf import FRF
+from slapsig.mobility.models import Feature, LumpedModel, ModalSDOF, get_model
+from slapsig.mobility.rational import rational_fit
+
+__all__ = [
+    "MobilityFitWarning",
+    "ParameterEstimate",
+    "BootstrapResult",
+    "FitResult",
+    "ModelSelection",
+    "fit_model",
+    "select_model",
+    "check_band",
+    "bootstrap_hits",
+    "fit_modes",
+    "ModeFit",
+]
+
+#: Floor on the normalised random error so that points of coherence ~1 do not dominate.
+EPS_FLOOR = 1e-3
+#: Relative standard deviation above which a parameter is reported as poorly identified.
+REL_STD_WARN = 0.25
+
+
+class MobilityFitWarning(UserWarning):
+    """A fitted parameter is not (well) identifiable from the data given."""
+
+
+@dataclass(frozen=True)
+class ParameterEstimate:
+    """One fitted parameter with its uncertainty (SI units).
+
+    ``std`` is the delta-method standard deviation from the Jacobian;
+    ``ci_low``/``ci_high`` the confidence interval (level of the fit) on the
+    log scale; ``boot_*`` the bootstrap-over-hits counterparts (NaN without).
+    """
+
+    name: str
+    unit: str
+    value: float
+    std: float
+    ci_low: float
+    ci_high: float
+    boot_std: float = float("nan")
+    boot_ci_low: float = float("nan")
+    boot_ci_high: float = float("nan")
+
+    @property
+    def rel_std(self) -> float:
+        return abs(self.std / self.value) if self.value else float("inf")
+
+
+@dataclass(frozen=True, eq=False)
+class BootstrapResult:
+    """Parameters refitted to FRFs of resampled hits: samples (n_boot, n_params)."""
+
+    samples: np.ndarray
+    n_hits: int
+    n_failed: int
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """A model fitted to a mobility.
+
+    Attributes
+    ----------
+    model : LumpedModel
+    params : dict
+        Fitted parameters in SI units.
+    estimates : tuple of ParameterEstimate
+    covariance_log : ndarray
+        Covariance of the fitted (log) parameters.
+    correlation : ndarray
+    freq : Frequency
+        The fitted frequencies.
+    measured, fitted : complex ndarray
+        Measured and model mobility at s = sigma_w + j omega.
+    sigma : ndarray
+        Standard deviation assumed for each point (final pass).
+    residuals : complex ndarray
+        (fitted - measured) / sigma.
+    rss, chi2_reduced : float
+        Weighted residual sum of squares and its value per degree of freedom.
+    nrmse : float
+        RMS of |fitted - measured| / |measured|.
+    aic, bic : float
+        Information criteria on the data-weighted residuals (comparable
+        between models fitted to the same FRF, band and weighting).
+    band_hz : (float, float)
+    weighting : str
+    window_decay : float
+    confidence : float
+    start : dict
+        The rational-fit start values.
+    features : tuple of Feature
+        Resonances and anti-resonances of the fitted model (physical damping,
+        window corrected).
+    apparent_features : tuple of Feature
+        The same as they appear in the windowed measurement (poles and zeros
+        shifted by -sigma_w).
+    warnings : tuple of str
+    bootstrap : BootstrapResult or None
+    """
+
+    model: LumpedModel
+    params: dict[str, float]
+    estimates: tuple[ParameterEstimate, ...]
+    covariance_log: np.ndarray
+    correlation: np.ndarray
+    freq: Frequency
+    measured: np.ndarray
+    fitted: np.ndarray
+    sigma: np.ndarray
+    residuals: np.ndarray
+    rss: float
+    chi2_reduced: float
+    nrmse: float
+    aic: float
+    bic: float
+    band_hz: tuple[float, float]
+    weighting: str
+    window_decay: float
+    confidence: float
+    start: dict[str, float]
+    features: tuple[Feature, ...]
+    apparent_features: tuple[Feature, ...]
+    warnings: tuple[str, ...] = ()
+    bootstrap: BootstrapResult | None = field(default=None, repr=False)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.freq)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.params)
+
+    def estimate(self, name: str) -> ParameterEstimate:
+        for e in self.estimates:
+            if e.name == name:
+                return e
+        raise FitError(f"model {self.model.name!r} has no parameter {name!r}; parameters: "
+                       f"{', '.join(self.params)}")
+
+    def mobility(self, freq: Frequency | None = None, *, freq_hz=None) -> np.ndarray:
+        """The fitted model's physical mobility (no window) at ``freq``."""
+        return self.model.mobility(as_frequency(freq, freq_hz=freq_hz), self.params)
+
+    def lumped_overrides(self, part: str) -> dict[str, float]:
+        """Engine-spec overrides for the lumped model (``lumped.<part>_mass`` ...)
+        from a fit of the seeds' series model; ``part`` is "skirt" or "block"."""
+        if self.model.name != "series":
+            raise FitError(f"lumped overrides come from the 'series' model; this fit is {self.model.name!r}")
+        if part not in ("skirt", "block"):
+            raise FitError(f"part {part!r}: expected 'skirt' or 'block'")
+        return {f"lumped.{part}_mass": self.params["M"], f"lumped.{part}_stiffness": self.params["K"],
+                f"lumped.{part}_damping": self.params["C"]}
+
+    def summary(self) -> dict:
+        """Plain-data summary for JSON."""
+        return {
+            "model": self.model.name,
+            "title": self.model.title,
+            "parameters": {
+                e.name: {"value": e.value, "unit": e.unit, "std": e.std, "rel_std": e.rel_std,
+                         f"ci{int(round(self.confidence * 100))}": [e.ci_low, e.ci_high],
+                         "bootstrap_std": e.boot_std, "bootstrap_ci": [e.boot_ci_low, e.boot_ci_high]}
+                for e in self.estimates},
+            "correlation": self.correlation.tolist(),
+            "fit_quality": {"n_points": self.n_points, "n_params": self.n_params, "rss": self.rss,
+                            "chi2_reduced": self.chi2_reduced, "nrmse": self.nrmse, "aic": self.aic,
+                            "bic": self.bic},
+            "band_hz": list(self.band_hz),
+            "weighting": self.weighting,
+            "window_decay_1_s": self.window_decay,
+            "start": self.start,
+            "features": [{"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio}
+                         for f in self.features],
+            "apparent_features": [{"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio}
+                                  for f in self.apparent_features],
+            "bootstrap": None if self.bootstrap is None else {
+                "n_resamples": int(self.bootstrap.samples.shape[0]), "n_hits": self.bootstrap.n_hits,
+                "n_failed": self.bootstrap.n_failed},
+            "warnings": list(self.warnings),
+        }
+
+
+# -- helpers -------------------------------------------------------------
+
+def check_band(frf: FRF, band_hz: tuple[float, float] | None) -> tuple[float, float]:
+    """Validate a fitting band against the FRF's frequencies; default: all of
+    them above 0 Hz."""
+    f = frf.freq.hz
+    fpos = f[f > 0]
+    if fpos.size == 0:
+        raise FitError("the FRF has no frequencies above 0 Hz")
+    if band_hz is None:
+        return float(fpos[0]), float(fpos[-1])
+    try:
+        lo, hi = (float(band_hz[0]), float(band_hz[1]))
+    except (TypeError, ValueError, IndexError):
+        raise FitError(f"band {band_hz!r}: expected two numbers LO HI in Hz") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise FitError(f"band {lo:g}-{hi:g} Hz: expected 0 <= LO < HI")
+    if lo >= fpos[-1] or hi <= fpos[0]:
+        raise FitError(f"band {lo:g}-{hi:g} Hz lies outside the data ({fpos[0]:g}-{fpos[-1]:g} Hz); "
+                       "choose a band inside it")
+    if hi > f[-1] * (1 + 1e-9):
+        raise FitError(f"band {lo:g}-{hi:g} Hz reaches beyond the data ({fpos[0]:g}-{f[-1]:g} Hz); "
+                       "choose a band inside it")
+    return lo, hi
+
+
+def _point_sigma_rel(frf: FRF, keep: np.ndarray, weighting: str) -> tuple[np.ndarray, str]:
+    """Relative standard deviation per point and the weighting actually used."""
+    if weighting not in ("auto", "coherence", "uniform"):
+        raise FitError(f"weighting {weighting!r}: expected 'auto', 'coherence' or 'uniform'")
+    if weighting != "uniform" and frf.coherence is not None and frf.n_averages >= 2:
+        eps = frf.random_error[keep]
+        eps = np.where(np.isfinite(eps), eps, np.nanmax(eps) if np.any(np.isfinite(eps)) else 1.0)
+        return np.maximum(eps, EPS_FLOOR), "coherence"
+    if weighting == "coherence":
+        raise FitError("coherence weighting needs an FRF estimated from two or more averages with coherence; "
+                       "use weighting='uniform'")
+    return np.ones(int(np.count_nonzero(keep))), "uniform"
+
+
+class _Problem:
+    """Transforms between parameters and the optimiser's variables."""
+
+    def __init__(self, model: LumpedModel, s: np.ndarray, y: np.ndarray, scale_lin: np.ndarray):
+        self.model = model
+        self.s = s
+        self.y = y
+        self.pos = np.array([p.positive for p in model.parameters])
+        self.scale_lin = scale_lin
+
+    def to_x(self, p: np.ndarray) -> np.ndarray:
+        return np.where(self.pos, np.log(np.where(self.pos, p, 1.0)), p / self.scale_lin)
+
+    def to_p(self, x: np.ndarray) -> np.ndarray:
+        return np.where(self.pos, np.exp(np.where(self.pos, x, 0.0)), x * self.scale_lin)
+
+    def residual(self, x: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        e = (self.model.evaluate(self.s, self.to_p(x)) - self.y) / sigma
+        return np.concatenate([e.real, e.imag])
+
+    def jacobian(self, x: np.ndarray, sigma: np.ndarray, h: float = 1e-6) -> np.ndarray:
+        cols = []
+        for i in range(x.size):
+            dx = np.zeros_like(x)
+            dx[i] = h
+            cols.append((self.residual(x + dx, sigma) - self.residual(x - dx, sigma)) / (2 * h))
+        return np.stack(cols, axis=1)
+
+
+def _solve(prob: _Problem, x0: np.ndarray, sigma: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+           max_nfev: int = 200):
+    x0 = np.clip(x0, lb + 1e-9, ub - 1e-9)
+    return optimize.least_squares(prob.residual, x0, args=(sigma,), bounds=(lb, ub), method="trf",
+                                  x_scale=1.0, ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+
+
+def _starts(model: LumpedModel, s, y, w, fhz) -> list[np.ndarray]:
+    out = []
+    try:
+        rf = rational_fit(s, y, num_degree=model.num_degree, den_degree=model.den_degree,
+                          num_zero=model.num_zero, den_zero=model.den_zero, weights=w)
+        p0 = model.from_rational(rf.num, rf.den)
+        if p0 is not None and np.all(np.isfinite(p0)):
+            out.append(p0)
+    except (FitError, np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError):
+        pass
+    try:
+        ph = model.heuristic_start(fhz, y)
+    except (ValueError, ZeroDivisionError, FloatingPointError, IndexError):
+        ph = None
+    if ph is not None and np.all(np.isfinite(ph)) and np.all(ph[[p.positive for p in model.parameters]] > 0):
+        out.append(ph)
+    return out
+
+
+def _info_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
+    if rss <= 0 or n <= 0:
+        return float("-inf"), float("-inf")
+    ll = n * np.log(rss / n)
+    return float(ll + 2 * k), float(ll + k * np.log(n))
+
+
+# -- the fit ---------------------------------------------------------------
+
+def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[float, float] | None = None,
+              weighting: str = "auto", start: Mapping[str, float] | None = None, bounds_factor: float = 1e3,
+              confidence: float = 0.95, bootstrap: int = 0, seed: int | None = 0,
+              warn: bool = True) -> FitResult:
+    """Fit a lumped model to an FRF (any kind; fitted as mobility).
+
+    Parameters
+    ----------
+    frf : FRF
+    model : str or LumpedModel
+        ``"sdof"``, ``"series"``, ``"series-suspended"``, ``"2dof"`` (see
+        :mod:`~slapsig.mobility.models`).
+    band_hz : (lo, hi), optional
+        Fitting band in Hz (default: all frequencies above 0).
+    weighting : {"auto", "coherence", "uniform"}
+        ``auto`` uses the coherence when the FRF has two or more averages.
+    start : dict, optional
+        Start values (SI) instead of the rational fit.
+    bounds_factor : float
+        Positive parameters are bounded to [start / f, start * f].
+    confidence : float
+        Level of the confidence intervals.
+    bootstrap : int
+        Number of bootstrap resamples over hits (needs per-hit spectra).
+    warn : bool
+        Also issue the identifiability notes as :class:`MobilityFitWarning`.
+
+    Raises
+    ------
+    FitError
+        Band outside the data, too few points, no start found, or no converged fit.
+    """
+    m = get_model(model)
+    lo, hi = check_band(frf, band_hz)
+    y_all = frf.to("mobility")
+    f = y_all.freq.hz
+    keep = (f >= lo) & (f <= hi) & (f > 0) & np.isfinite(y_all.values) & (np.abs(y_all.values) > 0)
+    n = int(np.count_nonzero(keep))
+    k = len(m.parameters)
+    if 2 * n <= k + 1:
+        raise FitError(f"band {lo:g}-{hi:g} Hz holds {n} usable frequencies; model {m.name!r} with {k} "
+                       "parameters needs more: widen the band")
+    fhz = f[keep]
+    s = y_all.s[keep]
+    y = y_all.values[keep]
+    eps, used_weighting = _point_sigma_rel(frf, keep, weighting)
+    sigma_data = np.abs(y) * eps
+    scale_lin = np.full(k, float(np.median(np.abs(y))))
+    for i, par in enumerate(m.parameters):
+        if not par.positive:  # residual terms: scale by the typical |Y| times the band's s
+            scale_lin[i] *= float(np.median(np.abs(s))) ** (1 if par.unit == "1/kg" else -1)
+    prob = _Problem(m, s, y, scale_lin)
+
+    if start is not None:
+        starts = [m.pack(start)]
+    else:
+        starts = _starts(m, s, y, 1.0 / sigma_data, fhz)
+    if not starts:
+        raise FitError(f"no start values found for model {m.name!r} in {lo:g}-{hi:g} Hz; give start=... "
+                       "or choose a band that shows the model's features")
+    best = None
+    for p0 in starts:
+        x0 = prob.to_x(p0)
+        width = np.where(prob.pos, np.log(bounds_factor), np.inf)
+        lb, ub = x0 - width, x0 + width
+        try:
+            sol = _solve(prob, x0, sigma_data, lb, ub)
+        except (ValueError, FloatingPointError):
+            continue
+        if np.all(np.isfinite(sol.fun)) and (best is None or sol.cost < best[0].cost):
+            best = (sol, lb, ub, p0)
+    if best is None:
+        raise FitError(f"the fit of model {m.name!r} in {lo:g}-{hi:g} Hz did not converge")
+    sol, lb, ub, p0 = best
+    # second pass: sigma from the fitted |Y| instead of the noisy |Y_k|
+    sigma = np.abs(m.evaluate(s, prob.to_p(sol.x))) * eps
+    sol2 = _solve(prob, sol.x, sigma, lb, ub)
+    if np.all(np.isfinite(sol2.fun)):
+        sol = sol2
+    x = sol.x
+    p = prob.to_p(x)
+    r = prob.residual(x, sigma)
+    rss = float(r @ r)
+    dof = max(2 * n - k, 1)
+    chi2 = rss / dof
+    J = prob.jacobian(x, sigma)
+    jtj = J.T @ J
+    notes: list[str] = []
+    try:
+        cov = np.linalg.inv(jtj) * chi2
+        if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0):
+            raise np.linalg.LinAlgError
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(jtj) * chi2
+        notes.append(f"{m.name}: the Jacobian is singular: some parameters are not identifiable from this FRF")
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
+    z = float(stats.norm.ppf(0.5 + confidence / 2))
+    estimates = []
+    for i, par in enumerate(m.parameters):
+        if par.positive:
+            std = p[i] * sd[i]
+            half = min(z * sd[i], 300.0)  # keep the interval finite for unidentified parameters
+            ci = (p[i] * np.exp(-half), p[i] * np.exp(half))
+        else:
+            std = sd[i] * scale_lin[i]
+            ci = (p[i] - z * std, p[i] + z * std)
+        estimates.append(ParameterEstimate(par.name, par.unit, float(p[i]), float(std), float(ci[0]), float(ci[1])))
+
+    # identifiability
+    notes += m.identifiability(p, (lo, hi))
+    for i, e in enumerate(estimates):
+        if m.parameters[i].positive and (x[i] - lb[i] < 1e-3 or ub[i] - x[i] < 1e-3):
+            notes.append(f"{m.name}: {e.name} reached its bound ({e.value:.4g} {e.unit}); it is not "
+                         "determined by the data in this band")
+        elif m.parameters[i].positive and sd[i] > REL_STD_WARN:
+            notes.append(f"{m.name}: {e.name} is poorly identified (relative std {sd[i] * 100:.0f} %)")
+    for i in range(k):
+        for j in range(i + 1, k):
+            # a strong correlation matters only when it leaves the pair poorly determined
+            if (abs(corr[i, j]) > 0.995 and m.parameters[i].positive and m.parameters[j].positive
+                    and max(sd[i], sd[j]) > 0.05):
+                notes.append(f"{m.name}: {m.param_names[i]} and {m.param_names[j]} are almost fully correlated "
+                             f"({corr[i, j]:+.3f}); only a combination of them is identified")
+
+    fitted = m.evaluate(s, p)
+    rd = (fitted - y) / sigma_data
+    aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * n, k)
+    num, den = m.polynomials(p)
+    feats = tuple(m.features(p))
+    sw = frf.window_decay
+    apparent = tuple(_shift_features(feats, sw))
+    result = FitResult(
+        model=m, params=m.unpack(p), estimates=tuple(estimates), covariance_log=cov, correlation=corr,
+        freq=Frequency.from_hz(fhz), measured=y, fitted=fitted, sigma=sigma, residuals=(fitted - y) / sigma,
+        rss=rss, chi2_reduced=chi2, nrmse=float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2))), aic=aic,
+        bic=bic, band_hz=(lo, hi), weighting=used_weighting, window_decay=sw, confidence=confidence,
+        start=m.unpack(p0), features=feats, apparent_features=apparent, warnings=tuple(dict.fromkeys(notes)))
+    if bootstrap:
+        result = bootstrap_hits(result, frf, n_boot=bootstrap, seed=seed)
+    if warn:
+        for note in result.warnings:
+            warnings.warn(note, MobilityFitWarning, stacklevel=2)
+    return result
+
+
+def _shift_features(feats: Sequence[Feature], sigma_w: float) -> list[Feature]:
+    """Features as seen at s = sigma_w + j omega: roots move by -sigma_w."""
+    if sigma_w == 0:
+        return list(feats)
+    out = []
+    for ft in feats:
+        if not np.isfinite(ft.damping_ratio):
+            out.append(ft)
+            continue
+        wn = 2 * np.pi * ft.freq_hz
+        lam = complex(-ft.damping_ratio * wn, wn * np.sqrt(max(1 - ft.damping_ratio**2, 0)))
+        lam -= sigma_w
+        out.append(Feature(ft.kind, abs(lam) / (2 * np.pi), -lam.real / abs(lam)))
+    return out
+
+
+# -- bootstrap over hits ---------------------------------------------------------
+
+def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int | None = 0) -> FitResult:
+    """Add a bootstrap over hits to a fit: hits are resampled with
+    replacement, the FRF re-estimated and the model refitted (from the fit,
+    with its point weights).  Needs the per-hit spectra of a hit-averaged FRF."""
+    import dataclasses
+
+    from slapsig.mobility.conversions import convert
+
+    if frf.spectra is None or frf.spectra.n < 3:
+        raise FitError("a bootstrap over hits needs an FRF estimated from three or more hits "
+                       "(per-hit spectra); this FRF has none")
+    m = result.model
+    lo, hi = result.band_hz
+    f = frf.freq.hz
+    y_full = frf.to("mobility")
+    keep = (f >= lo) & (f <= hi) & (f > 0) & np.isfinite(y_full.values) & (np.abs(y_full.values) > 0)
+    s = frf.s[keep]
+    if keep.sum() != len(result.freq):
+        raise FitError("the FRF given to the bootstrap is not the one that was fitted")
+    rng = np.random.default_rng(seed)
+    x_hat = None
+    samples = []
+    failed = 0
+    p_hat = m.pack(result.params)
+    scale_lin = np.full(len(p_hat), 1.0)
+    for i, par in enumerate(m.parameters):
+        if not par.positive:
+            scale_lin[i] = max(abs(result.estimates[i].std), abs(p_hat[i]), 1e-300)
+    Fk, Xk = frf.spectra.F[:, keep], frf.spectra.X[:, keep]
+    nh = frf.spectra.n
+    est = frf.estimator if frf.estimator in ("H1", "H2", "Hv") else "H1"
+    from slapsig.mobility.frf import estimate
+
+    for _ in range(n_boot):
+        idx = rng.integers(0, nh, nh)
+        h, _coh = estimate(Fk[idx], Xk[idx], estimator=est)
+        yb = convert(h, s=s, from_kind=frf.kind, to_kind="mobility")
+        prob = _Problem(m, s, yb, scale_lin)
+        x_hat = prob.to_x(p_hat)
+        width = np.where(prob.pos, np.log(1e3), np.inf)
+        try:
+            sol = _solve(prob, x_hat, result.sigma, x_hat - width, x_hat + width)
+        except (ValueError, FloatingPointError):
+            failed += 1
+            continue
+        if not (sol.success and np.all(np.isfinite(sol.x))):
+            failed += 1
+            continue
+        samples.append(prob.to_p(sol.x))
+    if not samples:
+        raise FitError("every bootstrap refit failed")
+    S = np.array(samples)
+    a = (1 - result.confidence) / 2
+    new = []
+    for i, e in enumerate(result.estimates):
+        lo_b, hi_b = np.quantile(S[:, i], [a, 1 - a])
+        new.append(dataclasses.replace(e, boot_std=float(np.std(S[:, i], ddof=1)), boot_ci_low=float(lo_b),
+                                       boot_ci_high=float(hi_b)))
+    return dataclasses.replace(result, estimates=tuple(new),
+                               bootstrap=BootstrapResult(samples=S, n_hits=nh, n_failed=failed))
+
+
+# -- model choice ---------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class ModelSelection:
+    """Fits of several models to one FRF, ranked by an information criterion."""
+
+    fits: dict[str, FitResult]
+    failed: dict[str, str]
+    criterion: str
+    best: str
+
+    @property
+    def best_fit(self) -> FitResult:
+        return self.fits[self.best]
+
+    def table(self) -> list[dict]:
+        rows = []
+        for name, fr in self.fits.items():
+            rows.append({"model": name, "n_params": fr.n_params, "rss": fr.rss, "chi2_reduced": fr.chi2_reduced,
+                         "nrmse": fr.nrmse, "aic": fr.aic, "bic": fr.bic, "chosen": name == self.best,
+                         "warnings": len(fr.warnings)})
+        for name, why in self.failed.items():
+            rows.append({"model": name, "failed": why})
+        return rows
+
+
+def select_model(frf: FRF, models: Sequence[str | LumpedModel] = ("sdof", "series", "series-suspended", "2dof"),
+                 *, criterion: str = "bic", band_hz: tuple[float, float] | None = None, weighting: str = "auto",
+                 **kw) -> ModelSelection:
+    """Fit each model on the same band and weights and choose the one with the
+    lowest AIC or BIC."""
+    if criterion not in ("aic", "bic"):
+        raise FitError(f"criterion {criterion!r}: expected 'aic' or 'bic'")
+    fits: dict[str, FitResult] = {}
+    failed: dict[str, str] = {}
+    for mod in models:
+        mm = get_model(mod)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MobilityFitWarning)
+                fits[mm.name] = fit_model(frf, mm, band_hz=band_hz, weighting=weighting, warn=False, **kw)
+        except FitError as exc:
+            failed[mm.name] = str(exc)
+    if not fits:
+        raise FitError("no model could be fitted: " + "; ".join(f"{k}: {v}" for k, v in failed.items()))
+    best = min(fits, key=lambda nm: getattr(fits[nm], criterion))
+    return ModelSelection(fits=fits, failed=failed, criterion=criterion, best=best)
+
+
+# -- mode by mode ---------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class ModeFit:
+    """One mode of a multi-mode FRF fitted with :class:`~slapsig.mobility.models.ModalSDOF`;
+    ``fit`` is None and ``error`` says why when the mode could not be fitted."""
+
+    peak_hz: float
+    freq_hz: float
+    damping_ratio: float
+    fit: FitResult | None
+    band_hz: tuple[float, float]
+    error: str = ""
+
+
+def fit_modes(frf: FRF, *, peaks_hz: Sequence[float] | None = None, band_hz: tuple[float, float] | None = None,
+              half_width: float = 0.3, prominence: float = 0.05, weighting: str = "auto",
+              warn: bool = False) -> list[ModeFit]:
+    """Fit a multi-mode FRF mode by mode.
+
+    Peaks of |Y| are found (or given as ``peaks_hz``); each is fitted in the
+    band reaching ``half_width`` of the way to its neighbours (at most
+    ``half_width`` times its frequency) with one mode plus mass- and
+    spring-like residuals, trying both signs of the modal constant (transfer
+    FRFs have negative ones).
+    """
+    from scipy.signal import find_peaks
+
+    lo, hi = check_band(frf, band_hz)
+    y = frf.to("mobility")
+    f = y.freq.hz
+    ok = (f >= lo) & (f <= hi) & np.isfinite(y.values) & (f > 0)
+    mag = np.where(ok, np.abs(y.values), 0.0)
+    if peaks_hz is None:
+        idx, _ = find_peaks(mag, prominence=prominence * np.max(mag))
+        peaks = f[idx]
+    else:
+        peaks = np.asarray(sorted(peaks_hz), dtype=np.float64)
+    if peaks.size == 0:
+        raise FitError(f"no peaks found in {lo:g}-{hi:g} Hz; give peaks_hz=...")
+    out = []
+    for i, fp in enumerate(peaks):
+        left = peaks[i - 1] if i > 0 else max(lo, fp * (1 - 2 * half_width))
+        right = peaks[i + 1] if i + 1 < peaks.size else min(hi, fp * (1 + 2 * half_width))
+        b_lo = max(fp - half_width * (fp - left), fp * (1 - half_width), lo)
+        b_hi = min(fp + half_width * (right - fp), fp * (1 + half_width), hi)
+        best = None
+        for sign in (1.0, -1.0):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", MobilityFitWarning)
+                    fr = fit_model(frf, ModalSDOF(sign), band_hz=(b_lo, b_hi), weighting=weighting, warn=False)
+            except FitError:
+                continue
+            if best is None or fr.rss < best.rss:
+                best = fr
+        if best is None:
+            msg = f"the mode near {fp:.4g} Hz could not be fitted in {b_lo:.4g}-{b_hi:.4g} Hz"
+            if warn:
+                warnings.warn(msg, MobilityFitWarning, stacklevel=2)
+            out.append(ModeFit(float(fp), float("nan"), float("nan"), None, (b_lo, b_hi), msg))
+            continue
+        res = [ft for ft in best.features if ft.kind == "resonance"]
+        ft = res[0] if res else Feature("resonance", float("nan"), float("nan"))
+        if warn:
+            for note in best.warnings:
+                warnings.warn(note, MobilityFitWarning, stacklevel=2)
+        out.append(ModeFit(peak_hz=float(fp), freq_hz=ft.freq_hz, damping_ratio=ft.damping_ratio, fit=best,
+                           band_hz=(b_lo, b_hi)))
+    return out

@@ -1,0 +1,260 @@
+"""Impact-hammer FRFs: detected hits -> force and exponential windows -> H1/H2/Hv.
+
+:func:`hammer_frf` works on arrays (one record, or a list of records such as
+one file per hit); :func:`measure_frf` on Recordings, checking the channels'
+roles, rates and lengths first.  The result keeps the hits (accepted and
+rejected, with reasons), the windows and the per-hit spectra (for the
+bootstrap over hits).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from slapsig.errors import ChannelError, SignalError
+from slapsig.mobility.conversions import kind_for_response
+from slapsig.mobility.frequency import Frequency
+from slapsig.mobility.frf import ESTIMATORS, FRF, AverageSpectra, _as_records, estimate, welch_frf
+from slapsig.mobility.hits import Hit, HitDetection, detect_hits
+from slapsig.mobility.windows import exponential_decay_for_end_level, exponential_window, force_window
+
+__all__ = ["MeasuredFRF", "hammer_frf", "measure_frf", "check_channels"]
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredFRF:
+    """An FRF estimated from measured force and response.
+
+    Attributes
+    ----------
+    frf : FRF
+    method : str
+        ``"hits"`` (impact hammer) or ``"segments"`` (Welch over segments).
+    detections : tuple of HitDetection
+        One per record (empty for segments).
+    fs : float
+    record_samples, pretrigger_samples : int
+        Record length per hit and samples before the trigger.
+    force_window_stop : int
+        End of the force window, in samples from the record start.
+    decay_rate : float
+        Exponential window decay sigma_w in 1/s (0: none).
+    force_name, response_name : str
+    """
+
+    frf: FRF
+    method: str
+    detections: tuple[HitDetection, ...] = ()
+    fs: float = 0.0
+    record_samples: int = 0
+    pretrigger_samples: int = 0
+    force_window_stop: int = 0
+    decay_rate: float = 0.0
+    force_name: str = "force"
+    response_name: str = "response"
+
+    @property
+    def hits(self) -> tuple[Hit, ...]:
+        return tuple(h for d in self.detections for h in d.hits)
+
+    @property
+    def accepted(self) -> tuple[Hit, ...]:
+        return tuple(h for h in self.hits if h.accepted)
+
+    @property
+    def rejected(self) -> tuple[Hit, ...]:
+        return tuple(h for h in self.hits if not h.accepted)
+
+    def hits_summary(self) -> dict:
+        """Hits used and rejected (with reasons), for JSON."""
+        def row(h: Hit) -> dict:
+            d = {"hit": h.number, "record": h.record, "time_s": h.time_s, "peak_force_n": h.peak_force,
+                 "width_ms": h.width_s * 1e3}
+            if not h.accepted:
+                d["reason"] = h.reason
+            return d
+
+        return {"used": [row(h) for h in self.accepted], "rejected": [row(h) for h in self.rejected],
+                "record_s": self.record_samples / self.fs if self.fs else None,
+                "pretrigger_s": self.pretrigger_samples / self.fs if self.fs else None,
+                "force_window_s": self.force_window_stop / self.fs if self.fs else None,
+                "exponential_decay_1_s": self.decay_rate,
+                "threshold_n": [d.threshold for d in self.detections]}
+
+
+def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", exp_decay: float | str | None = "auto",
+               end_level: float = 0.01, force_window_s: float | None = None, nfft: int | None = None,
+               record_s: float | None = None, pretrigger_s: float | None = None, **detect_kw) -> MeasuredFRF:
+    """FRF averaged over detected hits.
+
+    Parameters
+    ----------
+    force, response : ndarray or list of ndarray
+        Force (N) and response (SI) samples: one record, or several (e.g.
+        one file per hit) with the same sample rate.
+    fs : float
+        Sample rate in Hz.
+    kind : str
+        Kind of response/force: ``"accelerance"``, ``"mobility"`` or ``"receptance"``.
+    estimator : {"H1", "H2", "Hv"}
+    exp_decay : "auto", float or None
+        Exponential window decay rate in 1/s applied to force and response
+        from the trigger; ``"auto"`` applies one reaching ``end_level`` at the
+        record end only when the response has not decayed below
+        ``end_level`` of its peak by then; None or 0 for none.
+    force_window_s : float, optional
+        Length of the force window from the record start; default the
+        pre-trigger plus twice the widest pulse.
+    nfft : int, optional
+        FFT length (zero padding); default the record length.
+    record_s, pretrigger_s, **detect_kw
+        Passed to :func:`~slapsig.mobility.hits.detect_hits`.
+
+    Raises
+    ------
+    SignalError
+        No hits found, or all of them rejected (the reasons are in the message).
+    """
+    if estimator not in ESTIMATORS:
+        raise SignalError(f"unknown FRF estimator {estimator!r}; expected one of {', '.join(ESTIMATORS)}")
+    frecs = _as_records(force, "force")
+    xrecs = _as_records(response, "response")
+    if len(frecs) != len(xrecs):
+        raise SignalError(f"{len(frecs)} force records but {len(xrecs)} response records")
+    for i, (a, b) in enumerate(zip(frecs, xrecs)):
+        if a.shape != b.shape:
+            raise SignalError(f"record {i}: force has {a.size} samples, response {b.size}; they must match")
+    # first pass: record length and pre-trigger common to all records
+    if record_s is None or pretrigger_s is None:
+        first = [detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, **detect_kw)
+                 for f, x in zip(frecs, xrecs)]
+        withhits = [d for d in first if d.hits]
+        if not withhits:
+            raise SignalError(_no_hits_message(first))
+        if record_s is None:
+            record_s = min(d.record_samples for d in withhits) / fs
+        if pretrigger_s is None:
+            pretrigger_s = min(d.pretrigger_samples for d in withhits) / fs
+    dets = []
+    number = 1
+    for r, (f, x) in enumerate(zip(frecs, xrecs)):
+        d = detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, record=r,
+                        first_number=number, **detect_kw)
+        number += len(d.hits)
+        dets.append(d)
+    used = [(h, frecs[h.record], xrecs[h.record]) for d in dets for h in d.accepted]
+    if not used:
+        raise SignalError(_no_hits_message(dets))
+    L = dets[0].record_samples
+    pre = dets[0].pretrigger_samples
+    if force_window_s is None:
+        widest = max(h.end - h.start + 1 for h, _, _ in used)
+        fw_stop = min(L, pre + 2 * widest + 2)
+    else:
+        fw_stop = min(L, max(pre + 1, int(round(force_window_s * fs))))
+    fwin = force_window(L, fw_stop)
+    segs_f = np.empty((len(used), L))
+    segs_x = np.empty((len(used), L))
+    for i, (h, f, x) in enumerate(used):
+        fr = f[h.record_start:h.record_stop]
+        xr = x[h.record_start:h.record_stop]
+        base_f = np.mean(fr[:pre]) if pre >= 4 else dets[h.record].baseline
+        base_x = np.mean(xr[:pre]) if pre >= 4 else 0.0
+        segs_f[i] = fr - base_f
+        segs_x[i] = xr - base_x
+    if exp_decay == "auto":
+        tail = max(1, L // 10)
+        ratio = np.max(np.sqrt(np.mean(segs_x[:, -tail:] ** 2, axis=1)) / np.max(np.abs(segs_x), axis=1))
+        decay = exponential_decay_for_end_level((L - pre) / fs, end_level) if ratio > end_level else 0.0
+    elif exp_decay is None:
+        decay = 0.0
+    else:
+        decay = float(exp_decay)
+        if not (np.isfinite(decay) and decay >= 0):
+            raise SignalError(f"exponential window decay {exp_decay!r} 1/s must be >= 0")
+    ewin = exponential_window(L, fs, decay_rate=decay, origin=pre)
+    nfft = L if nfft is None else int(nfft)
+    if nfft < L:
+        raise SignalError(f"nfft {nfft} is shorter than the record ({L} samples)")
+    F = np.fft.rfft(segs_f * (fwin * ewin), n=nfft, axis=1)
+    X = np.fft.rfft(segs_x * ewin, n=nfft, axis=1)
+    h, coh = estimate(F, X, estimator=estimator)
+    freq = Frequency.from_hz(np.fft.rfftfreq(nfft, 1.0 / fs))
+    frf = FRF(freq, h, kind, estimator=estimator, coherence=coh, n_averages=len(used), window_decay=decay,
+              spectra=AverageSpectra(F, X), label=f"impact test, {len(used)} hits")
+    return MeasuredFRF(frf=frf, method="hits", detections=tuple(dets), fs=float(fs), record_samples=L,
+                       pretrigger_samples=pre, force_window_stop=fw_stop, decay_rate=decay)
+
+
+def _no_hits_message(dets: Sequence[HitDetection]) -> str:
+    hits = [h for d in dets for h in d.hits]
+    if not hits:
+        thr = ", ".join(f"{d.threshold:.4g}" for d in dets)
+        return (f"no hits found: the force never exceeds the trigger threshold ({thr} N above its baseline); "
+                "check the force channel or give threshold=")
+    reasons = "; ".join(f"hit {h.number}: {h.reason}" for h in hits[:5])
+    more = f" (and {len(hits) - 5} more)" if len(hits) > 5 else ""
+    return f"no usable hits: all {len(hits)} detected hits were rejected ({reasons}{more})"
+
+
+def check_channels(rec, force: str, response: str):
+    """The force and response channels of a Recording, checked for role, rate
+    and length; returns (force_channel, response_channel, kind)."""
+    fch = rec[force]
+    xch = rec[response]
+    src = rec.meta.source_file or "recording"
+    if not (fch.role == "force" or (fch.role == "other" and fch.unit == "N")):
+        raise ChannelError(f"{src}: channel {force!r} has role {fch.role!r}; the force channel must have role "
+                           "'force' (unit N): set role = \"force\" in the channel map")
+    if xch.role == "force":
+        raise ChannelError(f"{src}: response channel {response!r} has role 'force'; the response must be an "
+                           "acceleration, velocity or displacement")
+    kind = kind_for_response(xch.role, xch.unit)
+    if fch.fs != xch.fs:
+        raise ChannelError(f"{src}: force {force!r} at {fch.fs:g} Hz and response {response!r} at {xch.fs:g} Hz "
+                           "differ in sample rate; record both at one rate")
+    if fch.n != xch.n or abs(fch.t0 - xch.t0) > 0.5 / fch.fs:
+        raise ChannelError(f"{src}: force {force!r} ({fch.n} samples from t = {fch.t0:g} s) and response "
+                           f"{response!r} ({xch.n} samples from t = {xch.t0:g} s) differ in length or start; "
+                           "they must cover the same samples")
+    return fch, xch, kind
+
+
+def measure_frf(recordings, *, force: str, response: str, method: str = "hits", **kw) -> MeasuredFRF:
+    """FRF of ``response`` over ``force`` from one Recording or a list of them
+    (e.g. one file per hit).
+
+    ``method`` is ``"hits"`` (:func:`hammer_frf`) or ``"segments"``
+    (:func:`~slapsig.mobility.frf.welch_frf`, keywords nperseg, noverlap,
+    window, estimator); other keywords go to the estimator.
+    """
+    recs = [recordings] if not isinstance(recordings, (list, tuple)) else list(recordings)
+    if not recs:
+        raise SignalError("no recordings given")
+    pairs = [check_channels(r, force, response) for r in recs]
+    fss = [p[0].fs for p in pairs]
+    kinds = {p[2] for p in pairs}
+    fs = fss[0]
+    if any(abs(x - fs) > 1e-9 * fs for x in fss) or len(kinds) > 1:
+        raise ChannelError(f"the recordings differ in sample rate ({', '.join(f'{x:g}' for x in fss)} Hz) or "
+                           f"response kind ({', '.join(sorted(kinds))}); give records of one kind and rate")
+    kind = kinds.pop()
+    fdata = [p[0].data for p in pairs]
+    xdata = [p[1].data for p in pairs]
+    for p, fd, xd in zip(pairs, fdata, xdata):
+        for ch, d in ((p[0], fd), (p[1], xd)):
+            if not np.all(np.isfinite(d)):
+                raise ChannelError(f"channel {ch.name!r} holds NaN or inf samples; repair or crop them first")
+    if method == "hits":
+        out = hammer_frf(fdata, xdata, fs, kind=kind, **kw)
+    elif method == "segments":
+        frf = welch_frf(fdata, xdata, fs, kind=kind, **kw)
+        out = MeasuredFRF(frf=frf, method="segments", fs=fs, record_samples=int(kw.get("nperseg", 4096)))
+    else:
+        raise SignalError(f"method {method!r}: expected 'hits' or 'segments'")
+    import dataclasses
+
+    return dataclasses.replace(out, force_name=force, response_name=response)
