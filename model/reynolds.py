@@ -1,0 +1,467 @@
+"""Two-dimensional Reynolds equation on a uniform grid, with cavitation.
+
+The equation solved (seed 004 eq 3 with no side leakage, V_av = 0)::
+
+    d/dx(rho h^3/eta dp/dx) + d/dy(rho h^3/eta dp/dy)
+        = 12 U d(rho h)/dx + 12 d(rho h)/dt
+
+``x`` is the entrainment direction (first array axis), ``y`` the transverse
+one (second axis), ``U`` the mean entrainment speed (u1 + u2)/2 of the two
+surfaces, ``h(x, y)`` the film thickness, ``eta(p)``/``rho(p)`` the
+Roelands/Dowson-Higginson laws of :class:`model.lubricant.Rheology`.  The
+time derivative is ``d(rho h)/dt = rho dh/dt + h drho/dt`` with ``dh/dt``
+given and ``drho/dt = c0 rho(p) + r`` from the caller's time-stepping formula
+(backward Euler: ``c0 = 1/dt``, ``r = -rho_old/dt``); the ``c0`` part is
+treated implicitly, the rest lagged.
+
+Boundaries: ``p = 0`` (ambient, gauge) on the edges of the grid and, when a
+level set ``phi`` is given, on its zero contour (``phi < 0`` is the
+lubricated domain), located between nodes to second order by the
+Shortley-Weller stencil.  Cavitation by the Reynolds (Swift-Stieber)
+condition ``p >= p_cav`` with ``dp/dn = 0`` at the film rupture, which the
+complementarity problem ``p >= p_cav, L(p) - f >= 0, (p - p_cav)(L(p) - f) = 0``
+expresses.
+
+Discretisation: central differences with face conductances ``rho h^3/eta``
+averaged between nodes (second order); the lubricant laws are evaluated at
+the current pressure and refreshed every few sweeps (fixed point).
+
+Two solvers of the same discrete problem:
+
+* :func:`solve` -- projected successive over-relaxation (Gauss-Seidel in
+  lexicographic order, projection onto ``p >= p_cav``; Cryer 1971),
+  compiled with numba and warm-started from a previous pressure field.
+* :func:`solve_reference` -- plain numpy/scipy: the same equations assembled
+  independently, a sparse direct solve inside a primal-dual active-set loop
+  for the cavitation condition and a fixed-point loop for the lubricant laws.
+  Slow, but shares no code with :func:`solve`; the tests compare the two.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from model.errors import ModelInputError
+from model.lubricant import Rheology, _drho_dp, _eta, _rho
+
+__all__ = ["ReynoldsResult", "solve", "solve_reference", "optimal_omega"]
+
+
+@dataclass(frozen=True)
+class ReynoldsResult:
+    """Solution of one Reynolds problem.
+
+    Attributes
+    ----------
+    p : ndarray, shape (nx, ny)
+        Pressure, Pa (gauge); 0 outside the domain and on its boundary.
+    load : float
+        Integral of ``p`` over the grid, N (``sum p dx dy``: the trapezoidal
+        rule, since ``p = 0`` on the boundary).
+    sweeps : int
+        Iterations used (SOR sweeps; outer iterations for the reference).
+    change : float
+        Last relative change ``sum|dp| / sum|p|``.
+    converged : bool
+        Whether ``change <= tol`` was reached within the allowed iterations.
+    """
+
+    p: np.ndarray
+    load: float
+    sweeps: int
+    change: float
+    converged: bool
+
+    @property
+    def cavitated(self) -> np.ndarray:
+        """Nodes inside the domain where the film has ruptured (``p = p_cav``)."""
+        return self.p <= 0.0
+
+
+# --------------------------------------------------------------------------- inputs
+
+
+def optimal_omega(nx: int, ny: int, dx: float, dy: float) -> float:
+    """SOR factor optimal for the constant-coefficient problem on this grid
+    (Young): ``2 / (1 + sqrt(1 - rho_J^2))`` with the Jacobi spectral radius
+    ``rho_J = (cos(pi/(nx-1))/dx^2 + cos(pi/(ny-1))/dy^2) / (1/dx^2 + 1/dy^2)``.
+    """
+    cx, cy = 1.0 / dx**2, 1.0 / dy**2
+    rj = (cx * math.cos(math.pi / max(nx - 1, 2)) + cy * math.cos(math.pi / max(ny - 1, 2))) / (cx + cy)
+    return 2.0 / (1.0 + math.sqrt(max(1.0 - rj * rj, 0.0)))
+
+
+def _prepare(h, dx, dy, u_mean, h_t, rheology, density_rate, levelset, p0, p_cav):
+    h = np.ascontiguousarray(h, dtype=float)
+    if h.ndim != 2 or min(h.shape) < 3:
+        raise ModelInputError(f"film thickness h has shape {h.shape}: expected a 2-D grid of at least 3 x 3 nodes")
+    if not (np.isfinite(dx) and np.isfinite(dy) and dx > 0 and dy > 0):
+        raise ModelInputError(f"grid spacings dx={dx!r}, dy={dy!r} m: expected finite values > 0")
+    if not np.all(np.isfinite(h)):
+        raise ModelInputError("film thickness h holds NaN or inf: expected finite values")
+    if rheology is None:
+        raise ModelInputError("rheology is required: give model.lubricant.rheology(...) or Rheology.constant(eta)")
+    shape = h.shape
+    ht = np.zeros(shape) if h_t is None else np.ascontiguousarray(np.broadcast_to(np.asarray(h_t, float), shape))
+    if density_rate is None:
+        c0, rh = 0.0, np.zeros(shape)
+    else:
+        c0 = float(density_rate[0])
+        rh = np.ascontiguousarray(np.broadcast_to(np.asarray(density_rate[1], float), shape))
+        if c0 < 0:
+            raise ModelInputError(f"density_rate c0 = {c0!r} 1/s: expected >= 0 (an implicit time-step factor)")
+    free = np.zeros(shape, dtype=np.bool_)
+    free[1:-1, 1:-1] = True
+    if levelset is not None:
+        phi = np.asarray(levelset, dtype=float)
+        if phi.shape != shape:
+            raise ModelInputError(f"levelset has shape {phi.shape}: expected the grid shape {shape}")
+        free &= phi < 0.0
+        phi = np.ascontiguousarray(phi)
+    else:
+        phi = None
+    if np.any(h[free] <= 0.0):
+        raise ModelInputError(
+            f"film thickness reaches {h[free].min():.3g} m inside the domain: expected h > 0 (surfaces in contact)"
+        )
+    if p_cav > 0:
+        raise ModelInputError(f"p_cav = {p_cav!r} Pa: the cavitation pressure must be <= 0 (gauge, ambient = 0)")
+    p = np.zeros(shape) if p0 is None else np.array(p0, dtype=float, copy=True)
+    if p.shape != shape:
+        raise ModelInputError(f"initial pressure p0 has shape {p.shape}: expected {shape}")
+    p[~free] = 0.0
+    np.maximum(p, p_cav, out=p, where=free)
+    return h, ht, c0, rh, free, phi, p
+
+
+def _fractions(free, phi):
+    """Distances to the Dirichlet boundary in units of dx/dy, per direction
+    (east, west, north, south); 1 where the neighbour is a grid node of the
+    domain or a grid-edge node."""
+    shape = free.shape
+    f = np.ones((4,) + shape)
+    if phi is None:
+        return f
+    nb = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+    pad = np.pad(phi, 1, mode="edge")
+    for k, (di, dj) in enumerate(nb):
+        phin = pad[1 + di : 1 + di + shape[0], 1 + dj : 1 + dj + shape[1]]
+        cut = free & (phin >= 0.0)
+        frac = np.ones(shape)
+        frac[cut] = phi[cut] / (phi[cut] - phin[cut])
+        f[k] = np.clip(frac, 1e-6, 1.0)
+    return f
+
+
+# --------------------------------------------------------------------------- numba
+
+
+@njit(cache=True, error_model="numpy")
+def _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, free, frac, coef):
+    """Coefficients of ``p = cE pE + cW pW + cN pN + cS pS + cB`` per free
+    node, normalised by the diagonal ``aP``: ``coef[0:6]`` = (cE, cW, cN,
+    cS, 1/aP, cB)."""
+    nx, ny = h.shape
+    g = np.empty((nx, ny))
+    rhoh = np.empty((nx, ny))
+    for i in range(nx):
+        for j in range(ny):
+            pij = p[i, j]
+            hij = h[i, j]
+            if pij == 0.0:  # cavitated or boundary: the ambient state, no transcendental
+                g[i, j] = rho0 * hij * hij * hij / eta_t
+                rhoh[i, j] = rho0 * hij
+            else:
+                r = _rho(pij, rho0, a, b)
+                eta = eta_t * math.exp(k * (math.exp(z * math.log1p(pij / p_r)) - 1.0))  # = _eta
+                g[i, j] = r * hij * hij * hij / eta
+                rhoh[i, j] = r * hij
+    for i in range(1, nx - 1):
+        for j in range(1, ny - 1):
+            if not free[i, j]:
+                continue
+            fe = frac[0, i, j]
+            fw = frac[1, i, j]
+            fn = frac[2, i, j]
+            fs = frac[3, i, j]
+            gij = g[i, j]
+            ge = gij + 0.5 * fe * (g[i + 1, j] - gij)
+            gw = gij + 0.5 * fw * (g[i - 1, j] - gij)
+            gn = gij + 0.5 * fn * (g[i, j + 1] - gij)
+            gs = gij + 0.5 * fs * (g[i, j - 1] - gij)
+            de = fe * dx
+            dw = fw * dx
+            dn = fn * dy
+            ds = fs * dy
+            mx = 0.5 * (de + dw)
+            my = 0.5 * (dn + ds)
+            ae = ge / (de * mx)
+            aw = gw / (dw * mx)
+            an = gn / (dn * my)
+            as_ = gs / (ds * my)
+            pij = p[i, j]
+            r = _rho(pij, rho0, a, b)
+            dr = _drho_dp(pij, rho0, a, b)
+            hij = h[i, j]
+            # seed 004 eq 3: wedge 12 U d(rho h)/dx, squeeze 12 (rho dh/dt + h drho/dt)
+            f = 12.0 * u_mean * (rhoh[i + 1, j] - rhoh[i - 1, j]) / (2.0 * dx)
+            f += 12.0 * (r * ht[i, j] + hij * (c0 * (r - dr * pij) + rh[i, j]))
+            inv = 1.0 / (ae + aw + an + as_ + 12.0 * hij * c0 * dr)
+            coef[0, i, j] = ae * inv
+            coef[1, i, j] = aw * inv
+            coef[2, i, j] = an * inv
+            coef[3, i, j] = as_ * inv
+            coef[4, i, j] = inv
+            coef[5, i, j] = -f * inv
+
+
+@njit(cache=True, error_model="numpy")
+def _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, dx, dy, u_mean,
+          eta_t, k, z, p_r, rho0, a, b, frac):
+    """Projected SOR sweeps in place; returns (sweeps, change, converged).
+
+    With pressure-dependent laws the coefficients are re-evaluated every
+    ``refresh`` sweeps and whenever the sweeps converge; the result is
+    accepted when the first sweep after a re-evaluation meets ``tol``."""
+    nx, ny = p.shape
+    variable = (k != 0.0) or (a != 0.0)
+    _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+    since = 0
+    change = np.inf
+    for sweep in range(1, max_sweeps + 1):
+        dsum = 0.0
+        psum = 0.0
+        for i in range(1, nx - 1):
+            for j in range(1, ny - 1):
+                if not free[i, j]:
+                    continue
+                pij = p[i, j]
+                pgs = (coef[0, i, j] * p[i + 1, j] + coef[1, i, j] * p[i - 1, j]
+                       + coef[2, i, j] * p[i, j + 1] + coef[3, i, j] * p[i, j - 1] + coef[5, i, j])
+                pn = pij + omega * (pgs - pij)
+                if pn < p_cav:
+                    pn = p_cav
+                dsum += abs(pn - pij)
+                psum += abs(pn)
+                p[i, j] = pn
+        since += 1
+        if not np.isfinite(psum):  # runaway (e.g. piezoviscous divergence): give up, unconverged
+            return sweep, np.inf, False
+        change = dsum / psum if psum > 0.0 else (0.0 if dsum == 0.0 else np.inf)
+        if change <= tol:
+            if not variable or since == 1:
+                return sweep, change, True
+            # laws evaluated at an older pressure: refresh and confirm
+            _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+            since = 0
+        elif variable and since >= refresh:
+            _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+            since = 0
+    return max_sweeps, change, False
+
+
+@njit(cache=True)
+def _linear_sor(x, coef, active, rhs, omega, tol, max_sweeps):
+    """SOR for ``aP x = aE xE + aW xW + aN xN + aS xS + rhs`` on the
+    ``active`` nodes with ``x = 0`` elsewhere, with the (normalised)
+    coefficients of a converged :func:`_psor` (the linearised problem of a pressure
+    sensitivity ``dp/du`` with the cavitated set frozen).  In place;
+    returns the number of sweeps."""
+    nx, ny = x.shape
+    for i in range(nx):
+        for j in range(ny):
+            if not active[i, j]:
+                x[i, j] = 0.0
+    for sweep in range(1, max_sweeps + 1):
+        dsum = 0.0
+        xsum = 0.0
+        for i in range(1, nx - 1):
+            for j in range(1, ny - 1):
+                if not active[i, j]:
+                    continue
+                xij = x[i, j]
+                xg = (coef[0, i, j] * x[i + 1, j] + coef[1, i, j] * x[i - 1, j]
+                      + coef[2, i, j] * x[i, j + 1] + coef[3, i, j] * x[i, j - 1] + rhs[i, j] * coef[4, i, j])
+                xn = xij + omega * (xg - xij)
+                dsum += abs(xn - xij)
+                xsum += abs(xn)
+                x[i, j] = xn
+        if xsum == 0.0 or dsum <= tol * xsum:
+            return sweep
+    return max_sweeps
+
+
+def solve(
+    h: np.ndarray,
+    dx: float,
+    dy: float,
+    *,
+    rheology: Rheology,
+    u_mean: float = 0.0,
+    h_t: np.ndarray | float | None = None,
+    density_rate: tuple[float, np.ndarray | float] | None = None,
+    levelset: np.ndarray | None = None,
+    p0: np.ndarray | None = None,
+    p_cav: float = 0.0,
+    omega: float | None = None,
+    tol: float = 1e-6,
+    max_sweeps: int = 20000,
+    refresh: int = 4,
+) -> ReynoldsResult:
+    """Solve the Reynolds equation by projected SOR (numba).
+
+    Parameters
+    ----------
+    h : ndarray, shape (nx, ny)
+        Film thickness at the grid nodes, m; ``x`` (axis 0) is the
+        entrainment direction.  Must be > 0 inside the domain.
+    dx, dy : float
+        Node spacings, m.
+    rheology : Rheology
+        Lubricant laws (``model.lubricant.rheology(...)`` or
+        ``Rheology.constant(eta)``).
+    u_mean : float
+        Mean entrainment speed ``(u1 + u2)/2`` along ``+x``, m/s.
+    h_t : ndarray or float, optional
+        ``dh/dt`` at the nodes, m/s (negative = squeezing).
+    density_rate : (c0, r), optional
+        ``drho/dt = c0 rho(p) + r`` (1/s, kg/m^3/s) from the time-stepping
+        formula; omitted: density constant in time.
+    levelset : ndarray, optional
+        ``phi < 0`` marks the lubricated domain; ``p = 0`` on ``phi = 0``.
+    p0 : ndarray, optional
+        Starting pressure (warm start), Pa.
+    p_cav : float
+        Cavitation pressure (gauge, <= 0), Pa.
+    omega : float, optional
+        Over-relaxation factor; default :func:`optimal_omega` of the grid.
+    tol : float
+        Stop when ``sum|dp| / sum|p|`` of a sweep is at most ``tol``.
+    max_sweeps : int
+        Sweep limit; the result says whether ``tol`` was reached.
+    refresh : int
+        Sweeps between evaluations of the lubricant laws.
+
+    Returns
+    -------
+    ReynoldsResult
+    """
+    h, ht, c0, rh, free, phi, p = _prepare(h, dx, dy, u_mean, h_t, rheology, density_rate, levelset, p0, p_cav)
+    frac = _fractions(free, phi)
+    if omega is None:
+        omega = optimal_omega(h.shape[0], h.shape[1], dx, dy)
+    if not (0.0 < omega < 2.0):
+        raise ModelInputError(f"omega = {omega!r}: the SOR factor must lie in (0, 2)")
+    coef = np.zeros((6,) + h.shape)
+    sweeps, change, ok = _psor(
+        p, coef, free, float(omega), float(p_cav), float(tol), int(max_sweeps), int(refresh),
+        h, ht, rh, c0, float(dx), float(dy), float(u_mean), *rheology.as_tuple(), frac,
+    )
+    return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=int(sweeps), change=float(change), converged=bool(ok))
+
+
+# --------------------------------------------------------------------------- reference
+
+
+def _assemble_reference(p, h, ht, rh, c0, dx, dy, u_mean, rheo: Rheology, free, frac):
+    """The discrete equations of :func:`_assemble`, written with numpy."""
+    rho = rheo.rho0 * (1.0 + rheo.a * p / (1.0 + rheo.b * p))
+    eta = rheo.eta_t * np.exp(rheo.k * ((1.0 + p / rheo.p_r) ** rheo.z - 1.0))
+    drho = rheo.rho0 * rheo.a / (1.0 + rheo.b * p) ** 2
+    g = rho * h**3 / eta
+    rhoh = rho * h
+    c = (slice(1, -1), slice(1, -1))
+    nbr = {"e": (slice(2, None), slice(1, -1)), "w": (slice(None, -2), slice(1, -1)),
+           "n": (slice(1, -1), slice(2, None)), "s": (slice(1, -1), slice(None, -2))}
+    fe, fw, fn, fs = (frac[k][c] for k in range(4))
+    gface = {key: g[c] + 0.5 * f * (g[nbr[key]] - g[c]) for key, f in zip("ewns", (fe, fw, fn, fs))}
+    mx = 0.5 * (fe + fw) * dx
+    my = 0.5 * (fn + fs) * dy
+    a = {
+        "e": gface["e"] / (fe * dx * mx),
+        "w": gface["w"] / (fw * dx * mx),
+        "n": gface["n"] / (fn * dy * my),
+        "s": gface["s"] / (fs * dy * my),
+    }
+    rhs = 12.0 * u_mean * (rhoh[nbr["e"]] - rhoh[nbr["w"]]) / (2.0 * dx)
+    rhs = rhs + 12.0 * (rho[c] * ht[c] + h[c] * (c0 * (rho[c] - drho[c] * p[c]) + rh[c]))
+    ap = a["e"] + a["w"] + a["n"] + a["s"] + 12.0 * h[c] * c0 * drho[c]
+    return a, ap, -rhs
+
+
+def solve_reference(
+    h: np.ndarray,
+    dx: float,
+    dy: float,
+    *,
+    rheology: Rheology,
+    u_mean: float = 0.0,
+    h_t: np.ndarray | float | None = None,
+    density_rate: tuple[float, np.ndarray | float] | None = None,
+    levelset: np.ndarray | None = None,
+    p0: np.ndarray | None = None,
+    p_cav: float = 0.0,
+    tol: float = 1e-10,
+    max_iter: int = 200,
+) -> ReynoldsResult:
+    """Solve the same discrete problem as :func:`solve` with numpy/scipy:
+    sparse LU inside a primal-dual active-set loop (cavitation) inside a
+    fixed-point loop (lubricant laws).  Parameters as :func:`solve`;
+    ``max_iter`` bounds the outer loops."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    h, ht, c0, rh, free, phi, p = _prepare(h, dx, dy, u_mean, h_t, rheology, density_rate, levelset, p0, p_cav)
+    frac = _fractions(free, phi)
+    nx, ny = h.shape
+    inner = free[1:-1, 1:-1]
+    idx = -np.ones((nx, ny), dtype=np.int64)
+    idx[free] = np.arange(int(free.sum()))
+    n = int(free.sum())
+    iic, jjc = np.nonzero(free)
+    offsets = {"e": (1, 0), "w": (-1, 0), "n": (0, 1), "s": (0, -1)}
+    cav = np.zeros(n, dtype=bool)
+    change = np.inf
+    it = 0
+    converged = False
+    variable = rheology.k != 0.0 or rheology.a != 0.0
+    for it in range(1, max_iter + 1):
+        a, ap, b = _assemble_reference(p, h, ht, rh, c0, dx, dy, u_mean, rheology, free, frac)
+        ap_f, b_f = ap[inner], b[inner]
+        rows, cols, vals = [np.arange(n)], [np.arange(n)], [ap_f]
+        for key, (di, dj) in offsets.items():
+            coeff = a[key][inner]
+            nb = idx[iic + di, jjc + dj]
+            ok = nb >= 0
+            rows.append(np.arange(n)[ok])
+            cols.append(nb[ok])
+            vals.append(-coeff[ok])
+        A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        # primal-dual active set for p >= p_cav, A p - b >= 0, complementary
+        for _ in range(max(4 * n, 50)):
+            act = ~cav
+            x = np.full(n, float(p_cav))
+            if act.any():
+                Aaa = A[act][:, act]
+                rhs = b_f[act] - A[act][:, cav] @ x[cav]
+                x[act] = spla.spsolve(Aaa.tocsc(), rhs)
+            w = A @ x - b_f  # multiplier of the constraint; 0 on the active nodes
+            new_cav = (act & (x < p_cav)) | (cav & (w > 0.0))
+            if np.array_equal(new_cav, cav):
+                break
+            cav = new_cav
+        x = np.maximum(x, p_cav)
+        p_new = np.zeros((nx, ny))
+        p_new[free] = x
+        dsum = np.abs(p_new - p).sum()
+        psum = np.abs(p_new).sum()
+        change = dsum / psum if psum > 0 else (0.0 if dsum == 0 else np.inf)
+        p = p_new
+        if not variable or change <= tol:
+            converged = True
+            break
+    return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=it, change=float(change), converged=converged)
