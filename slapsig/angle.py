@@ -3,7 +3,9 @@
 :func:`crank_angle` gives a :class:`CrankAngle`: the unwrapped crank angle in
 degrees (0 = firing TDC, cycle ``k`` is ``[720 k, 720 (k + 1))``; DESIGN.md,
 Conventions), the instantaneous speed and angular acceleration at any time,
-and the per-cycle table.  It uses, in this order:
+and the per-cycle table.  The angle of the recording's first sample lies in
+[0, 720): cycle 0 is the (usually incomplete) cycle the recording starts
+in, and only complete cycles enter the table.  It uses, in this order:
 
 ``"encoder"``
     A shaft encoder (:func:`slapsig.encoder.decode`): angle by a cubic
@@ -370,10 +372,12 @@ def _channel_span(ch: Channel) -> tuple[float, float]:
     return ch.t0, ch.t0 + (ch.n - 1) / ch.fs
 
 
-def _normalise(ca: CrankAngle) -> CrankAngle:
-    """Shift by whole cycles so that the first firing TDC in the span is angle 0."""
-    a0 = float(ca.angle(ca.span[0]))
-    k = np.ceil(a0 / 720.0 - 1e-9)
+def _normalise(ca: CrankAngle, t_origin: float | None = None) -> CrankAngle:
+    """Shift by whole cycles so that the angle at ``t_origin`` (default the
+    span's start) lies in [0, 720): cycle 0 is the one the recording starts
+    in, usually incomplete, and the first complete cycle is 0 or 1."""
+    a0 = float(ca.angle(ca.span[0] if t_origin is None else t_origin))
+    k = np.floor(a0 / 720.0)
     return ca.shifted(-720.0 * k) if k else ca
 
 
@@ -479,6 +483,7 @@ def crank_angle(
     accel_window_deg: float = 90.0,
     max_repair_fraction: float = 0.01,
     step_deg: float = 0.5,
+    smooth_angle: bool = True,
 ) -> CrankAngle:
     """Crank angle, speed, firing TDC and cycles of a recording.
 
@@ -498,6 +503,11 @@ def crank_angle(
         ``encoder_index`` and ``cylinder_pressure``.
     window_deg, accel_window_deg : float
         Smoothing windows of speed and acceleration (encoder).
+    smooth_angle : bool
+        Interpolate the angle through the tooth times smoothed over
+        ``window_deg`` (default; averages edge-timing noise, e.g. the
+        +-1/2 sample of sharp TTL edges) rather than through the raw edges
+        (exact where the edges are exact, but carries their noise).
     max_repair_fraction : float
         See :func:`slapsig.encoder.decode`.
     step_deg : float
@@ -524,6 +534,7 @@ def crank_angle(
     ich = _pick(rec, index, "encoder_index")
     nominal = speed_rpm if speed_rpm is not None else rec.meta.speed_rpm
     src = rec.meta.source_file or "recording"
+    t_origin = min((c.t0 for c in rec), default=0.0)
     tdc_est: TdcEstimate | None = None
     dec: EncoderDecode | None = None
     unc: float | None = None
@@ -545,7 +556,11 @@ def crank_angle(
         if nominal and not 0.8 < dec.mean_speed_rpm / nominal < 1.25:
             _warn(msgs, f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
                         f"{nominal:.0f} rpm: check pulses_per_rev in the channel map")
-        shaft = CrankAngle("encoder", dec.edge_times, dec.angle_deg, kin.time_s, kin.speed_rad_s,
+        if smooth_angle:
+            knots = (kin.smooth_time_s, kin.angle_deg)
+        else:
+            knots = (dec.edge_times, dec.angle_deg)
+        shaft = CrankAngle("encoder", knots[0], knots[1], kin.time_s, kin.speed_rad_s,
                            kin.accel_rad_s2, span, encoder=dec)
         offset = tdc_offset_deg
         if offset is None and ech.info.encoder is not None:
@@ -577,7 +592,7 @@ def crank_angle(
             _warn(msgs, "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
                         "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)")
                         + ", not firing TDC")
-        ca = _normalise(shaft.shifted(shift))
+        ca = _normalise(shaft.shifted(shift), t_origin)
         tdc_offset = float(np.mod(shift, 360.0)) if source != "unknown" and dec.reference != "none" else None
         if source == "pressure" and dec.reference == "none":
             tdc_offset = None
@@ -597,7 +612,7 @@ def crank_angle(
         except SignalError as exc:
             raise SignalError(f"cannot estimate firing TDC: {exc}") from None
         tdc_est = estimate_tdc(grid.crank_deg, grid.values, tdc_fit_geometry)
-        ca = _normalise(prov.shifted(-tdc_est.shift_deg))
+        ca = _normalise(prov.shifted(-tdc_est.shift_deg), t_origin)
         unc = tdc_est.uncertainty_deg
         source = "pressure"
         firing_known = True

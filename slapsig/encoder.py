@@ -167,6 +167,10 @@ class ToothKinematics:
     ----------
     time_s : ndarray
         Time of each tooth position (missing ones interpolated).
+    smooth_time_s : ndarray
+        The same smoothed over the speed window (a cubic Savitzky-Golay
+        filter, which keeps any cubic motion exactly): edge-timing noise,
+        such as the +-1/2 sample of sharp TTL edges, averages out.
     angle_deg : ndarray
         Shaft angle of each, 0 at the reference mark.
     speed_rad_s, accel_rad_s2 : ndarray
@@ -176,6 +180,7 @@ class ToothKinematics:
     """
 
     time_s: np.ndarray
+    smooth_time_s: np.ndarray
     angle_deg: np.ndarray
     speed_rad_s: np.ndarray
     accel_rad_s2: np.ndarray
@@ -621,6 +626,7 @@ def tooth_kinematics(
     t2 = savgol_filter(t, w2, accel_polyorder, deriv=2, delta=dth)
     return ToothKinematics(
         time_s=t,
+        smooth_time_s=savgol_filter(t, w1, polyorder, deriv=0),
         angle_deg=(full + dec.position[0]) * step,
         speed_rad_s=speed,
         accel_rad_s2=-t2 / t1**3,

@@ -203,7 +203,9 @@ def engine_recording(
     """A Recording of a single-cylinder engine with known crank angle.
 
     Firing TDC is at shaft angle ``tdc_shaft_deg`` (+ 720 k), so the crank
-    angle is ``motion.theta(t) - tdc_shaft_deg``.  ``pressure`` is a
+    angle is ``motion.theta(t) - tdc_shaft_deg`` plus the whole cycles that
+    put the first sample's angle in [0, 720) (slapsig's numbering: cycle 0
+    is the one the recording starts in).  ``pressure`` is a
     ``model.pressure.PressureTrace`` (or None for no pressure channel).
     Returns ``(recording, crank(t) function)``.
     """
@@ -219,8 +221,10 @@ def engine_recording(
         if index_deg is not None and missing_teeth == 0:
             chans.append(Channel.from_array(index_signal(motion, t, index_deg), fs, "index", role="encoder_index"))
 
+    whole = 720.0 * np.floor((motion.theta(0.0) - tdc_shaft_deg) / 720.0)
+
     def crank(tt):
-        return motion.theta(tt) - tdc_shaft_deg
+        return motion.theta(tt) - tdc_shaft_deg - whole
 
     if pressure is not None:
         p = pressure.at(crank(t))

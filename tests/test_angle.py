@@ -93,10 +93,12 @@ def test_no_offset_no_pressure_tdc_unknown_is_warned():
 @pytest.mark.parametrize("nominal", [3500.0, None], ids=["nominal", "autocorrelation"])
 def test_pressure_only_at_constant_speed(nominal):
     rec, crank = engine_recording(STEADY, pressure=TRACE, encoder=False, speed_rpm=nominal)
-    with pytest.warns(UserWarning, match="no encoder") as caught:
+    with pytest.warns(UserWarning) as caught:
         ca = crank_angle(rec, spec=SPEC)
     assert ca.method == "pressure" and ca.tdc_source == "pressure"
-    assert any("autocorrelation" in str(w.message) for w in caught) == (nominal is None)
+    msgs = [str(w.message) for w in caught]
+    assert any("no encoder" in m for m in msgs)
+    assert any("autocorrelation" in m for m in msgs) == (nominal is None)
     t = np.linspace(0.02, 0.38, 2000)
     assert np.abs(_angle_error(ca, crank, t)).max() < 0.3 + ca.tdc_uncertainty_deg
     assert ca.cycles["mean_rpm"].to_numpy() == pytest.approx(3500.0, rel=2e-3)
@@ -130,8 +132,10 @@ def test_cycle_table_against_truth():
     tab = ca.cycles
     assert tuple(tab.columns) == CYCLE_COLUMNS and ca.n_cycles == len(tab) > 5
     k = tab["cycle"].to_numpy()
-    np.testing.assert_array_equal(k, np.arange(k.size))
-    t_tdc = FLUCT.time_of(250.0 + 720.0 * np.arange(k.size + 1))
+    assert k[0] == 1  # cycle 0 is the incomplete one the recording starts in
+    np.testing.assert_array_equal(k, 1 + np.arange(k.size))
+    theta_at_crank0 = FLUCT.theta(0.0) - crank(0.0)  # shaft angle where the unwrapped crank angle is 0
+    t_tdc = FLUCT.time_of(theta_at_crank0 + 720.0 * np.arange(k[0], k[-1] + 2))
     np.testing.assert_allclose(tab["t_start_s"], t_tdc[:-1], atol=2e-6)  # 2 us = 0.04 deg
     np.testing.assert_allclose(tab["t_end_s"], t_tdc[1:], atol=2e-6)
     np.testing.assert_allclose(tab["mean_rpm"], 120.0 / np.diff(t_tdc), rtol=1e-4)
@@ -165,6 +169,31 @@ def test_angle_grid_interp_and_mean():
     assert pc.name == "pressure" and pc.values.shape[1] == 1440
     with pytest.raises(SignalError, match="divisor of 720"):
         to_angle_grid(fast, ca, 0.7)
+
+
+def test_demo_recording_against_its_truth_channel():
+    import dataclasses
+
+    from nptdms import TdmsFile
+
+    import slapsig
+    from slapsig import datasets
+
+    d = datasets.path("demo")
+    rec = slapsig.read(d / "demo.tdms", d / "demo_channels.toml")
+    truth = TdmsFile.read(d / "demo.tdms")["Truth"]["crank_angle_deg"][:]
+    ca = crank_angle(rec)  # engine and tdc_offset_deg (36) from the channel map
+    assert ca.method == "encoder" and ca.tdc_offset_deg == 36.0 and not ca.warnings
+    err = ca.channel_angle(rec["pressure"]) - truth
+    # the demo's TTL edges are sharp: each edge is known to +-1/2 sample (0.2 deg), smoothing halves that
+    assert np.abs(err[200:-200]).max() < 0.2 and np.abs(err).max() < 0.3
+    assert ca.cycles["mean_rpm"].mean() == pytest.approx(3500.0, rel=0.01)
+    # without the offset, firing TDC from the pressure
+    enc = rec["encoder"]
+    no_offset = enc.replace(encoder=dataclasses.replace(enc.info.encoder, tdc_offset_deg=None))
+    ca = crank_angle(rec.with_channels([no_offset], "offset removed"))
+    assert ca.tdc_source == "pressure"
+    assert abs(ca.tdc_offset_deg - 36.0) <= ca.tdc_uncertainty_deg < 1.5
 
 
 def test_missing_channels():
