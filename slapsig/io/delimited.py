@@ -38,6 +38,7 @@ _HEAD_BYTES = 256 * 1024
 _COMMENTS = ("#", "%", "//")
 _TIME_NAMES = {"time", "t", "time_s", "times", "zeit", "x_value", "timestamp", "time_sec", "seconds", "sec", "s"}
 _UNIT_IN_NAME = re.compile(r"^(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
+_COMPLEX = re.compile(r"^\(?[-+]?[\d.]+([eE][-+]?\d+)?[-+][\d.]+([eE][-+]?\d+)?j\)?$")
 _NUMBER = re.compile(r"^[-+]?(\d+([.,]\d*)?|[.,]\d+)([eE][-+]?\d+)?$|^[-+]?(nan|NaN|inf|Inf)$")
 
 
@@ -124,6 +125,10 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
         return bool(vals) and all(_is_number(f, decimal) for f in vals)
 
     first = _split(body[0], delim)
+    if all(_COMPLEX.match(f) for f in first if f) and any("j" in f for f in first):
+        raise FileFormatError(
+            f"{p}: the values are complex numbers (a frequency response?), not a time recording"
+        )
     skip_lines = i  # comment/blank lines before the first row
     if numeric_row(first):
         return _Layout(delim, decimal, tuple(comments), skip_lines, None, [""] * len(first), None)
