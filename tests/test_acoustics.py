@@ -1,0 +1,84 @@
+"""Seed 004 eqs 7-17 and the predicted signal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.signal import butter, sosfiltfilt
+
+from model import acoustics as ac
+from model.errors import ModelInputError
+from model.spec import Structure
+
+STRUCT = Structure(liner_density=2800.0, block_density=2753.0, liner_wave_speed=5042.0,
+                   liner_outer_diameter=0.1065, block_diameter=0.1385, liner_thickness=5.25e-3,
+                   block_thickness=16e-3, radiation_efficiency=0.9, air_density=1.2, air_sound_speed=343.0)
+
+
+def test_transferred_energy_sign_and_average():
+    f1, f2 = np.array([10.0, 10.0, 0.0]), np.array([30.0, 30.0, 5.0])
+    h1, h2 = np.array([5e-6, 5e-6, 5e-6]), np.array([4e-6, 6e-6, 4e-6])
+    w = ac.transferred_energy(f1, f2, h1, h2, squeezed_only=False)
+    np.testing.assert_allclose(w, [20.0 * 1e-6, -20.0 * 1e-6, 2.5 * 1e-6])  # F_bar (h1 - h2), eq 7
+    np.testing.assert_allclose(ac.transferred_energy(f1, f2, h1, h2), [2e-5, 0.0, 2.5e-6])  # "Null" when separating
+
+
+def test_chain_of_eqs_8_to_14_reduces_to_closed_form():
+    rng = np.random.default_rng(3)
+    force = rng.uniform(1, 50, (6, 5))
+    v = rng.uniform(1e-4, 0.2, (6, 5))
+    area = 4e-6
+    z = ac.impact_impedance(force, v)  # eq 14
+    pv = ac.impact_power(force * v * 1e-6, 1e-6)  # W/dt with W = F v dt
+    np.testing.assert_allclose(pv, z * v**2)  # eq 10
+    eta = ac.attenuation(z, area, STRUCT)  # eq 13
+    pa = eta * pv  # eq 8
+    # eq 9 with eq 12: sigma rho_a c_a A_r v_r^2, v_r^2 = rho_v h_v A_v v_v^2 / (rho_r h_r A_r)
+    a_r = 0.05
+    vr2 = 2800 * 5.25e-3 * area * v**2 / (2753 * 16e-3 * a_r)
+    np.testing.assert_allclose(pa, 0.9 * 1.2 * 343.0 * a_r * vr2, rtol=1e-12)
+    np.testing.assert_allclose(ac.acoustic_power(v, area, STRUCT), pa, rtol=1e-12)
+    # separating or unloaded elements radiate nothing, impedance undefined
+    assert ac.acoustic_power(np.array([-0.1]), area, STRUCT)[0] == 0.0
+    assert np.isnan(ac.impact_impedance(np.array([5.0]), np.array([-0.1]))[0])
+
+
+def test_levels():
+    assert ac.sound_power_level(1e-12) == pytest.approx(0.0)
+    assert ac.sound_power_level(1.0) == pytest.approx(120.0)
+    assert np.isnan(ac.sound_power_level(0.0))
+    # hemisphere at 1 m: Lw + 10 log10(2 / 4 pi) = Lw - 7.98 dB
+    assert ac.spl_at_distance(100.0, 1.0, 2.0) == pytest.approx(100.0 - 7.9818, abs=1e-4)
+    assert ac.spl_at_distance(100.0, 2.0, 1.0) == pytest.approx(100.0 - 10 * np.log10(16 * np.pi))
+    assert ac.combine_levels(np.array(90.0), np.array(90.0)) == pytest.approx(93.0103, abs=1e-4)
+    assert ac.combine_levels(np.array(80.0), np.array(np.nan)) == pytest.approx(80.0)
+    assert np.isnan(ac.combine_levels(np.array(np.nan), np.array(np.nan)))
+    # eq 17 over elements equals the level of the summed power
+    p = np.array([1e-6, 3e-5, 2e-4])
+    assert ac.combine_levels(ac.sound_power_level(p), axis=0) == pytest.approx(ac.sound_power_level(p.sum()))
+    assert ac.mean_square_pressure(94.0) == pytest.approx(1.0, rel=6e-3)  # 94 dB ~ 1 Pa rms
+    with pytest.raises(ModelInputError):
+        ac.spl_at_distance(90.0, 0.0)
+
+
+def test_predicted_signal_follows_the_envelope():
+    fs = 50e3
+    t = np.arange(int(2.5 * fs)) / fs
+    ms = np.where((t > 0.1) & (t < 1.1), 4.0, 0.0) + np.where((t > 1.2) & (t < 2.2), 0.25, 0.0)
+    y = ac.predicted_signal(ms, fs)
+    assert y.shape == ms.shape
+    # short-time mean square matches the predicted one (incoherent impulses add in energy;
+    # ~1000 degrees of freedom per second of a ~1 kHz wide response: a few % scatter)
+    seg = lambda a, b: np.mean(y[int(a * fs):int(b * fs)] ** 2)  # noqa: E731
+    assert seg(0.11, 1.1) == pytest.approx(4.0, rel=0.08)
+    assert seg(1.21, 2.2) == pytest.approx(0.25, rel=0.08)
+    assert seg(0.0, 0.1) < 1e-20  # nothing before the first impact (FFT round-off only)
+    assert seg(2.3, 2.5) < 1e-4
+    # most of its energy is inside the 450-3500 Hz analysis band
+    sos = butter(4, [450, 3500], btype="band", fs=fs, output="sos")
+    assert np.sum(sosfiltfilt(sos, y) ** 2) / np.sum(y**2) > 0.8
+    np.testing.assert_array_equal(y, ac.predicted_signal(ms, fs))  # reproducible
+    with pytest.raises(ModelInputError):
+        ac.predicted_signal(-ms, fs)
+    with pytest.raises(ModelInputError):
+        ac.predicted_signal(ms, 5000.0)  # modes above Nyquist
