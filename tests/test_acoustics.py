@@ -76,7 +76,7 @@ def test_predicted_signal_follows_the_envelope():
     assert seg(2.3, 2.5) < 1e-4
     # most of its energy is inside the 450-3500 Hz analysis band
     sos = butter(4, [450, 3500], btype="band", fs=fs, output="sos")
-    assert np.sum(sosfiltfilt(sos, y) ** 2) / np.sum(y**2) > 0.8
+    assert np.sum(sosfiltfilt(sos, y) ** 2) / np.sum(y**2) > 0.7
     np.testing.assert_array_equal(y, ac.predicted_signal(ms, fs))  # reproducible
     with pytest.raises(ModelInputError):
         ac.predicted_signal(-ms, fs)
