@@ -15,9 +15,10 @@ Methods, each applied to the traces columns present (CONTRACTS names):
 - ``energy maximum`` on ``energy_ts_j`` / ``energy_ats_j``: local maxima of
   the transferred energy per side (seed 004 eq 7), prominence as above.
 - ``squeeze-velocity sign change`` on ``squeeze_velocity_ts_m_s`` /
-  ``_ats_``: the squeeze velocity is dh/dt of that side's film (negative
-  while the film is squeezed); the event is the change from squeezing to
-  separating (negative to positive), the end of the approach, with the same
+  ``_ats_``: the squeeze velocity is -dh/dt of that side's film (positive
+  while the film is squeezed, the skirt approaching the wall, as
+  model.transient writes it); the event is the change from squeezing to
+  separating (positive to negative), the end of the approach, with the same
   hysteresis as the force reversal.
 
 The table has the DESIGN events columns plus ``method``; ``crank_deg`` is
@@ -223,7 +224,7 @@ def predict_events(
             v = np.nan_to_num(traces[col].to_numpy(float))
             peak = float(np.max(np.abs(v))) if v.size else 0.0
             pos, sgn = sign_changes(v, hysteresis=hysteresis_frac * peak)
-            pos = pos[sgn > 0]  # squeezing (dh/dt < 0) -> separating
+            pos = pos[sgn < 0]  # squeezing (-dh/dt > 0) -> separating
             rows += _rows(traces, pos, col, label, METHODS[3])
     ev = pd.DataFrame(rows, columns=EVENT_COLUMNS) if rows else empty_events()
     if impacts is not None and len(impacts):

@@ -382,6 +382,8 @@ def load_pressure(path: str | Path) -> PressureTrace:
     ModelInputError
         Naming the file and column.
     """
+    import csv
+
     import pandas as pd
 
     from model.units import to_si
@@ -391,7 +393,7 @@ def load_pressure(path: str | Path) -> PressureTrace:
         raise ModelInputError(f"pressure file {p} not found")
     try:
         df = pd.read_csv(p, sep=None, engine="python", comment="#")
-    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, csv.Error, UnicodeDecodeError, ValueError) as exc:
         raise ModelInputError(f"{p}: cannot read it as CSV ({' '.join(str(exc).split())})") from None
     cols = {c.strip(): c for c in df.columns.astype(str)}
     if "crank_deg" not in cols:

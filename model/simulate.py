@@ -204,8 +204,16 @@ def simulate(
         tr_kw.pop("step_deg", None)
         out = transient.run_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
         traces = pd.DataFrame({k: np.asarray(v) for k, v in out.items()})
+        if "crank_deg" not in traces or "time_s" not in traces:
+            raise ModelInputError("model.transient.run_transient returned no crank_deg/time_s columns")
         th = traces["crank_deg"].to_numpy(float)
-        qs = quasi_static_traces(spec, trace, speed, th)
+        step = float(np.median(np.diff(th))) if th.size > 1 else 0.25
+        n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
+        th_all = np.concatenate([th[0] + (np.arange(n_pre) - n_pre) * step, th])
+        qs_all = quasi_static_traces(spec, trace, speed, th_all)
+        qs = qs_all.iloc[n_pre:].reset_index(drop=True)
+        pre = qs_all.iloc[:n_pre].drop(columns=["tilt_moment_nm", "speed_rpm"])
+        pre["time_s"] = pre["time_s"] - qs_all["time_s"].iloc[n_pre] + float(traces["time_s"].iloc[0])
         traces["cycle"] = qs["cycle"].to_numpy()
         for col in ("pressure_pa", "gas_force_n", "side_force_qs_n"):
             if col not in traces.columns:
@@ -243,11 +251,9 @@ def simulate(
             impacts = lres.impacts
             lumped_info = lres.info
     ev_kw = {k: float(settings[k]) for k in ("hysteresis_frac", "prominence_frac") if k in settings}
-    if mode == "transient":
-        events = predict_events(traces, spec, impacts=impacts, **ev_kw)
-    else:
-        events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
-        events = events[events["time_s"] >= -1e-12].reset_index(drop=True)
+    t_first = float(traces["time_s"].iloc[0])
+    events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
+    events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
     summary = _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts,
                        settings, overrides, lumped_info)
     return SimulationResult(traces=traces, events=events, summary=summary, spec=spec, mode=mode,
@@ -281,6 +287,9 @@ def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, even
             imp = impacts[impacts["cycle"] == k]
             d["impacts_ts"] = int((imp["side"] == "TS").sum())
             d["impacts_ats"] = int((imp["side"] == "ATS").sum())
+            prim = imp[imp["primary"].astype(bool)] if "primary" in imp else imp
+            d["slaps_ts"] = int((prim["side"] == "TS").sum())
+            d["slaps_ats"] = int((prim["side"] == "ATS").sum())
         per_cycle.append(d)
     plain_settings = {k: (v if isinstance(v, (int, float, str, bool)) or v is None else repr(v))
                       for k, v in settings.items()}

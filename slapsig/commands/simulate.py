@@ -1,0 +1,162 @@
+"""Run the bundled tribodynamic model for an engine and operating point.
+
+Writes summary.json, predicted_events.csv, traces.csv (impacts.csv in lumped
+mode) and figures against crank angle into --out, atomically.
+
+  slapsig simulate --engine honda-crf450r --rpm 3500 --torque 40
+  slapsig simulate --engine my_engine.toml --rpm 2000 --pressure p.csv --mode lumped
+  slapsig simulate --engine honda-crf450r --rpm 3500 --set piston.clearance=20um --set step_deg=0.5
+
+--set KEY=VALUE: a dotted key (piston.clearance=20um) overrides the engine
+spec, a plain key (step_deg=0.5, peak_pressure=6e6) is a model setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_arguments", "run", "write_figures", "parse_sets"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--engine", required=True, help="bundled engine name or engine TOML file")
+    parser.add_argument("--rpm", type=float, required=True, help="crank speed, rpm")
+    parser.add_argument("--torque", type=float, default=None, help="brake torque, N m (sets the synthetic IMEP)")
+    parser.add_argument("--pressure", default=None, help="CSV of cylinder pressure (crank_deg, pressure_pa, ...)")
+    parser.add_argument("--mode", default="quasi-static", choices=("quasi-static", "lumped", "transient"))
+    parser.add_argument("--cycles", type=int, default=3, help="engine cycles to simulate (default 3)")
+    parser.add_argument("--out", default="simulation", help="output folder (default ./simulation)")
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5)")
+
+
+def _value(text: str) -> Any:
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    try:
+        f = float(text)
+    except ValueError:
+        return text.strip()
+    return int(f) if f.is_integer() and "." not in text and "e" not in low else f
+
+
+def parse_sets(items: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split ``--set`` items into spec overrides (dotted keys, values kept as
+    text so units parse) and settings (plain keys, numbers parsed)."""
+    from model.spec import parse_override
+
+    overrides: dict[str, Any] = {}
+    settings: dict[str, Any] = {}
+    for item in items:
+        key, val = parse_override(item)
+        if "." in key:
+            overrides[key] = val
+        else:
+            settings[key] = _value(val)
+    return overrides, settings
+
+
+def write_figures(result, folder: Path) -> list[str]:
+    """Figures against crank angle of what the mode computed; returns the file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    tr = result.traces
+    th = tr["crank_deg"].to_numpy()
+    written: list[str] = []
+    title = f"{result.spec.name}, {result.summary['speed_rpm']:g} rpm, {result.mode}"
+
+    def finish(fig, ax, name: str, ylabel: str) -> None:
+        ax.set_xlabel("crank angle (deg, 0 = firing TDC)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        for k in range(int(np.ceil(th[-1] / 720.0)) + 1):
+            ax.axvline(720.0 * k, color="0.8", lw=0.8, zorder=0)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=120)
+        plt.close(fig)
+        written.append(name)
+
+    fig, ax = plt.subplots(figsize=(10, 4))
+    ax.plot(th, tr["side_force_qs_n"] / 1e3, label="quasi-static (+ towards TS)")
+    if "side_force_n" in tr:
+        ax.plot(th, tr["side_force_n"] / 1e3, label="transient", lw=0.9)
+    if "contact_force_ts_n" in tr:
+        ax.plot(th, (tr["contact_force_ts_n"] - tr["contact_force_ats_n"]) / 1e3, lw=0.8,
+                label="lumped contact force (TS - ATS)")
+    ev = result.events
+    rev = ev[(ev["method"] == "lateral-force reversal") & (ev["channel"] == "side_force_qs_n")]
+    if len(rev):
+        ax.plot(rev["crank_deg"] + 720.0 * rev["cycle"], np.zeros(len(rev)), "ko", ms=4, label="reversals")
+    finish(fig, ax, "side_force.png", "side force (kN)")
+
+    if "e_t_m" in tr:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["e_t_m"] * 1e6, label="e_t (skirt top)")
+        ax.plot(th, tr["e_b_m"] * 1e6, label="e_b (skirt bottom)")
+        c = result.spec.piston.clearance * 1e6
+        ax.axhline(c, color="k", ls="--", lw=0.8, label="clearance (TS +, ATS -)")
+        ax.axhline(-c, color="k", ls="--", lw=0.8)
+        finish(fig, ax, "eccentricity.png", "eccentricity (um, + towards TS)")
+    if "h_min_ts_m" in tr:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["h_min_ts_m"] * 1e6, label="TS")
+        ax.plot(th, tr["h_min_ats_m"] * 1e6, label="ATS")
+        finish(fig, ax, "film_thickness.png", "minimum film thickness (um)")
+    if "lw_ts_db" in tr:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["lw_ts_db"], label="TS")
+        ax.plot(th, tr["lw_ats_db"], label="ATS", alpha=0.8)
+        finish(fig, ax, "sound_power.png", "sound power level (dB re 1e-12 W)")
+    if "block_accel_ts_m_s2" in tr:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["block_accel_ts_m_s2"], lw=0.7, label="TS accelerometer")
+        imp = result.events[result.events["method"] == "impact"]
+        if len(imp):
+            ax.plot(imp["crank_deg"] + 720.0 * imp["cycle"], np.zeros(len(imp)), "rv", ms=5, label="slaps")
+        finish(fig, ax, "block_acceleration.png", "block acceleration (m/s^2)")
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    from model.simulate import simulate
+    from model.spec import engine_path
+    from slapsig.output import atomic_dir, write_json
+    from slapsig.progress import enabled as progress_enabled
+
+    overrides, settings = parse_sets(args.sets)
+    inputs: list[str] = []
+    if args.pressure:
+        inputs.append(args.pressure)
+    try:
+        inputs.append(str(engine_path(args.engine)))
+    except Exception:  # resolution errors are reported by simulate() below
+        pass
+    result = simulate(args.engine, args.rpm, torque_nm=args.torque, pressure=args.pressure, mode=args.mode,
+                      cycles=args.cycles, overrides=overrides or None, settings=settings or None,
+                      progress=progress_enabled())
+    out = Path(args.out)
+    with atomic_dir(out, inputs=tuple(inputs)) as tmp:
+        write_json(tmp / "summary.json", result.summary)
+        result.events.to_csv(tmp / "predicted_events.csv", index=False)
+        result.traces.to_csv(tmp / "traces.csv", index=False, float_format="%.9g")
+        if result.impacts is not None:
+            result.impacts.to_csv(tmp / "impacts.csv", index=False)
+        figs = write_figures(result, tmp)
+    s = result.summary
+    print(f"{s['engine']} at {s['speed_rpm']:g} rpm, {s['mode']}, {s['cycles']} cycles; pressure: {s['pressure']['source']}")
+    for c in s["per_cycle"]:
+        extra = (f", slaps {c['slaps_ts']} TS / {c['slaps_ats']} ATS ({c['impacts_ts'] + c['impacts_ats']} contacts)"
+                 if "impacts_ts" in c else "")
+        print(f"  cycle {c['cycle']}: side force {c['side_force_qs_max_ts_n'] / 1e3:.2f} kN TS, "
+              f"{c['side_force_qs_max_ats_n'] / 1e3:.2f} kN ATS, {c['force_reversals_qs']} reversals{extra}")
+    print(f"wrote {out}/ (summary.json, predicted_events.csv, traces.csv, {', '.join(figs)})")
+    return 0
