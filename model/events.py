@@ -58,6 +58,8 @@ EVENT_COLUMNS = [
     "method",
 ]
 
+_BOUNDARY_TOL_DEG = 1e-3
+
 METHODS = (
     "lateral-force reversal",
     "minimum film thickness",
@@ -147,13 +149,15 @@ def _rows(traces: pd.DataFrame, pos: np.ndarray, channel: str, sides, method: st
     grid = np.arange(n, dtype=float)
     t = np.interp(pos, grid, traces["time_s"].to_numpy(float))
     th = np.interp(pos, grid, traces["crank_deg"].to_numpy(float))
-    cyc = np.floor(th / 720.0).astype(int)
+    # an event a hair before 720k (interpolation on a grid that misses the
+    # boundary) is the firing-TDC event of cycle k, at 0 deg
+    cyc = np.floor((th + _BOUNDARY_TOL_DEG) / 720.0).astype(int)
     rows = []
     for k in range(pos.size):
         rows.append({
             "cycle": int(cyc[k]),
             "time_s": float(t[k]),
-            "crank_deg": float(th[k] - 720.0 * cyc[k]),
+            "crank_deg": max(float(th[k] - 720.0 * cyc[k]), 0.0),
             "channel": channel,
             "side": sides[k] if not isinstance(sides, str) else sides,
             "peak_freq_hz": np.nan,

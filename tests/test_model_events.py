@@ -91,3 +91,12 @@ def test_traces_without_time_are_refused():
         predict_events(pd.DataFrame({"crank_deg": [0.0, 1.0]}))
     ev = predict_events(_traces(np.arange(0, 10.0)))
     assert len(ev) == 0 and list(ev.columns) == EVENT_COLUMNS
+
+
+def test_an_event_at_the_cycle_boundary_belongs_to_the_next_cycle():
+    th = np.arange(0.0, 1000.0, 0.21)  # the grid misses 720
+    tr = _traces(th)
+    tr["side_force_qs_n"] = np.sin(np.deg2rad(th - 720.0) / 4) + 0.3 * np.sin(np.deg2rad(th - 720.0)) ** 3
+    ev = predict_events(tr)
+    first = ev[ev["time_s"] > 0.03].iloc[0]
+    assert first["cycle"] == 1 and first["crank_deg"] == pytest.approx(0.0, abs=1e-3) and first["side"] == "TS"
