@@ -65,7 +65,9 @@ from __future__ import annotations
 import functools
 import math
 import os
+import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -450,25 +452,38 @@ def _context(scales: np.ndarray, fs: float, tol: float) -> int:
     return int(math.ceil(_half_width(tol) * float(np.max(scales)) * fs)) + 2
 
 
+def _fast_len(m: int) -> int:
+    """Smallest 2^a 3^b >= m (pocketfft's fastest lengths)."""
+    best = 1 << max(0, (m - 1).bit_length())
+    p3 = 1
+    while p3 < best:
+        p2 = p3 << max(0, (-(-m // p3) - 1).bit_length())
+        best = min(best, p2)
+        p3 *= 3
+    return best
+
+
 def _make_plan(
     n: int, fs: float, scales: np.ndarray, omega0: float, norm: str, cdtype: np.dtype, D: int,
-    block: int | None, min_m: int = 1,
+    block: int | None,
 ) -> _Plan:
     tol = _TOL[cdtype]
     K = -(-_context(scales, fs, tol) // D) * D
+    n_d = -(-n // D) * D
     if block is None:
-        # Blocks whose inverse FFTs (length L/D) stay in cache, and whose
-        # context is a small part of the work.
-        target_m = 1 << 15
-        L_goal = max(D * target_m, 16 * K)
-        H = max(D, L_goal - 2 * K)
+        # Inverse FFTs of 8-16 k points stay in cache (measured fastest with
+        # pocketfft here); the context stays below ~1/8 of a block; blocks
+        # split n evenly.
+        m_goal = 1 << max(13, (8 * (-(-2 * K // D)) - 1).bit_length())
+        H = D * m_goal - 2 * K
+        nblocks = -(-n_d // H)
+        H = -(-n_d // nblocks)
     else:
         H = int(block)
-    H = -(-H // D) * D
-    H = min(H, -(-n // D) * D)
-    M = sfft.next_fast_len(max(-(-(H + 2 * K) // D), min_m))
+    H = min(-(-H // D) * D, n_d)
+    M = _fast_len(-(-(H + 2 * K) // D))
     L = M * D
-    H = L - 2 * K  # use the whole FFT length
+    H = (L - 2 * K) // D * D  # use the whole FFT length
     plan = _Plan(fs, scales, omega0, norm, cdtype, D, L, K, H)
     half = _half_width(tol)
     dt = 1.0 / fs
@@ -503,32 +518,88 @@ Reader = Callable[[int, int], np.ndarray]
 Sink = Callable[[int, int, int, np.ndarray], None]
 
 
-def _run(plan: _Plan, read: Reader, n: int, sink: Sink, workers: int, batch: int = 8, desc: str = "") -> None:
-    """Compute the transform block by block; hand each block's decimated
-    coefficients ``(j0, j1, q0, W)`` to ``sink`` (``W`` is a view, valid only
-    during the call)."""
+def _run(
+    plan: _Plan,
+    read: Reader,
+    n: int,
+    sink: Sink | None,
+    workers: int,
+    *,
+    store: np.ndarray | None = None,
+    whole: bool = False,
+    flush: Callable[[int], None] | None = None,
+    batch: int = 8,
+    desc: str = "CWT",
+) -> None:
+    """Compute the transform block by block.
+
+    A block of ``H`` output samples starting at input sample ``a`` is laid
+    out circularly in its FFT buffer: ``x[a - K : a + H + K]`` with sample
+    ``a`` at index 0 and the left context at the end, so that its results
+    occupy the first ``H / D`` samples of each inverse FFT.
+
+    Each batch of scales goes to ``sink(j0, j1, q0, W)``: ``W`` holds the
+    decimated coefficients of scales ``j0:j1`` for output samples ``q0:q0 +
+    W.shape[1]`` (a view, valid during the call only), or, with ``whole``,
+    the block's entire circular transform with ``q0 = a``.  With ``store``
+    (complex, ``(J, >= (blocks - 1) H / D + L / D)``) the inverse FFTs run in
+    place in ``store`` instead: each block's garbage tail is overwritten by
+    the next block.  ``flush(a)`` runs after each block.  Scale batches are
+    shared among ``workers`` threads (numpy and pocketfft release the GIL),
+    so sinks must only write rows ``j0:j1`` or lock.
+    """
     from slapsig.progress import progress
 
     D, L, K, H, M = plan.D, plan.L, plan.K, plan.H, plan.M
     J = len(plan.scales)
+    batches = [(j0, min(J, j0 + batch)) for j0 in range(0, J, batch)]
+    T = max(1, min(workers, len(batches)))
+    bufs = [np.zeros((batch, M), dtype=plan.cdtype) for _ in range(T)] if store is None else []
     seg = np.zeros(L, dtype=plan.rdtype)
-    buf = np.zeros((min(batch, J), M), dtype=plan.cdtype)
     starts = range(0, n, H)
-    for a in progress(starts, total=len(starts), desc=desc):
-        lo, hi = a - K, min(a + H + K, n)
-        seg[:] = 0
-        src_lo = max(lo, 0)
-        if hi > src_lo:
-            seg[src_lo - lo : hi - lo] = read(src_lo, hi)
-        X = sfft.rfft(seg, workers=workers)
-        nq = -(-min(H, n - a) // D)
-        q_ctx = K // D
-        for j0 in range(0, J, buf.shape[0]):
-            j1 = min(J, j0 + buf.shape[0])
-            for r, j in enumerate(range(j0, j1)):
-                _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
-            out = sfft.ifft(buf[: j1 - j0], axis=-1, overwrite_x=True, workers=workers)
-            sink(j0, j1, a // D, out[:, q_ctx : q_ctx + nq])
+    pool = ThreadPoolExecutor(T) if T > 1 else None
+    try:
+        for a in progress(starts, total=len(starts), desc=desc):
+            seg[:] = 0
+            hi = min(a + H + K, n)
+            seg[: hi - a] = read(a, hi)
+            if a > 0:
+                lo = max(a - K, 0)
+                seg[L - (a - lo) :] = read(lo, a)
+            X = sfft.rfft(seg, workers=workers)
+            q0 = a // D
+            nq = -(-min(H, n - a) // D)
+
+            def work(t: int, X: np.ndarray = X, a: int = a, q0: int = q0, nq: int = nq) -> None:
+                for j0, j1 in batches[t::T]:
+                    buf = bufs[t][: j1 - j0] if store is None else store[j0:j1, q0 : q0 + M]
+                    for r, j in enumerate(range(j0, j1)):
+                        _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
+                    w = sfft.ifft(buf, axis=-1, overwrite_x=True, workers=1)
+                    if store is not None:
+                        if not np.shares_memory(w, store):  # pragma: no cover - scipy always works in place here
+                            store[j0:j1, q0 : q0 + M] = w
+                    elif whole:
+                        sink(j0, j1, a, w)  # type: ignore[misc]
+                    else:
+                        sink(j0, j1, q0, w[:, :nq])  # type: ignore[misc]
+
+            if pool is None:
+                work(0)
+            else:
+                for fut in [pool.submit(work, t) for t in range(T)]:
+                    fut.result()
+            if flush is not None:
+                flush(a)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _store_width(plan: _Plan, n: int) -> int:
+    """Columns an in-place store needs: the last block's whole buffer."""
+    last = (max(n - 1, 0) // plan.H) * plan.H
+    return last // plan.D + plan.M
 
 
 def _fill(row: np.ndarray, X: np.ndarray, k0: int, gain: np.ndarray, pieces: list[tuple[int, int, int]]) -> None:
@@ -671,12 +742,12 @@ def _cwt_core(
     plan = _make_plan(n, fs, scales, omega0, norm, cd, D, block)
     nq = -(-n // D)
     J = len(scales)
+    w_ = _workers(workers)
     if output == "coefs":
-        store = np.empty((J, nq), dtype=cd)
-
-        def sink(j0: int, j1: int, q0: int, w: np.ndarray) -> None:
-            store[j0:j1, q0 : q0 + w.shape[1]] = w
-
+        # Inverse FFTs in place in the output (plus one block of slack).
+        base = np.empty((J, _store_width(plan, n)), dtype=cd)
+        _run(plan, read, n, None, w_, store=base, desc="CWT")
+        store = base[:, :nq]
     else:
         store = np.empty((J, nq), dtype=plan.rdtype)
 
@@ -685,7 +756,7 @@ def _cwt_core(
             np.multiply(w.real, w.real, out=dst)
             dst += w.imag * w.imag
 
-    _run(plan, read, n, sink, _workers(workers), desc="CWT")
+        _run(plan, read, n, sink, w_, desc="CWT")
     coefs, pw = (store, None) if output == "coefs" else (None, store)
     return CWTResult(coefs, f, scales, float(fs), n, float(t0), float(omega0), norm, D, pw)
 
@@ -795,82 +866,44 @@ def _band_power_core(
     weights = _band_weights(scales, fs, omega0)
     out = np.zeros(-(-n // D), dtype=np.float32 if cd == np.complex64 else np.float64)
     w_ = _workers(workers)
-    if D > 1:
-        plan = _make_plan(n, fs, scales, omega0, "torrence-compo", cd, D, block)
-        wts = weights.astype(plan.rdtype)
+    lock = threading.Lock()
+    # At full resolution |W|^2 is computed at the coarsest rate fs / Dp that
+    # carries it (|W_j|^2 is band-limited to the width of the wavelet's
+    # support, so fs / Dp must exceed twice the widest) and each block is
+    # interpolated by zero-padding its spectrum: exact, because the block's
+    # circular |W|^2 is a trigonometric polynomial of that band.
+    Dp = D
+    if D == 1:
+        width_hz = 2 * _half_width(_TOL[cd]) / (2 * math.pi * float(np.min(scales)))
+        Dp = max(1, int(fs // (2 * width_hz * (1 + 1e-9))))
+    plan = _make_plan(n, fs, scales, omega0, "torrence-compo", cd, Dp, block)
+    wts = weights.astype(plan.rdtype)
+    if Dp == D:
 
         def sink(j0: int, j1: int, q0: int, w: np.ndarray) -> None:
-            dst = out[q0 : q0 + w.shape[1]]
-            p = _abs2(w)
-            dst += wts[j0:j1] @ p
+            part = wts[j0:j1] @ _abs2(w)
+            with lock:
+                out[q0 : q0 + w.shape[1]] += part
 
         _run(plan, read, n, sink, w_, desc="band power")
         return out
 
-    # Full resolution: |W|^2 has bandwidth up to the widest wavelet's
-    # support, so it is carried exactly at rate fs / Dp (Dp = the largest
-    # decimation with fs / Dp > 2 x that width); compute there and
-    # interpolate each block by zero-padding its spectrum (exact, since the
-    # block's circular |W|^2 is a trigonometric polynomial of that band).
-    Dp = max(1, max_decimation(fs, f, omega0=omega0, dtype=cd) // 2)
-    half = _half_width(_TOL[cd])
-    width_hz = 2 * half / (2 * math.pi * float(np.min(scales)))
-    while Dp > 1 and fs / Dp <= 2 * width_hz + fs * 1e-9:
-        Dp -= 1
-    if Dp == 1:
-        plan = _make_plan(n, fs, scales, omega0, "torrence-compo", cd, 1, block)
-        wts = weights.astype(plan.rdtype)
+    L, H = plan.L, plan.H
+    acc = np.zeros(plan.M, dtype=plan.rdtype)
 
-        def sink1(j0: int, j1: int, q0: int, w: np.ndarray) -> None:
-            out[q0 : q0 + w.shape[1]] += wts[j0:j1] @ _abs2(w)
-
-        _run(plan, read, n, sink1, w_, desc="band power")
-        return out
-
-    plan = _make_plan(n, fs, scales, omega0, "torrence-compo", cd, Dp, block)
-    wts = weights.astype(plan.rdtype)
-    L, K, M, H = plan.L, plan.K, plan.M, plan.H
-    acc = np.zeros(M, dtype=plan.rdtype)
+    def sink_whole(j0: int, j1: int, a: int, w: np.ndarray) -> None:
+        part = wts[j0:j1] @ _abs2(w)
+        with lock:
+            acc[:] += part
 
     def flush(a: int) -> None:
-        # Exact band-limited interpolation of the block's circular band power.
-        spec = sfft.rfft(acc, workers=w_)
-        full = sfft.irfft(spec, n=L, workers=w_) * Dp
+        full = sfft.irfft(sfft.rfft(acc, workers=w_), n=L, workers=w_)
         m = min(H, n - a)
-        out[a : a + m] = full[K : K + m]
-
-    # The interpolation needs each block's whole circular band power, not
-    # only its central part, hence a loop of its own.
-    _run_full_block(plan, read, n, wts, acc, flush, w_)
-    return out
-
-
-def _run_full_block(
-    plan: _Plan, read: Reader, n: int, wts: np.ndarray, acc: np.ndarray, flush: Callable[[int], None], workers: int,
-    batch: int = 8,
-) -> None:
-    from slapsig.progress import progress
-
-    L, K, H, M = plan.L, plan.K, plan.H, plan.M
-    J = len(plan.scales)
-    seg = np.zeros(L, dtype=plan.rdtype)
-    buf = np.zeros((min(batch, J), M), dtype=plan.cdtype)
-    starts = range(0, n, H)
-    for a in progress(starts, total=len(starts), desc="band power"):
-        lo, hi = a - K, min(a + H + K, n)
-        seg[:] = 0
-        src_lo = max(lo, 0)
-        if hi > src_lo:
-            seg[src_lo - lo : hi - lo] = read(src_lo, hi)
-        X = sfft.rfft(seg, workers=workers)
+        np.multiply(full[:m], Dp, out=out[a : a + m])
         acc[:] = 0
-        for j0 in range(0, J, buf.shape[0]):
-            j1 = min(J, j0 + buf.shape[0])
-            for r, j in enumerate(range(j0, j1)):
-                _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
-            w = sfft.ifft(buf[: j1 - j0], axis=-1, overwrite_x=True, workers=workers)
-            acc += wts[j0:j1] @ _abs2(w)
-        flush(a)
+
+    _run(plan, read, n, sink_whole, w_, whole=True, flush=flush, desc="band power")
+    return out
 
 
 def band_power_channel(channel: Channel, fmin: float = 450.0, fmax: float = 3500.0, **kwargs: object) -> Channel:

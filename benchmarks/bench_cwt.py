@@ -1,0 +1,298 @@
+"""Morlet CWT: slapsig against PyWavelets, ssqueezepy and fCWT.
+
+fs = 51.2 kHz, 64 log-spaced frequencies 450-3500 Hz, omega0 = 8, white
+noise plus a 1000 Hz Gaussian burst at 70 % of the record.  Each case runs
+in a fresh subprocess: one warm-up call on 2^14 samples, then timed calls
+on the full input (median of 3 where a call takes under ~3 s, else one), and
+the peak resident-set rise of the first timed call (VmHWM reset through
+/proc/self/clear_refs, output included).  Every case also reports where its
+maximum |W| lies (time, frequency label) so that the libraries can be
+checked against each other.
+
+Run:  python benchmarks/bench_cwt.py            (all sizes, ~4 min)
+      python benchmarks/bench_cwt.py --sizes 65536 262144 --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+FS = 51200.0
+OMEGA0 = 8.0
+FMIN, FMAX, NF = 450.0, 3500.0, 64
+BURST_F, BURST_AT, BURST_SIGMA = 1000.0, 0.7, 2e-3
+SIZES = (1 << 16, 1 << 18, 1 << 20, 10_000_000)
+
+# Peers that would exceed this machine's memory (24 GB) or a sensible time
+# at a size, from BENCHMARKS.md's scaling (memory ~ linear in N).
+SKIP = {
+    ("pywt-conv", 10_000_000): "skipped: ~10 GB and ~210 s (scales from 21.6 s / 1.09 GB at 2^20)",
+    ("pywt-fft", 10_000_000): "skipped: ~12 GB and ~120 s (scales from 12.6 s / 1.25 GB at 2^20)",
+    ("ssqueezepy", 10_000_000): "skipped: needs ~20 GB (pads to 2^24, holds all scales)",
+}
+
+CASES = (
+    "slapsig-full",  # complex64, full resolution
+    "slapsig-dec8",  # complex64, every 8th sample, block-wise
+    "slapsig-dec8-power",  # float32 |W|^2, every 8th sample, block-wise
+    "slapsig-bandpower",  # float32 scale-averaged power, full resolution
+    "fcwt",
+    "ssqueezepy",
+    "pywt-fft",
+    "pywt-conv",
+)
+
+
+def make_signal(n: int) -> np.ndarray:
+    rng = np.random.default_rng(12345)
+    t = np.arange(n) / FS
+    tb = BURST_AT * n / FS
+    x = 0.1 * rng.standard_normal(n)
+    x += np.exp(-0.5 * ((t - tb) / BURST_SIGMA) ** 2) * np.cos(2 * np.pi * BURST_F * (t - tb))
+    return x
+
+
+def _status(key: str) -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _reset_peak() -> None:
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")
+
+
+def _runner(case: str, n: int):
+    """Return (call(x) -> (power-like array (n_freqs, n_times), freqs, dt_out), input)."""
+    x64 = make_signal(n)
+    if case.startswith("slapsig"):
+        from slapsig import cwt as C
+
+        x = x64.astype(np.float32)
+        freqs = C.frequencies(FMIN, FMAX, n=NF)
+        if case == "slapsig-full":
+            def call(x):
+                r = C.cwt(x, FS, freqs, omega0=OMEGA0)
+                return r.coefs, r.freqs, 1 / FS
+        elif case == "slapsig-dec8":
+            def call(x):
+                r = C.cwt(x, FS, freqs, omega0=OMEGA0, decimate=8)
+                return r.coefs, r.freqs, 8 / FS
+        elif case == "slapsig-dec8-power":
+            def call(x):
+                r = C.cwt(x, FS, freqs, omega0=OMEGA0, decimate=8, output="power")
+                return r.power_values, r.freqs, 8 / FS
+        else:
+            def call(x):
+                bp = C.band_power(x, FS, FMIN, FMAX, omega0=OMEGA0)
+                return bp[None, :], np.array([np.nan]), 1 / FS
+        return call, x
+    if case == "fcwt":
+        import fcwt
+
+        x = x64.astype(np.float32)
+        morl = fcwt.Morlet(OMEGA0 / (2 * np.pi))  # fCWT's Gaussian is centred at 2 pi fb: fb = omega0 / 2 pi
+        scales = fcwt.Scales(morl, fcwt.FCWT_LOGSCALES, int(FS), FMIN, FMAX, NF)
+        tool = fcwt.FCWT(morl, os.cpu_count() or 1, False, True)
+        freqs = np.zeros(NF, dtype=np.float32)
+        scales.getFrequencies(freqs)
+
+        def call(x, keep=(morl, scales, tool)):  # SWIG objects hold raw pointers to each other: keep all alive
+            out = np.zeros((NF, x.size), dtype=np.complex64)
+            tool.cwt(x, scales, out)
+            return out, freqs.astype(float), 1 / FS
+
+        return call, x
+    if case == "ssqueezepy":
+        os.environ.setdefault("SSQ_PARALLEL", "1")
+        import ssqueezepy
+
+        x = x64.astype(np.float32)
+        f = np.geomspace(FMAX, FMIN, NF)
+        sc = (OMEGA0 * FS / (2 * np.pi * f)).astype(np.float32)  # psi_hat(s w) peaks at s w = mu, w in rad/sample
+
+        def call(x):
+            wx, _ = ssqueezepy.cwt(x, ("morlet", {"mu": OMEGA0}), scales=sc, fs=FS, l1_norm=True)
+            return wx, f, 1 / FS
+
+        return call, x
+    if case.startswith("pywt"):
+        import pywt
+
+        wav = f"cmor2.0-{OMEGA0 / (2 * np.pi):.6f}"  # exp(-t^2/B) exp(2 pi i C t): B = 2, C = omega0 / 2 pi
+        f = np.geomspace(FMAX, FMIN, NF)
+        sc = (OMEGA0 / (2 * np.pi)) * FS / f
+        method = case.split("-")[1]
+
+        def call(x):
+            coefs, freqs = pywt.cwt(x, sc, wav, sampling_period=1 / FS, method=method)
+            return coefs, np.asarray(freqs), 1 / FS  # pywt's own labels (quantised centre frequency)
+
+        return call, x64
+    raise SystemExit(f"unknown case {case}")
+
+
+def child(case: str, n: int) -> dict:
+    call, x = _runner(case, n)
+    call(x[: 1 << 14])  # warm-up: imports, plans, numba caches
+    _reset_peak()
+    rss0 = _status("VmRSS")
+    t = time.perf_counter()
+    out, freqs, dt_out = call(x)
+    times = [time.perf_counter() - t]
+    peak = _status("VmHWM") - rss0
+    mag = np.abs(out) if np.iscomplexobj(out) else np.sqrt(out)
+    j, q = np.unravel_index(int(np.argmax(mag)), mag.shape)
+    t_max = q * dt_out
+    f_max = float(freqs[j])
+    # fCWT-style wrap-around: |W| near t = 0 (where there is only noise)
+    # over the burst's peak, at the burst's scale.
+    head = mag[j, : max(1, int(0.005 / dt_out))]
+    wrap = float(np.max(head) / mag[j, q])
+    out_bytes = out.nbytes
+    del out, mag, head
+    reps = 3 if times[0] < 3.0 and n <= (1 << 20) else 1
+    for _ in range(reps - 1):
+        t = time.perf_counter()
+        r = call(x)
+        times.append(time.perf_counter() - t)
+        del r
+    return {
+        "case": case, "n": n, "time_s": statistics.median(times), "times": times, "peak_mb": peak,
+        "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
+    }
+
+
+def run_case(case: str, n: int, timeout: float) -> dict:
+    if (case, n) in SKIP:
+        return {"case": case, "n": n, "skip": SKIP[(case, n)]}
+    try:
+        __import__({"fcwt": "fcwt", "ssqueezepy": "ssqueezepy"}.get(case, "numpy"))
+    except Exception as exc:  # noqa: BLE001 - report whatever stops the peer from loading
+        return {"case": case, "n": n, "skip": f"not importable: {type(exc).__name__}: {exc}"[:120]}
+    if case.startswith("pywt"):
+        try:
+            __import__("pywt")
+        except ImportError as exc:
+            return {"case": case, "n": n, "skip": f"not importable: {exc}"}
+    cmd = [sys.executable, os.path.abspath(__file__), "--child", case, str(n)]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"case": case, "n": n, "skip": f"timed out after {timeout:g} s"}
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    if p.returncode != 0 or not lines:
+        return {"case": case, "n": n, "skip": f"failed: {(p.stderr.strip().splitlines() or ['?'])[-1][:100]}"}
+    return json.loads(lines[-1])
+
+
+def _size_name(n: int) -> str:
+    k = int(round(math.log2(n)))
+    return f"2^{k}" if (1 << k) == n else f"{n:.0e}".replace("+0", "")
+
+
+def table(results: list[dict], sizes: list[int]) -> str:
+    ref = {r["n"]: r for r in results if r["case"] == "fcwt" and "skip" not in r}
+    head = "| case | " + " | ".join(f"{_size_name(n)} s / MB (x fCWT time)" for n in sizes) + " |"
+    rows = [head, "|" + "---|" * (len(sizes) + 1)]
+    for case in CASES:
+        cells = []
+        for n in sizes:
+            r = next((r for r in results if r["case"] == case and r["n"] == n), None)
+            if r is None:
+                cells.append("-")
+            elif "skip" in r:
+                cells.append(r["skip"])
+            else:
+                rel = f" ({r['time_s'] / ref[n]['time_s']:.3g}x)" if n in ref else ""
+                cells.append(f"{r['time_s']:.3g} / {r['peak_mb']:.0f}{rel}")
+        rows.append(f"| {case} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def agreement(results: list[dict]) -> tuple[str, bool]:
+    lines, ok = [], True
+    for n in sorted({r["n"] for r in results}):
+        tb = BURST_AT * n / FS
+        rs = [r for r in results if r["n"] == n and "skip" not in r]
+        for r in rs:
+            dt_err = r["t_max"] - tb
+            good = abs(dt_err) < 0.5e-3 and (math.isnan(r["f_max"]) or abs(r["f_max"] / BURST_F - 1) < 0.05)
+            ok &= good
+            f_txt = "-" if math.isnan(r["f_max"]) else f"{r['f_max']:.1f} Hz"
+            lines.append(
+                f"  {_size_name(n):>6} {r['case']:<20} max at t = {r['t_max']:.5f} s (burst {tb:.5f} s, "
+                f"{dt_err * 1e3:+.3f} ms), f = {f_txt}, |W| near t=0 / peak = {r['wrap']:.3g}"
+                f"{'' if good else '  <-- disagrees'}"
+            )
+    return "\n".join(lines), ok
+
+
+def targets(results: list[dict]) -> str:
+    get = {(r["case"], r["n"]): r for r in results if "skip" not in r}
+    out = []
+    n20 = 1 << 20
+    if ("slapsig-full", n20) in get and ("fcwt", n20) in get:
+        a, b = get[("slapsig-full", n20)], get[("fcwt", n20)]
+        out.append(f"full-resolution complex64 at 2^20: {a['time_s']:.3f} s vs fCWT {b['time_s']:.3f} s "
+                   f"({b['time_s'] / a['time_s']:.2f}x faster; target >= 1), peak {a['peak_mb']:.0f} MB = "
+                   f"{a['peak_mb'] / a['out_mb']:.3f} x output (target <= 1.2)")
+    if ("slapsig-dec8", n20) in get and ("fcwt", n20) in get:
+        a, b = get[("slapsig-dec8", n20)], get[("fcwt", n20)]
+        out.append(f"decimated (D=8) block-wise at 2^20: {a['time_s']:.3f} s, {b['time_s'] / a['time_s']:.1f}x "
+                   "faster than fCWT (target >= 10)")
+    for case in ("slapsig-dec8-power", "slapsig-bandpower", "slapsig-dec8"):
+        if (case, 10_000_000) in get:
+            a = get[(case, 10_000_000)]
+            out.append(f"{case} at N = 1e7: {a['time_s']:.3f} s, peak {a['peak_mb']:.0f} MB "
+                       f"(target < 1.5 s and < 512 MB; output {a['out_mb']:.0f} MB)")
+    return "\n".join(out)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--child", nargs=2, metavar=("CASE", "N"), help=argparse.SUPPRESS)
+    ap.add_argument("--sizes", nargs="+", type=float, default=list(SIZES))
+    ap.add_argument("--cases", nargs="+", default=list(CASES))
+    ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--json", help="also write the raw results here")
+    args = ap.parse_args()
+    if args.child:
+        print(json.dumps(child(args.child[0], int(args.child[1]))), flush=True)
+        return 0
+    sizes = [int(s) for s in args.sizes]
+    results = []
+    for n in sizes:
+        for case in args.cases:
+            r = run_case(case, n, args.timeout)
+            results.append(r)
+            msg = r.get("skip") or f"{r['time_s']:.3f} s, {r['peak_mb']:.0f} MB"
+            print(f"{_size_name(n):>6} {case:<20} {msg}", file=sys.stderr, flush=True)
+    print(f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
+          f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call\n")
+    print(table(results, sizes))
+    text, ok = agreement(results)
+    print("\nBurst maximum (1000 Hz burst at 70 % of the record):")
+    print(text)
+    print(f"all agree on the burst maximum (|dt| < 0.5 ms, |df/f| < 5 %): {'yes' if ok else 'NO'}")
+    print("\nTargets:\n" + targets(results))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=1)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
