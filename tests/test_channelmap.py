@@ -274,3 +274,17 @@ def test_channel_map_from_dict_origin():
         channel_map_from_dict({"channels": {"a": {"source": "x", "role": "nope"}}})
     cm = channel_map_from_dict({"recording": {"time": "t"}, "channels": {"a": {"source": 2, "role": "other"}}})
     assert cm.time == "t" and cm["a"].source == 2 and cm.names == ["a"]
+
+
+def test_unknown_stored_unit_and_time_keys_outside_csv(tmp_path):
+    path = write_tdms(tmp_path / "u.tdms", {"G": {"a": (np.ones(5), {"wf_increment": 0.01, "unit_string": "furlongs"})}})
+    with pytest.raises(ChannelMapError, match=r"\[channels.a\]: 'G/a' cannot be calibrated to m/s\^2.*unit 'furlongs' is unknown"):
+        slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration"}}})
+    with pytest.raises(ChannelMapError, match=r"stored unit 'furlongs' of 'G/a' is unknown; say what it is with unit"):
+        slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration", "sensitivity": 1,
+                                               "sensitivity_unit": "V/g"}}})
+    rec = slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration", "unit": "mV",
+                                                 "sensitivity": 1, "sensitivity_unit": "mV/g"}}})
+    np.testing.assert_allclose(rec["a"].data, 9.80665)
+    with pytest.warns(UserWarning, match="apply to CSV files only"):
+        slapsig.read(path, {"recording": {"sample_rate_hz": 10.0}, "channels": {"a": {"source": "a", "role": "other"}}})

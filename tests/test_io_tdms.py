@@ -72,7 +72,7 @@ def test_map_sources_group_and_bare_names(two_groups):
         "d": {"source": "Slow/dup", "role": "other"},
     }})
     assert rec.names == ["acc", "d"] and rec["acc"].side == "ATS"
-    assert rec.meta.extra["unmapped"] == ["Fast/dup", "Slow/b"] or set(rec.meta.extra["unmapped"]) == {"Fast/dup", "Slow/b"}
+    assert sorted(rec.meta.extra["unmapped"]) == ["Fast/dup", "Slow/b"]
     from slapsig.errors import ChannelMapError
 
     with pytest.raises(ChannelMapError, match=r"source = 'dup' matches several channels.*'Fast/dup', 'Slow/dup'"):

@@ -1,5 +1,5 @@
-import wave
 import warnings
+import wave
 
 import numpy as np
 import pytest

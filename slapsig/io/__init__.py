@@ -130,6 +130,9 @@ def read(
         if not raw.channels:
             why = "; ".join(f"{s}: {w}" for s, w in list(raw.skipped.items())[:5])
             raise FileFormatError(f"{raw.path}: no channel with samples to read{f' ({why})' if why else ''}")
+    if cmap is not None and raw.format != "csv" and (cmap.time is not None or cmap.sample_rate_hz is not None):
+        warnings.warn(f"channel map {cmap.origin}: [recording] time / sample_rate_hz apply to CSV files only; "
+                      f"{raw.path.name} has its own time base", stacklevel=2)
     pairs = build_channels(raw, cmap)
     chans = []
     for info, rc in pairs:

@@ -31,6 +31,7 @@ import numpy as np
 
 from slapsig.errors import FileFormatError, MissingDependencyError
 from slapsig.io.raw import RawChannel, RawFile, check_file, plain_properties, rate_from_times
+from slapsig.recording import ArraySource
 
 __all__ = ["read_mdf", "MdfSource"]
 
@@ -87,18 +88,6 @@ class MdfSource:
         s = m.get(group=self.group, index=self.index, raw=self.raw, record_offset=start,
                   record_count=stop - start, samples_only=True)[0]
         return np.asarray(s)
-
-
-@dataclass(frozen=True, eq=False)
-class _Loaded:
-    array: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return int(self.array.shape[0])
-
-    def read(self, start: int, stop: int) -> np.ndarray:
-        return self.array[start:stop]
 
 
 def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
@@ -191,7 +180,7 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
             y = np.asarray(m.get(group=f["gi"], index=f["ci"], raw=f["raw"], samples_only=True)[0], dtype=np.float64)
             arr = np.interp(f["resampled"], f["t"], y)
             arr.setflags(write=False)
-            data: Any = _Loaded(arr)
+            data: Any = ArraySource(arr)
             note = f"resampled linearly to {f['fs']:g} Hz from non-uniform time stamps"
         else:
             data = MdfSource(str(p), f["gi"], f["ci"], f["n"], f["raw"])

@@ -21,7 +21,10 @@ import numpy as np
 from slapsig.errors import FileFormatError
 from slapsig.recording import DataSource
 
-__all__ = ["RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file", "sha256_of", "plain_properties"]
+__all__ = [
+    "RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file",
+    "sha256_of", "plain_properties",
+]
 
 
 @dataclass(frozen=True, eq=False)

@@ -35,6 +35,7 @@ import numpy as np
 
 from slapsig.errors import FileFormatError
 from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, plain_properties
+from slapsig.recording import ArraySource
 
 __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
 
@@ -158,18 +159,6 @@ class TdmsSource:
             raise _tdms_error(Path(self.path), e) from e
 
 
-@dataclass(frozen=True, eq=False)
-class _Loaded:
-    array: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return int(self.array.shape[0])
-
-    def read(self, start: int, stop: int) -> np.ndarray:
-        return self.array[start:stop]
-
-
 _RANGE_KEYS = (("daqrangemin", "daqrangemax"), ("rangemin", "rangemax"), ("nirangemin", "nirangemax"),
                ("inputrangemin", "inputrangemax"))
 
@@ -265,7 +254,7 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
             except Exception as e:
                 raise _tdms_error(p, e) from e
             arr.setflags(write=False)
-            data = _Loaded(arr)
+            data = ArraySource(arr)
         unit = str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or "")
         chans.append(RawChannel(
             source=f"{gname}/{cname}",

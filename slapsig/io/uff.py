@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import collections
 import os
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,24 +20,13 @@ import numpy as np
 from model.units import UnitError, parse_unit
 from slapsig.errors import FileFormatError, MissingDependencyError
 from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, rate_from_times
+from slapsig.recording import ArraySource
 
 __all__ = ["read_uff"]
 
 _FUNC_TYPES = {0: "general", 1: "time response", 2: "auto spectrum", 3: "cross spectrum",
                4: "frequency response function", 5: "transmissibility", 6: "coherence",
                9: "power spectral density", 12: "spectrum"}
-
-
-@dataclass(frozen=True, eq=False)
-class _Loaded:
-    array: np.ndarray
-
-    @property
-    def n(self) -> int:
-        return int(self.array.shape[0])
-
-    def read(self, start: int, stop: int) -> np.ndarray:
-        return self.array[start:stop]
 
 
 def _label(v: Any) -> str:
@@ -116,6 +104,6 @@ def read_uff(path: str | os.PathLike[str]) -> RawFile:
     chans = []
     for k, ent, unit, fs, t0, arr, props in found:
         src = ent if counts[ent] == 1 else f"{ent} ({k + 1})"
-        chans.append(RawChannel(source=src, name=src, unit=unit, fs=fs, t0=t0, data=_Loaded(arr),
+        chans.append(RawChannel(source=src, name=src, unit=unit, fs=fs, t0=t0, data=ArraySource(arr),
                                 aliases=(str(k + 1),), properties=props))
     return RawFile(p, "uff", chans, {"datasets": [int(t) for t in types]}, skipped)
