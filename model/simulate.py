@@ -37,7 +37,7 @@ __all__ = ["simulate", "quasi_static_traces", "SETTINGS"]
 #: Settings of the quasi-static and lumped modes (the transient mode passes
 #: the others to ``model.transient.run_transient``).
 SETTINGS = {
-    "step_deg": "output crank-angle step, deg (default 0.25; the pressure trace's step if coarser is not wanted)",
+    "step_deg": "output crank-angle step of the quasi-static and lumped modes, deg (default 0.25; 720 must be a multiple)",
     "peak_pressure": "synthetic pressure: absolute peak, Pa",
     "imep": "synthetic pressure: net IMEP, Pa",
     "cov_imep": "synthetic pressure: cycle-to-cycle COV of the heat release (default 0)",
