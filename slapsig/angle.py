@@ -65,6 +65,7 @@ __all__ = [
     "complete_cycles",
     "pressure_channel",
     "pressure_cycles",
+    "pressure_trace",
     "GENERIC_GEOMETRY",
 ]
 
@@ -339,6 +340,20 @@ def pressure_cycles(rec: Recording, ca: CrankAngle, *, pressure: str | None = No
     """The cylinder pressure of every complete cycle on a crank-angle grid
     (e.g. for the model's ``PressureTrace``)."""
     return to_angle_grid(pressure_channel(rec, pressure), ca, step_deg, method=method)
+
+
+def pressure_trace(rec: Recording, ca: CrankAngle, *, pressure: str | None = None, step_deg: float = 0.5):
+    """The measured cycles as a :class:`model.pressure.PressureTrace` for the model:
+    pressure per cycle and angle, with the measured speed at each.
+
+    The pressure must be absolute (pegged): the model refuses values <= 0.
+    """
+    from model.pressure import PressureTrace
+
+    grid = pressure_cycles(rec, ca, pressure=pressure, step_deg=step_deg)
+    t = ca.time(720.0 * grid.cycles[:, None] + grid.crank_deg[None, :])
+    src = f"{rec.meta.source_file or 'recording'} channel {grid.name!r}, cycles {grid.cycles[0]}-{grid.cycles[-1]}"
+    return PressureTrace(grid.crank_deg, grid.values, ca.speed_rpm(t), src)
 
 
 def _resolve_geometry(rec: Recording, spec: EngineSpec | Geometry | str | Path | None) -> Geometry | None:

@@ -9,9 +9,10 @@ Resampling (:func:`to_angle_grid`) has two methods:
 - ``"interp"``: linear interpolation of the samples at the times of the
   grid angles (exact for a band-limited signal much slower than the grid;
   aliases anything faster than half the grid rate);
-- ``"mean"``: the mean of the samples whose angle lies within half a grid
-  step of each grid angle (a box-car anti-alias filter matched to the grid,
-  no phase shift).  Empty bins fall back to interpolation.
+- ``"mean"``: the mean over each grid angle +- half a step of the linearly
+  interpolated samples (the exact integral, so it does not depend on where
+  within the bin the samples fall): a box-car anti-alias filter matched to
+  the grid, without phase shift, response ``sinc(f step)``.
 
 ``"auto"`` takes ``"mean"`` when a grid step holds at least two samples at
 the highest speed, else ``"interp"``.  For band-limited analysis of fast
@@ -155,25 +156,26 @@ def to_angle_grid(
     if method == "interp":
         values = interp
     else:
-        # only the samples of the requested cycles (plus half a step) are looked at
+        # only the samples of the requested cycles (plus a step) are looked at
         t_lo, t_hi = ca.time(np.array([720.0 * cycles[0] - step_deg, 720.0 * (cycles[-1] + 1) + step_deg]))
         i0 = max(int(np.floor((t_lo - channel.t0) * channel.fs)), 0)
         i1 = min(int(np.ceil((t_hi - channel.t0) * channel.fs)) + 1, channel.n)
         seg = x[i0:i1]
         th = ca.angle(channel.t0 + np.arange(i0, i1) / channel.fs)
-        rel = (th - 720.0 * cycles[0]) / step_deg + 0.5
-        b = np.floor(rel).astype(np.int64)
-        cyc_of_bin = b // n_ang + cycles[0]
-        row = np.searchsorted(cycles, cyc_of_bin)
-        ok = (b >= 0) & (row < cycles.size)
-        ok[ok] &= cycles[row[ok]] == cyc_of_bin[ok]
-        flat = row[ok] * n_ang + (b[ok] % n_ang)
-        size = cycles.size * n_ang
-        sums = np.bincount(flat, weights=seg[ok], minlength=size)
-        counts = np.bincount(flat, minlength=size)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            values = np.where(counts > 0, sums / np.maximum(counts, 1), interp.ravel()).reshape(angles.shape)
+        half = 0.5 * step_deg
+        lo = _integral_at(th, seg, angles.ravel() - half)
+        hi = _integral_at(th, seg, angles.ravel() + half)
+        values = ((hi - lo) / step_deg).reshape(angles.shape)
     return AngleGrid(grid, values, cycles, channel.name, channel.unit, method)
+
+
+def _integral_at(th: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Integral over angle of the linearly interpolated samples from th[0] to a (exact)."""
+    cum = np.concatenate(([0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(th))))
+    i = np.clip(np.searchsorted(th, a, side="right") - 1, 0, th.size - 2)
+    d = th[i + 1] - th[i]
+    u = a - th[i]
+    return cum[i] + x[i] * u + 0.5 * (x[i + 1] - x[i]) / d * u * u
 
 
 def _interp_at_times(x: np.ndarray, channel: Channel, t: np.ndarray) -> np.ndarray:

@@ -393,8 +393,7 @@ def fit_polytropic(
     -------
     PolytropicFit
     """
-    geo = {"bore": bore, "stroke": stroke, "conrod_length": conrod_length, "compression_ratio": compression_ratio,
-           "pin_offset": pin_offset, "crank_offset": crank_offset}
+    g = _geometry(bore, stroke, conrod_length, compression_ratio, pin_offset, crank_offset)
     th, p = _cycle_axis(crank_deg, pressure)
     windows = tuple((float(a), float(b)) for a, b in windows)
     masks = [_window(th, a, b, "polytropic-fit") for a, b in windows]
@@ -415,7 +414,7 @@ def fit_polytropic(
             start = 0
             for i, a_ in enumerate(ang):
                 col = np.zeros(y.size)
-                col[start:start + a_.size] = cylinder_volume(a_ - shift, **geo) ** (-exps[i])
+                col[start:start + a_.size] = _model_pressure.cylinder_volume(g, a_ - shift) ** (-exps[i])
                 cols.append(col)
                 start += a_.size
             return np.column_stack(cols)

@@ -8,7 +8,7 @@ from model.pressure import imep as model_imep
 from model.pressure import synthetic_pressure
 from model.spec import load_engine
 from slapsig import Channel, Recording
-from slapsig.angle import crank_angle, pressure_channel, pressure_cycles, to_angle_grid
+from slapsig.angle import crank_angle, pressure_channel, pressure_cycles, pressure_trace, to_angle_grid
 from slapsig.cycles import CYCLE_COLUMNS
 from slapsig.errors import ChannelError, SignalError
 
@@ -167,6 +167,12 @@ def test_angle_grid_interp_and_mean():
     np.testing.assert_allclose(gi.mean(), np.cos(np.radians(20.0 * gi.crank_deg)), atol=0.01)
     pc = pressure_cycles(rec, ca, step_deg=0.5)
     assert pc.name == "pressure" and pc.values.shape[1] == 1440
+    tr = pressure_trace(rec, ca, step_deg=1.0)  # for the model: pressure and speed per angle
+    assert tr.n_cycles == pc.cycles.size and tr.pressure.shape == (tr.n_cycles, 720)
+    t_grid = ca.time(720.0 * pc.cycles[:, None] + tr.crank_deg[None, :])
+    np.testing.assert_allclose(tr.speed_rpm, FLUCT.speed_rad_s(t_grid) * 30 / np.pi, rtol=5e-3)
+    # (column 0 left out: the synthetic trace switches cycles, and heat release, right at TDC)
+    np.testing.assert_allclose(tr.pressure[:, 1:], TRACE.at(crank(t_grid))[:, 1:], rtol=2e-3, atol=5e3)  # 1 deg box mean at the EVO kink
     with pytest.raises(SignalError, match="divisor of 720"):
         to_angle_grid(fast, ca, 0.7)
 
