@@ -165,6 +165,11 @@ class Rheology:
         """Density at gauge pressure ``p`` (kg/m^3); same law as the kernels."""
         return _rho(np.asarray(p, dtype=float), self.rho0, self.a, self.b)
 
+    def density_excess(self, p):
+        """``rho(p) - rho0`` (kg/m^3) without the cancellation of the difference."""
+        p = np.asarray(p, dtype=float)
+        return self.rho0 * self.a * p / (1.0 + self.b * p)
+
     def as_tuple(self) -> tuple[float, float, float, float, float, float, float]:
         return (self.eta_t, self.k, self.z, self.p_r, self.rho0, self.a, self.b)
 

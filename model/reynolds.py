@@ -10,9 +10,11 @@ one (second axis), ``U`` the mean entrainment speed (u1 + u2)/2 of the two
 surfaces, ``h(x, y)`` the film thickness, ``eta(p)``/``rho(p)`` the
 Roelands/Dowson-Higginson laws of :class:`model.lubricant.Rheology`.  The
 time derivative is ``d(rho h)/dt = rho dh/dt + h drho/dt`` with ``dh/dt``
-given and ``drho/dt = c0 rho(p) + r`` from the caller's time-stepping formula
-(backward Euler: ``c0 = 1/dt``, ``r = -rho_old/dt``); the ``c0`` part is
-treated implicitly, the rest lagged.
+given and ``drho/dt = c0 (rho(p) - rho0) + r`` from the caller's
+time-stepping formula (backward Euler: ``c0 = 1/dt``,
+``r = -(rho_old - rho0)/dt``; written with the excess over ``rho0``
+because ``c0 rho`` and ``r`` alone are huge and nearly cancel); the ``c0``
+part is treated implicitly, the rest lagged.
 
 Boundaries: ``p = 0`` (ambient, gauge) on the edges of the grid and, when a
 level set ``phi`` is given, on its zero contour (``phi < 0`` is the
@@ -209,7 +211,9 @@ def _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, fr
             hij = h[i, j]
             # seed 004 eq 3: wedge 12 U d(rho h)/dx, squeeze 12 (rho dh/dt + h drho/dt)
             f = 12.0 * u_mean * (rhoh[i + 1, j] - rhoh[i - 1, j]) / (2.0 * dx)
-            f += 12.0 * (r * ht[i, j] + hij * (c0 * (r - dr * pij) + rh[i, j]))
+            # drho/dt = c0 (rho(p) - rho0) + rh: the excess over rho0 keeps c0 rho free of cancellation
+            xs = rho0 * a * pij / (1.0 + b * pij)
+            f += 12.0 * (r * ht[i, j] + hij * (c0 * (xs - dr * pij) + rh[i, j]))
             inv = 1.0 / (ae + aw + an + as_ + 12.0 * hij * c0 * dr)
             coef[0, i, j] = ae * inv
             coef[1, i, j] = aw * inv
@@ -329,8 +333,9 @@ def solve(
     h_t : ndarray or float, optional
         ``dh/dt`` at the nodes, m/s (negative = squeezing).
     density_rate : (c0, r), optional
-        ``drho/dt = c0 rho(p) + r`` (1/s, kg/m^3/s) from the time-stepping
-        formula; omitted: density constant in time.
+        ``drho/dt = c0 (rho(p) - rho0) + r`` (1/s, kg/m^3/s) from the
+        time-stepping formula (backward Euler: ``c0 = 1/dt``,
+        ``r = -(rho_old - rho0)/dt``); omitted: density constant in time.
     levelset : ndarray, optional
         ``phi < 0`` marks the lubricated domain; ``p = 0`` on ``phi = 0``.
     p0 : ndarray, optional
@@ -388,7 +393,8 @@ def _assemble_reference(p, h, ht, rh, c0, dx, dy, u_mean, rheo: Rheology, free, 
         "s": gface["s"] / (fs * dy * my),
     }
     rhs = 12.0 * u_mean * (rhoh[nbr["e"]] - rhoh[nbr["w"]]) / (2.0 * dx)
-    rhs = rhs + 12.0 * (rho[c] * ht[c] + h[c] * (c0 * (rho[c] - drho[c] * p[c]) + rh[c]))
+    excess = rheo.rho0 * rheo.a * p / (1.0 + rheo.b * p)
+    rhs = rhs + 12.0 * (rho[c] * ht[c] + h[c] * (c0 * (excess[c] - drho[c] * p[c]) + rh[c]))
     ap = a["e"] + a["w"] + a["n"] + a["s"] + 12.0 * h[c] * c0 * drho[c]
     return a, ap, -rhs
 

@@ -195,12 +195,13 @@ def test_compressible_piezoviscous_slider_against_ode():
 
 def test_density_rate_fixed_point_is_consistent():
     """drho/dt = c0 (rho(p) - rho(p*)) vanishes at the solution p*: the
-    implicit density term must then leave the solution unchanged."""
+    implicit density term must then leave the solution unchanged (the
+    history r is given with the excess over rho0, as the API asks)."""
     rheo = rheology(LUB, 373.15)
     x, _, res = slider(41, h_out=3e-6, rheo=rheo, ny=11, width=4.0)
     h = np.outer(3e-6 * (2 - x / 0.01), np.ones(11))
     c0 = 1 / 5e-6
-    r = -c0 * rheo.density(res.p)
+    r = -c0 * (rheo.density(res.p) - rheo.rho0)
     again = solve(h, x[1] - x[0], 0.04 / 10, rheology=rheo, u_mean=2.5, density_rate=(c0, r), p0=None, tol=1e-12)
     np.testing.assert_allclose(again.p, res.p, atol=1e-6 * res.p.max())
 
@@ -225,7 +226,7 @@ def skirt_like_problem(n=(24, 14)):
 def test_numba_matches_reference_with_cavitation_and_rheology():
     h, ht, dx, dy, rho_old = skirt_like_problem()
     rheo = rheology(LUB, 373.15)
-    kw = dict(rheology=rheo, u_mean=-4.0, h_t=ht, density_rate=(1 / 5e-6, -rho_old / 5e-6))
+    kw = dict(rheology=rheo, u_mean=-4.0, h_t=ht, density_rate=(1 / 5e-6, -(rho_old - rheo.rho0) / 5e-6))
     fast = solve(h, dx, dy, tol=1e-12, **kw)
     ref = solve_reference(h, dx, dy, tol=1e-12, **kw)
     assert fast.converged and ref.converged

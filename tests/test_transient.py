@@ -1,0 +1,271 @@
+"""Transient EHL model: mechanics limit cases, the implicit stepper against a
+closed form, convergence in dt, energy bookkeeping of seed 004 eq 7, errors,
+and (slow) the CRF450R cycle."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from model.errors import ModelError, ModelInputError
+from model.lubricant import Rheology
+from model.pressure import synthetic_pressure
+from model.reynolds import solve
+from model.spec import load_engine
+from model.transient import (
+    TRACE_COLUMNS,
+    PistonMechanics,
+    SkirtFilm,
+    film_thickness,
+    implicit_step,
+    run_transient,
+    skirt_pads,
+    solve_transient,
+)
+
+SPEC = load_engine("honda-crf450r")
+PRESSURE = synthetic_pressure(SPEC, 3500)
+MECH = PistonMechanics(m=0.28, m_pin=0.07, inertia=3e-4, length=0.032, a=0.012, b=0.009, d_cog=0.0, d_p=0.0)
+
+
+# ------------------------------------------------------------------ mechanics
+
+
+def lateral_kinetic_hessian(mech: PistonMechanics) -> np.ndarray:
+    """Hessian of T = 1/2 m e'(b)^2 + 1/2 (I + m d^2) beta'^2 + 1/2 m_pin e'(a)^2
+    in (e_t', e_b'), written out independently of the equations of motion."""
+    L = mech.length
+    gb = np.array([1 - mech.b / L, mech.b / L])  # e'(b) = gb . u
+    ga = np.array([1 - mech.a / L, mech.a / L])
+    gt = np.array([1 / L, -1 / L])  # beta' = gt . u
+    return mech.m * np.outer(gb, gb) + (mech.inertia + mech.m * mech.d_cog**2) * np.outer(gt, gt) \
+        + mech.m_pin * np.outer(ga, ga)
+
+
+def generalised(mech):
+    L, a = mech.length, mech.a
+    return np.array([[1 - a / L, 1 / L], [a / L, -1 / L]])  # (F at pin, M about pin) -> (Q_t, Q_b)
+
+
+@pytest.mark.parametrize("d_cog", [0.0, 0.8e-3])
+def test_mass_matrix_is_the_kinetic_energy_hessian(d_cog):
+    mech = dataclasses.replace(MECH, d_cog=d_cog)
+    gm = generalised(mech) @ mech.mass_matrix()
+    np.testing.assert_allclose(gm, gm.T, rtol=1e-12)  # symmetric: the moment row is consistent
+    np.testing.assert_allclose(gm, lateral_kinetic_hessian(mech), rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(gm) > 0)
+
+
+def test_seed_004_moment_row_fails_the_translation_limit():
+    """DESIGN errata: seed 004 eq 2 as printed is not a consistent rigid body."""
+    m, mp, I, L, a, b = MECH.m, MECH.m_pin, MECH.inertia, MECH.length, MECH.a, MECH.b
+    row = np.array([I / L + m * (a - b) * (1 - a / L), -(I / L + m * (a - b) * b / L)])
+    needed = (a - b) * m  # moment of m A through the COG about the pin, per unit A (sign of beta)
+    assert abs(row.sum() - needed) > 0.1 * abs(needed)
+    assert MECH.mass_matrix()[1].sum() == pytest.approx(needed, rel=1e-12)
+
+
+def test_limit_no_force_gives_no_acceleration():
+    np.testing.assert_array_equal(MECH.accelerations(0.0, 0.0), [0.0, 0.0])
+
+
+def test_limit_pure_translation():
+    """A lateral force through the centre of gravity of piston + pin."""
+    xi_c = (MECH.m * MECH.b + MECH.m_pin * MECH.a) / (MECH.m + MECH.m_pin)
+    F = 750.0
+    acc = MECH.accelerations(F, (MECH.a - xi_c) * F)
+    np.testing.assert_allclose(acc, [F / (MECH.m + MECH.m_pin)] * 2, rtol=1e-12)
+
+
+def test_limit_pure_tilt():
+    """A pure couple turns the body about its centre of gravity."""
+    xi_c = (MECH.m * MECH.b + MECH.m_pin * MECH.a) / (MECH.m + MECH.m_pin)
+    i_g = MECH.inertia + MECH.m * (MECH.b - xi_c) ** 2 + MECH.m_pin * (MECH.a - xi_c) ** 2
+    C = 2.5
+    et, eb = MECH.accelerations(0.0, C)
+    beta = (et - eb) / MECH.length
+    assert beta == pytest.approx(C / i_g, rel=1e-12)
+    lateral_at_cog = et - xi_c * beta
+    assert abs(lateral_at_cog) < 1e-12 * abs(beta) * MECH.length
+    # and about the pin when the pin is held (a pin reaction, no moment): pin moment of inertia
+    i_pin = MECH.inertia + MECH.m * (MECH.a - MECH.b) ** 2
+    u = np.array([MECH.a, -(MECH.length - MECH.a)])  # e'' field of a unit beta'' about the pin
+    assert (MECH.mass_matrix() @ u)[1] == pytest.approx(i_pin, rel=1e-12)
+
+
+def test_film_at_rest_stays_at_rest():
+    """No side force, centred piston, entraining liner: TS and ATS films
+    balance exactly and the piston does not move."""
+    pads = skirt_pads(SPEC, (12, 8))
+    film = SkirtFilm(pads, Rheology.constant(0.01, 850.0))
+    e = v = np.zeros(2)
+    e_prev, v_prev = e, v
+    for n in range(20):
+        scheme = "euler" if n == 0 else "bdf2"
+        film.begin_step(-4.0, 1.5e5 if n else 1e5, -2e5 if n else -1e5, 0.5e5 if n else 0.0)
+        res = implicit_step(film, scheme, 5e-6, e, v, e_prev, v_prev, MECH.mass_matrix(), np.zeros(2),
+                            np.zeros((2, 2)))
+        assert res.ok
+        film.accept()
+        e_prev, v_prev, e, v = e, v, res.e, res.u
+    np.testing.assert_array_equal(e, [0.0, 0.0])
+    assert pads[0].p.max() > 1e3  # the films do carry pressure
+
+
+def test_film_geometry():
+    ts, ats = skirt_pads(SPEC, (9, 7))
+    h = film_thickness(ts, 10e-6, -5e-6)
+    # barrel profile of the spec: 20 um at the top, 0 at 40 %, 30 um at the bottom (piecewise linear)
+    assert ts.profile[0] == pytest.approx(20e-6) and ts.profile[-1] == pytest.approx(30e-6)
+    i = 3  # xi/L = 0.375: 1/16 of the way down from the crest's 0.4 towards the top
+    assert ts.profile[i] == pytest.approx(20e-6 * (0.4 - 0.375) / 0.4, rel=1e-12)
+    # pad centre: C + r(xi) - e(xi) with e linear between e_t and e_b; TS closes for e > 0
+    e_i = 10e-6 + (-15e-6) * 0.375
+    assert h[i, 3] == pytest.approx(SPEC.piston.clearance + ts.profile[i] - e_i, rel=1e-12)
+    assert h[0, 3] < h[0, 0]  # towards the pad edges (cos psi < 1) the TS film opens
+    # the eccentricity opens the ATS film as much as it closes the TS one
+    both = film_thickness(ats, 10e-6, -5e-6) + h
+    np.testing.assert_allclose(both, np.repeat(2 * (SPEC.piston.clearance + ts.profile)[:, None], 7, axis=1), rtol=1e-12)
+
+
+# ------------------------------------------------------------------ stepper vs a closed form
+
+
+class DiskFilm:
+    """A circular disk squeezing a film: one DOF (the film thickness h, the
+    disk moving in -h under a load).  The film interface of implicit_step."""
+
+    row_scale = np.array([1.0])
+
+    def __init__(self, R, eta, n=41):
+        self.R, self.eta = R, eta
+        x = np.linspace(-1.1 * R, 1.1 * R, n)
+        X, Y = np.meshgrid(x, x, indexing="ij")
+        self.phi = np.hypot(X, Y) - R
+        self.dx = x[1] - x[0]
+        self.p = None
+
+    def hmin(self, e):
+        return float(e[0])
+
+    def forces(self, e, u):
+        res = solve(np.full(self.phi.shape, e[0]), self.dx, self.dx, rheology=Rheology.constant(self.eta),
+                    h_t=float(u[0]), levelset=self.phi, p0=self.p, tol=1e-10)
+        self.p = res.p
+        return np.array([res.load]), abs(res.load), res.converged
+
+    def jacobian(self, e, u):
+        res = solve(np.full(self.phi.shape, e[0]), self.dx, self.dx, rheology=Rheology.constant(self.eta),
+                    h_t=-1.0, levelset=self.phi, tol=1e-10)
+        return np.array([[-res.load]])  # load per unit approach speed, opposing
+
+
+@pytest.mark.parametrize("scheme", ["bdf2", "euler"])
+def test_stepper_constant_load_disk_squeeze(scheme):
+    R, eta, h0, W = 0.02, 0.03, 20e-6, 2000.0
+    film = DiskFilm(R, eta)
+    mass = np.array([[1e-3]])  # nearly massless plate
+    dt = 3e-4
+    e = np.array([h0])
+    v = np.zeros(1)
+    # start on the inertia-free solution: V0 = 2 W h0^3 / (3 pi eta R^4)
+    v = -np.array([2 * W * h0**3 / (3 * np.pi * eta * R**4)])
+    e_prev, v_prev = e - dt * v, v
+    hist = [h0]
+    for n in range(150):
+        res = implicit_step(film, scheme if n else "euler", dt, e, v, e_prev, v_prev, mass, np.array([-W]),
+                            np.zeros((1, 1)), tol=1e-8, max_newton=30)
+        assert res.ok, res.reason
+        e_prev, v_prev, e, v = e, v, res.e, res.u
+        hist.append(e[0])
+    t = dt * np.arange(len(hist))
+    exact = (1 / h0**2 + 4 * W * t / (3 * np.pi * eta * R**4)) ** -0.5  # 1/h^2 = 1/h0^2 + 4Wt/(3 pi eta R^4)
+    assert exact[-1] < 0.5 * h0
+    np.testing.assert_allclose(hist, exact, rtol=0.01 if scheme == "bdf2" else 0.02)
+
+
+# ------------------------------------------------------------------ the coupled model
+
+
+def short_run(dt, t_end=0.96e-3, grid=(12, 8), **kw):
+    steps = int(round(t_end / dt))  # 0.96 ms = 20.2 deg at 3500 rpm
+    return solve_transient(SPEC, 3500, PRESSURE, dt=dt, cycles=1, grid=grid, max_steps=steps, out_deg=0.01, **kw)
+
+
+def test_convergence_in_dt():
+    """BDF2 is second order: halving dt quarters the error of e at 20 deg
+    (Newton and SOR tolerances tightened so that they do not mask it)."""
+    tight = dict(tol=1e-8, reynolds_tol=1e-10, sensitivity_tol=1e-6)
+    ref = short_run(1.25e-6, **tight)
+    t_end = ref.traces["time_s"][-1]
+    errs = []
+    for dt in (10e-6, 5e-6, 2.5e-6):
+        sol = short_run(dt, **tight)
+        assert sol.traces["time_s"][-1] == pytest.approx(t_end, rel=1e-9)
+        errs.append(np.abs(np.array([sol.traces["e_t_m"][-1], sol.traces["e_b_m"][-1]])
+                           - np.array([ref.traces["e_t_m"][-1], ref.traces["e_b_m"][-1]])).max())
+    assert ref.traces["e_t_m"][-1] > 5e-6  # the piston has moved
+    assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
+    assert errs[1] < 0.01 * abs(ref.traces["e_t_m"][-1])
+
+
+def test_energy_bookkeeping_over_a_cycle():
+    """Seed 004 eq 7 summed over elements and steps is minus the work of the
+    film forces on the piston, and the work of all forces is the change of
+    the lateral kinetic energy."""
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=1, grid=(12, 8))
+    d = sol.diagnostics
+    film_eq7 = sum(d["film_energy_signed_j"])
+    assert film_eq7 == pytest.approx(-d["film_work_on_piston_j"], rel=1e-9)
+    balance = d["film_work_on_piston_j"] + d["external_work_j"] - d["kinetic_energy_change_j"]
+    assert abs(balance) < 1e-3 * abs(d["external_work_j"])
+    # the squeezed-only energies of the traces are a part of the signed total's positive side
+    squeezed = sol.traces["energy_ts_j"].sum() + sol.traces["energy_ats_j"].sum()
+    assert squeezed >= film_eq7 > 0
+    power = sol.traces["impact_power_ts_w"]
+    np.testing.assert_allclose(power[1:], sol.traces["energy_ts_j"][1:] / (d["output_every_steps"] * 1e-5))
+
+
+def test_traces_contract_and_reference_backend():
+    fast = run_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(10, 6), max_steps=30, out_deg=0.1)
+    assert tuple(fast) == TRACE_COLUMNS
+    n = fast["time_s"].size
+    assert all(v.shape == (n,) for v in fast.values())
+    assert np.all(np.diff(fast["time_s"]) > 0) and np.all(fast["cycle"] == 0)
+    assert np.all(fast["h_min_ts_m"] > 0) and np.all(fast["f_hyd_ts_n"] >= 0)
+    ref = run_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(10, 6), max_steps=30, out_deg=0.1,
+                        backend="reference")
+    np.testing.assert_allclose(ref["e_t_m"], fast["e_t_m"], rtol=1e-3, atol=1e-10)
+    np.testing.assert_allclose(ref["f_hyd_ts_n"], fast["f_hyd_ts_n"], rtol=1e-3, atol=1e-3)
+
+
+def test_errors():
+    with pytest.raises(ModelInputError, match="unknown transient setting"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=5, tolerance=1e-3)
+    with pytest.raises(ModelInputError, match="grid"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(3, 3), max_steps=5)
+    with pytest.raises(ModelInputError, match="speed_rpm"):
+        run_transient(SPEC, -10, PRESSURE, grid=(10, 6), max_steps=5)
+    with pytest.raises(ModelError, match=r"crank angle .* deg \(step \d+ of"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=20, max_newton=1, tol=1e-12)
+
+
+@pytest.mark.slow
+def test_crf450r_cycle_shape():
+    """Three cycles at 3500 rpm (coarse grid, 10 us): periodic motion, six
+    side-force reversals per cycle (seed 004 section 8.1), eccentricities of
+    tens of micrometres inside the clearance plus profile."""
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=3, grid=(16, 8))
+    tr, d = sol.traces, sol.diagnostics
+    assert d["periodicity"] < 0.01
+    last = tr["cycle"] == 2
+    f = tr["side_force_n"][last]
+    reversals = np.count_nonzero(np.diff(np.sign(f[np.abs(f) > 1.0])) != 0)
+    assert reversals in (5, 6)  # the sixth sits on the cycle boundary (firing TDC)
+    for key in ("e_t_m", "e_b_m"):
+        e = tr[key][last]
+        assert 10e-6 < np.abs(e).max() < SPEC.piston.clearance + 30e-6
+    assert 1e3 < tr["side_force_n"].max() < 1e4  # kN range of seed 004 Fig 8
+    assert np.nanmax(tr["lw_ts_db"]) > np.nanmax(tr["lw_ats_db"])  # the power-stroke slap on TS is the loudest
