@@ -189,11 +189,9 @@ def morlet_constants(omega0: float = 8.0) -> MorletConstants:
         return float(sint.quad(f, a, b, points=[w0], limit=200, epsabs=0, epsrel=1e-12)[0])
 
     # Fourier factor: the scale at which s |psi0_hat(s omega)|^2 peaks (omega = 1).
-    res = sopt.minimize_scalar(
-        lambda s: -math.log(s) + (s - w0) ** 2, bounds=(0.5 * w0, 2 * w0 + 2), method="bounded",
-        options={"xatol": 1e-13},
-    )
-    fourier = 2 * math.pi / float(res.x)
+    # d/ds [ln s - (s - omega0)^2] = 0
+    s_peak = sopt.brentq(lambda s: 1.0 / s - 2.0 * (s - w0), 0.5 * w0, w0 + 1.0, xtol=1e-15, rtol=1e-15)
+    fourier = 2 * math.pi / float(s_peak)
     i1 = quad(lambda u: float(_psi0_hat(u, w0)) / u)
     i2 = quad(lambda u: float(_psi0_hat(u, w0)) ** 2 / u)
     c_delta = math.sqrt(2 * math.pi) * i1 / (2 * math.log(2) * _PI_M14)
@@ -932,13 +930,14 @@ class _Pooler:
     def __init__(self, n: int, D: int, width: int, reduce: str, J: int, dtype: np.dtype) -> None:
         if reduce not in ("max", "mean"):
             raise SignalError(f"pooling {reduce!r} is unknown; expected 'max' or 'mean'")
-        nq = -(-n // D)
         if int(width) != width or width < 1:
             raise SignalError(f"scalogram width {width!r} is not a positive integer")
-        width = min(int(width), nq)
+        width = max(1, min(int(width), n // D))
         self.n, self.D, self.reduce, self.width = n, D, reduce, width
-        # Pixel p holds output samples [edges[p], edges[p+1]).
-        self.edges = np.round(np.linspace(0, nq, width + 1)).astype(np.int64)
+        # Pixel p spans input samples [in_edges[p], in_edges[p+1]) whatever
+        # the decimation, i.e. output samples [edges[p], edges[p+1]).
+        self.in_edges = np.round(np.linspace(0, n, width + 1)).astype(np.int64)
+        self.edges = -(-self.in_edges // D)
         self.acc = np.zeros((J, width), dtype=np.float64)
         if reduce == "max":
             self.acc[:] = -np.inf
@@ -974,8 +973,8 @@ class _Pooler:
         t0 = src.t0 if src is not None else meta["t0"]
         norm = src.norm if src is not None else meta["norm"]
         omega0 = src.omega0 if src is not None else meta["omega0"]
-        t_edges = float(t0) + self.edges * (self.D / float(fs))  # type: ignore[arg-type]
-        centres = 0.5 * (self.edges[1:] + self.edges[:-1]) * self.D
+        t_edges = float(t0) + self.in_edges / float(fs)  # type: ignore[arg-type]
+        centres = 0.5 * (self.in_edges[1:] + self.in_edges[:-1])
         d = np.minimum(centres, self.n - 1 - centres) / float(fs)  # type: ignore[arg-type]
         s = d / math.sqrt(2.0)
         with np.errstate(divide="ignore"):
