@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import median_filter
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from slapsig.errors import ChannelError, EncoderError
 from slapsig.recording import Channel
@@ -176,7 +176,10 @@ class ToothKinematics:
     speed_rad_s, accel_rad_s2 : ndarray
         Angular speed and acceleration.
     window_deg, accel_window_deg : float
-        Widths of the smoothing windows used for speed and acceleration.
+        Widths of the smoothing windows used for speed (and angle) and
+        acceleration.
+    edge_noise_s : float
+        Estimated edge-timing noise (rms).
     """
 
     time_s: np.ndarray
@@ -186,6 +189,7 @@ class ToothKinematics:
     accel_rad_s2: np.ndarray
     window_deg: float
     accel_window_deg: float
+    edge_noise_s: float = 0.0
 
 
 # ---------------------------------------------------------------------------
@@ -579,11 +583,21 @@ def _savgol_window(window_deg: float, step_deg: float, polyorder: int, n: int) -
     return w
 
 
+def _widen(w: int, limit: int, polyorder: int, deriv: int, bound: float) -> int:
+    """Smallest odd window >= w (<= limit) whose Savitzky-Golay derivative noise gain is <= bound."""
+    while w + 2 <= limit and np.linalg.norm(savgol_coeffs(w, polyorder, deriv=deriv)) > bound:
+        w += 2
+    return w
+
+
 def tooth_kinematics(
     dec: EncoderDecode,
     *,
     window_deg: float = 36.0,
     accel_window_deg: float = 90.0,
+    speed_noise: float = 0.003,
+    accel_noise: float = 0.003,
+    max_window_deg: float = 180.0,
     polyorder: int = 3,
     accel_polyorder: int = 4,
 ) -> ToothKinematics:
@@ -592,17 +606,28 @@ def tooth_kinematics(
     The time of every tooth position (missing ones from a cubic spline of
     time against angle) is smoothed and differentiated with Savitzky-Golay
     filters along the (uniform) angle: ``w = 1/t'`` and
-    ``alpha = -t'' / t'^3`` with ``t' = dt/dtheta``.  The second derivative
-    amplifies edge-timing noise far more than the first, hence its wider
-    window; a quartic over 90 deg follows speed harmonics down to a period
-    of about 120 deg (the 6th order of a 4-stroke cycle) within ~10 %.
+    ``alpha = -t'' / t'^3`` with ``t' = dt/dtheta``.
+
+    The windows adapt to the edge-timing noise, estimated from the second
+    differences of the tooth times (``sigma_t``, relative to the tooth
+    interval ``eps``): each is widened from its minimum until the filter's
+    noise gain makes the speed noise at most ``speed_noise`` (relative) and
+    the acceleration noise at most ``accel_noise * omega^2``, up to
+    ``max_window_deg`` (twice that for the acceleration).  Clean,
+    band-limited edges keep the minimum windows (a cubic over 36 deg passes
+    speed orders up to ~10 per revolution); sharp TTL edges known only to
+    +-1/2 sample get wider ones, trading bandwidth for noise.
 
     Parameters
     ----------
     dec : EncoderDecode
     window_deg, accel_window_deg : float
-        Smoothing windows in degrees for speed and acceleration (at least
-        ``polyorder + 2`` teeth).
+        Minimum smoothing windows in degrees for speed (and angle) and for
+        acceleration (at least ``polyorder + 2`` teeth).
+    speed_noise, accel_noise : float
+        Noise targets (see above).
+    max_window_deg : float
+        Widest speed window.
     polyorder, accel_polyorder : int
         Polynomial orders of the two filters.
 
@@ -619,8 +644,17 @@ def tooth_kinematics(
         t = CubicSpline(base.astype(np.float64), dec.edge_times)(full.astype(np.float64))
         t[base] = dec.edge_times
     dth = np.radians(step)
+    d2 = np.diff(t, 2)
+    sigma_t = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0) if d2.size else 0.0
+    eps = sigma_t / float(np.median(np.diff(t)))
     w1 = _savgol_window(window_deg, step, polyorder, t.size)
     w2 = _savgol_window(accel_window_deg, step, accel_polyorder, t.size)
+    if eps > 0:
+        lim1 = _savgol_window(max_window_deg, step, polyorder, t.size)
+        lim2 = _savgol_window(2.0 * max_window_deg, step, accel_polyorder, t.size)
+        w1 = _widen(w1, lim1, polyorder, 1, speed_noise / eps)
+        # sigma_alpha = gain * eps * omega^2 / dtheta
+        w2 = _widen(max(w2, w1), lim2, accel_polyorder, 2, accel_noise * dth / eps)
     speed = 1.0 / savgol_filter(t, w1, polyorder, deriv=1, delta=dth)
     t1 = savgol_filter(t, w2, accel_polyorder, deriv=1, delta=dth)
     t2 = savgol_filter(t, w2, accel_polyorder, deriv=2, delta=dth)
@@ -632,4 +666,5 @@ def tooth_kinematics(
         accel_rad_s2=-t2 / t1**3,
         window_deg=w1 * step,
         accel_window_deg=w2 * step,
+        edge_noise_s=sigma_t,
     )

@@ -194,6 +194,12 @@ def test_demo_recording_against_its_truth_channel():
     # the demo's TTL edges are sharp: each edge is known to +-1/2 sample (0.2 deg), smoothing halves that
     assert np.abs(err[200:-200]).max() < 0.2 and np.abs(err).max() < 0.3
     assert ca.cycles["mean_rpm"].mean() == pytest.approx(3500.0, rel=0.01)
+    # instantaneous speed against the truth's derivative: the windows widen for the TTL edge noise
+    t = rec["pressure"].times()
+    w_true = np.gradient(truth, t) / 6.0
+    inner = slice(2000, -2000)
+    assert np.sqrt(np.mean((ca.speed_rpm(t)[inner] / w_true[inner] - 1) ** 2)) < 0.003
+    assert ca.encoder is not None
     # without the offset, firing TDC from the pressure
     enc = rec["encoder"]
     no_offset = enc.replace(encoder=dataclasses.replace(enc.info.encoder, tdc_offset_deg=None))

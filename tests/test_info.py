@@ -152,3 +152,15 @@ def test_info_bad_map_is_one_error_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "no_such_column" in err
 
+
+
+def test_info_figure_written_atomically(tmp_path, capsys):
+    png = tmp_path / "demo.png"
+    assert main(["info", "--figure", str(png)]) == 0
+    capsys.readouterr()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    assert [p.name for p in tmp_path.iterdir()] == ["demo.png"]  # no temporary file left
+    csv, toml = _short_csv(tmp_path, 0.02)  # no crank angle: no figure, one error line, nothing written
+    assert main(["info", str(csv), "--channels", str(toml), "--figure", str(tmp_path / "short.png")]) == 2
+    assert "no crank angle" in capsys.readouterr().err
+    assert not (tmp_path / "short.png").exists()

@@ -10,7 +10,9 @@ NaN samples, how its role was guessed), then the crank angle (encoder,
 cylinder pressure or nominal speed), detected speed, complete cycles, firing
 TDC (given or estimated, with its uncertainty), peak pressure and IMEP with
 its COV.  Where no crank angle can be had, it says why.  ``--json`` prints
-the same as JSON with stable keys.  Nothing is written.
+the same as JSON with stable keys.  Nothing is written, except the figure
+that ``--figure PNG`` asks for (speed against time, the pressure cycles
+against crank angle, log p - log V of the mean cycle).
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine", default=None, help="bundled engine name or engine TOML (default: the map's)")
     parser.add_argument("--rpm", type=float, default=None, help="nominal speed, rpm (default: the map's)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--figure", default=None, metavar="PNG",
+                        help="also write a figure of speed and pressure cycles to this PNG file")
 
 
 def _finite(x: Any) -> float | None:
@@ -53,12 +57,13 @@ def _finite(x: Any) -> float | None:
 
 
 def summarise(path: str, channels: str | None = None, *, engine: str | None = None,
-              speed_rpm: float | None = None) -> dict[str, Any]:
+              speed_rpm: float | None = None, figure: str | None = None) -> dict[str, Any]:
     """The summary of a recording as a dict with :data:`JSON_KEYS`.
 
     Reading errors (missing file, bad map ...) raise; problems that only
     prevent a crank angle (no encoder, a recording shorter than a cycle, an
-    undecodable encoder) are reported under ``crank_angle.reason``.
+    undecodable encoder) are reported under ``crank_angle.reason``.  With
+    ``figure``, :func:`write_figure` draws the crank angle and pressure there.
     """
     import slapsig
     from slapsig.angle import crank_angle
@@ -116,6 +121,8 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
             }
             if pressure["imep_net_pa"] is None:
                 notes.append("no engine geometry: IMEP not computed (name the engine in the map or with --engine)")
+    if figure is not None:
+        write_figure(figure, rec, ca, engine)
     m = rec.meta
     return {
         "file": m.source_file, "format": m.extra.get("format"), "sha256": m.sha256,
@@ -124,6 +131,74 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
         "duration_s": rec.duration if len(rec) else 0.0,
         "channels": chans, "crank_angle": crank, "pressure": pressure, "warnings": notes,
     }
+
+
+def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> None:
+    """Speed against time, pressure cycles against crank angle and log p - log V
+    of the mean cycle, as a PNG written atomically (temporary file, then rename).
+
+    Raises
+    ------
+    SlapsigError
+        If ``path`` is the recording itself, or without a crank angle to draw.
+    """
+    import os
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from slapsig.angle import _resolve_geometry, to_angle_grid
+    from slapsig.errors import SlapsigError
+    from slapsig.pressure import cylinder_volume_for
+
+    out = Path(path).resolve()
+    if out == Path(rec.meta.source_file).resolve():
+        raise SlapsigError(f"--figure {out} is the recording itself; choose another file name")
+    if ca is None:
+        raise SlapsigError(f"no crank angle in {rec.meta.source_file}, so no figure for {out}; see the summary")
+    pch = next((c for c in rec if c.role == "cylinder_pressure"), None)
+    geometry = _resolve_geometry(rec, engine)
+    panels = 1 + (pch is not None) + (pch is not None and geometry is not None)
+    fig, axes = plt.subplots(1, panels, figsize=(5.0 * panels, 4.0), squeeze=False)
+    ax = axes[0, 0]
+    t = np.linspace(ca.span[0], ca.span[1], 4000)
+    ax.plot(t, ca.speed_rpm(t), lw=0.8, label=f"instantaneous ({ca.method})")
+    tab = ca.cycles
+    ax.step(tab["t_start_s"], tab["mean_rpm"], where="post", lw=1.2, label="cycle mean")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("crank speed (rpm)")
+    ax.legend(fontsize=8)
+    if pch is not None:
+        g = to_angle_grid(pch, ca, 1.0)
+        ax = axes[0, 1]
+        ax.plot(g.crank_deg, g.values.T / 1e5, color="0.7", lw=0.5)
+        ax.plot(g.crank_deg, g.mean() / 1e5, color="k", lw=1.2, label=f"mean of {g.cycles.size} cycles")
+        ax.set_xlabel("crank angle (deg, 0 = firing TDC)" if ca.tdc_source != "unknown" else "crank angle (deg, TDC unknown)")
+        ax.set_ylabel(f"{pch.name} (bar)")
+        ax.set_xlim(0, 720)
+        ax.legend(fontsize=8)
+        if geometry is not None:
+            ax = axes[0, 2]
+            vol = cylinder_volume_for(geometry, g.crank_deg)
+            p = g.mean()
+            good = p > 0
+            ax.loglog(vol[good] * 1e6, p[good] / 1e5, lw=1.0)
+            ax.set_xlabel("cylinder volume (cm^3)")
+            ax.set_ylabel("pressure (bar)")
+            ax.set_title("log p - log V, mean cycle", fontsize=9)
+    fig.suptitle(f"{Path(rec.meta.source_file).name}: {ca.n_cycles} cycles, TDC {ca.tdc_source}", fontsize=10)
+    fig.tight_layout()
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.png")
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, out)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _num(x: float | None, fmt: str = ".4g") -> str:
@@ -218,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
         path = str(demo / "demo.tdms")
         if cmap is None:
             cmap = str(demo / "demo_channels.toml")
-    s = summarise(path, cmap, engine=args.engine, speed_rpm=args.rpm)
+    s = summarise(path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure)
     if args.json:
         from slapsig.output import to_jsonable
 
