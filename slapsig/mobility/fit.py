@@ -4,10 +4,10 @@ least squares on log-parameters, uncertainty, model choice.
 Procedure of :func:`fit_model`:
 
 1. The FRF is converted to mobility (dividing by s in the frequency domain)
-   and cut to the band.  Each point gets a standard deviation
-   sigma_k = |Y_k| eps_k, with eps_k the normalised random error from the
+   and cut to the band.  Each point gets a standard deviation: from the
    coherence and the number of averages (Bendat & Piersol; "coherence"
-   weighting), or sigma_k = |Y_k| (relative errors; "uniform").
+   weighting, see :func:`_point_sigma`), or sigma_k = |Y_k| (relative
+   errors; "uniform").
 2. A linear rational least-squares fit with the model's polynomial structure
    (Levy / Sanathanan-Koerner, :mod:`~slapsig.mobility.rational`) gives the
    physical start values.
@@ -15,9 +15,9 @@ Procedure of :func:`fit_model`:
    region with bounds) on log-parameters minimises
    sum |(Y_model(s_k) - Y_k) / sigma_k|^2 over real and imaginary parts,
    with s_k = sigma_w + j omega_k so that an exponential window's added
-   damping is removed from the fitted damping exactly.  A second pass
-   replaces |Y_k| in sigma_k by the fitted |Y| (so that the noise in the
-   weights does not bias the fit).
+   damping is removed from the fitted damping exactly.  With relative
+   errors a second pass replaces |Y_k| in sigma_k by the fitted |Y| (so
+   that the noise in the weights does not bias the fit).
 4. Covariance s^2 (J^T J)^-1 of the log-parameters from the Jacobian at the
    solution (s^2 the reduced chi-square), confidence intervals exp(x +- z sd)
    on the log scale; optionally a bootstrap over hits.
@@ -62,6 +62,24 @@ __all__ = [
 EPS_FLOOR = 1e-3
 #: Relative standard deviation above which a parameter is reported as poorly identified.
 REL_STD_WARN = 0.25
+
+
+def _one_blas_thread(func):
+    """Run ``func`` with BLAS limited to one thread (threadpoolctl, when
+    installed): the fits solve many small least-squares problems, for which
+    a multi-threaded BLAS is slower, and on a loaded machine up to 100x."""
+    import functools
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # optional: only speed depends on it
+            return func(*args, **kwargs)
+        with threadpool_limits(1, user_api="blas"):
+            return func(*args, **kwargs)
+
+    return wrapper
 
 
 class MobilityFitWarning(UserWarning):
@@ -254,18 +272,49 @@ def check_band(frf: FRF, band_hz: tuple[float, float] | None) -> tuple[float, fl
     return lo, hi
 
 
-def _point_sigma_rel(frf: FRF, keep: np.ndarray, weighting: str) -> tuple[np.ndarray, str]:
-    """Relative standard deviation per point and the weighting actually used."""
+#: Lines on each side whose median noise level weights a line (the line itself excluded).
+NEIGHBOURS = 4
+
+
+def _neighbour_median(v: np.ndarray, half: int = NEIGHBOURS) -> np.ndarray:
+    """Median of the ``half`` values on each side of every entry, the entry itself excluded."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    pad = np.concatenate([np.full(half, np.nan), v, np.full(half, np.nan)])
+    win = sliding_window_view(pad, 2 * half + 1)
+    win = np.delete(win, half, axis=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows stay NaN
+        return np.nanmedian(win, axis=1)
+
+
+def _point_sigma(frf: FRF, y: np.ndarray, keep: np.ndarray, weighting: str) -> tuple[np.ndarray | None, str]:
+    """Standard deviation of each component (real, imaginary) of each point, or
+    None for relative (uniform) weighting; and the weighting used.
+
+    From the coherence: the noise-to-force ratio q = |Y|^2 (1 - g^2)/g^2
+    (= S_nn/S_ff, Bendat & Piersol 2010, sec. 9.3) of the neighbouring lines
+    (median, the line itself excluded: the coherence estimated from the same
+    averages correlates with the error of that line, which would bias a fit
+    weighted by it), per component sqrt(q / (2 n_d)).
+    """
     if weighting not in ("auto", "coherence", "uniform"):
         raise FitError(f"weighting {weighting!r}: expected 'auto', 'coherence' or 'uniform'")
     if weighting != "uniform" and frf.coherence is not None and frf.n_averages >= 2:
-        eps = frf.random_error[keep]
-        eps = np.where(np.isfinite(eps), eps, np.nanmax(eps) if np.any(np.isfinite(eps)) else 1.0)
-        return np.maximum(eps, EPS_FLOOR), "coherence"
+        g2 = np.clip(frf.coherence, 1e-6, 1.0 - 1e-12)
+        a2 = np.abs(y) ** 2
+        q = _neighbour_median(np.where(np.isfinite(a2), a2 * (1.0 - g2) / g2, np.nan))
+        floor = (EPS_FLOOR ** 2) * 2.0 * _neighbour_median(np.where(np.isfinite(a2), a2, np.nan))
+        q = np.fmax(q, floor)
+        sigma = np.sqrt(q / (2.0 * frf.n_averages))[keep]
+        if np.all(np.isfinite(sigma)) and np.all(sigma > 0):
+            return sigma, "coherence"
+        if weighting == "coherence":
+            raise FitError("the coherence gives no usable noise level in this band; use weighting='uniform'")
     if weighting == "coherence":
         raise FitError("coherence weighting needs an FRF estimated from two or more averages with coherence; "
                        "use weighting='uniform'")
-    return np.ones(int(np.count_nonzero(keep))), "uniform"
+    return None, "uniform"
 
 
 class _Problem:
@@ -332,6 +381,7 @@ def _info_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
 
 # -- the fit ---------------------------------------------------------------
 
+@_one_blas_thread
 def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[float, float] | None = None,
               weighting: str = "auto", start: Mapping[str, float] | None = None, bounds_factor: float = 1e3,
               confidence: float = 0.95, bootstrap: int = 0, seed: int | None = 0,
@@ -377,8 +427,8 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     fhz = f[keep]
     s = y_all.s[keep]
     y = y_all.values[keep]
-    eps, used_weighting = _point_sigma_rel(frf, keep, weighting)
-    sigma_data = np.abs(y) * eps
+    sigma_abs, used_weighting = _point_sigma(frf, y_all.values, keep, weighting)
+    sigma_data = np.abs(y) if sigma_abs is None else sigma_abs
     scale_lin = np.full(k, float(np.median(np.abs(y))))
     for i, par in enumerate(m.parameters):
         if not par.positive:  # residual terms: scale by the typical |Y| times the band's s
@@ -406,11 +456,14 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     if best is None:
         raise FitError(f"the fit of model {m.name!r} in {lo:g}-{hi:g} Hz did not converge")
     sol, lb, ub, p0 = best
-    # second pass: sigma from the fitted |Y| instead of the noisy |Y_k|
-    sigma = np.abs(m.evaluate(s, prob.to_p(sol.x))) * eps
-    sol2 = _solve(prob, sol.x, sigma, lb, ub)
-    if np.all(np.isfinite(sol2.fun)):
-        sol = sol2
+    sigma = sigma_data
+    if sigma_abs is None:
+        # relative errors: a second pass with sigma from the fitted |Y| instead
+        # of the noisy |Y_k| (which would favour points that noise made small)
+        sigma = np.abs(m.evaluate(s, prob.to_p(sol.x)))
+        sol2 = _solve(prob, sol.x, sigma, lb, ub)
+        if np.all(np.isfinite(sol2.fun)):
+            sol = sol2
     x = sol.x
     p = prob.to_p(x)
     r = prob.residual(x, sigma)
@@ -497,6 +550,7 @@ def _shift_features(feats: Sequence[Feature], sigma_w: float) -> list[Feature]:
 
 # -- bootstrap over hits ---------------------------------------------------------
 
+@_one_blas_thread
 def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int | None = 0) -> FitResult:
     """Add a bootstrap over hits to a fit: hits are resampled with
     replacement, the FRF re-estimated and the model refitted (from the fit,
@@ -585,6 +639,7 @@ class ModelSelection:
         return rows
 
 
+@_one_blas_thread
 def select_model(frf: FRF, models: Sequence[str | LumpedModel] = ("sdof", "series", "series-suspended", "2dof"),
                  *, criterion: str = "bic", band_hz: tuple[float, float] | None = None, weighting: str = "auto",
                  **kw) -> ModelSelection:
@@ -623,6 +678,7 @@ class ModeFit:
     error: str = ""
 
 
+@_one_blas_thread
 def fit_modes(frf: FRF, *, peaks_hz: Sequence[float] | None = None, band_hz: tuple[float, float] | None = None,
               half_width: float = 0.3, prominence: float = 0.05, weighting: str = "auto",
               warn: bool = False) -> list[ModeFit]:

@@ -87,7 +87,8 @@ class MeasuredFRF:
 
 def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", exp_decay: float | str | None = "auto",
                end_level: float = 0.01, force_window_s: float | None = None, nfft: int | None = None,
-               record_s: float | None = None, pretrigger_s: float | None = None, **detect_kw) -> MeasuredFRF:
+               record_s: float | None = None, pretrigger_s: float | None = None, response_offset: str = "none",
+               **detect_kw) -> MeasuredFRF:
     """FRF averaged over detected hits.
 
     Parameters
@@ -103,13 +104,21 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     exp_decay : "auto", float or None
         Exponential window decay rate in 1/s applied to force and response
         from the trigger; ``"auto"`` applies one reaching ``end_level`` at the
-        record end only when the response has not decayed below
-        ``end_level`` of its peak by then; None or 0 for none.
+        record end only when the response has not decayed by then (below
+        ``end_level`` of its peak or to the pre-trigger's noise level); None
+        or 0 for none.
     force_window_s : float, optional
         Length of the force window from the record start; default the
         pre-trigger plus twice the widest pulse.
     nfft : int, optional
         FFT length (zero padding); default the record length.
+    response_offset : {"none", "channel", "pretrigger"}
+        What is subtracted from the response as an offset: nothing (default:
+        AC-coupled transducers have none, and a free structure's velocity
+        after a hit is no offset), the channel's median (a DC offset of a
+        structure at rest most of the time), or each record's pre-trigger
+        mean (a free structure that keeps the velocity of earlier hits; this
+        adds the noise of that mean, which matters at anti-resonances).
     record_s, pretrigger_s, **detect_kw
         Passed to :func:`~slapsig.mobility.hits.detect_hits`.
 
@@ -120,6 +129,8 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     """
     if estimator not in ESTIMATORS:
         raise SignalError(f"unknown FRF estimator {estimator!r}; expected one of {', '.join(ESTIMATORS)}")
+    if response_offset not in ("channel", "pretrigger", "none"):
+        raise SignalError(f"response_offset {response_offset!r}: expected 'channel', 'pretrigger' or 'none'")
     frecs = _as_records(force, "force")
     xrecs = _as_records(response, "response")
     if len(frecs) != len(xrecs):
@@ -150,6 +161,9 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
         raise SignalError(_no_hits_message(dets))
     L = dets[0].record_samples
     pre = dets[0].pretrigger_samples
+    if response_offset == "pretrigger" and pre < 4:
+        raise SignalError(f"response_offset='pretrigger' needs a pre-trigger of 4 or more samples; it has {pre}")
+    base_x = [float(np.median(x)) if response_offset == "channel" else 0.0 for x in xrecs]
     if force_window_s is None:
         widest = max(h.end - h.start + 1 for h, _, _ in used)
         fw_stop = min(L, pre + 2 * widest + 2)
@@ -161,14 +175,24 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     for i, (h, f, x) in enumerate(used):
         fr = f[h.record_start:h.record_stop]
         xr = x[h.record_start:h.record_stop]
+        # the force's offset is its pre-trigger mean; the response's see
+        # response_offset (the shift theorem and the conversions need records
+        # that start at rest)
         base_f = np.mean(fr[:pre]) if pre >= 4 else dets[h.record].baseline
-        base_x = np.mean(xr[:pre]) if pre >= 4 else 0.0
         segs_f[i] = fr - base_f
-        segs_x[i] = xr - base_x
+        segs_x[i] = xr - (np.mean(xr[:pre]) if response_offset == "pretrigger" else base_x[h.record])
     if exp_decay == "auto":
+        # has the response decayed by the end of the record, to end_level of
+        # its peak or into the noise (the pre-trigger's level)?
+        # (no mean removed: the constant velocity of a free structure is a
+        # response that has not decayed)
         tail = max(1, L // 10)
-        ratio = np.max(np.sqrt(np.mean(segs_x[:, -tail:] ** 2, axis=1)) / np.max(np.abs(segs_x), axis=1))
-        decay = exponential_decay_for_end_level((L - pre) / fs, end_level) if ratio > end_level else 0.0
+        x0 = segs_x
+        tail_rms = np.sqrt(np.mean(x0[:, -tail:] ** 2, axis=1))
+        floor = end_level * np.max(np.abs(x0), axis=1)
+        if pre >= 8:
+            floor = np.maximum(floor, 1.5 * np.sqrt(np.mean(x0[:, :pre] ** 2, axis=1)))
+        decay = exponential_decay_for_end_level((L - pre) / fs, end_level) if np.any(tail_rms > floor) else 0.0
     elif exp_decay is None:
         decay = 0.0
     else:

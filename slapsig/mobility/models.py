@@ -367,30 +367,31 @@ class SuspendedSeries(LumpedModel):
         return np.concatenate([D, [0.0]]), den
 
     def from_rational(self, num, den):
-        from scipy.optimize import least_squares
-
+        # Y = s D / (P D - q^2), P = m_d s^2 + C s + K, q = C s + K,
+        # D = M s^2 + (C + c_s) s + K + k_s; the fit gives N = lam D and
+        # d = lam (P D - q^2) for an unknown scale lam.  Matching powers:
+        #   s^4: d4 = m_d N2;  s^3: d3 = m_d N1 + C N2;
+        #   s^2: d2 = m_d N0 + C N1 + K N2 - lam C^2;  s^0: d0 = K N0 - lam K^2
+        # (s^1 is a small difference, C k_s + K c_s, and is not used).  K and
+        # lam follow by a fixed point that contracts by ~4 zeta^2 per step.
         N = np.real(np.asarray(num[-4:-1], dtype=np.complex128))
         d = np.real(np.asarray(den[-5:], dtype=np.complex128))
         if N[0] == 0:
             return None
         md = d[0] / N[0]
         C = (d[1] - md * N[1]) / N[0]
-        K = (d[2] - md * N[2] - C * N[1]) / N[0]
-        lam = N[2] / (2 * K) if K != 0 else 1.0  # start: K + k_s ~ 2 K
-        scale = np.abs(d) + 1e-300
-
-        def res(x):
-            md_, C_, K_, lam_ = x
-            P = np.array([md_, C_, K_])
-            q = np.array([C_, K_])
-            return (np.polymul(P, N) - lam_ * _pad(np.polymul(q, q), 5) - d) / scale
-
-        x0 = np.array([md, abs(C), abs(K), abs(lam)])
-        try:
-            sol = least_squares(res, x0, x_scale=np.abs(x0) + 1e-300, method="lm", max_nfev=2000)
-        except Exception:
-            return None
-        md, C, K, lam = sol.x
+        d2 = d[2] - md * N[2] - C * N[1]
+        lam = 0.0
+        K = d2 / N[0]
+        for _ in range(100):
+            if K == 0:
+                return None
+            lam_new = (K * N[2] - d[4]) / K**2
+            K_new = (d2 + lam_new * C**2) / N[0]
+            done = abs(K_new - K) <= 1e-13 * abs(K) and abs(lam_new - lam) <= 1e-13 * abs(lam_new)
+            K, lam = K_new, lam_new
+            if done:
+                break
         if not lam > 0:
             return None
         M, cs, ks = N[0] / lam, N[1] / lam - C, N[2] / lam - K
