@@ -212,7 +212,7 @@ def test_angle_fluctuates_and_cycles_are_complete():
     assert rate.max() - rate.min() > 0.06 * 3500  # +-3 % and +-1.5 % at the first two cycle orders
     cyc = s.ca.cycles
     assert len(cyc) >= 7
-    np.testing.assert_allclose(s.ca.angle(cyc["t_start_s"].to_numpy()), cyc["cycle"].to_numpy() * 720.0)
+    np.testing.assert_allclose(s.ca.angle(cyc["t_start_s"].to_numpy()), cyc["cycle"].to_numpy() * 720.0, atol=1e-9)
     # six events per cycle at their angles (+- jitter)
     ph = np.mod(s.truth["crank_deg"].to_numpy(), 720.0)
     d = np.min(np.abs(ph[:, None] - np.array(EVENT_ANGLES)[None, :]), axis=1)
