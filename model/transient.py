@@ -252,7 +252,6 @@ class SkirtPad:
         self.free[1:-1, 1:-1] = True
         self.frac = np.ones((4,) + shape)
         self.coef = np.zeros((6,) + shape)
-        self.coef[4] = 1.0
         self.p = np.zeros(shape)
         self.h = np.zeros(shape)
         self.ht = np.zeros(shape)

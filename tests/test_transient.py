@@ -241,6 +241,26 @@ def test_traces_contract_and_reference_backend():
     np.testing.assert_allclose(ref["f_hyd_ts_n"], fast["f_hyd_ts_n"], rtol=1e-3, atol=1e-3)
 
 
+def test_measured_speed_trace_sets_the_crank_angle():
+    """With a speed per angle the crank angle follows d(theta)/dt = 6 n(theta)."""
+    from scipy.integrate import solve_ivp
+
+    from model.pressure import PressureTrace
+
+    th = PRESSURE.crank_deg
+    const = PressureTrace(th, PRESSURE.pressure, np.full(PRESSURE.pressure.shape, 3500.0))
+    a = run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=40, out_deg=0.1)
+    b = run_transient(SPEC, 1000, const, grid=(10, 6), max_steps=40, out_deg=0.1)  # the trace's speed wins
+    np.testing.assert_allclose(b["crank_deg"], a["crank_deg"], atol=1e-9)
+    np.testing.assert_allclose(b["e_t_m"], a["e_t_m"], rtol=1e-6, atol=1e-12)
+    wobble = 3500.0 * (1 + 0.2 * np.sin(np.radians(2 * th)))[None, :]
+    var = PressureTrace(th, PRESSURE.pressure, wobble)
+    c = run_transient(SPEC, 3500, var, grid=(10, 6), max_steps=400, out_deg=0.5)
+    rate = lambda t, y: [6.0 * float(var.speed_at(np.array([y[0]]))[0])]  # noqa: E731
+    ode = solve_ivp(rate, (0, c["time_s"][-1]), [0.0], rtol=1e-10, atol=1e-9, dense_output=True)
+    np.testing.assert_allclose(c["crank_deg"], ode.sol(c["time_s"])[0], atol=2e-3)
+
+
 def test_errors():
     with pytest.raises(ModelInputError, match="unknown transient setting"):
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=5, tolerance=1e-3)
@@ -250,9 +270,10 @@ def test_errors():
         run_transient(SPEC, -10, PRESSURE, grid=(10, 6), max_steps=5)
     with pytest.raises(ModelError, match=r"crank angle .* deg \(step \d+ of"):
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=20, max_newton=1, tol=1e-12)
+    with pytest.raises(ModelError, match="thinner than h_floor"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=400, h_floor=45e-6)
 
 
-@pytest.mark.slow
 def test_crf450r_cycle_shape():
     """Three cycles at 3500 rpm (coarse grid, 10 us): periodic motion, six
     side-force reversals per cycle (seed 004 section 8.1), eccentricities of
@@ -261,9 +282,10 @@ def test_crf450r_cycle_shape():
     tr, d = sol.traces, sol.diagnostics
     assert d["periodicity"] < 0.01
     last = tr["cycle"] == 2
-    f = tr["side_force_n"][last]
+    th = tr["crank_deg"]
+    f = tr["side_force_n"][(th >= 1430) & (th < 2150)]  # from just before the last firing TDC
     reversals = np.count_nonzero(np.diff(np.sign(f[np.abs(f) > 1.0])) != 0)
-    assert reversals in (5, 6)  # the sixth sits on the cycle boundary (firing TDC)
+    assert reversals == 6
     for key in ("e_t_m", "e_b_m"):
         e = tr[key][last]
         assert 10e-6 < np.abs(e).max() < SPEC.piston.clearance + 30e-6
