@@ -285,6 +285,20 @@ def estimate_tdc(
         s = new
         if done:
             break
+    comp = (crank_deg >= win[0][0]) & (crank_deg <= win[0][1])
+    rise = float(mean[comp][-1] - mean[comp][0]) if comp.sum() >= 2 else 0.0
+    if not rise > 10.0 * float(fit.rms_pa):
+        raise SignalError(
+            f"firing TDC could not be estimated: the pressure rises by {rise:.4g} Pa over the compression window "
+            f"{win[0][0]:.0f}-{win[0][1]:.0f} deg, no clear compression against the fit residual "
+            f"{float(fit.rms_pa):.3g} Pa; give tdc_offset_deg in the channel map"
+        )
+    exps = np.ravel(fit.n)
+    if np.any((exps < 1.01) | (exps > 1.79)):
+        raise SignalError(
+            f"firing TDC could not be estimated: polytropic exponents {', '.join(f'{v:.3f}' for v in exps)} at the "
+            "fit's bounds (1.0-1.8), not a compression and expansion; give tdc_offset_deg in the channel map"
+        )
     if abs(s) > 24.0:
         raise SignalError(
             f"firing TDC could not be estimated from the pressure: the polytropic fit ran to its bound ({s:+.1f} deg); "
@@ -588,8 +602,11 @@ def crank_angle(
             unc = 0.0
             source = "given"
             if pch is not None:
-                shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch)
-                firing_known = True
+                try:
+                    shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch)
+                    firing_known = True
+                except SignalError as exc:
+                    _warn(msgs, f"which revolution fires is unknown ({exc})")
             else:
                 _warn(msgs, "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
                             f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)")
@@ -597,10 +614,14 @@ def crank_angle(
             if geometry is None:
                 _warn(msgs, "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
                             "compression ratio 10); name the engine for a better estimate")
-            shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs)
-            unc = tdc_est.uncertainty_deg
-            source = "pressure"
-            firing_known = True
+            try:
+                shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs)
+                unc = tdc_est.uncertainty_deg
+                source = "pressure"
+                firing_known = True
+            except SignalError as exc:  # the encoder still gives angle and speed
+                shift, source = 0.0, "unknown"
+                _warn(msgs, f"TDC unknown: {exc}; crank angle 0 is the encoder's reference mark, not firing TDC")
         else:
             shift = 0.0
             source = "unknown"

@@ -217,3 +217,15 @@ def test_missing_channels():
     only_acc = Recording((rec["acc_ts"],))
     with pytest.raises(SignalError, match="no encoder"):
         crank_angle(only_acc)
+
+
+def test_unusable_pressure_leaves_the_encoder_angle_with_tdc_unknown():
+    from model.pressure import PressureTrace
+
+    flat = PressureTrace(np.arange(0.0, 720.0, 1.0), np.full(720, 1e5), source="flat")  # no compression at all
+    rec, crank = engine_recording(STEADY, pressure=flat)
+    with pytest.warns(UserWarning, match="TDC unknown"):
+        ca = crank_angle(rec, spec=SPEC)
+    assert ca.method == "encoder" and ca.tdc_source == "unknown" and ca.n_cycles > 5
+    t = np.linspace(ca.span[0], ca.span[1], 1000)
+    assert np.abs(np.diff(ca.angle(t) - crank(t))).max() < 0.05  # the angle is right up to its origin

@@ -67,6 +67,7 @@ def test_info_demo_text(capsys):
     assert f"cycles:      {s['crank_angle']['n_cycles']} complete" in out
     assert "36.00 deg after firing TDC (given)" in out
     assert f"net {s['pressure']['imep_net_pa'] / 1e5:.3f} bar" in out
+    assert "SYNTHETIC" in s["description"] and "description: SYNTHETIC" in out  # the demo says what it is
 
 
 def test_info_given_file_and_map_equals_default(capsys):

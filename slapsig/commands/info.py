@@ -28,7 +28,7 @@ import numpy as np
 __all__ = ["add_arguments", "run", "summarise", "JSON_KEYS"]
 
 #: Top-level keys of ``--json`` (stable; scripts rely on them).
-JSON_KEYS = ("file", "format", "sha256", "channel_map", "engine", "nominal_speed_rpm", "torque_nm", "duration_s",
+JSON_KEYS = ("file", "format", "description", "sha256", "channel_map", "engine", "nominal_speed_rpm", "torque_nm", "duration_s",
              "channels", "crank_angle", "pressure", "warnings")
 CHANNEL_KEYS = ("name", "role", "side", "unit", "fs_hz", "t0_s", "n_samples", "duration_s", "min", "max", "n_nan",
                 "n_clipped", "source", "guessed")
@@ -125,7 +125,8 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
         write_figure(figure, rec, ca, engine)
     m = rec.meta
     return {
-        "file": m.source_file, "format": m.extra.get("format"), "sha256": m.sha256,
+        "file": m.source_file, "format": m.extra.get("format"), "description": _description(m.extra),
+        "sha256": m.sha256,
         "channel_map": m.channel_map or None, "engine": engine or m.engine,
         "nominal_speed_rpm": speed_rpm if speed_rpm is not None else m.speed_rpm, "torque_nm": m.torque_nm,
         "duration_s": rec.duration if len(rec) else 0.0,
@@ -201,6 +202,15 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
             tmp.unlink()
 
 
+def _description(extra: Any) -> str | None:
+    props = extra.get("file_properties", {}) if hasattr(extra, "get") else {}
+    for key in ("description", "name", "title"):
+        val = props.get(key)
+        if isinstance(val, str) and val.strip():
+            return " ".join(val.split())
+    return None
+
+
 def _num(x: float | None, fmt: str = ".4g") -> str:
     return "-" if x is None else format(x, fmt)
 
@@ -213,6 +223,8 @@ def _table(rows: list[list[str]]) -> list[str]:
 def render(s: dict[str, Any]) -> str:
     """The summary as text."""
     out = [f"file:        {s['file']} ({s['format']}, sha256 {s['sha256'][:12]})"]
+    if s["description"]:
+        out.append(f"description: {s['description']}")
     out.append(f"channel map: {s['channel_map'] or 'none (roles guessed)'}")
     op = []
     if s["engine"]:
