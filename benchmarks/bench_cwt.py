@@ -52,10 +52,10 @@ CASES = (
 )
 
 
-def make_signal(n: int) -> np.ndarray:
+def make_signal(n: int, at: float = BURST_AT) -> np.ndarray:
     rng = np.random.default_rng(12345)
     t = np.arange(n) / FS
-    tb = BURST_AT * n / FS
+    tb = at * n / FS
     x = 0.1 * rng.standard_normal(n)
     x += np.exp(-0.5 * ((t - tb) / BURST_SIGMA) ** 2) * np.cos(2 * np.pi * BURST_F * (t - tb))
     return x
@@ -144,35 +144,48 @@ def _runner(case: str, n: int):
     raise SystemExit(f"unknown case {case}")
 
 
+def _locate(out: np.ndarray, freqs: np.ndarray, dt_out: float) -> tuple[float, float, float]:
+    """(time, frequency label) of max |W|, and max |W| in the first 5 ms over it."""
+    mag = np.abs(out) if np.iscomplexobj(out) else np.sqrt(out)
+    j, q = np.unravel_index(int(np.argmax(mag)), mag.shape)
+    head = mag[j, : max(1, int(0.005 / dt_out))]
+    return q * dt_out, float(freqs[j]), float(np.max(head) / mag[j, q])
+
+
 def child(case: str, n: int) -> dict:
     call, x = _runner(case, n)
+    t = time.perf_counter()
     call(x[: 1 << 14])  # warm-up: imports, plans, numba caches
+    t_small = time.perf_counter() - t
+    expected = t_small * n / (1 << 14)
+    if expected < 10.0:
+        del_ = call(x)  # warm-up at full size (first touch of memory is slow on this VM)
+        del del_
     _reset_peak()
     rss0 = _status("VmRSS")
     t = time.perf_counter()
     out, freqs, dt_out = call(x)
     times = [time.perf_counter() - t]
     peak = _status("VmHWM") - rss0
-    mag = np.abs(out) if np.iscomplexobj(out) else np.sqrt(out)
-    j, q = np.unravel_index(int(np.argmax(mag)), mag.shape)
-    t_max = q * dt_out
-    f_max = float(freqs[j])
-    # fCWT-style wrap-around: |W| near t = 0 (where there is only noise)
-    # over the burst's peak, at the burst's scale.
-    head = mag[j, : max(1, int(0.005 / dt_out))]
-    wrap = float(np.max(head) / mag[j, q])
+    t_max, f_max, wrap = _locate(out, freqs, dt_out)
     out_bytes = out.nbytes
-    del out, mag, head
-    reps = 3 if times[0] < 3.0 and n <= (1 << 20) else 1
+    del out
+    reps = 3 if times[0] < 5.0 else 1
     for _ in range(reps - 1):
         t = time.perf_counter()
         r = call(x)
         times.append(time.perf_counter() - t)
         del r
-    return {
+    res = {
         "case": case, "n": n, "time_s": statistics.median(times), "times": times, "peak_mb": peak,
         "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
     }
+    if n == 1 << 16:
+        # a burst 8 ms before the end: does anything appear at t = 0?
+        xl = make_signal(n, at=1 - 0.008 * FS / n).astype(x.dtype)
+        out, freqs, dt_out = call(xl)
+        res["late_t_max"], _, res["late_wrap"] = _locate(out, freqs, dt_out)
+    return res
 
 
 def run_case(case: str, n: int, timeout: float) -> dict:
@@ -287,6 +300,11 @@ def main() -> int:
     print("\nBurst maximum (1000 Hz burst at 70 % of the record):")
     print(text)
     print(f"all agree on the burst maximum (|dt| < 0.5 ms, |df/f| < 5 %): {'yes' if ok else 'NO'}")
+    late = [r for r in results if "late_wrap" in r]
+    if late:
+        print("\nWrap-around (2^16 samples, burst 8 ms before the end): max |W| in the first 5 ms / peak")
+        for r in late:
+            print(f"  {r['case']:<20} {r['late_wrap']:.3g}")
     print("\nTargets:\n" + targets(results))
     if args.json:
         with open(args.json, "w") as fh:

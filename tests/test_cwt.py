@@ -131,7 +131,7 @@ def test_burst_peak_location_and_amplitude(norm):
     freqs = np.geomspace(700, 1500, 201)
     r = C.cwt(x, FS, freqs, norm=norm, dtype=np.complex128)
     mag = np.abs(r.coefs)
-    j, q = np.unravel_index(int(np.argmax(mag)), mag.shape)
+    _, q = np.unravel_index(int(np.argmax(mag)), mag.shape)
     assert q == t0_idx  # the maximum sits on the burst's centre
     ref = analytic_burst(A, fb, sigma, r.scales, norm)
     assert np.max(np.abs(mag[:, t0_idx] - ref)) <= 1e-9 * np.max(ref)
@@ -260,7 +260,7 @@ def test_band_power_of_tones_bursts_and_its_exact_interpolation():
     rng = np.random.default_rng(4)
     x = rng.standard_normal(20_000)
     freqs = C.frequencies(450, 3500, voices_per_octave=8)
-    ref = C._band_weights(C.scales_for(freqs, W0), FS, W0) @ C.cwt(x, FS, freqs, dtype=np.complex128).power
+    ref = C.band_weights(C.scales_for(freqs, W0), FS, W0) @ C.cwt(x, FS, freqs, dtype=np.complex128).power
     for kw in ({}, {"block": 3000}):
         got = C.band_power(x, FS, dtype=np.float64, **kw)
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(ref)
@@ -360,6 +360,9 @@ def test_channel_versions_read_blocks_and_match_arrays():
     assert bpc.name == "acc_ats_band_power" and bpc.unit == "(m/s^2)^2" and bpc.t0 == 1.5 and bpc.side == "ATS"
     np.testing.assert_allclose(bpc.data, C.band_power(x, FS, dtype=np.float64), rtol=1e-10, atol=1e-14)
     assert max(b - a for a, b in ch.source.reads) < 12_000
+    sc = C.scalogram_channel(ch, width=100, block=8000)
+    np.testing.assert_allclose(sc.power, C.scalogram(x, FS, width=100).power, rtol=1e-5)
+    assert sc.t_edges[0] == 1.5 and sc.t_edges[-1] == pytest.approx(1.5 + 60_000 / FS)
 
 
 # --------------------------------------------------------------- errors
