@@ -38,6 +38,7 @@ SKIP = {
     ("pywt-conv", 10_000_000): "skipped: ~10 GB and ~210 s (scales from 21.6 s / 1.09 GB at 2^20)",
     ("pywt-fft", 10_000_000): "skipped: ~12 GB and ~120 s (scales from 12.6 s / 1.25 GB at 2^20)",
     ("ssqueezepy", 10_000_000): "skipped: needs ~20 GB (pads to 2^24, holds all scales)",
+    ("fcwt-active", 10_000_000): "skipped: see fcwt",
 }
 
 CASES = (
@@ -45,7 +46,8 @@ CASES = (
     "slapsig-dec8",  # complex64, every 8th sample, block-wise
     "slapsig-dec8-power",  # float32 |W|^2, every 8th sample, block-wise
     "slapsig-bandpower",  # float32 scale-averaged power, full resolution
-    "fcwt",
+    "fcwt",  # OMP_WAIT_POLICY=passive (see run_case)
+    "fcwt-active",  # OpenMP's default spin-waiting
     "ssqueezepy",
     "pywt-fft",
     "pywt-conv",
@@ -99,7 +101,7 @@ def _runner(case: str, n: int):
                 bp = C.band_power(x, FS, FMIN, FMAX, omega0=OMEGA0)
                 return bp[None, :], np.array([np.nan]), 1 / FS
         return call, x
-    if case == "fcwt":
+    if case.startswith("fcwt"):
         import fcwt
 
         x = x64.astype(np.float32)
@@ -181,8 +183,8 @@ def child(case: str, n: int) -> dict:
         "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
     }
     if n == 1 << 16:
-        # a burst 8 ms before the end: does anything appear at t = 0?
-        xl = make_signal(n, at=1 - 0.008 * FS / n).astype(x.dtype)
+        # a burst 2 ms before the end: does anything appear at t = 0?
+        xl = make_signal(n, at=1 - 0.002 * FS / n).astype(x.dtype)
         out, freqs, dt_out = call(xl)
         res["late_t_max"], _, res["late_wrap"] = _locate(out, freqs, dt_out)
     return res
@@ -192,7 +194,7 @@ def run_case(case: str, n: int, timeout: float) -> dict:
     if (case, n) in SKIP:
         return {"case": case, "n": n, "skip": SKIP[(case, n)]}
     try:
-        __import__({"fcwt": "fcwt", "ssqueezepy": "ssqueezepy"}.get(case, "numpy"))
+        __import__({"fcwt": "fcwt", "fcwt-active": "fcwt", "ssqueezepy": "ssqueezepy"}.get(case, "numpy"))
     except Exception as exc:  # noqa: BLE001 - report whatever stops the peer from loading
         return {"case": case, "n": n, "skip": f"not importable: {type(exc).__name__}: {exc}"[:120]}
     if case.startswith("pywt"):
@@ -201,8 +203,13 @@ def run_case(case: str, n: int, timeout: float) -> dict:
         except ImportError as exc:
             return {"case": case, "n": n, "skip": f"not importable: {exc}"}
     cmd = [sys.executable, os.path.abspath(__file__), "--child", case, str(n)]
+    env = dict(os.environ)
+    if case == "fcwt":
+        # OpenMP threads that spin while waiting lose many times over when
+        # other processes share the cores; passive waiting gives fCWT its best.
+        env["OMP_WAIT_POLICY"] = "passive"
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, check=False)
     except subprocess.TimeoutExpired:
         return {"case": case, "n": n, "skip": f"timed out after {timeout:g} s"}
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
@@ -302,7 +309,7 @@ def main() -> int:
     print(f"all agree on the burst maximum (|dt| < 0.5 ms, |df/f| < 5 %): {'yes' if ok else 'NO'}")
     late = [r for r in results if "late_wrap" in r]
     if late:
-        print("\nWrap-around (2^16 samples, burst 8 ms before the end): max |W| in the first 5 ms / peak")
+        print("\nWrap-around (2^16 samples, burst 2 ms before the end): max |W| in the first 5 ms / peak")
         for r in late:
             print(f"  {r['case']:<20} {r['late_wrap']:.3g}")
     print("\nTargets:\n" + targets(results))
