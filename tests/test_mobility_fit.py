@@ -153,3 +153,18 @@ def test_too_few_points_and_bad_weighting():
         fit_model(noisy("sdof"), "sdof", weighting="coherence")
     with pytest.raises(FitError, match="bootstrap over hits needs"):
         fit_model(noisy("sdof"), "sdof", bootstrap=10)
+
+
+def test_lumped_overrides_for_the_model():
+    fit = fit_model(noisy("series", seed=4), "series", warn=False)
+    ov = fit.lumped_overrides("skirt")
+    assert ov == {"lumped.skirt_mass": fit.params["M"], "lumped.skirt_stiffness": fit.params["K"],
+                  "lumped.skirt_damping": fit.params["C"]}
+    from model.spec import load_engine
+
+    spec = load_engine("honda-crf450r", overrides=ov)  # the fit feeds the lumped model
+    assert spec.lumped.skirt_mass == fit.params["M"] and spec.lumped.skirt_damping == fit.params["C"]
+    with pytest.raises(FitError, match="'skirt' or 'block'"):
+        fit.lumped_overrides("liner")
+    with pytest.raises(FitError, match="come from the 'series' model"):
+        fit_model(noisy("sdof"), "sdof", warn=False).lumped_overrides("block")

@@ -123,9 +123,21 @@ def run(args: argparse.Namespace) -> int:
         records = ([r[args.force].data for r in recs], [r[args.response].data for r in recs])
     band = tuple(args.band) if args.band else None
     summary, fit, selection, modes = _fit(frf, args, band)
+    from slapsig import __version__
+
+    summary = {
+        "slapsig_version": __version__,
+        "inputs": {"files": [os.fspath(p) for p in paths], "force": args.force, "response": args.response,
+                   "channels": args.channels},
+        "settings": {"model": args.model, "method": args.method, "estimator": args.estimator,
+                     "band_hz": args.band, "bootstrap": args.bootstrap, "criterion": args.criterion,
+                     "exp_decay": args.exp_decay, "record_s": args.record_s},
+        **summary,
+        "hits": None if measured is None or measured.method != "hits" else measured.hits_summary(),
+    }
     out = Path(args.out)
     with atomic_dir(out, inputs=tuple(paths)) as tmp:
-        _write(tmp, frf, fit, selection, modes, measured, records, summary, args, paths)
+        _write(tmp, frf, fit, selection, modes, measured, records, summary)
     _print(summary, out)
     return 0
 
@@ -181,20 +193,9 @@ def _fit(frf, args, band):
     return summary, fit, selection, modes
 
 
-def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary, args, paths) -> None:
-    from slapsig import __version__
+def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) -> None:
     from slapsig.mobility import plots
 
-    summary = {
-        "slapsig_version": __version__,
-        "inputs": {"files": [os.fspath(p) for p in paths], "force": args.force, "response": args.response,
-                   "channels": args.channels},
-        "settings": {"model": args.model, "method": args.method, "estimator": args.estimator,
-                     "band_hz": args.band, "bootstrap": args.bootstrap, "criterion": args.criterion,
-                     "exp_decay": args.exp_decay, "record_s": args.record_s},
-        **summary,
-        "hits": None if measured is None or measured.method != "hits" else measured.hits_summary(),
-    }
     write_json(tmp / "mobility.json", summary)
     y = frf.to("mobility")
     f = y.freq.hz

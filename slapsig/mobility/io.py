@@ -68,12 +68,21 @@ def is_frf_file(path: str | os.PathLike[str]) -> bool:
 
 
 def _looks_like_text_frf(p: Path) -> bool:
+    """Complex values in Python notation, or a first (header) line naming a
+    frequency column (freq_hz, re, im); a numeric CSV without either is a
+    time record."""
     try:
         with open(p, encoding="utf-8", errors="replace") as fh:
             for line in fh:
                 s = line.strip()
-                if s and not s.startswith("#"):
-                    return "j" in s and _parse_complex(s) is not None
+                if not s:
+                    continue
+                low = s.lstrip("#").strip().lower()
+                if low.startswith(("freq", "f_hz", "frequency")):
+                    return True
+                if s.startswith("#"):
+                    continue
+                return "j" in s and _parse_complex(s) is not None
     except OSError:
         return False
     return False

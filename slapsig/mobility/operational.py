@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from slapsig.errors import SignalError
 from slapsig.mobility.frequency import Frequency
@@ -140,7 +141,9 @@ def operational_mobility(response: np.ndarray, *, crank_deg: np.ndarray,
     if n_per_cycle % 2 or harm.max() >= n_per_cycle // 2:
         raise SignalError(f"n_per_cycle {n_per_cycle} must be even and above 4 * the highest order")
     grid = 720.0 * k0 + np.arange(n_cyc * n_per_cycle) * (720.0 / n_per_cycle)
-    xg = np.interp(grid, th, x)
+    # cubic interpolation: linear would attenuate order 40 at 3000 rpm sampled at
+    # 25.6 kHz by (w T)^2 / 8 = 3 %, the cubic spline by ~(w T)^4 / 384 = 1e-4
+    xg = CubicSpline(th, x)(grid)
     vc = order_coefficients(xg, n_per_cycle, harm)
     if speed_rpm is None:
         if time_s is None:
