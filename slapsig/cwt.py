@@ -81,6 +81,7 @@ from slapsig.wavelets.morlet import (
     resolve_frequencies,
     scales_for,
 )
+from slapsig.wavelets.plot import plot_scalogram
 from slapsig.wavelets.significance import (
     BandSignificance,
     Significance,
@@ -107,6 +108,7 @@ __all__ = [
     "band_weights",
     "scalogram",
     "scalogram_channel",
+    "plot_scalogram",
     "Significance",
     "BandSignificance",
     "fit_ar1",

@@ -333,6 +333,29 @@ def test_scalogram_pooling(reduce):
         np.testing.assert_allclose(sc9.power, ref, rtol=0.05)
 
 
+def test_plot_scalogram(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = 20_000
+    t = (np.arange(n) - n // 2) / FS
+    x = np.exp(-0.5 * (t / 2e-3) ** 2) * np.cos(2 * np.pi * 1000 * t)
+    sc = C.scalogram(x, FS, width=200)
+    fig, ax = plt.subplots()
+    mesh = C.plot_scalogram(sc, ax, x_edges=sc.t_edges * 1e3, xlabel="time (ms)")
+    vals = np.asarray(mesh.get_array()).reshape(len(sc.freqs), 200)
+    expected = 10 * np.log10(np.maximum(sc.power, sc.power.max() * 1e-4) / sc.power.max())
+    np.testing.assert_allclose(vals, expected, atol=1e-4)
+    assert vals.max() == 0.0 and vals.min() == pytest.approx(-40.0, abs=1e-4)
+    fig.savefig(tmp_path / "sc.png")
+    plt.close(fig)
+    assert (tmp_path / "sc.png").stat().st_size > 1000
+    with pytest.raises(SignalError, match="x_edges"):
+        C.plot_scalogram(sc, x_edges=[0.0, 1.0])
+
+
 # ------------------------------------------------------------ channels
 class CountingSource:
     def __init__(self, raw):
