@@ -24,6 +24,13 @@ condition ``p >= p_cav`` with ``dp/dn = 0`` at the film rupture, which the
 complementarity problem ``p >= p_cav, L(p) - f >= 0, (p - p_cav)(L(p) - f) = 0``
 expresses.
 
+Optionally (``cavitation="jfo"``) the mass-conserving Jakobsson-Floberg-Olsson
+condition in the Elrod-Adams p-theta form (Ausas, Jai and Buscaglia, J.
+Tribol. 131 (2009) 031702): ``d(rho theta h)/dt`` and the Couette flux of the
+film content ``theta`` replace ``rho h``, with ``p > 0 => theta = 1`` and
+``p = 0 => 0 <= theta <= 1``; the film ruptures and re-forms where the oil
+carried by the flow runs out or suffices again.
+
 Discretisation: central differences with face conductances ``rho h^3/eta``
 averaged between nodes (second order); the lubricant laws are evaluated at
 the current pressure and refreshed every few sweeps (fixed point).
@@ -35,7 +42,9 @@ Two solvers of the same discrete problem:
   compiled with numba and warm-started from a previous pressure field.
 * :func:`solve_reference` -- plain numpy/scipy: the same equations assembled
   independently, a sparse direct solve inside a primal-dual active-set loop
-  for the cavitation condition and a fixed-point loop for the lubricant laws.
+  for the cavitation condition (for JFO: full-film nodes with unknown p,
+  cavitated ones with unknown content) and a fixed-point loop for the
+  lubricant laws.
   Slow, but shares no code with :func:`solve`; the tests compare the two.
 """
 
@@ -70,6 +79,10 @@ class ReynoldsResult:
         Last relative change ``sum|dp| / sum|p|``.
     converged : bool
         Whether ``change <= tol`` was reached within the allowed iterations.
+    theta : ndarray or None
+        Fractional film content (1 in the full film, < 1 where cavitated)
+        of the mass-conserving (``cavitation="jfo"``) solution; None for the
+        Reynolds condition.
     """
 
     p: np.ndarray
@@ -77,6 +90,7 @@ class ReynoldsResult:
     sweeps: int
     change: float
     converged: bool
+    theta: np.ndarray | None = None
 
     @property
     def cavitated(self) -> np.ndarray:
@@ -299,6 +313,118 @@ def _linear_sor(x, coef, active, rhs, omega, tol, max_sweeps):
     return max_sweeps
 
 
+@njit(cache=True, error_model="numpy")
+def _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, hist, c0, dx, dy, u_mean,
+              eta_t, k, z, p_r, rho0, a, b, frac):
+    """Mass-conserving (JFO) p-theta Gauss-Seidel in place (Ausas, Jai and
+    Buscaglia 2009); returns (sweeps, change, converged).
+
+    Per free node, with the film content ``c = rho theta h``, the upwind
+    (first-order, conservative) Couette flux and the time term
+    ``12 d c/dt = 12 (c0 c + hist)``::
+
+        sum a_nb p_nb - aP p = K c - kU c_up + 12 hist,  kU = 12 |U|/dx,  K = kU + 12 c0
+
+    full film (theta = 1): solved for p (SOR), cavitated (p = 0): for theta.
+    Nodes outside the domain are flooded (theta = 1, p = 0)."""
+    nx, ny = p.shape
+    variable = (k != 0.0) or (a != 0.0)
+    zero = np.zeros((nx, ny))
+    _assemble(p, h, zero, zero, 0.0, dx, dy, 0.0, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+    ku = 12.0 * abs(u_mean) / dx
+    kk = ku + 12.0 * c0
+    up = -1 if u_mean >= 0.0 else 1
+    n_free = 0
+    for i in range(nx):
+        for j in range(ny):
+            if free[i, j]:
+                n_free += 1
+            else:
+                theta[i, j] = 1.0
+    since = 0
+    change = np.inf
+    for sweep in range(1, max_sweeps + 1):
+        dp = 0.0
+        psum = 0.0
+        dth = 0.0
+        for ii in range(1, nx - 1):
+            i = ii if up < 0 else nx - 1 - ii  # march downstream
+            iu = i + up
+            for j in range(1, ny - 1):
+                if not free[i, j]:
+                    continue
+                inv = coef[4, i, j]
+                ap = 1.0 / inv
+                s = ap * (coef[0, i, j] * p[i + 1, j] + coef[1, i, j] * p[i - 1, j]
+                          + coef[2, i, j] * p[i, j + 1] + coef[3, i, j] * p[i, j - 1])
+                pu = p[iu, j]
+                cu = _rho(pu, rho0, a, b) * theta[iu, j] * h[iu, j]
+                base = s + ku * cu - 12.0 * hist[i, j]
+                pij = p[i, j]
+                hij = h[i, j]
+                if pij > 0.0 or theta[i, j] >= 1.0:
+                    r = _rho(pij, rho0, a, b)
+                    dr = _drho_dp(pij, rho0, a, b)
+                    pstar = (base - kk * hij * (r - dr * pij)) / (ap + kk * hij * dr)
+                    pn = pij + omega * (pstar - pij)
+                    if pn > 0.0:
+                        dp += abs(pn - pij)
+                        psum += pn
+                        dth += 1.0 - theta[i, j]
+                        p[i, j] = pn
+                        theta[i, j] = 1.0
+                        continue
+                    dp += pij
+                    p[i, j] = 0.0
+                if kk > 0.0:
+                    th = base / (kk * rho0 * hij)
+                    if th > 1.0:
+                        th = 1.0  # refilled: the node carries pressure from the next sweep on
+                    elif th < 0.0:
+                        th = 0.0
+                    dth += abs(th - theta[i, j])
+                    theta[i, j] = th
+        since += 1
+        if not np.isfinite(psum):
+            return sweep, np.inf, False
+        change = (dp / psum if psum > 0.0 else (0.0 if dp == 0.0 else np.inf)) + dth / max(n_free, 1)
+        if change <= tol:
+            if not variable or since == 1:
+                return sweep, change, True
+            _assemble(p, h, zero, zero, 0.0, dx, dy, 0.0, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+            since = 0
+        elif variable and since >= refresh:
+            _assemble(p, h, zero, zero, 0.0, dx, dy, 0.0, eta_t, k, z, p_r, rho0, a, b, free, frac, coef)
+            since = 0
+    return max_sweeps, change, False
+
+
+def _check_cavitation(cavitation, h_t, density_rate, levelset, p_cav) -> bool:
+    if cavitation not in ("reynolds", "jfo"):
+        raise ModelInputError(f"cavitation = {cavitation!r}: expected 'reynolds' (Swift-Stieber) or 'jfo' (mass conserving)")
+    if cavitation == "jfo":
+        if h_t is not None or density_rate is not None:
+            raise ModelInputError("cavitation 'jfo' takes its time dependence as content_rate, not h_t/density_rate")
+        if levelset is not None:
+            raise ModelInputError("cavitation 'jfo' works on the rectangular grid only (no levelset)")
+        if p_cav != 0.0:
+            raise ModelInputError(f"cavitation 'jfo' ruptures at ambient pressure: p_cav must be 0, not {p_cav!r}")
+    return cavitation == "jfo"
+
+
+def _jfo_inputs(shape, theta0, content_rate, free):
+    theta = np.ones(shape) if theta0 is None else np.array(theta0, dtype=float, copy=True)
+    if theta.shape != shape or not np.all(np.isfinite(theta)) or theta.min() < 0 or theta.max() > 1:
+        raise ModelInputError(f"theta0 must be finite fractions in [0, 1] of the grid shape {shape}")
+    theta[~free] = 1.0
+    if content_rate is None:
+        return theta, 0.0, np.zeros(shape)
+    c0 = float(content_rate[0])
+    if c0 < 0:
+        raise ModelInputError(f"content_rate c0 = {c0!r} 1/s: expected >= 0 (an implicit time-step factor)")
+    return theta, c0, np.ascontiguousarray(np.broadcast_to(np.asarray(content_rate[1], float), shape))
+
+
 def solve(
     h: np.ndarray,
     dx: float,
@@ -315,6 +441,9 @@ def solve(
     tol: float = 1e-6,
     max_sweeps: int = 20000,
     refresh: int = 4,
+    cavitation: str = "reynolds",
+    theta0: np.ndarray | None = None,
+    content_rate: tuple[float, np.ndarray | float] | None = None,
 ) -> ReynoldsResult:
     """Solve the Reynolds equation by projected SOR (numba).
 
@@ -350,11 +479,26 @@ def solve(
         Sweep limit; the result says whether ``tol`` was reached.
     refresh : int
         Sweeps between evaluations of the lubricant laws.
+    cavitation : "reynolds" | "jfo"
+        ``"reynolds"``: Swift-Stieber, ``p >= p_cav`` (not mass conserving).
+        ``"jfo"``: Jakobsson-Floberg-Olsson, mass conserving (Elrod-Adams
+        p-theta form, :func:`_jfo_psor`): the film ruptures and re-forms
+        with the content ``theta`` carried by the Couette flow; the Couette
+        term is upwinded (first order); ``p_cav = 0``, no ``levelset``, and
+        the time dependence through ``content_rate`` instead of
+        ``h_t``/``density_rate``.
+    theta0 : ndarray, optional
+        Starting film content for ``"jfo"`` (default 1, full film).
+    content_rate : (c0, r), optional
+        ``"jfo"`` only: ``d(rho theta h)/dt = c0 rho theta h + r`` from the
+        time-stepping formula (backward Euler: ``c0 = 1/dt``,
+        ``r = -(rho theta h)_old / dt``); omitted: steady.
 
     Returns
     -------
     ReynoldsResult
     """
+    jfo = _check_cavitation(cavitation, h_t, density_rate, levelset, p_cav)
     h, ht, c0, rh, free, phi, p = _prepare(h, dx, dy, u_mean, h_t, rheology, density_rate, levelset, p0, p_cav)
     frac = _fractions(free, phi)
     if omega is None:
@@ -362,6 +506,14 @@ def solve(
     if not (0.0 < omega < 2.0):
         raise ModelInputError(f"omega = {omega!r}: the SOR factor must lie in (0, 2)")
     coef = np.zeros((6,) + h.shape)
+    if jfo:
+        theta, c0, hist = _jfo_inputs(h.shape, theta0, content_rate, free)
+        sweeps, change, ok = _jfo_psor(
+            p, theta, coef, free, float(omega), float(tol), int(max_sweeps), int(refresh), h, hist, c0,
+            float(dx), float(dy), float(u_mean), *rheology.as_tuple(), frac,
+        )
+        return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=int(sweeps), change=float(change),
+                              converged=bool(ok), theta=theta)
     sweeps, change, ok = _psor(
         p, coef, free, float(omega), float(p_cav), float(tol), int(max_sweeps), int(refresh),
         h, ht, rh, c0, float(dx), float(dy), float(u_mean), *rheology.as_tuple(), frac,
@@ -413,16 +565,25 @@ def solve_reference(
     p_cav: float = 0.0,
     tol: float = 1e-10,
     max_iter: int = 200,
+    cavitation: str = "reynolds",
+    theta0: np.ndarray | None = None,
+    content_rate: tuple[float, np.ndarray | float] | None = None,
 ) -> ReynoldsResult:
     """Solve the same discrete problem as :func:`solve` with numpy/scipy:
     sparse LU inside a primal-dual active-set loop (cavitation) inside a
     fixed-point loop (lubricant laws).  Parameters as :func:`solve`;
-    ``max_iter`` bounds the outer loops."""
+    ``max_iter`` bounds the outer loops.  For ``cavitation="jfo"`` the
+    active set splits the nodes into full-film ones (unknown p) and
+    cavitated ones (unknown content theta) instead."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
+    jfo = _check_cavitation(cavitation, h_t, density_rate, levelset, p_cav)
     h, ht, c0, rh, free, phi, p = _prepare(h, dx, dy, u_mean, h_t, rheology, density_rate, levelset, p0, p_cav)
     frac = _fractions(free, phi)
+    if jfo:
+        theta, c0, hist = _jfo_inputs(h.shape, theta0, content_rate, free)
+        return _jfo_reference(p, theta, h, hist, c0, dx, dy, u_mean, rheology, free, frac, tol, max_iter)
     nx, ny = h.shape
     inner = free[1:-1, 1:-1]
     idx = -np.ones((nx, ny), dtype=np.int64)
@@ -471,3 +632,78 @@ def solve_reference(
             converged = True
             break
     return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=it, change=float(change), converged=converged)
+
+
+def _jfo_reference(p, theta, h, hist, c0, dx, dy, u_mean, rheo: Rheology, free, frac, tol, max_iter):
+    """Active-set solution of the discrete JFO problem of :func:`_jfo_psor`."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    nx, ny = h.shape
+    n = int(free.sum())
+    idx = -np.ones((nx, ny), dtype=np.int64)
+    idx[free] = np.arange(n)
+    ii, jj = np.nonzero(free)
+    ku = 12.0 * abs(u_mean) / dx
+    kk = ku + 12.0 * c0
+    up = -1 if u_mean >= 0.0 else 1
+    full = (p[free] > 0) | (theta[free] >= 1.0)
+    zero = np.zeros(h.shape)
+    change, it, converged = np.inf, 0, False
+    variable = rheo.k != 0.0 or rheo.a != 0.0
+    for it in range(1, max_iter + 1):
+        a, ap, _ = _assemble_reference(p, h, zero, zero, 0.0, dx, dy, 0.0, rheo, free, frac)
+        inner = free[1:-1, 1:-1]
+        a = {key: v[inner] for key, v in a.items()}
+        ap = ap[inner]
+        rho = rheo.rho0 * (1.0 + rheo.a * p / (1.0 + rheo.b * p))
+        drho = rheo.rho0 * rheo.a / (1.0 + rheo.b * p) ** 2
+        lin0 = (rho - drho * p) * h  # content of a full-film node: lin0 + lin1 p
+        lin1 = drho * h
+        for _ in range(max(4 * n, 50)):
+            rows, cols, vals = [], [], []
+            rhs = 12.0 * hist[free].copy()
+            rows.append(np.arange(n))
+            cols.append(np.arange(n))
+            # own unknown: p (full film) or the content c (cavitated)
+            vals.append(np.where(full, -ap - kk * lin1[free], -kk))
+            rhs += np.where(full, kk * lin0[free], 0.0)
+            for key, (di, dj) in {"e": (1, 0), "w": (-1, 0), "n": (0, 1), "s": (0, -1)}.items():
+                nb = idx[ii + di, jj + dj]
+                ok = (nb >= 0)
+                okf = ok.copy()
+                okf[ok] = full[nb[ok]]  # a cavitated neighbour has p = 0
+                rows.append(np.arange(n)[okf])
+                cols.append(nb[okf])
+                vals.append(a[key][okf])
+            nb = idx[ii + up, jj]  # upwind content
+            inside = nb >= 0
+            rhs -= np.where(inside, 0.0, ku * rheo.rho0 * h[ii + up, jj])  # flooded supply from outside
+            nbi = nb[inside]
+            fu = np.zeros(n, dtype=bool)
+            fu[inside] = full[nbi]
+            rows.append(np.arange(n)[inside])
+            cols.append(nbi)
+            vals.append(np.where(fu[inside], ku * lin1[ii + up, jj][inside], ku))
+            rhs -= np.where(inside & fu, ku * lin0[ii + up, jj], 0.0)
+            A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+            x = spla.spsolve(A.tocsc(), rhs)
+            pf = np.where(full, x, 0.0)
+            cap = rheo.rho0 * h[free]
+            new_full = (full & (pf > 0.0)) | (~full & (x > cap))
+            if np.array_equal(new_full, full):
+                break
+            full = new_full
+        p_new = np.zeros(h.shape)
+        p_new[free] = np.where(full, np.maximum(x, 0.0), 0.0)
+        th = np.ones(h.shape)
+        th[free] = np.where(full, 1.0, np.clip(x / cap, 0.0, 1.0))
+        dsum = np.abs(p_new - p).sum()
+        psum = p_new.sum()
+        change = (dsum / psum if psum > 0 else 0.0) + np.abs(th - theta).sum() / max(n, 1)
+        p, theta = p_new, th
+        if not variable or change <= tol:
+            converged = True
+            break
+    return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=it, change=float(change),
+                          converged=converged, theta=theta)

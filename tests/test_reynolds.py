@@ -275,3 +275,96 @@ def test_bad_inputs():
         solve(h, 0.0, 1e-3, rheology=Rheology.constant(ETA))
     with pytest.raises(ModelInputError, match="rheology"):
         solve(h, 1e-3, 1e-3, rheology=None)
+
+
+# ------------------------------------------------------------------ mass-conserving cavitation (JFO)
+
+
+def wide_pad(hfun, nx, *, B=0.01, U=5.0, ny=21, **kw):
+    x = np.linspace(0.0, B, nx)
+    y = np.linspace(0.0, 8 * B, ny)
+    h = np.outer(hfun(x), np.ones(ny))
+    res = solve(h, x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA), u_mean=U / 2, tol=1e-11,
+                max_sweeps=400000, **kw)
+    assert res.converged
+    return x, res.p[:, ny // 2], res
+
+
+def test_jfo_equals_swift_stieber_without_reformation():
+    """Convergent-divergent film, flooded inlet: JFO and Reynolds rupture
+    alike (p = dp/dx = 0) and nothing re-forms, so the loads agree; JFO's
+    upwind Couette term is first order (Richardson-extrapolated here), and
+    downstream of the rupture theta h is the Couette flux, constant."""
+    B = 0.01
+    hfun = lambda s: 5e-6 + (s - B / 2) ** 2 / 2.0  # noqa: E731  (parabola, R = 1 m)
+    loads, errs = [], []
+    for nx in (161, 321):
+        x, pr, _ = wide_pad(hfun, nx)
+        _, pj, res = wide_pad(hfun, nx, cavitation="jfo")
+        loads.append((np.trapezoid(pj, x), np.trapezoid(pr, x)))
+        errs.append(abs(loads[-1][0] / loads[-1][1] - 1))
+        th = res.theta[:, 10]
+        cav = np.nonzero(pj == 0)[0]
+        cav = cav[(cav > np.argmax(pj)) & (cav < nx - 1)]
+        flux = th[cav] * hfun(x[cav])
+        np.testing.assert_allclose(flux, flux[0], rtol=1e-9)
+        assert hfun(x[cav[0] - 1]) < flux[0] / th[cav[0]] and 0.5 < flux[0] / hfun(x[cav[0]]) <= 1.0
+    assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.1)  # first order
+    richardson = 2 * loads[1][0] - loads[0][0]
+    assert richardson == pytest.approx(loads[1][1], rel=2e-3)
+
+
+def test_jfo_reformation_against_semi_analytic_solution():
+    """Pocket then exit constriction: the film ruptures at the inlet and
+    carries theta h = h_in through the pocket; it re-forms at x_r where the
+    flux balance int_{x_r}^{B} (h - h_in)/h^3 dx = 0 allows p(B) = 0, and
+    p = 6 eta U int_{x_r}^x (h - h_in)/h^3 downstream.  Swift-Stieber,
+    blind to the missing oil, carries about ten times the load."""
+    B, U = 0.01, 5.0
+    um = lambda X: 10.0 + 20.0 * np.sin(np.pi * X) ** 2 - 2.0 * X**3  # noqa: E731  film in um, X = x/B
+    hfun = lambda s: 1e-6 * um(s / B)  # noqa: E731
+    kern = lambda X: (um(X) - 10.0) / um(X) ** 3  # noqa: E731  in um^-2
+    xr = brentq(lambda X: quad(kern, X, 1.0, limit=200)[0], 0.4, 0.95)
+    exact = lambda X: 6 * ETA * U * B * 1e12 * quad(kern, xr, X, limit=200)[0] if X > xr else 0.0  # noqa: E731
+    loads, errs = [], []
+    for nx in (161, 321):
+        x, pj, res = wide_pad(hfun, nx, cavitation="jfo")
+        ex = np.array([exact(X) for X in x / B])
+        w0 = np.trapezoid(ex, x)
+        loads.append(np.trapezoid(pj, x))
+        errs.append(abs(loads[-1] / w0 - 1))
+        assert np.abs(pj - ex).max() < 0.12 * ex.max()
+        cav = (x > 0) & (x < (xr - 0.05) * B)
+        np.testing.assert_allclose(res.theta[cav, 10] * hfun(x[cav]), 10e-6, rtol=1e-9)  # h_c = h(0)
+    assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.1)
+    assert 2 * loads[1] - loads[0] == pytest.approx(w0, rel=5e-3)
+    x, pr, _ = wide_pad(hfun, 161)
+    assert np.trapezoid(pr, x) > 5 * w0
+
+
+def test_jfo_numba_matches_reference_with_time_term_and_rheology():
+    h, _, dx, dy, _ = skirt_like_problem()
+    rng = np.random.default_rng(1)
+    theta0 = np.clip(rng.uniform(0.5, 1.2, h.shape), 0, 1)
+    for rheo in (Rheology.constant(0.01, 850.0), rheology(LUB, 373.15)):
+        for u in (-4.0, 3.0):
+            kw = dict(rheology=rheo, u_mean=u, cavitation="jfo", theta0=theta0,
+                      content_rate=(1 / 5e-6, -850.0 * theta0 * h * 1.001 / 5e-6))
+            fast = solve(h, dx, dy, tol=1e-12, max_sweeps=100000, **kw)
+            ref = solve_reference(h, dx, dy, tol=1e-12, **kw)
+            assert fast.converged and ref.converged
+            assert (fast.theta[1:-1, 1:-1] < 1).mean() > 0.2 and (fast.p[1:-1, 1:-1] > 0).mean() > 0.05
+            np.testing.assert_allclose(fast.p, ref.p, atol=1e-9 * ref.p.max())
+            np.testing.assert_allclose(fast.theta, ref.theta, atol=1e-9)
+
+
+def test_jfo_bad_inputs():
+    h = np.full((10, 10), 1e-5)
+    with pytest.raises(ModelInputError, match="content_rate"):
+        solve(h, 1e-3, 1e-3, rheology=Rheology.constant(ETA), cavitation="jfo", h_t=-1e-3)
+    with pytest.raises(ModelInputError, match="levelset"):
+        solve(h, 1e-3, 1e-3, rheology=Rheology.constant(ETA), cavitation="jfo", levelset=-np.ones((10, 10)))
+    with pytest.raises(ModelInputError, match="cavitation"):
+        solve(h, 1e-3, 1e-3, rheology=Rheology.constant(ETA), cavitation="elrod")
+    with pytest.raises(ModelInputError, match="theta0"):
+        solve(h, 1e-3, 1e-3, rheology=Rheology.constant(ETA), cavitation="jfo", theta0=np.full((10, 10), 1.5))
