@@ -163,42 +163,49 @@ def run(
     batches = [(j0, min(J, j0 + batch)) for j0 in range(0, J, batch)]
     T = max(1, min(workers, len(batches)))
     bufs = [np.zeros((batch, M), dtype=plan.cdtype) for _ in range(T)] if store is None else []
-    seg = np.zeros(L, dtype=plan.rdtype)
-    starts = range(0, n, H)
+    starts = list(range(0, n, H))
+
+    def spectrum(a: int) -> np.ndarray:
+        seg = np.zeros(L, dtype=plan.rdtype)
+        hi = min(a + H + K, n)
+        seg[: hi - a] = read(a, hi)
+        if a > 0:
+            lo = max(a - K, 0)
+            seg[L - (a - lo) :] = read(lo, a)
+        return sfft.rfft(seg)
+
+    def work(t: int, X: np.ndarray, a: int) -> None:
+        q0 = a // D
+        nq = -(-min(H, n - a) // D)
+        for j0, j1 in batches[t::T]:
+            buf = bufs[t][: j1 - j0] if store is None else store[j0:j1, q0 : q0 + M]
+            for r, j in enumerate(range(j0, j1)):
+                _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
+            w = sfft.ifft(buf, axis=-1, overwrite_x=True, workers=1)
+            if store is not None:
+                if not np.shares_memory(w, store):  # pragma: no cover - scipy works in place here
+                    store[j0:j1, q0 : q0 + M] = w
+            elif whole:
+                sink(j0, j1, a, w)  # type: ignore[misc]
+            else:
+                sink(j0, j1, q0, w[:, :nq])  # type: ignore[misc]
+
     pool = ThreadPoolExecutor(T) if T > 1 else None
     try:
-        for a in progress(starts, total=len(starts), desc=desc):
-            seg[:] = 0
-            hi = min(a + H + K, n)
-            seg[: hi - a] = read(a, hi)
-            if a > 0:
-                lo = max(a - K, 0)
-                seg[L - (a - lo) :] = read(lo, a)
-            X = sfft.rfft(seg, workers=workers)
-            q0 = a // D
-            nq = -(-min(H, n - a) // D)
-
-            def work(t: int, X: np.ndarray = X, a: int = a, q0: int = q0, nq: int = nq) -> None:
-                for j0, j1 in batches[t::T]:
-                    buf = bufs[t][: j1 - j0] if store is None else store[j0:j1, q0 : q0 + M]
-                    for r, j in enumerate(range(j0, j1)):
-                        _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
-                    w = sfft.ifft(buf, axis=-1, overwrite_x=True, workers=1)
-                    if store is not None:
-                        if not np.shares_memory(w, store):  # pragma: no cover - scipy always works in place here
-                            store[j0:j1, q0 : q0 + M] = w
-                    elif whole:
-                        sink(j0, j1, a, w)  # type: ignore[misc]
-                    else:
-                        sink(j0, j1, q0, w[:, :nq])  # type: ignore[misc]
-
+        X = spectrum(starts[0])
+        for i, a in enumerate(progress(starts, total=len(starts), desc=desc)):
             if pool is None:
-                work(0)
+                work(0, X, a)
+                X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
             else:
-                for fut in [pool.submit(work, t) for t in range(T)]:
+                futs = [pool.submit(work, t, X, a) for t in range(T)]
+                # the next block's spectrum while the threads work on this one
+                X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
+                for fut in futs:
                     fut.result()
             if flush is not None:
                 flush(a)
+            X = X_next  # type: ignore[assignment]
     finally:
         if pool is not None:
             pool.shutdown()
