@@ -182,8 +182,8 @@ def _fit(frf, args, band):
     try:
         a = asymptote_method(frf, band_hz=band)
         ref = None
-        if fit.model.name == "series":
-            zeta = fit.model.damping_ratio(fit.model.pack(fit.params))
+        if {"M", "K", "C"} <= set(fit.params):  # the seeds' parameters are in the fitted model
+            zeta = fit.params["C"] / (2 * np.sqrt(fit.params["K"] * fit.params["M"]))
             ref = {"zeta_from_fit": zeta, "expected_bias_ratio": asymptote_bias(zeta),
                    "ratio_to_fit": {"M": a.M / fit.params["M"], "K": a.K / fit.params["K"],
                                     "C": a.C / fit.params["C"]}}
@@ -215,10 +215,11 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
     if measured is not None and measured.method == "hits":
         with open(tmp / "hits.csv", "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
-            w.writerow(["hit", "record", "time_s", "peak_force_n", "width_ms", "accepted", "reason"])
+            cols = list(measured.hits[0].as_dict())
+            w.writerow(cols)
             for h in measured.hits:
-                w.writerow([h.number, h.record, f"{h.time_s:.6f}", f"{h.peak_force:.6g}", f"{h.width_s * 1e3:.4g}",
-                            h.accepted, h.reason])
+                d = h.as_dict()
+                w.writerow([f"{d[c]:.6g}" if isinstance(d[c], float) else d[c] for c in cols])
         plots.plot_time_records(measured, records[0], records[1], path=tmp / "time_records.png")
     band = tuple(summary["band_hz"])
     plots.plot_coherence(frf, path=tmp / "coherence.png", band_hz=band)

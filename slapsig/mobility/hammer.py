@@ -71,10 +71,10 @@ class MeasuredFRF:
     def hits_summary(self) -> dict:
         """Hits used and rejected (with reasons), for JSON."""
         def row(h: Hit) -> dict:
-            d = {"hit": h.number, "record": h.record, "time_s": h.time_s, "peak_force_n": h.peak_force,
-                 "width_ms": h.width_s * 1e3}
-            if not h.accepted:
-                d["reason"] = h.reason
+            d = h.as_dict()
+            del d["accepted"]
+            if h.accepted:
+                del d["reason"]
             return d
 
         return {"used": [row(h) for h in self.accepted], "rejected": [row(h) for h in self.rejected],

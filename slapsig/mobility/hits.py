@@ -67,6 +67,11 @@ class Hit:
         """Time above the threshold in s."""
         return (self.end - self.start + 1) / self.fs
 
+    def as_dict(self) -> dict:
+        """Plain data for tables and JSON (``reason`` empty when accepted)."""
+        return {"hit": self.number, "record": self.record, "time_s": self.time_s, "peak_force_n": self.peak_force,
+                "width_ms": self.width_s * 1e3, "accepted": self.accepted, "reason": self.reason}
+
 
 @dataclass(frozen=True, eq=False)
 class HitDetection:
@@ -91,9 +96,7 @@ class HitDetection:
         """The hits as a pandas DataFrame."""
         import pandas as pd
 
-        return pd.DataFrame([{"hit": h.number, "record": h.record, "time_s": h.time_s,
-                              "peak_force_n": h.peak_force, "width_ms": h.width_s * 1e3,
-                              "accepted": h.accepted, "reason": h.reason} for h in self.hits])
+        return pd.DataFrame([h.as_dict() for h in self.hits])
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -142,6 +142,15 @@ def _pad(p: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([np.zeros(n - len(p)), p])
 
 
+def _chain_polynomials(*, P, N, q) -> tuple[np.ndarray, np.ndarray]:
+    """Mobility s N / (P N - q^2) of a two-mass chain: P is the driven mass's
+    own impedance polynomial (times s), N that of the rest with the drive
+    point held, q the coupling spring-damper (c s + k)."""
+    N = np.asarray(N, dtype=np.float64)
+    den = np.polymul(P, N) - _pad(np.polymul(q, q), 5)
+    return np.concatenate([N, [0.0]]), den
+
+
 class LumpedModel:
     """Base of the lumped mobility models.
 
@@ -360,11 +369,7 @@ class SuspendedSeries(LumpedModel):
 
     def polynomials(self, p):
         M, K, C, md, ks, cs = p
-        D = np.array([M, C + cs, K + ks])
-        P = np.array([md, C, K])
-        q = np.array([C, K])
-        den = np.polymul(P, D) - _pad(np.polymul(q, q), 5)
-        return np.concatenate([D, [0.0]]), den
+        return _chain_polynomials(P=[md, C, K], N=[M, C + cs, K + ks], q=[C, K])
 
     def from_rational(self, num, den):
         # Y = s D / (P D - q^2), P = m_d s^2 + C s + K, q = C s + K,
@@ -422,11 +427,7 @@ class TwoDOF(LumpedModel):
 
     def polynomials(self, p):
         m1, k1, c1, m2, k2, c2 = p
-        N = np.array([m2, c2, k2])
-        P = np.array([m1, c1 + c2, k1 + k2])
-        q = np.array([c2, k2])
-        den = np.polymul(P, N) - _pad(np.polymul(q, q), 5)
-        return np.concatenate([N, [0.0]]), den
+        return _chain_polynomials(P=[m1, c1 + c2, k1 + k2], N=[m2, c2, k2], q=[c2, k2])
 
     def from_rational(self, num, den):
         N = np.real(np.asarray(num[-4:-1], dtype=np.complex128))
