@@ -51,6 +51,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exp-decay", default="auto", metavar="auto|none|RATE",
                    help="exponential window decay rate in 1/s (default: auto, only where the response "
                         "has not decayed)")
+    p.add_argument("--response-offset", choices=("none", "channel", "pretrigger"), default="none",
+                   help="offset removed from the response: none (AC-coupled transducers; default), the channel's "
+                        "median, or each record's pre-trigger mean (a free structure still moving from earlier hits)")
     p.add_argument("--double-hit-s", type=float, default=0.05,
                    help="pulses closer than this are one impact, i.e. a double hit (default %(default)s s)")
     p.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples over hits (0: none)")
@@ -115,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
 
         kw = {"estimator": args.estimator}
         if args.method == "hits":
-            kw.update(exp_decay=_exp_decay(args.exp_decay), record_s=args.record_s, double_hit_s=args.double_hit_s)
+            kw.update(exp_decay=_exp_decay(args.exp_decay), record_s=args.record_s, double_hit_s=args.double_hit_s,
+                      response_offset=args.response_offset)
         else:
             kw.update(nperseg=args.nperseg)
         measured = measure_frf(recs, force=args.force, response=args.response, method=args.method, **kw)
@@ -131,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
                    "channels": args.channels},
         "settings": {"model": args.model, "method": args.method, "estimator": args.estimator,
                      "band_hz": args.band, "bootstrap": args.bootstrap, "criterion": args.criterion,
-                     "exp_decay": args.exp_decay, "record_s": args.record_s},
+                     "exp_decay": args.exp_decay, "record_s": args.record_s,
+                     "response_offset": args.response_offset},
         **summary,
         "hits": None if measured is None or measured.method != "hits" else measured.hits_summary(),
     }

@@ -584,7 +584,9 @@ def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int 
     est = frf.estimator if frf.estimator in ("H1", "H2", "Hv") else "H1"
     from slapsig.mobility.frf import estimate
 
-    for _ in range(n_boot):
+    from slapsig.progress import progress
+
+    for _ in progress(range(n_boot), total=n_boot, desc="bootstrap over hits"):
         idx = rng.integers(0, nh, nh)
         h, _coh = estimate(Fk[idx], Xk[idx], estimator=est)
         yb = convert(h, s=s, from_kind=frf.kind, to_kind="mobility")
