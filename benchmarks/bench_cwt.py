@@ -287,19 +287,34 @@ def main() -> int:
     ap.add_argument("--sizes", nargs="+", type=float, default=list(SIZES))
     ap.add_argument("--cases", nargs="+", default=list(CASES))
     ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="fresh processes per case (cases under 10 s only); the lowest median is kept")
     ap.add_argument("--json", help="also write the raw results here")
     args = ap.parse_args()
     if args.child:
         print(json.dumps(child(args.child[0], int(args.child[1]))), flush=True)
         return 0
     sizes = [int(s) for s in args.sizes]
-    results = []
-    for n in sizes:
-        for case in args.cases:
-            r = run_case(case, n, args.timeout)
-            results.append(r)
-            msg = r.get("skip") or f"{r['time_s']:.3f} s, {r['peak_mb']:.0f} MB"
-            print(f"{_size_name(n):>6} {case:<20} {msg}", file=sys.stderr, flush=True)
+    load0 = os.getloadavg()[0]
+    best: dict[tuple[str, int], dict] = {}
+    for rnd in range(max(1, args.rounds)):
+        for n in sizes:
+            for case in args.cases:
+                prev = best.get((case, n))
+                if prev is not None and ("skip" in prev or prev["time_s"] * len(prev["times"]) > 10.0):
+                    continue  # one round is enough for slow or skipped cases
+                r = run_case(case, n, args.timeout)
+                r["rounds"] = (prev or {}).get("rounds", 0) + 1
+                if prev is None or ("skip" not in r and r["time_s"] < prev["time_s"]):
+                    best[(case, n)] = r
+                else:
+                    prev["rounds"] = r["rounds"]
+                msg = r.get("skip") or f"{r['time_s']:.3f} s, {r['peak_mb']:.0f} MB"
+                print(f"round {rnd + 1} {_size_name(n):>6} {case:<20} {msg}", file=sys.stderr, flush=True)
+    results = list(best.values())
+    load1 = os.getloadavg()[0]
+    print(f"(1-minute load average {load0:.2f} before, {load1:.2f} after; each time is the lowest, over "
+          f"{args.rounds} fresh processes, of the median of its timed calls)")
     print(f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
           f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call\n")
     print(table(results, sizes))

@@ -31,6 +31,11 @@ from slapsig.wavelets.morlet import TOL, gain, half_width
 
 __all__ = ["Plan", "make_plan", "run", "store_width", "workers_or_default", "Reader", "Sink"]
 
+# Block geometry: inverse FFTs of at least 2^_M_MIN_LOG2 points, and at least
+# _CTX_FACTOR times the context (rounded up to a power of two).
+_M_MIN_LOG2 = 13
+_CTX_FACTOR = 8
+
 
 @dataclass
 class Plan:
@@ -84,7 +89,7 @@ def make_plan(
         # Inverse FFTs of 8-16 k points stay in cache (measured fastest with
         # pocketfft here); the context stays below ~1/8 of a block; blocks
         # split n evenly.
-        m_goal = 1 << max(13, (8 * (-(-2 * K // D)) - 1).bit_length())
+        m_goal = 1 << max(_M_MIN_LOG2, (_CTX_FACTOR * (-(-2 * K // D)) - 1).bit_length())
         H = D * m_goal - 2 * K
         nblocks = -(-n_d // H)
         H = -(-n_d // nblocks)
