@@ -13,7 +13,8 @@
    thickness, side-force reversals, energy per cycle, sound power levels
    and the energy-averaged SPL of the band-passed (450-3500 Hz) predicted
    microphone signal (TS + ATS sources, 1 m, hemispherical field), beside
-   the paper's 104.05 dB and 106.59 dB.  A figure like seed 004 Figs 8-12.
+   the paper's 104.05 dB and 106.59 dB; the nominal case also with the
+   mass-conserving (JFO) cavitation.  A figure like seed 004 Figs 8-12.
 
 Run:  python benchmarks/bench_transient.py [--out DIR] [--quick]
 """
@@ -195,14 +196,20 @@ def main(argv=None) -> int:
         p4250 = pressure_for(spec, 4250.0, 42.0)
         sol42, _, _ = timed_run(spec, 4250.0, p4250, dt=5e-6, cycles=cycles, grid=grid)
         results.append((4250.0, 42.0, p4250, sol42))
+    # the mass-conserving cavitation variant of the nominal case
+    sol_jfo, wall_jfo, _ = timed_run(spec, 3500.0, p3500, dt=5e-6, cycles=cycles, grid=grid, cavitation="jfo")
+    speed["jfo_wall_s"] = wall_jfo
+    print(f"  JFO (mass-conserving) variant: {wall_jfo:7.2f} s wall, "
+          f"{sol_jfo.diagnostics['reynolds_solves'] / wall_jfo:8.0f} solves/s")
     print("\n## Validation against seed 004 section 8 (synthetic pressure, assumed spec values)")
     val = []
-    for rpm, torque, pressure, s in results:
+    for rpm, torque, pressure, s in results + [(3500.0, 40.0, p3500, sol_jfo)]:
         v = summarise(spec, rpm, s)
+        v["cavitation"] = "jfo" if s is sol_jfo else "reynolds"
         v["torque_nm"] = torque
         v["peak_pressure_bar"] = float(pressure.pressure.max() / 1e5)
         val.append(v)
-        print(f"{rpm:g} rpm / {torque:g} N m (peak {v['peak_pressure_bar']:.1f} bar): e_t {v['e_t_um'][0]:.1f}..{v['e_t_um'][1]:.1f} um, "
+        print(f"{rpm:g} rpm / {torque:g} N m, {v['cavitation']} cavitation (peak {v['peak_pressure_bar']:.1f} bar): e_t {v['e_t_um'][0]:.1f}..{v['e_t_um'][1]:.1f} um, "
               f"e_b {v['e_b_um'][0]:.1f}..{v['e_b_um'][1]:.1f} um, h_min TS {v['h_min_um']['ts']:.2f} / ATS "
               f"{v['h_min_um']['ats']:.2f} um, side force {v['side_force_kn'][0]:.2f}..{v['side_force_kn'][1]:.2f} kN, "
               f"{v['reversals_per_cycle']} side-force reversals per cycle")

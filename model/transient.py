@@ -104,7 +104,7 @@ from model.errors import ModelError, ModelInputError
 from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.lubricant import Rheology, _rho, rheology
 from model.quasistatic import quasi_static
-from model.reynolds import _linear_sor, _psor, optimal_omega, solve_reference
+from model.reynolds import _jfo_psor, _linear_sor, _psor, optimal_omega, solve_reference
 from model.spec import EngineSpec
 
 __all__ = [
@@ -141,6 +141,7 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "piezoviscous": True,  # Roelands (seed 004 eq 5)
     "compressible": True,  # Dowson-Higginson (seed 004 eq 4)
     "film_temperature": None,  # K; None: the liner temperature (seed 004 section 3)
+    "cavitation": "reynolds",  # Swift-Stieber, or "jfo" (mass conserving, model.reynolds)
     "p_cav": 0.0,  # Pa gauge, Swift-Stieber cavitation pressure
     "h_floor": 5e-8,  # m; a film thinner than this is contact: ModelError
     "scheme": "bdf2",  # or "euler"
@@ -244,6 +245,7 @@ class SkirtPad:
     ht: np.ndarray = field(init=False)
     s_t: np.ndarray = field(init=False)
     s_b: np.ndarray = field(init=False)
+    theta: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         shape = (self.xi.size, self.psi.size)
@@ -257,6 +259,7 @@ class SkirtPad:
         self.ht = np.zeros(shape)
         self.s_t = np.zeros(shape)
         self.s_b = np.zeros(shape)
+        self.theta = np.ones(shape)
 
     @property
     def area(self) -> float:
@@ -308,7 +311,9 @@ def _pad_hmin(xi, cospsi, prof, clearance, sign, length, e_t, e_b):
 @njit(cache=True)
 def _pad_solve(p, coef, free, frac, h, ht, rh, xi, cospsi, prof, clearance, sign, length, a_pin,
                e_t, e_b, u_t, u_b, u_mean, c0, eta_t, k, z, p_r, rho0, ra, rb,
-               dx, dy, omega, p_cav, tol, max_sweeps, refresh):
+               dx, dy, omega, p_cav, tol, max_sweeps, refresh, jfo, theta):
+    """Film, Reynolds solve (``rh``: density-rate history, or the content
+    history for JFO) and the pad's (force, moment about the pin)."""
     nx, ny = h.shape
     hmin = 1e300
     for i in range(nx):
@@ -324,8 +329,12 @@ def _pad_solve(p, coef, free, frac, h, ht, rh, xi, cospsi, prof, clearance, sign
                 hmin = hh
     if hmin <= 0.0:
         return 0.0, 0.0, hmin, 0, np.inf, False
-    sweeps, change, ok = _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, dx, dy,
-                               u_mean, eta_t, k, z, p_r, rho0, ra, rb, frac)
+    if jfo:
+        sweeps, change, ok = _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, rh, c0, dx, dy,
+                                       u_mean, eta_t, k, z, p_r, rho0, ra, rb, frac)
+    else:
+        sweeps, change, ok = _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, dx, dy,
+                                   u_mean, eta_t, k, z, p_r, rho0, ra, rb, frac)
     f = 0.0
     m = 0.0
     for i in range(nx):
@@ -417,7 +426,12 @@ class SkirtFilm:
     n_dof = 2
 
     def __init__(self, pads, rheo: Rheology, *, omega=None, p_cav=0.0, reynolds_tol=1e-5,
-                 sensitivity_tol=1e-3, max_sweeps=4000, refresh=4, backend="numba"):
+                 sensitivity_tol=1e-3, max_sweeps=4000, refresh=4, backend="numba", cavitation="reynolds"):
+        if cavitation not in ("reynolds", "jfo"):
+            raise ModelInputError(f"cavitation = {cavitation!r}: expected 'reynolds' or 'jfo'")
+        if cavitation == "jfo" and p_cav != 0.0:
+            raise ModelInputError(f"cavitation 'jfo' ruptures at ambient pressure: p_cav must be 0, not {p_cav!r}")
+        self.jfo = cavitation == "jfo"
         self.pads = pads
         self.rheo = rheo
         self.rt = rheo.as_tuple()
@@ -436,6 +450,8 @@ class SkirtFilm:
         self.rho_prev = [r.copy() for r in self.rho_now]
         self.p_acc = [pad.p.copy() for pad in pads]
         self.p_acc_prev = [pad.p.copy() for pad in pads]
+        self.theta_acc = [pad.theta.copy() for pad in pads]
+        self.start(np.zeros(2))
         self.u_mean = 0.0
         self.c0 = 0.0
         self.rh = [np.zeros(pad.p.shape) for pad in pads]
@@ -446,17 +462,31 @@ class SkirtFilm:
         return min(_pad_hmin(pad.xi, pad.cospsi, pad.profile, pad.clearance, pad.sign, pad.length,
                              float(e[0]), float(e[1])) for pad in self.pads)
 
+    def start(self, e) -> None:
+        """Initial film: full (theta = 1) at eccentricities ``e``."""
+        for pad in self.pads:
+            pad.h[:] = film_thickness(pad, e[0], e[1])
+            pad.theta[:] = 1.0
+        self.theta_acc = [pad.theta.copy() for pad in self.pads]
+        self.content_now = [self.rheo.rho0 * pad.h.copy() for pad in self.pads]  # rho theta h (JFO)
+        self.content_prev = [c.copy() for c in self.content_now]
+
     def begin_step(self, u_mean: float, c0: float, w_now: float, w_prev: float) -> None:
-        """Entrainment speed and the density-rate formula
-        ``drho/dt = c0 rho + w_now rho_n + w_prev rho_(n-1)`` of this step
-        (``c0 + w_now + w_prev = 0``, so it is passed on with ``rho - rho0``)."""
+        """Entrainment speed and the time-derivative formula of this step,
+        ``d/dt = c0 (.)_(n+1) + w_now (.)_n + w_prev (.)_(n-1)``, applied to
+        the density (Reynolds: ``c0 + w_now + w_prev = 0``, so it is passed
+        on with ``rho - rho0``) or to the film content ``rho theta h`` (JFO)."""
         self.u_mean = float(u_mean)
         self.c0 = float(c0)
-        self.rh = [w_now * rn + w_prev * rp for rn, rp in zip(self.rho_now, self.rho_prev)]
+        if self.jfo:
+            self.rh = [w_now * cn + w_prev * cp for cn, cp in zip(self.content_now, self.content_prev)]
+        else:
+            self.rh = [w_now * rn + w_prev * rp for rn, rp in zip(self.rho_now, self.rho_prev)]
         # warm start extrapolated linearly from the last two time levels
-        for pad, pn, pp in zip(self.pads, self.p_acc, self.p_acc_prev):
+        for pad, pn, pp, th in zip(self.pads, self.p_acc, self.p_acc_prev, self.theta_acc):
             np.maximum(2.0 * pn - pp, self.p_cav, out=pad.p)
             pad.p[~pad.free] = 0.0
+            pad.theta[:] = np.where(pad.p > 0.0, 1.0, th)
 
     def forces(self, e, u):
         """Total film (lateral force, moment about the pin), a force scale,
@@ -472,7 +502,7 @@ class SkirtFilm:
                     pad.p, pad.coef, pad.free, pad.frac, pad.h, pad.ht, r, pad.xi, pad.cospsi, pad.profile,
                     pad.clearance, pad.sign, pad.length, pad.a_pin, e[0], e[1], u[0], u[1], self.u_mean, self.c0,
                     eta_t, k, z, p_r, rho0, ra, rb, pad.dx, pad.dy, self.omega, self.p_cav,
-                    self.tol, self.max_sweeps, self.refresh,
+                    self.tol, self.max_sweeps, self.refresh, self.jfo, pad.theta,
                 )
             self.solves += 1
             self.sweeps += res[3]
@@ -491,8 +521,13 @@ class SkirtFilm:
         hmin = float(h.min())
         if hmin <= 0:
             return 0.0, 0.0, hmin, 0, np.inf, False
-        res = solve_reference(h, pad.dx, pad.dy, rheology=self.rheo, u_mean=self.u_mean, h_t=ht,
-                              density_rate=(self.c0, r), p0=pad.p, p_cav=self.p_cav, tol=self.tol)
+        if self.jfo:
+            res = solve_reference(h, pad.dx, pad.dy, rheology=self.rheo, u_mean=self.u_mean, p0=pad.p,
+                                  tol=self.tol, cavitation="jfo", theta0=pad.theta, content_rate=(self.c0, r))
+            pad.theta[:] = res.theta
+        else:
+            res = solve_reference(h, pad.dx, pad.dy, rheology=self.rheo, u_mean=self.u_mean, h_t=ht,
+                                  density_rate=(self.c0, r), p0=pad.p, p_cav=self.p_cav, tol=self.tol)
         pad.p[:] = res.p
         fz = -pad.sign * (res.p * pad.cospsi[None, :]).sum(axis=1) * pad.dx * pad.dy
         return float(fz.sum()), float(((pad.a_pin - pad.xi) * fz).sum()), hmin, res.sweeps, res.change, res.converged
@@ -501,18 +536,20 @@ class SkirtFilm:
         """d(force, moment)/d(e_t', e_b') of both pads."""
         jac = np.zeros((2, 2))
         if self.reference:  # finite differences with the reference solver
-            saved = [pad.p.copy() for pad in self.pads]
+            saved = [(pad.p.copy(), pad.theta.copy()) for pad in self.pads]
             q0, _, _ = self.forces(e, u)
             step = 1e-3 * max(abs(u[0]), abs(u[1]), 1e-4)
             for k in range(2):
                 du = np.zeros(2)
                 du[k] = step
-                for pad, sv in zip(self.pads, saved):
-                    pad.p[:] = sv
+                for pad, (sp, st) in zip(self.pads, saved):
+                    pad.p[:] = sp
+                    pad.theta[:] = st
                 qk, _, _ = self.forces(e, np.asarray(u) + du)
                 jac[:, k] = (qk - q0) / step
-            for pad, sv in zip(self.pads, saved):
-                pad.p[:] = sv
+            for pad, (sp, st) in zip(self.pads, saved):
+                pad.p[:] = sp
+                pad.theta[:] = st
             self.forces(e, u)
             return jac
         _, _, _, _, rho0, ra, rb = self.rt
@@ -530,11 +567,16 @@ class SkirtFilm:
         self.rho_now = [self.rheo.density_excess(pad.p) for pad in self.pads]
         self.p_acc_prev = self.p_acc
         self.p_acc = [pad.p.copy() for pad in self.pads]
+        self.theta_acc = [pad.theta.copy() for pad in self.pads]
+        if self.jfo:
+            self.content_prev = self.content_now
+            self.content_now = [self.rheo.density(pad.p) * pad.theta * pad.h for pad in self.pads]
 
     def restore(self) -> None:
         """Back to the last accepted pressures (retry of a step)."""
-        for pad, p in zip(self.pads, self.p_acc):
+        for pad, p, th in zip(self.pads, self.p_acc, self.theta_acc):
             pad.p[:] = p
+            pad.theta[:] = th
 
 
 @dataclass(frozen=True)
@@ -691,7 +733,7 @@ def solve_transient(
     rheo = rheology(spec.lubricant, temp, piezoviscous=s["piezoviscous"], compressible=s["compressible"])
     film = SkirtFilm(pads, rheo, omega=s["omega"], p_cav=s["p_cav"], reynolds_tol=s["reynolds_tol"],
                      sensitivity_tol=s["sensitivity_tol"], max_sweeps=s["max_sweeps"], refresh=s["refresh"],
-                     backend=s["backend"])
+                     backend=s["backend"], cavitation=s["cavitation"])
 
     t, theta, n_rpm, alpha = _time_grid(spec, speed_rpm, pressure, dt, int(cycles), float(s["start_deg"]),
                                         s["max_steps"])
@@ -712,7 +754,8 @@ def solve_transient(
     e = np.array(s["initial_state"][:2], dtype=float)
     v = np.array(s["initial_state"][2:], dtype=float)
     e_prev, v_prev = e.copy(), v.copy()
-    h_now = [film_thickness(pad, e[0], e[1]) for pad in pads]
+    film.start(e)
+    h_now = [pad.h.copy() for pad in pads]
     forces_now = [(0.0, 0.0)] * 2
     acc_energy = np.zeros(2)
     acc_pa = np.zeros(2)

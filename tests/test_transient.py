@@ -228,17 +228,60 @@ def test_energy_bookkeeping_over_a_cycle():
     np.testing.assert_allclose(power[1:], sol.traces["energy_ts_j"][1:] / (d["output_every_steps"] * 1e-5))
 
 
-def test_traces_contract_and_reference_backend():
-    fast = run_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(10, 6), max_steps=30, out_deg=0.1)
+@pytest.mark.parametrize("cavitation", ["reynolds", "jfo"])
+def test_traces_contract_and_reference_backend(cavitation):
+    kw = dict(dt=5e-6, cycles=1, grid=(10, 6), max_steps=30, out_deg=0.1, cavitation=cavitation)
+    fast = run_transient(SPEC, 3500, PRESSURE, **kw)
     assert tuple(fast) == TRACE_COLUMNS
     n = fast["time_s"].size
     assert all(v.shape == (n,) for v in fast.values())
     assert np.all(np.diff(fast["time_s"]) > 0) and np.all(fast["cycle"] == 0)
     assert np.all(fast["h_min_ts_m"] > 0) and np.all(fast["f_hyd_ts_n"] >= 0)
-    ref = run_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(10, 6), max_steps=30, out_deg=0.1,
-                        backend="reference")
+    ref = run_transient(SPEC, 3500, PRESSURE, backend="reference", **kw)
     np.testing.assert_allclose(ref["e_t_m"], fast["e_t_m"], rtol=1e-3, atol=1e-10)
     np.testing.assert_allclose(ref["f_hyd_ts_n"], fast["f_hyd_ts_n"], rtol=1e-3, atol=1e-3)
+
+
+def test_jfo_film_ruptures_and_conserves_content_in_a_step():
+    """Mass-conserving cavitation in the coupled model: after the power
+    stroke's squeeze the ATS film (opening) has ruptured with theta < 1,
+    and the solution of a step balances the content of the pad: the
+    change of sum(rho theta h) over the step equals the flow in through the
+    pad edges minus the flow out (both from the converged discrete fluxes)."""
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(12, 8), max_steps=300,
+                          cavitation="jfo", reynolds_tol=1e-10)
+    assert np.isfinite(sol.traces["e_t_m"]).all()
+    pads = skirt_pads(SPEC, (12, 8))
+    film = SkirtFilm(pads, Rheology.constant(0.0115, 830.0), cavitation="jfo", reynolds_tol=1e-12, max_sweeps=100000)
+    e = np.array([sol.traces["e_t_m"][-1], sol.traces["e_b_m"][-1]])
+    u = np.array([sol.traces["e_t_dot_m_s"][-1], sol.traces["e_b_dot_m_s"][-1]])
+    film.start(e - 5e-6 * u)
+    dt, um = 5e-6, -3.0
+    film.begin_step(um, 1 / dt, -1 / dt, 0.0)
+    _, _, ok = film.forces(e, u)
+    assert ok
+    ats = pads[1]
+    assert (ats.theta[1:-1, 1:-1] < 1).mean() > 0.2  # ruptured
+    for pad, c_old in zip(pads, film.content_now):
+        c_new = 830.0 * pad.theta * pad.h
+        inner = pad.free
+        stored = ((c_new - c_old)[inner]).sum() * pad.dx * pad.dy / dt
+        # flows across the edges of the free block: Poiseuille (from the edge nodes' p = 0) and upwind Couette
+        g = 830.0 * pad.h**3 / 0.0115
+        p = pad.p
+        poiseuille = 0.0
+        for sl_in, sl_out, d, width in (
+            ((1, slice(1, -1)), (0, slice(1, -1)), pad.dx, pad.dy),
+            ((-2, slice(1, -1)), (-1, slice(1, -1)), pad.dx, pad.dy),
+            ((slice(1, -1), 1), (slice(1, -1), 0), pad.dy, pad.dx),
+            ((slice(1, -1), -2), (slice(1, -1), -1), pad.dy, pad.dx),
+        ):
+            gf = 0.5 * (g[sl_in] + g[sl_out])
+            poiseuille += (gf * (p[sl_out] - p[sl_in]) / d).sum() * width / 12.0  # inflow > 0
+        c = 830.0 * pad.theta * pad.h
+        # um < 0: the Couette flow runs towards -xi, entering at the bottom edge and leaving at the top
+        couette = -um * (c[-1, 1:-1].sum() - c[1, 1:-1].sum()) * pad.dy
+        assert stored == pytest.approx(poiseuille + couette, rel=1e-6, abs=1e-9 * abs(couette))
 
 
 def test_measured_speed_trace_sets_the_crank_angle():
