@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -119,8 +118,8 @@ def figure(spec, results, path):
         th = tr["crank_deg"]
         qs = quasi_static(spec, slider_crank(spec.geometry, th, rpm), pressure.at(th))
         ax = axes[:, col]
-        ax[0].plot(th, qs.side_force / 1e3, "k--", lw=0.8, label="quasi-static")
         ax[0].plot(th, tr["side_force_n"] / 1e3, label="transient (film forces)")
+        ax[0].plot(th, qs.side_force / 1e3, "k--", lw=0.8, label="quasi-static")
         ax[0].set_ylabel("side force on liner, kN (+ TS)")
         ax[0].set_title(f"CRF450R {rpm:g} rpm / {torque:g} N m (synthetic pressure)")
         ax[1].plot(th, tr["e_t_m"] * 1e6, label="e_t")

@@ -57,7 +57,7 @@ import numpy as np
 from numba import njit
 
 from model.errors import ModelInputError
-from model.lubricant import Rheology, _drho_dp, _eta, _rho
+from model.lubricant import Rheology, _drho_dp, _rho
 
 __all__ = ["ReynoldsResult", "solve", "solve_reference", "optimal_omega"]
 
@@ -193,7 +193,7 @@ def _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, fr
                 rhoh[i, j] = rho0 * hij
             else:
                 r = _rho(pij, rho0, a, b)
-                eta = eta_t * math.exp(k * (math.exp(z * math.log1p(pij / p_r)) - 1.0))  # = _eta
+                eta = eta_t * math.exp(k * (math.exp(z * math.log1p(pij / p_r)) - 1.0))  # model.lubricant._eta
                 g[i, j] = r * hij * hij * hij / eta
                 rhoh[i, j] = r * hij
     for i in range(1, nx - 1):

@@ -83,7 +83,9 @@ from linearised Reynolds solves on the non-cavitated nodes (cheap: warm
 started) and the mass term; the Reynolds solves are warm started from the
 previous iterate.  Convergence: residual force below ``tol`` times the
 forces acting (default 1e-3; seed 004 used 1 % on the accelerations).  The
-density's time derivative of eq 3 follows the same formula.  A step that
+density's time derivative of eq 3 follows the same formula; with the
+mass-conserving cavitation (``cavitation="jfo"``) it is the film content
+``rho theta h`` that is differentiated, carried from step to step.  A step that
 does not converge is retried with backward Euler; if that fails too,
 :class:`~model.errors.ModelError` says at which crank angle, step and why.
 """
@@ -709,6 +711,23 @@ def solve_transient(
     Returns
     -------
     TransientSolution
+        ``traces`` (every ``out_deg`` of crank angle, uniform in time):
+        ``side_force_n`` the film forces on the liner (TS minus ATS, + TS;
+        the transient counterpart of the quasi-static side force),
+        ``f_hyd_*_n`` each film's force magnitude, ``h_min_*_m`` and
+        ``squeeze_velocity_*_m_s`` (``-dh/dt`` at the thinnest point, +
+        approaching) per pad, ``energy_*_j`` the eq 7 energy transferred in
+        the output interval ending at the sample, ``impact_power_*_w`` that
+        energy over the interval, ``lw_*_db`` / ``spl_*_db`` eqs 15-16 of
+        the interval's mean acoustic power per side (NaN where none is
+        radiated, the gaps of seed 004 Fig 12), ``predicted_signal_*`` the
+        microphone pressure (Pa) of each side's source,
+        :func:`model.acoustics.predicted_signal`, at
+        ``diagnostics["output_sample_rate_hz"]``.  ``diagnostics``: counts
+        (steps, Reynolds solves, sweeps, Newton iterations, Euler fallbacks),
+        wall time, the energy books (eq 7 signed totals, film and external
+        work, kinetic-energy change) and ``periodicity`` (largest change of
+        e_t/e_b between the last two cycles over the clearance).
 
     Raises
     ------
@@ -756,6 +775,7 @@ def solve_transient(
     e_prev, v_prev = e.copy(), v.copy()
     film.start(e)
     h_now = [pad.h.copy() for pad in pads]
+    film_p_prev = [np.zeros_like(pad.p) for pad in pads]
     forces_now = [(0.0, 0.0)] * 2
     acc_energy = np.zeros(2)
     acc_pa = np.zeros(2)
@@ -818,7 +838,7 @@ def solve_transient(
             )
         newton_total += result.iterations
         film.accept()
-        p_old = film_p_prev if n > 1 else [np.zeros_like(pad.p) for pad in pads]
+        p_old = film_p_prev
         h_old = h_now
         h_now = [pad.h.copy() for pad in pads]
         forces_new = [(i[0], i[1]) for i in film.info]

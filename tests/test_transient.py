@@ -60,7 +60,7 @@ def test_mass_matrix_is_the_kinetic_energy_hessian(d_cog):
 
 def test_seed_004_moment_row_fails_the_translation_limit():
     """DESIGN errata: seed 004 eq 2 as printed is not a consistent rigid body."""
-    m, mp, I, L, a, b = MECH.m, MECH.m_pin, MECH.inertia, MECH.length, MECH.a, MECH.b
+    m, I, L, a, b = MECH.m, MECH.inertia, MECH.length, MECH.a, MECH.b  # the pin has no moment about itself
     row = np.array([I / L + m * (a - b) * (1 - a / L), -(I / L + m * (a - b) * b / L)])
     needed = (a - b) * m  # moment of m A through the COG about the pin, per unit A (sign of beta)
     assert abs(row.sum() - needed) > 0.1 * abs(needed)
