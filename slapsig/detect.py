@@ -139,6 +139,20 @@ def _as_cf(cf: np.ndarray) -> np.ndarray:
     return cf
 
 
+def _row_quantile(rows: np.ndarray, q: float) -> np.ndarray:
+    """``q``-quantile of each row ignoring NaN (linear interpolation, as
+    numpy's default), vectorised: ``np.nanquantile`` along an axis loops in
+    Python over the rows."""
+    srt = np.sort(rows, axis=1)  # NaN last
+    k = np.sum(~np.isnan(rows), axis=1)
+    pos = q * (k - 1)
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, k - 1)
+    frac = pos - lo
+    r = np.arange(rows.shape[0])
+    return srt[r, lo] * (1.0 - frac) + srt[r, hi] * frac
+
+
 def running_quantile(
     x: np.ndarray, window: int, q: float = 0.2, *, blocks: int = 8, mask: np.ndarray | None = None
 ) -> np.ndarray:
@@ -165,7 +179,7 @@ def running_quantile(
     if not np.any(ok):
         return np.full(n, float(np.quantile(x, q)))
     bq = np.full(nb, np.nan)
-    bq[ok] = np.nanquantile(rows[ok], q, axis=1)
+    bq[ok] = _row_quantile(rows[ok], q)
     if not np.all(ok):
         bq = np.interp(np.arange(nb), np.flatnonzero(ok), bq[ok])
     k = min(nb, max(1, blocks)) | 1  # odd, so that the median is a block value
@@ -246,8 +260,11 @@ def cycle_floor(
     floor_q = np.full(nbins, np.nan)
     min_n = 3 * (last - first + 1)
     for k in range(nbins):
-        if hi[k] - lo[k] >= min_n:
-            floor_q[k] = np.quantile(vs2[lo[k]:hi[k]], quantile)
+        m = hi[k] - lo[k]
+        if m >= min_n:
+            # a quantile of 20 000 evenly strided samples is as good as of all
+            # of them, and keeps long records linear in cost
+            floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 20000)], quantile)
     good = np.isfinite(floor_q)
     if not np.any(good):
         return None

@@ -8,12 +8,14 @@ the full-resolution waveform, SNR against the noise around each event, and
 the peak frequency from the CWT power at the band-power maximum.
 
 Across channels (:func:`detect`) detections coincide when their onsets lie
-within ``coincidence_s`` (microphone onsets first moved back by the acoustic
-path ``microphone_distance / sound_speed``), as ObsPy's
-``coincidence_trigger``.  A coincidence group is one event; its side is that
-of the louder sensor when the two sides differ by ``power_margin_db`` or
-more, else that of the earlier arrival (``arrival_margin_s``), else the
-louder.  Accelerometers decide when they saw the event (structure-borne,
+within ``coincidence_s`` (microphone onsets first moved back by their
+acoustic delay, :func:`acoustic_delays`), as in ObsPy's
+``coincidence_trigger``, strongest detection first, nearest partner per
+channel (:func:`coincidence`).  A coincidence group is one event; its side is that
+of the louder sensor (the event's power above each channel's background)
+when the two sides differ by ``power_margin_db`` or more, else that of the earlier arrival (``arrival_margin_s``), else none
+(``attribution`` = ``"ambiguous"``: a valve closure heard alike on both
+sides, say).  Accelerometers decide when they saw the event (structure-borne,
 sharp onsets), microphones otherwise.
 
 Events within ``valve_tolerance_deg`` of a valve event of the engine spec
@@ -54,6 +56,7 @@ __all__ = [
     "detect_array",
     "detect_channel",
     "coincidence",
+    "acoustic_delays",
     "valve_labels",
     "repeatability",
     "detect",
@@ -68,7 +71,8 @@ EVENT_COLUMNS: tuple[str, ...] = (
 #: Columns of the per-channel detections.
 DETECTION_COLUMNS: tuple[str, ...] = (
     "channel", "role", "sensor_side", "time_s", "crank_deg", "cycle", "peak_time_s", "end_time_s",
-    "peak_freq_hz", "band_power", "power_db", "snr_db", "ratio_db", "duration_ms", "aligned_time_s", "event",
+    "peak_freq_hz", "band_power", "power_db", "excess_db", "snr_db", "ratio_db", "duration_ms", "aligned_time_s",
+    "aligned_peak_s", "event",
 )
 
 #: Columns of the repeatability table.
@@ -91,6 +95,8 @@ class DetectSettings:
         Morlet omega0 (seed 004's m = 8).
     voices_per_octave : float
         Scale spacing of the band power.
+    n_bands : int
+        Sub-bands of the whitened band power (1: the plain band power).
     decimate : int or None
         Decimation of the band power; default the largest exact one
         (:func:`slapsig.cwt.max_decimation`), at most 16.
@@ -116,15 +122,17 @@ class DetectSettings:
         left out of the second pass's background (their tails included).
     aic_pre_s : float
         Noise before the trigger window that the AIC picker sees.
-    aic_lead_s : float
-        Longest time an onset may precede its band-power maximum (the
-        wavelet at 450 Hz spreads power about 2 ms); bounds the AIC window so
-        that an earlier event merged into the same trigger window is not
-        picked instead.
+    aic_lead_s, aic_lead_scales : float
+        Longest time an onset may precede its band-power maximum:
+        ``aic_lead_scales`` wavelet scales at the event's peak frequency plus
+        0.2 ms, at most ``aic_lead_s``.  Bounds the AIC window so that an
+        earlier event merged into the same trigger window is not picked
+        instead.
     noise_s : float
         Window of the noise estimate for the SNR.
     coincidence_s : float
-        Largest onset difference of one event on two channels.
+        Largest onset difference of one event on two channels (after the
+        microphones' acoustic delay).
     power_margin_db, arrival_margin_s : float
         Attribution margins (module notes).
     sound_speed : float
@@ -144,10 +152,11 @@ class DetectSettings:
     band: tuple[float, float] = (450.0, 3500.0)
     omega0: float = 8.0
     voices_per_octave: float = 8.0
+    n_bands: int = 6
     decimate: int | None = None
     on_db: float = 7.0
     off_db: float = 3.0
-    prominence_db: float = 3.0
+    prominence_db: float = 2.0
     min_separation_s: float = 1e-3
     background_s: float = 0.03
     quantile: float = 0.2
@@ -157,8 +166,9 @@ class DetectSettings:
     passes: int = 2
     aic_pre_s: float = 1e-3
     aic_lead_s: float = 2e-3
+    aic_lead_scales: float = 1.2
     noise_s: float = 0.03
-    coincidence_s: float = 1.5e-3
+    coincidence_s: float = 1e-3
     power_margin_db: float = 3.0
     arrival_margin_s: float = 5e-5
     sound_speed: float = 343.0
@@ -189,9 +199,12 @@ class ChannelDetections:
     table : DataFrame
         One row per detection (:data:`DETECTION_COLUMNS` but ``event``).
     cf : ndarray
-        Characteristic function (band power, SI unit squared).
+        CWT band power of the whole band (SI unit squared).
+    cfw : ndarray
+        The characteristic function: whitened band power (the mean over
+        sub-bands of each sub-band's power over its background).
     background : Background
-        Its background.
+        Background of ``cfw``.
     fs_cf : float
         Sample rate of ``cf`` in Hz.
     t0 : float
@@ -200,6 +213,7 @@ class ChannelDetections:
 
     table: pd.DataFrame
     cf: np.ndarray
+    cfw: np.ndarray
     background: _det.Background
     fs_cf: float
     t0: float
@@ -211,8 +225,8 @@ class ChannelDetections:
 
     @property
     def ratio_db(self) -> np.ndarray:
-        """``10 log10(cf / background)``."""
-        return 10.0 * np.log10(np.maximum(self.cf, 1e-300) / self.background.level)
+        """``10 log10(cfw / background)``, what the triggers see."""
+        return 10.0 * np.log10(np.maximum(self.cfw, 1e-300) / self.background.level)
 
 
 @dataclass(frozen=True)
@@ -235,6 +249,9 @@ class EventsResult:
         Complete cycles analysed.
     valves : dict of str to float
         Valve timing used (deg), empty without an engine spec.
+    acoustic_delays : dict of str to float
+        Delay in s subtracted from each microphone's onsets before the
+        coincidence (:func:`acoustic_delays`).
     """
 
     events: pd.DataFrame
@@ -244,6 +261,7 @@ class EventsResult:
     settings: DetectSettings
     n_cycles: int
     valves: dict[str, float] = field(default_factory=dict)
+    acoustic_delays: dict[str, float] = field(default_factory=dict)
 
     def to_csv(self, path: Any) -> None:
         """Write the events table as CSV."""
@@ -381,56 +399,78 @@ def detect_array(
     check_band(fs, lo, hi, what=name)
     x = np.asarray(x, dtype=np.float64)
     D = _choose_decimation(fs, st)
-    cf = np.asarray(_cwt.band_power(x, fs, lo, hi, omega0=st.omega0, voices_per_octave=st.voices_per_octave,
-                                    decimate=D), dtype=np.float64)
-    cf = np.maximum(cf, 0.0)  # float32 round-off can leave tiny negatives
+    # band power in n_bands contiguous sub-bands of one log-spaced scale grid:
+    # their sum is the band power of the whole band
+    f_all = _cwt.frequencies(lo, hi, voices_per_octave=st.voices_per_octave)
+    groups = [g for g in np.array_split(f_all, max(1, min(st.n_bands, f_all.size))) if g.size]
+    cfs = [np.maximum(np.asarray(_cwt.band_power(x, fs, freqs=g, omega0=st.omega0, decimate=D),
+                                 dtype=np.float64), 0.0) for g in groups]  # float32 round-off: tiny negatives
+    cf = np.sum(cfs, axis=0)
     fcf = fs / D
     tcf = t0 + np.arange(cf.size) / fcf
     a_cf = angle(tcf) if angle is not None else None
     min_sep = max(1, int(round(st.min_separation_s * fcf)))
+    bg_kw = dict(window_s=st.background_s, quantile=st.quantile, floor_window_s=st.floor_window_s,
+                 min_cycles=st.min_cycles)
+    tiny = np.finfo(np.float64).tiny
 
-    def run(crank: np.ndarray | None, mask: np.ndarray | None) -> tuple[_det.Background, _det.Picks]:
-        bg = _det.background(cf, fcf, crank_deg=crank, mask=mask, window_s=st.background_s, quantile=st.quantile,
-                             floor_window_s=st.floor_window_s, min_cycles=st.min_cycles)
-        ratio = 10.0 * np.log10(np.maximum(cf, 1e-300) / bg.level)
-        return bg, _det.pick_events(ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db,
-                                    min_separation=min_sep)
+    def run(crank: np.ndarray | None, mask: np.ndarray | None):
+        # whitened band power: each sub-band over its own background, averaged,
+        # so that a stationary tone (constant power in its sub-band) does not
+        # drown events in the others
+        bgs = [_det.background(c, fcf, crank_deg=crank, mask=mask, **bg_kw) for c in cfs]
+        cfw = np.mean([c / g.level for c, g in zip(cfs, bgs)], axis=0)
+        bgw = _det.background(cfw, fcf, mask=mask, **bg_kw)
+        ratio = 10.0 * np.log10(np.maximum(cfw, tiny) / bgw.level)
+        picks = _det.pick_events(ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db,
+                                 min_separation=min_sep)
+        return bgs, cfw, bgw, picks
 
-    # pass 1 on the running quantile alone; pass 2 adds the per-angle floor
-    # of the band power outside pass 1's events (module notes of slapsig.detect)
-    bg, picks = run(None, None)
+    # pass 1 on running quantiles alone; pass 2 adds the per-angle floors of
+    # the band power outside pass 1's events (module notes of slapsig.detect)
+    bgs, cfw, bgw, picks = run(None, None)
     pad = int(round(st.mask_pad_s * fcf))
     for _ in range(st.passes - 1):
-        bg, picks = run(a_cf, _windows_mask(cf.size, picks, pad))
+        bgs, cfw, bgw, picks = run(a_cf, _windows_mask(cf.size, picks, pad))
     n = len(picks)
     if n == 0:
-        return ChannelDetections(_empty_detections(), cf, bg, fcf, t0)
+        return ChannelDetections(_empty_detections(), cf, cfw, bgw, fcf, t0)
     # AIC on the full-resolution waveform, from a little noise before the
     # trigger window to just after the band-power maximum, but never more
     # than aic_lead_s before that maximum nor before the previous one
     y = onset_filter(x, fs, lo, hi)
     peak_full = picks.peak * D
-    lo_i = np.maximum(picks.start * D - int(round(st.aic_pre_s * fs)), peak_full - int(round(st.aic_lead_s * fs)))
+    f_peak = peak_frequencies(x, fs, peak_full, band=st.band, omega0=st.omega0,
+                              voices_per_octave=st.peak_voices_per_octave)
+    # the band power of an event at f peaks within about one wavelet scale
+    # (0.8 ms at 1.6 kHz, 2 ms at 600 Hz for omega0 = 8) after its onset
+    scale = np.asarray(_cwt.scales_for(f_peak, st.omega0), dtype=np.float64)
+    lead = np.minimum(st.aic_lead_s, st.aic_lead_scales * scale + 0.2e-3)
+    lo_i = np.maximum(picks.start * D - int(round(st.aic_pre_s * fs)), peak_full - np.round(lead * fs).astype(np.int64))
     lo_i = np.maximum(lo_i, np.concatenate([[0], peak_full[:-1]]))
     lo_i = np.maximum(lo_i, 0)
     hi_i = np.minimum(peak_full + D, x.size)
     onset = _det.refine_onsets(y, lo_i, np.maximum(hi_i, lo_i + 5))
-    # noise around each event with every triggered sample masked out
+    # band-power noise around each event, every triggered sample masked out,
+    # each sub-band following its own per-angle floor
     mask = _windows_mask(cf.size, picks)
-    noise = bg.shape * _det.masked_running_mean(cf / bg.shape, mask, max(3, int(round(st.noise_s * fcf))))
+    w_noise = max(3, int(round(st.noise_s * fcf)))
+    noise = np.sum([g.shape * _det.masked_running_mean(c / g.shape, mask, w_noise) for c, g in zip(cfs, bgs)],
+                   axis=0)
     pk_power = cf[picks.peak]
     nz = noise[picks.peak]
-    tiny = np.finfo(np.float64).tiny
-    snr_db = 10.0 * np.log10(np.maximum(pk_power - nz, tiny) / np.maximum(nz, tiny))
+    # the event's own power above the noise (at least 1e-3 of it: -30 dB)
+    excess = np.maximum(pk_power - nz, 1e-3 * nz)
+    snr_db = 10.0 * np.log10(np.maximum(excess, tiny) / np.maximum(nz, tiny))
     time_s = t0 + onset / fs
     table = pd.DataFrame({
         "time_s": time_s,
         "peak_time_s": tcf[picks.peak],
         "end_time_s": t0 + np.minimum(picks.stop * D, x.size - 1) / fs,
-        "peak_freq_hz": peak_frequencies(x, fs, peak_full, band=st.band, omega0=st.omega0,
-                                         voices_per_octave=st.peak_voices_per_octave),
+        "peak_freq_hz": f_peak,
         "band_power": pk_power,
         "power_db": 10.0 * np.log10(np.maximum(pk_power, tiny) / ref**2),
+        "excess_db": 10.0 * np.log10(np.maximum(excess, tiny) / ref**2),
         "snr_db": snr_db,
         "ratio_db": picks.ratio_db,
     })
@@ -442,7 +482,7 @@ def detect_array(
     else:
         table["crank_deg"] = np.nan
         table["cycle"] = pd.array([pd.NA] * n, dtype="Int64")
-    return ChannelDetections(table, cf, bg, fcf, t0)
+    return ChannelDetections(table, cf, cfw, bgw, fcf, t0)
 
 
 def _windows_mask(n: int, picks: _det.Picks, pad: int = 0) -> np.ndarray:
@@ -455,7 +495,8 @@ def _windows_mask(n: int, picks: _det.Picks, pad: int = 0) -> np.ndarray:
 
 def _empty_detections() -> pd.DataFrame:
     return pd.DataFrame({c: pd.Series(dtype="float64") for c in (
-        "time_s", "peak_time_s", "end_time_s", "peak_freq_hz", "band_power", "power_db", "snr_db", "ratio_db",
+        "time_s", "peak_time_s", "end_time_s", "peak_freq_hz", "band_power", "power_db", "excess_db", "snr_db",
+        "ratio_db",
         "duration_ms", "crank_deg")}).assign(cycle=pd.Series(dtype="Int64"))
 
 
@@ -488,63 +529,130 @@ def detect_channel(
 
 
 # ---------------------------------------------------------- across channels
-def coincidence(detections: pd.DataFrame, *, window_s: float = 1.5e-3) -> np.ndarray:
-    """Group detections of different channels whose (aligned) onsets lie
-    within ``window_s`` of a group's first onset.
+def coincidence(detections: pd.DataFrame, *, window_s: float = 1e-3) -> np.ndarray:
+    """Group detections of different channels that see the same event.
 
-    ``detections`` needs ``aligned_time_s`` and ``channel``; a channel joins
-    a group at most once (a second detection on it starts a new group).
+    Strongest first (by ``ratio_db``): an ungrouped detection starts a
+    group, and every other channel adds its ungrouped detection nearest in
+    ``aligned_peak_s`` (band-power maximum, microphones' acoustic delay
+    removed), if within ``window_s``.  Maxima rather than onsets, because
+    the band power of one event peaks at nearly the same time on every
+    channel, while the onset of a weak copy (the other side's) may be
+    picked a millisecond off; nearest rather than first in the window, so
+    that two events closer than the window on different sides stay two.
 
     Returns
     -------
     ndarray of int
-        Group number of each row (in time order of the groups).
+        Group of each row, numbered in time order of the groups' strongest
+        members.
     """
     n = len(detections)
     group = np.full(n, -1, dtype=np.int64)
     if n == 0:
         return group
-    t = detections["aligned_time_s"].to_numpy(dtype=np.float64)
-    ch = detections["channel"].to_numpy()
-    order = np.argsort(t, kind="stable")
-    g = -1
-    g_start = -np.inf
-    members: set[Any] = set()
-    for i in order:
-        if t[i] - g_start > window_s or ch[i] in members:
-            g += 1
-            g_start = t[i]
-            members = set()
+    t = detections["aligned_peak_s"].to_numpy(dtype=np.float64)
+    ch = detections["channel"].astype(str).to_numpy()
+    strength = detections["ratio_db"].to_numpy(dtype=np.float64)
+    per_ch = {c: np.flatnonzero(ch == c) for c in np.unique(ch)}
+    per_ch = {c: idx[np.argsort(t[idx], kind="stable")] for c, idx in per_ch.items()}
+    lead_time = []
+    g = 0
+    for i in np.argsort(-strength, kind="stable"):
+        if group[i] >= 0:
+            continue
         group[i] = g
-        members.add(ch[i])
-    return group
+        for c, idx in per_ch.items():
+            if c == ch[i]:
+                continue
+            free = idx[group[idx] < 0]
+            if free.size == 0:
+                continue
+            j = free[np.argmin(np.abs(t[free] - t[i]))]
+            if abs(t[j] - t[i]) <= window_s:
+                group[j] = g
+        lead_time.append(t[i])
+        g += 1
+    order = np.argsort(np.argsort(np.asarray(lead_time), kind="stable"))
+    return order[group]
 
 
-def _attribute(rows: pd.DataFrame, st: DetectSettings) -> tuple[int, str, str]:
-    """Index (into rows) of the reference detection, the side and how it was decided."""
-    sided = rows[rows["sensor_side"].isin(("TS", "ATS"))]
-    if sided.empty:
-        i = int(rows["time_s"].to_numpy().argmin())
-        return i, "", "no sided channel"
-    acc = sided[sided["role"] == "acceleration"]
-    use = acc if not acc.empty else sided
-    best: dict[str, pd.Series] = {}
-    for side, part in use.groupby("sensor_side"):
-        best[str(side)] = part.loc[part["power_db"].idxmax()]
+def acoustic_delays(
+    detections: pd.DataFrame, *, default_s: float, max_s: float = 6e-3, min_pairs: int = 3
+) -> dict[str, float]:
+    """Acoustic delay of each microphone behind the accelerometers.
+
+    The delay is the mode of the differences between the band-power maxima
+    of microphone and accelerometer detections that lie in ``[0, max_s]`` (histogram of 0.1 ms bins smoothed
+    over three, then the median of the differences within 0.3 ms of the
+    mode): the sound of a block event reaches a microphone one path length
+    later, whatever the microphone's distance.  Without accelerometer
+    detections, or with fewer than ``min_pairs`` differences near the mode,
+    ``default_s`` (distance over sound speed).
+
+    Returns
+    -------
+    dict
+        Channel name to delay in s (0 for non-microphones).
+    """
+    out: dict[str, float] = {}
+    if detections.empty:
+        return out
+    roles = detections.groupby("channel")["role"].first()
+    acc_t = np.sort(detections.loc[detections["role"] == "acceleration", "peak_time_s"].to_numpy(dtype=np.float64))
+    for ch, role in roles.items():
+        if role != "sound_pressure":
+            out[str(ch)] = 0.0
+            continue
+        out[str(ch)] = float(default_s)
+        if acc_t.size == 0:
+            continue
+        mt = detections.loc[detections["channel"] == ch, "peak_time_s"].to_numpy(dtype=np.float64)
+        lo = np.searchsorted(acc_t, mt - max_s, side="left")
+        hi = np.searchsorted(acc_t, mt, side="right")
+        diffs = np.concatenate([m - acc_t[a:b] for m, a, b in zip(mt, lo, hi)]) if mt.size else np.empty(0)
+        if diffs.size < min_pairs:
+            continue
+        edges = np.arange(0.0, max_s + 1e-4, 1e-4)
+        hist, _ = np.histogram(diffs, bins=edges)
+        smooth = np.convolve(hist, np.ones(3), mode="same")
+        mode = 0.5 * (edges[np.argmax(smooth)] + edges[np.argmax(smooth) + 1])
+        near = diffs[np.abs(diffs - mode) <= 3e-4]
+        if near.size >= min_pairs:
+            out[str(ch)] = float(np.median(near))
+    return out
+
+
+def _attribute(
+    side: np.ndarray, is_acc: np.ndarray, excess_db: np.ndarray, t_aligned: np.ndarray, st: DetectSettings
+) -> tuple[int, str, str]:
+    """Reference detection (index into the arrays of one group), the event's
+    side and how it was decided (module notes)."""
+    sided = (side == "TS") | (side == "ATS")
+    if not np.any(sided):
+        return int(np.argmin(t_aligned)), "", "no sided channel"
+    use = sided & is_acc if np.any(sided & is_acc) else sided
+    best: dict[str, int] = {}
+    for sd in ("TS", "ATS"):
+        idx = np.flatnonzero(use & (side == sd))
+        if idx.size:
+            best[sd] = int(idx[np.argmax(excess_db[idx])])
     if len(best) == 1:
-        (side, r), = best.items()
-        return int(rows.index.get_loc(r.name)), side, "one side"
+        (sd, i), = best.items()
+        return i, sd, "one side"
     ts, ats = best["TS"], best["ATS"]
-    dp = float(ts["power_db"] - ats["power_db"])
-    dt = float(ts["aligned_time_s"] - ats["aligned_time_s"])
+    # the event's power above each channel's background, not the band
+    # power itself, which holds each side's own stationary tones
+    dp = float(excess_db[ts] - excess_db[ats])
+    dt = float(t_aligned[ts] - t_aligned[ats])
     if abs(dp) >= st.power_margin_db:
-        side, how = ("TS" if dp > 0 else "ATS"), "power"
+        sd, how = ("TS" if dp > 0 else "ATS"), "power"
     elif abs(dt) >= st.arrival_margin_s:
-        side, how = ("TS" if dt < 0 else "ATS"), "arrival"
+        sd, how = ("TS" if dt < 0 else "ATS"), "arrival"
     else:
-        side, how = ("TS" if dp >= 0 else "ATS"), "power"
-    r = best[side]
-    return int(rows.index.get_loc(r.name)), side, how
+        # as loud and as early on both sides (a valve closure, say): no side
+        return (ts if dt <= 0 else ats), "", "ambiguous"
+    return best[sd], sd, how
 
 
 def valve_labels(crank_deg: np.ndarray, valves: Mapping[str, float], tolerance_deg: float = 5.0
@@ -723,23 +831,46 @@ def detect(
         not t.empty for t in tables) else pd.concat(tables, ignore_index=True)
     if dets.empty:
         dets = pd.DataFrame(columns=list(DETECTION_COLUMNS))
-    delay = np.where(dets["role"].to_numpy() == "sound_pressure", mic_d / st.sound_speed, 0.0) if len(dets) else 0.0
-    dets["aligned_time_s"] = dets["time_s"].astype(float) - delay
+    delays = acoustic_delays(dets, default_s=mic_d / st.sound_speed)
+    shift = dets["channel"].map(delays).fillna(0.0).astype(float)
+    dets["aligned_time_s"] = dets["time_s"].astype(float) - shift
+    dets["aligned_peak_s"] = dets["peak_time_s"].astype(float) - shift
     dets["event"] = coincidence(dets, window_s=st.coincidence_s)
+    if (dets["role"] == "acceleration").any():
+        # with accelerometers, an event is something the block did: groups
+        # heard only by microphones (other sources in the cell, or a block
+        # event's second acoustic path) stay detections, not events
+        has_acc = dets.groupby("event")["role"].agg(lambda r: (r == "acceleration").any())
+        dets.loc[~dets["event"].map(has_acc).to_numpy(dtype=bool), "event"] = -1
+        keep = np.sort(dets.loc[dets["event"] >= 0, "event"].unique())
+        dets["event"] = dets["event"].map({int(e): i for i, e in enumerate(keep)}).fillna(-1).astype(np.int64)
     valves = dict(spec.valves.as_dict()) if spec is not None and getattr(spec, "valves", None) is not None else {}
     complete = _complete_cycles(ca)
-    rows = []
-    for g, part in dets.groupby("event", sort=True):
-        i, side, how = _attribute(part, st)
-        r = part.iloc[i]
-        rows.append({
-            "cycle": r["cycle"], "time_s": float(r["time_s"]), "crank_deg": float(r["crank_deg"]),
-            "channel": r["channel"], "side": side, "peak_freq_hz": float(r["peak_freq_hz"]),
-            "power_db": float(r["power_db"]), "snr_db": float(r["snr_db"]), "duration_ms": float(r["duration_ms"]),
-            "event": int(g), "attribution": how, "n_channels": int(len(part)),
-            "channels": ";".join(part.sort_values("aligned_time_s")["channel"].astype(str)),
-        })
-    events = pd.DataFrame(rows)
+    ev_id = dets["event"].to_numpy(dtype=np.int64)
+    sides = dets["sensor_side"].astype(str).to_numpy()
+    is_acc = dets["role"].to_numpy() == "acceleration"
+    excess = dets["excess_db"].to_numpy(dtype=np.float64)
+    t_al = dets["aligned_time_s"].to_numpy(dtype=np.float64)
+    names = dets["channel"].astype(str).to_numpy()
+    order = np.argsort(ev_id, kind="stable")
+    bounds = np.searchsorted(ev_id[order], np.arange(ev_id.max(initial=-1) + 2))
+    ref, ev_side, how_, n_ch, chans = [], [], [], [], []
+    for g in range(ev_id.max(initial=-1) + 1):
+        idx = order[bounds[g]:bounds[g + 1]]
+        i, sd, how = _attribute(sides[idx], is_acc[idx], excess[idx], t_al[idx], st)
+        ref.append(idx[i])
+        ev_side.append(sd)
+        how_.append(how)
+        n_ch.append(idx.size)
+        chans.append(";".join(names[idx[np.argsort(t_al[idx], kind="stable")]]))
+    r = dets.iloc[np.asarray(ref, dtype=np.int64)].reset_index(drop=True)
+    events = pd.DataFrame({
+        "cycle": r["cycle"], "time_s": r["time_s"].astype(float), "crank_deg": r["crank_deg"].astype(float),
+        "channel": r["channel"], "side": ev_side, "peak_freq_hz": r["peak_freq_hz"].astype(float),
+        "power_db": r["power_db"].astype(float), "snr_db": r["snr_db"].astype(float),
+        "duration_ms": r["duration_ms"].astype(float), "event": np.arange(len(r)), "attribution": how_,
+        "n_channels": n_ch, "channels": chans,
+    }) if ref else pd.DataFrame()
     if events.empty:
         events = pd.DataFrame(columns=list(EVENT_COLUMNS))
         clusters = pd.DataFrame(columns=list(CLUSTER_COLUMNS))
@@ -752,7 +883,8 @@ def detect(
         events["cycle"] = events["cycle"].astype("Int64")
         events = events[list(EVENT_COLUMNS)].sort_values("time_s").reset_index(drop=True)
     dets = dets[list(DETECTION_COLUMNS)].sort_values(["time_s", "channel"]).reset_index(drop=True)
-    return EventsResult(events, dets, clusters, per, st, len(complete), valves)
+    return EventsResult(events, dets, clusters, per, st, len(complete), valves,
+                        {k: v for k, v in delays.items() if v})
 
 
 def _complete_cycles(ca: Any) -> np.ndarray:
