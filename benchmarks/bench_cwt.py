@@ -72,6 +72,14 @@ def _status(key: str) -> float:
 
 
 def _reset_peak() -> None:
+    """Give freed heap memory back to the kernel (so that reusing it counts
+    as a rise again), then reset the peak resident set size."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: the rise may be understated
+        pass
     with open("/proc/self/clear_refs", "w") as fh:
         fh.write("5")
 
@@ -156,30 +164,32 @@ def _locate(out: np.ndarray, freqs: np.ndarray, dt_out: float) -> tuple[float, f
 
 def child(case: str, n: int) -> dict:
     call, x = _runner(case, n)
-    t = time.perf_counter()
     call(x[: 1 << 14])  # warm-up: imports, plans, numba caches
-    t_small = time.perf_counter() - t
-    expected = t_small * n / (1 << 14)
-    if expected < 10.0:
-        del_ = call(x)  # warm-up at full size (first touch of memory is slow on this VM)
-        del del_
+    # First full-size call: peak memory (nothing of this size was allocated
+    # before, so the rise is the call's own) and the burst check.
     _reset_peak()
     rss0 = _status("VmRSS")
     t = time.perf_counter()
     out, freqs, dt_out = call(x)
-    times = [time.perf_counter() - t]
+    first = time.perf_counter() - t
     peak = _status("VmHWM") - rss0
     t_max, f_max, wrap = _locate(out, freqs, dt_out)
     out_bytes = out.nbytes
     del out
-    reps = 3 if times[0] < 5.0 else 1
-    for _ in range(reps - 1):
-        t = time.perf_counter()
-        r = call(x)
-        times.append(time.perf_counter() - t)
-        del r
+    # Then, where a call is short, 3 more after that warm-up (the first
+    # touch of fresh memory is slow on this virtual machine, for every
+    # library); their median is the time.
+    times = []
+    if first < 5.0:
+        for _ in range(3):
+            t = time.perf_counter()
+            r = call(x)
+            times.append(time.perf_counter() - t)
+            del r
+    else:
+        times = [first]
     res = {
-        "case": case, "n": n, "time_s": statistics.median(times), "times": times, "peak_mb": peak,
+        "case": case, "n": n, "time_s": statistics.median(times), "times": times, "first_s": first, "peak_mb": peak,
         "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
     }
     if n == 1 << 16:
