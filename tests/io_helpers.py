@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+
+def read_quietly(*args, **kwargs):
+    """``slapsig.read`` with its warnings (role guesses, skipped channels) silenced."""
+    import slapsig
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return slapsig.read(*args, **kwargs)
 
 
 def write_tdms(path: Path, groups: dict, file_props: dict | None = None, segments: int = 1) -> Path:

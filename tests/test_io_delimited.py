@@ -1,18 +1,11 @@
-import warnings
-
 import numpy as np
 import pandas as pd
 import pytest
+from io_helpers import read_quietly
 
 import slapsig
 from slapsig.errors import ChannelMapError, FileFormatError
 from slapsig.io.delimited import read_delimited, sniff
-
-
-def _read(*a, **k):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return slapsig.read(*a, **k)
 
 
 def test_header_units_decimal_comma_semicolon(tmp_path):
@@ -21,7 +14,7 @@ def test_header_units_decimal_comma_semicolon(tmp_path):
                  "0,0;1,5;0,1;1\n0,5;2,5;0,2;2\n1,0;3,5;0,3;3\n1,5;4,5;0,4;4\n", encoding="utf-8")
     lay = sniff(p)
     assert (lay.delimiter, lay.decimal) == (";", ",")
-    rec = _read(p)
+    rec = read_quietly(p)
     acc = rec["acc_ts"]
     assert acc.fs == 2000.0 and acc.t0 == 0.0  # 0.5 ms steps
     np.testing.assert_allclose(acc.data, np.array([1.5, 2.5, 3.5, 4.5]) * 9.80665)
@@ -34,7 +27,7 @@ def test_header_units_decimal_comma_semicolon(tmp_path):
 def test_units_row_and_tab(tmp_path):
     p = tmp_path / "b.tsv"
     p.write_text("t\tacc_ats\tforce\ns\tm/s²\tkN\n0.1\t1\t2\n0.2\t2\t3\n0.3\t3\t4\n")
-    rec = _read(p)
+    rec = read_quietly(p)
     assert rec["acc_ats"].fs == 10.0 and rec["acc_ats"].t0 == pytest.approx(0.1)
     np.testing.assert_allclose(rec["force"].data, [2e3, 3e3, 4e3])
     assert rec["force"].role == "force"
@@ -60,7 +53,7 @@ def test_headerless_columns_by_number(tmp_path):
     np.testing.assert_allclose(rec2["b"].data, 2 * x)
     with pytest.raises(FileFormatError, match=r"c.csv: no time column found.*\[recording\] time"):
         slapsig.read(p)
-    rec3 = _read(p, sample_rate_hz=500.0)
+    rec3 = read_quietly(p, sample_rate_hz=500.0)
     assert rec3.names == ["col1", "col2", "col3"]
     with pytest.raises(ChannelMapError, match=r"source = 7 is not a channel of .*c.csv; available: '1', '2', '3'"):
         slapsig.read(p, {"recording": {"sample_rate_hz": 10}, "channels": {"a": {"source": 7, "role": "other"}}})
@@ -69,11 +62,11 @@ def test_headerless_columns_by_number(tmp_path):
 def test_whitespace_and_trailing_delimiter(tmp_path):
     p = tmp_path / "w.txt"
     p.write_text("time acc_ts\n0.0 1.0\n0.1 2.0\n0.2 3.0\n")
-    rec = _read(p)
+    rec = read_quietly(p)
     assert rec["acc_ts"].fs == 10.0
     q = tmp_path / "trail.csv"
     q.write_text("time,a,\n0,1,\n1,2,\n2,3,\n")
-    rec = _read(q)
+    rec = read_quietly(q)
     assert rec.names == ["a"]
 
 
@@ -84,8 +77,11 @@ def test_whitespace_and_trailing_delimiter(tmp_path):
         ("# only a comment\n", r"no rows of data \(only comments\)"),
         ("time,a\nx,y\nz,w\n", r"no numeric rows in column 'time'"),
         ("time,a\n0,1\n1,oops\n2,3\n", r"row 3, column 'a': 'oops' is not a number"),
-        ("time,a\n0,1\n2,2\n1,3\n", r"time column 'time'.*not increasing at sample 3"),
-        ("time,a\n0,1\n1,2\n2,3\n5,4\n6,5\n", r"time column 'time'.*not uniform"),
+        ("time,a\n0,1\n2,2\n1,3\n", r"time column 'time': time is not increasing at sample 3 \(2 s then 1 s\)"),
+        ("time,a\n0,1\n1,2\n2,3\n5,4\n6,5\n",
+         r"time column 'time': sampling is not uniform: 3 s from sample 3 \(2 s\) to 4 \(5 s\), the typical "
+         r"interval is 1 s \(1 Hz\); resample it, or give sample_rate_hz"),
+        ("time,a\n0,1\nnan,2\n2,3\n", r"time column 'time': time stamp 2 is nan; times must be finite"),
         ("time,a\n0,1\n0,2\n", r"not increasing at sample 2"),
         ("time,a\n0,1\n", r"needs at least two time stamps"),
         ("x [kg],a\n0,1\n1,2\n", r"no time column found"),
@@ -95,15 +91,16 @@ def test_bad_csv(tmp_path, content, match):
     p = tmp_path / "bad.csv"
     p.write_text(content)
     with pytest.raises(FileFormatError, match=match) as ei:
-        _read(p)
-    assert str(p) in str(ei.value)
+        read_quietly(p)
+    msg = str(ei.value)
+    assert str(p) in msg and "\n" not in msg and "np." not in msg  # plain numbers, one line
 
 
 def test_time_column_with_wrong_unit(tmp_path):
     p = tmp_path / "t.csv"
     p.write_text("time [V],a\n0,1\n1,2\n")
     with pytest.raises(FileFormatError, match=r"time column 'time' is in 'V', not a unit of time"):
-        _read(p)
+        read_quietly(p)
 
 
 def test_empty_and_binary(tmp_path):
@@ -121,8 +118,8 @@ def test_nan_cells_follow_nonfinite_policy(tmp_path):
     p = tmp_path / "n.csv"
     p.write_text("time,a\n0,1\n1,\n2,3\n3,4\n")
     with pytest.raises(Exception, match=r"channel 'a'.*1 non-finite sample.*t = 1 s"):
-        _read(p)
-    rec = _read(p, nonfinite="interpolate", max_gap=1)
+        read_quietly(p)
+    rec = read_quietly(p, nonfinite="interpolate", max_gap=1)
     np.testing.assert_allclose(rec["a"].data, [1, 2, 3, 4])
 
 

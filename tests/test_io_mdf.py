@@ -4,17 +4,12 @@ import warnings
 import numpy as np
 import pytest
 from conftest import real_file
+from io_helpers import read_quietly
 
 import slapsig
 from slapsig.errors import ChannelError, FileFormatError, MissingDependencyError
 
 asammdf = pytest.importorskip("asammdf", reason="asammdf (extra slapsig[mdf]) is not installed")
-
-
-def _read(*a, **k):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return slapsig.read(*a, **k)
 
 
 @pytest.fixture
@@ -58,8 +53,8 @@ def test_groups_rates_values(mdf_file):
 def test_nonuniform_group_resampled_on_request(mdf_file):
     p, _, _ = mdf_file
     with pytest.raises(ChannelError, match=r"source 'jittery'.*not uniformly sampled.*resample_hz"):
-        _read(p, {"channels": {"j": {"source": "jittery", "role": "other"}}})
-    rec = _read(p, {"channels": {"j": {"source": "jittery", "role": "other"}}}, resample_hz=100.0)
+        read_quietly(p, {"channels": {"j": {"source": "jittery", "role": "other"}}})
+    rec = read_quietly(p, {"channels": {"j": {"source": "jittery", "role": "other"}}}, resample_hz=100.0)
     j = rec["j"]
     assert j.fs == 100.0 and j.n == 24  # 0 .. 0.23 s
     t_bad = np.cumsum(np.r_[0.0, np.full(9, 0.01), 0.05, np.full(9, 0.01)])
@@ -84,8 +79,8 @@ def test_real_mdf4_rasters_and_value_tables():
     path = real_file("mdf", "ASAP2_Demo_V171.mf4")
     # a hyperbolic conversion divides by zero: the default refuses, naming channel and time
     with pytest.raises(ChannelError, match=r"'ASAM.M.SCALAR.UBYTE.HYPERBOLIC'.*50 non-finite.*t = 2.133"):
-        _read(path)
-    rec = _read(path, nonfinite="keep")
+        read_quietly(path)
+    rec = read_quietly(path, nonfinite="keep")
     from slapsig.io import quality
 
     assert quality(rec["ASAM.M.SCALAR.UBYTE.HYPERBOLIC"]).n_nan == 50
@@ -104,7 +99,7 @@ def test_real_mdf4_rasters_and_value_tables():
     np.testing.assert_allclose(c.data, phys)
     np.testing.assert_allclose(c.data, raw.astype(float) + 4.0)  # the conversion x + 4
     assert c.t0 == pytest.approx(m.get_master(1)[0])
-    rec_raw = _read(path, text_channels="raw", nonfinite="keep")
+    rec_raw = read_quietly(path, text_channels="raw", nonfinite="keep")
     v = rec_raw["ASAM.M.SCALAR.UBYTE.VTAB_RANGE_DEFAULT_VALUE"]
     np.testing.assert_array_equal(v.data, m.get("ASAM.M.SCALAR.UBYTE.VTAB_RANGE_DEFAULT_VALUE", raw=True).samples)
     m.close()

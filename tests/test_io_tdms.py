@@ -4,18 +4,12 @@ import warnings
 import numpy as np
 import pytest
 from conftest import real_file
-from io_helpers import write_tdms
+from io_helpers import read_quietly, write_tdms
 
 import slapsig
 from slapsig.errors import ChannelError, FileFormatError
 from slapsig.io import tdms as tdms_mod
 from slapsig.io.tdms import TdmsSource, read_tdms
-
-
-def _quiet_read(*a, **k):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return slapsig.read(*a, **k)
 
 
 @pytest.fixture
@@ -101,7 +95,7 @@ def test_lazy_reading_reads_slices_only(tmp_path, monkeypatch):
         return orig(self, start, stop)
 
     monkeypatch.setattr(TdmsSource, "read", spy)
-    rec = _quiet_read(path)
+    rec = read_quietly(path)
     ch = rec["acc_ts"]
     assert isinstance(ch.source, TdmsSource) and ch.n == n
     # a slice across segment boundaries (segments are ~28571 samples)
@@ -117,6 +111,75 @@ def test_lazy_reading_reads_slices_only(tmp_path, monkeypatch):
     np.testing.assert_array_equal(src2.read(5, 9), x[5:9])
 
 
+def test_large_one_segment_file_is_read_lazily_with_bounded_memory(tmp_path, monkeypatch):
+    # 16 MB of samples written in ONE segment: npTDMS reads a whole chunk for any slice of it,
+    # so the slices must be read at their byte offsets
+    import tracemalloc
+
+    from slapsig.io import raw as raw_mod
+
+    n = 2_000_000
+    x = np.sin(np.arange(n) * 1e-3)
+    y = (np.arange(n) % 1000).astype(np.int16)
+    path = write_tdms(tmp_path / "big.tdms", {"G": {"acc_ts": (x, {"wf_increment": 1e-5, "unit_string": "m/s^2"}),
+                                                    "code": (y, {"wf_increment": 1e-5})}})
+    assert path.stat().st_size > x.nbytes + y.nbytes
+    monkeypatch.setattr(tdms_mod, "LAZY_BYTES", 8 * 2**20)  # this file counts as large by default
+    monkeypatch.setattr(raw_mod, "BLOCK", 1 << 16)  # the NaN check's blocks
+    tracemalloc.start()
+    try:
+        rec = read_quietly(path)  # reads metadata, and every sample once for the NaN check
+        peak_open = tracemalloc.get_traced_memory()[1]
+        tracemalloc.reset_peak()
+        ch = rec["acc_ts"]
+        part = ch.read(1_234_567, 1_244_567)
+        peak_slice = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert isinstance(ch.source, TdmsSource) and "data" not in ch.__dict__
+    np.testing.assert_array_equal(part, x[1_234_567:1_244_567])
+    # bounded by the blocks (0.5 MB), the 1 MB chunks of the sha256 and the metadata: ~2.1 MB measured,
+    # where reading through npTDMS's chunks held the whole channel (> 16 MB)
+    assert peak_open < 0.2 * x.nbytes, peak_open
+    assert peak_slice < 0.05 * x.nbytes, peak_slice  # ~0.7 MB measured: the slice and its bookkeeping
+    np.testing.assert_array_equal(rec["code"].read(1999_990, 2_000_000), y[-10:])
+    assert rec["code"].read(5, 8).dtype == np.float64  # calibrated samples are float64
+    np.testing.assert_array_equal(rec["acc_ts"].crop(10.0, 10.001).data, x[1_000_000:1_000_100])
+
+
+def test_direct_slices_equal_nptdms_across_segments_types_and_scaling(tmp_path):
+    from nptdms import ChannelObject, RootObject, TdmsFile, TdmsWriter
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=30000)
+    b = (rng.normal(size=7000) * 1000).astype(np.int16)
+    c = rng.normal(size=5000).astype(np.float32)
+    lin = {"NI_Number_Of_Scales": 1, "NI_Scale[0]_Scale_Type": "Linear", "NI_Scaling_Status": "unscaled",
+           "NI_Scale[0]_Linear_Slope": 2.0, "NI_Scale[0]_Linear_Y_Intercept": 0.5}
+    inc = {"wf_increment": 1e-3}
+    path = tmp_path / "mix.tdms"
+    with TdmsWriter(str(path)) as w:  # segments with different channel sets and orders
+        w.write_segment([RootObject({}), ChannelObject("G", "a", a[:10000], inc), ChannelObject("G", "b", b[:3000], inc),
+                         ChannelObject("H", "c", c[:2500], inc), ChannelObject("H", "s", b[:100], {**inc, **lin})])
+        w.write_segment([ChannelObject("G", "a", a[10000:20000])])
+        w.write_segment([ChannelObject("H", "c", c[2500:]), ChannelObject("G", "b", b[3000:]),
+                         ChannelObject("G", "a", a[20000:]), ChannelObject("H", "s", b[100:200])])
+    ref = {k: v[:] for k, v in ((f"{g.name}/{ch.name}", ch) for g in TdmsFile.read(path).groups()
+                                 for ch in g.channels())}
+    np.testing.assert_array_equal(ref["H/s"], b[:200] * 2.0 + 0.5)  # npTDMS applies the scaling
+    assert tdms_mod._layout(tdms_mod._opened(str(path)), "H", "s") is None  # so scaled channels go through it
+    lay = tdms_mod._layout(tdms_mod._opened(str(path)), "G", "a")
+    assert lay.first.tolist() == [0, 10000, 20000] and lay.dtype == np.dtype("<f8")
+    for src, arr in ref.items():
+        g, name = src.split("/")
+        s = TdmsSource(str(path), g, name, arr.size)
+        for _ in range(100):
+            i, j = sorted(rng.integers(0, arr.size + 1, 2))
+            got = s.read(i, j)
+            np.testing.assert_array_equal(got, arr[i:j])
+            assert j == i or got.dtype == arr.dtype
+
+
 def test_lazy_false_loads(two_groups):
     path, x, _ = two_groups
     raw = read_tdms(path, lazy=False)
@@ -124,6 +187,36 @@ def test_lazy_false_loads(two_groups):
     raw2 = read_tdms(path, lazy=True)
     assert isinstance(raw2.channels[0].data, TdmsSource)
     np.testing.assert_array_equal(raw2.channels[0].data.read(0, 1000), raw.channels[0].data.read(0, 1000))
+
+
+@pytest.mark.parametrize("lazy", [False, True])
+def test_selecting_cropping_and_dataframes_never_change_the_original(tmp_path, lazy):
+    x = np.arange(1000.0)
+    y = -np.arange(1000.0)
+    path = write_tdms(tmp_path / "r.tdms", {"G": {"acc_ts": (x, {"wf_increment": 1e-3, "unit_string": "m/s^2"}),
+                                                  "mic_ts": (y, {"wf_increment": 1e-3, "unit_string": "Pa"})}})
+    before = path.read_bytes()
+    rec = read_quietly(path, lazy=lazy)
+    names, history = rec.names, rec.history
+    picked = rec.pick(role="acceleration")
+    cropped = rec.crop(0.2, 0.3)
+    df = rec.to_dataframe()
+    df.iloc[:, :] = 7.0  # writing into the frame ...
+    cdf = cropped.to_dataframe()
+    cdf["acc_ts"] += 1.0
+    assert picked.names == ["acc_ts"] and cropped["acc_ts"].n == 100
+    np.testing.assert_array_equal(cdf["acc_ts"].to_numpy(), x[200:300] + 1.0)
+    # ... and selecting or cropping leaves the recording, its channels and the file as they were
+    assert rec.names == names and rec.history == history and len(picked.history) == len(history) + 1
+    assert rec["acc_ts"].n == 1000 and rec["acc_ts"].t0 == 0.0
+    np.testing.assert_array_equal(rec["acc_ts"].data, x)
+    np.testing.assert_array_equal(rec["mic_ts"].data, y)
+    np.testing.assert_array_equal(cropped["acc_ts"].data, x[200:300])
+    np.testing.assert_allclose(df.index.to_numpy(), np.arange(1000) * 1e-3)
+    assert df.attrs["units"] == {"acc_ts": "m/s^2", "mic_ts": "Pa"}
+    with pytest.raises(ValueError):
+        rec["acc_ts"].data[0] = 1.0  # channel samples are read-only
+    assert path.read_bytes() == before
 
 
 def test_garbage_truncated_empty_missing(tmp_path, two_groups):
@@ -188,7 +281,7 @@ def test_nan_handling(tmp_path):
 @pytest.mark.real
 def test_real_good_tdms_1():
     path = real_file("tdms", "good_tdms_1.tdms")
-    rec = _quiet_read(path)
+    rec = read_quietly(path)
     from nptdms import TdmsFile
 
     tf = TdmsFile.read(path)
@@ -214,7 +307,8 @@ def test_real_good_tdms_2_mixed_rates():
     assert wind.fs == 1.0 and wind.n == 60
     rain = rec["precepitation rain"]
     assert rain.fs == pytest.approx(1 / 15) and rain.n == 4 and rain.unit == "mm"
-    assert rec["displacement max"].unit == "Â°"  # role other keeps the stored unit
+    # role other keeps the stored unit; the file stores "°" mis-encoded (UTF-8 read as Latin-1: "Â°")
+    assert rec["displacement max"].unit == "°"
     assert set(rec.meta.extra["skipped"]) == {"ambient/temperature air", "ambient/pressure", "ambient/humidity"}
 
 
@@ -228,7 +322,7 @@ def test_real_faulty_tdms():
 @pytest.mark.real
 def test_real_daqmx_raw_scaling():
     path = real_file("tdms", "raw1.tdms")
-    rec = _quiet_read(path, lazy=True)
+    rec = read_quietly(path, lazy=True)
     from nptdms import TdmsFile
 
     with TdmsFile.open(path) as tf:
@@ -247,7 +341,7 @@ def test_real_daqmx_raw_scaling():
 @pytest.mark.real
 def test_real_digital_input():
     path = real_file("tdms", "Digital_Input.tdms")
-    rec = _quiet_read(path)
+    rec = read_quietly(path)
     assert len(rec) == 3
     full = [c for c in rec if c.fs == 2000.0]
     assert len(full) == 1 and full[0].n == 20000 and full[0].duration == pytest.approx(10.0)

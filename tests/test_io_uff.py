@@ -4,17 +4,12 @@ import warnings
 import numpy as np
 import pytest
 from conftest import real_file
+from io_helpers import read_quietly
 
 import slapsig
 from slapsig.errors import FileFormatError, MissingDependencyError
 
 pyuff = pytest.importorskip("pyuff", reason="pyuff (extra slapsig[uff]) is not installed")
-
-
-def _read(*a, **k):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return slapsig.read(*a, **k)
 
 
 def _record(name, data, inc, func_type=1, unit="m/s^2", binary=0):
@@ -74,8 +69,8 @@ def test_bad_uff(tmp_path, monkeypatch):
 
 @pytest.mark.real
 def test_real_ascii_and_binary_records_agree():
-    a = _read(real_file("uff", "Sample_UFF58_ascii.uff"))
-    b = _read(real_file("uff", "Sample_UFF58b_bin.uff"))
+    a = read_quietly(real_file("uff", "Sample_UFF58_ascii.uff"))
+    b = read_quietly(real_file("uff", "Sample_UFF58b_bin.uff"))
     ma, mb = a["Mic 01"], b["Mic 01"]
     for m in (ma, mb):
         assert m.fs == 65536.0 and m.n == 79292 and m.duration == pytest.approx(1.21, abs=0.001)

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from slapsig.errors import ChannelError
+from slapsig.io import raw as _raw
 from slapsig.io.raw import PatchedSource
 from slapsig.recording import Channel
 
-__all__ = ["handle_nonfinite", "NONFINITE_MODES", "BLOCK"]
+__all__ = ["handle_nonfinite", "NONFINITE_MODES"]
 
 NONFINITE_MODES = ("raise", "interpolate", "keep")
-BLOCK = 1 << 20
 
 
 def _runs(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -25,7 +25,7 @@ def _runs(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *, where: str = "",
-                     block: int = BLOCK) -> Channel:
+                     block: int | None = None) -> Channel:
     """Check a channel for NaN/inf samples, block by block.
 
     Parameters
@@ -40,6 +40,9 @@ def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *,
         Longest run of non-finite samples that ``interpolate`` fills.
     where : str
         The file, for messages.
+    block : int, optional
+        Samples checked at a time (default :data:`slapsig.io.raw.BLOCK`): memory stays
+        bounded for long channels.
 
     Returns
     -------
@@ -62,6 +65,7 @@ def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *,
     probe = np.asarray(src.read(channel.start, channel.start + 1))
     if not np.issubdtype(probe.dtype, np.floating) and not np.issubdtype(probe.dtype, np.complexfloating):
         return channel  # integer codes cannot be NaN
+    block = _raw.BLOCK if block is None else block
     bad_parts = []
     for s in range(channel.start, int(channel.stop), block):  # type: ignore[arg-type]
         x = np.asarray(src.read(s, min(s + block, int(channel.stop))))  # type: ignore[arg-type]

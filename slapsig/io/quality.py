@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slapsig.io import raw as _raw
 from slapsig.recording import Channel
 
 __all__ = ["ChannelQuality", "quality", "MIN_RUN"]
 
 MIN_RUN = 3
-_BLOCK = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -97,19 +97,21 @@ def _si_range(channel: Channel) -> tuple[float, float] | None:
     return (min(a, b), max(a, b))
 
 
-def quality(channel: Channel, *, block: int = _BLOCK) -> ChannelQuality:
+def quality(channel: Channel, *, block: int | None = None) -> ChannelQuality:
     """Range, non-finite and clipped samples of a channel, computed block-wise.
 
     Parameters
     ----------
     channel : Channel
-    block : int
-        Samples read at a time (memory stays bounded for long channels).
+    block : int, optional
+        Samples read at a time (default :data:`slapsig.io.raw.BLOCK`; memory stays bounded
+        for long channels).
 
     Returns
     -------
     ChannelQuality
     """
+    block = _raw.BLOCK if block is None else block
     n = channel.n
     lo, hi = np.inf, -np.inf
     n_bad = 0

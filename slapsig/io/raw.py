@@ -23,8 +23,12 @@ from slapsig.recording import DataSource
 
 __all__ = [
     "RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file",
-    "sha256_of", "plain_properties",
+    "sha256_of", "plain_properties", "BLOCK",
 ]
+
+#: Samples read at a time by passes over a whole channel (NaN check,
+#: quality), so that memory stays bounded for long recordings.
+BLOCK = 1 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,22 +186,25 @@ def rate_from_times(t: np.ndarray, what: str) -> tuple[float, float]:
     bad = ~np.isfinite(t)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise FileFormatError(f"{what}: time stamp {i + 1} is {t[i]!r}; times must be finite numbers")
+        raise FileFormatError(f"{what}: time stamp {i + 1} is {float(t[i])}; times must be finite numbers")
     d = np.diff(t)
     nonpos = np.flatnonzero(d <= 0)
     if nonpos.size:
         i = int(nonpos[0])
         raise FileFormatError(
-            f"{what}: time is not increasing at sample {i + 2} ({t[i]!r} s then {t[i + 1]!r} s); "
+            f"{what}: time is not increasing at sample {i + 2} ({t[i]:.9g} s then {t[i + 1]:.9g} s); "
             "sort the file or give the sample rate instead of a time column"
         )
     fs = (t.size - 1) / (t[-1] - t[0])
     resid = t - (t[0] + np.arange(t.size) / fs)
     worst = int(np.argmax(np.abs(resid)))
     if abs(resid[worst]) > 0.5 / fs:
+        # name the interval that breaks the grid most, against the typical one
+        step = float(np.median(d))
+        j = int(np.argmax(np.abs(d - step)))
         raise FileFormatError(
-            f"{what}: sampling is not uniform (sample {worst + 1} at {t[worst]!r} s is "
-            f"{resid[worst] * fs:+.2f} samples off a {fs:g} Hz grid); "
+            f"{what}: sampling is not uniform: {d[j]:.6g} s from sample {j + 1} ({t[j]:.9g} s) to {j + 2} "
+            f"({t[j + 1]:.9g} s), the typical interval is {step:.6g} s ({1 / step:.6g} Hz); "
             "resample it, or give sample_rate_hz in the channel map if the time column is wrong"
         )
     return nice_rate(fs), float(t[0])

@@ -12,9 +12,13 @@ Channels that cannot be a sampled signal are skipped with the reason
 timestamp values.
 
 Files larger than :data:`LAZY_BYTES` (or any with ``lazy=True``) are not
-loaded: their channels read slices through ``TdmsFile.open`` and
-``TdmsChannel.read_data(offset, length)`` on demand, so a long recording is
-processed block by block with bounded memory.
+loaded: their channels read slices on demand, so a long recording is
+processed block by block with bounded memory.  npTDMS reads whole chunks
+(``TdmsChannel.read_data(offset, length)`` reads every chunk the slice
+touches, and a file written in one piece is one chunk), so for plain
+numeric data in contiguous segments the slices are read from the file
+directly at their byte offsets (:class:`_Layout`); DAQmx raw data,
+interleaved or truncated segments and scaled channels go through npTDMS.
 """
 
 from __future__ import annotations
@@ -128,6 +132,8 @@ def _opened(path: str) -> Any:
 def _drop_cached(path: str) -> None:
     for key in [k for k in _open_files if k[0] == path]:
         _open_files.pop(key).close()
+    for key in [k for k in _layouts if k[0] == path]:
+        del _layouts[key]
 
 
 @atexit.register
@@ -135,6 +141,117 @@ def _close_all() -> None:
     with _lock:
         while _open_files:
             _open_files.popitem()[1].close()
+
+
+#: Channels stored in more runs than this are read through npTDMS (their
+#: chunks are small, so npTDMS's chunk-wise reading is bounded anyway).
+_MAX_RUNS = 200_000
+_layouts: dict[tuple[str, int, int, str, str], _Layout | None] = {}
+
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """Where the samples of one channel lie in a TDMS file: runs of
+    contiguous values (one per chunk of each segment, merged where they
+    touch), so that a slice is read without reading the rest of its chunk."""
+
+    first: np.ndarray   # index of the first value of each run
+    offset: np.ndarray  # byte offset of that value in the file
+    dtype: np.dtype     # stored type, with its byte order
+    n: int
+
+    def read(self, path: str, start: int, stop: int) -> np.ndarray:
+        """Values ``[start, stop)`` (``0 <= start < stop <= n``) in native byte order."""
+        size = self.dtype.itemsize
+        i = int(np.searchsorted(self.first, start, side="right")) - 1
+        parts = []
+        pos = start
+        with open(path, "rb") as f:
+            while pos < stop:
+                end = int(self.first[i + 1]) if i + 1 < self.first.size else self.n
+                take = min(stop, end) - pos
+                f.seek(int(self.offset[i]) + (pos - int(self.first[i])) * size)
+                part = np.fromfile(f, dtype=self.dtype, count=take)
+                if part.size != take:
+                    raise EOFError(f"{take} values expected at byte {f.tell()}, {part.size} read")
+                parts.append(part)
+                pos += take
+                i += 1
+        out = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        return out.astype(self.dtype.newbyteorder("="), copy=False)
+
+
+def _layout(tf: Any, group: str, channel: str) -> _Layout | None:
+    """The file layout of a channel's samples, or None where npTDMS must read
+    them (DAQmx raw data, interleaved or truncated segments, scaled or
+    non-numeric channels, very many runs).  Uses npTDMS's segment index."""
+    try:
+        from nptdms import scaling
+        from nptdms.common import toc_properties
+
+        g = tf[group]
+        ch = g[channel]
+        if scaling.get_scaling(ch.properties, g.properties, tf.properties) is not None:
+            return None
+        segments = tf._reader._segments
+        path = ch.path
+        has_raw = toc_properties["kTocRawData"]
+        odd = toc_properties["kTocInterleavedData"]
+        big = toc_properties["kTocBigEndian"]
+        firsts: list[np.ndarray] = []
+        offsets: list[np.ndarray] = []
+        dtype: np.dtype | None = None
+        count = runs = 0
+        for seg in segments:
+            k = seg.object_index.get(path) if seg.object_index is not None else None
+            if k is None or not seg.toc_mask & has_raw:
+                continue
+            obj = seg.ordered_objects[k]
+            if not obj.has_data or obj.number_values == 0 or seg.num_chunks == 0:
+                continue
+            if seg.toc_mask & odd or seg.final_chunk_lengths_override is not None or seg._have_daqmx_objects():
+                return None
+            nt = obj.data_type.nptype
+            if nt is None or np.dtype(nt).kind not in "biuf":
+                return None
+            dt = np.dtype(nt).newbyteorder(">" if seg.toc_mask & big else "<")
+            if dtype is None:
+                dtype = dt
+            elif dt != dtype:
+                return None
+            within = 0
+            for o in seg.ordered_objects:
+                if o is obj:
+                    break
+                if o.has_data:
+                    within += int(o.data_size)
+            c = np.arange(seg.num_chunks, dtype=np.int64)
+            firsts.append(count + c * int(obj.number_values))
+            offsets.append(int(seg.data_position) + within + c * int(seg._get_chunk_size()))
+            count += seg.num_chunks * int(obj.number_values)
+            runs += seg.num_chunks
+            if runs > _MAX_RUNS:
+                return None
+        if dtype is None or count != len(ch):
+            return None
+    except Exception:  # npTDMS internals differ: read through npTDMS
+        return None
+    first = np.concatenate(firsts)
+    offset = np.concatenate(offsets)
+    # runs that continue where the previous one ends are one run
+    keep = np.ones(first.size, dtype=bool)
+    keep[1:] = offset[1:] != offset[:-1] + (first[1:] - first[:-1]) * dtype.itemsize
+    return _Layout(first[keep], offset[keep], dtype, count)
+
+
+def _layout_of(path: str, group: str, channel: str) -> _Layout | None:
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size, group, channel)
+    if key not in _layouts:
+        lay = _layout(_opened(path), group, channel)
+        with _lock:
+            _layouts[key] = lay
+    return _layouts[key]
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,11 +269,27 @@ class TdmsSource:
         stop = min(stop, self.n)
         if stop <= start:
             return np.empty(0, dtype=np.float64)
-        ch = _opened(self.path)[self.group][self.channel]
         try:
+            lay = _layout_of(self.path, self.group, self.channel)
+            if lay is not None:
+                return lay.read(self.path, start, stop)
+            ch = _opened(self.path)[self.group][self.channel]
             return np.asarray(ch.read_data(offset=start, length=stop - start))
+        except FileFormatError:
+            raise
         except Exception as e:
             raise _tdms_error(Path(self.path), e) from e
+
+
+def _demangle(text: str) -> str:
+    """Undo UTF-8 text that was stored after being misread as Latin-1
+    ("Â°" for "°", as in some DAQ exports); other text is returned as is."""
+    if not any("\u00c2" <= ch <= "\u00f4" for ch in text):
+        return text
+    try:
+        return text.encode("latin-1").decode("utf-8")
+    except (UnicodeEncodeError, UnicodeDecodeError):
+        return text
 
 
 _RANGE_KEYS = (("daqrangemin", "daqrangemax"), ("rangemin", "rangemax"), ("nirangemin", "nirangemax"),
@@ -255,7 +388,7 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
                 raise _tdms_error(p, e) from e
             arr.setflags(write=False)
             data = ArraySource(arr)
-        unit = str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or "")
+        unit = _demangle(str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or ""))
         chans.append(RawChannel(
             source=f"{gname}/{cname}",
             name=cname if counts[cname] == 1 else f"{gname}/{cname}",
