@@ -57,15 +57,21 @@ def test_plain_encoder_with_index_constant_speed():
     assert np.all(np.diff(dec.revolution) >= 0) and set(np.unique(dec.tooth)) <= set(range(60))
 
 
-def test_missing_tooth_wheel_60_2_reference_is_the_gap():
-    x = encoder_signal(FLUCT, T, 60, missing_teeth=2)
-    dec = decode(x, FS, 60, missing_teeth=2)
-    assert dec.reference == "gap" and dec.n_missing == 0
-    # teeth 0 and 1 are absent: the first edge after the gap is tooth 2 at 12 deg
-    err = _edge_error(FLUCT, dec, 12.0)
+@pytest.mark.parametrize("missing", [2, 3])
+def test_missing_tooth_wheel_reference_is_the_gap(missing):
+    x = encoder_signal(FLUCT, T, 60, missing_teeth=missing)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the gap is the wheel's, not missing pulses
+        dec = decode(x, FS, 60, missing_teeth=missing)
+    assert dec.reference == "gap" and dec.n_missing == 0 and dec.n_extra == 0
+    # teeth 0 .. missing-1 are absent: the first edge after the gap is tooth `missing` at 6 * missing deg
+    err = _edge_error(FLUCT, dec, 6.0 * missing)
     assert np.abs(err).max() < 0.03
-    np.testing.assert_allclose(FLUCT.theta(dec.reference_times) % 360.0, 12.0, atol=0.03)
-    assert np.all(np.isin(np.unique(dec.tooth), np.arange(58)))
+    np.testing.assert_allclose(FLUCT.theta(dec.reference_times) % 360.0, 6.0 * missing, atol=0.03)
+    marks = 6.0 * missing + 360.0 * np.arange(20)  # every reference mark within the record
+    assert dec.reference_times.size == np.sum((marks > FLUCT.theta(0.0)) & (marks < FLUCT.theta(T[-1])))
+    assert np.all(np.isin(np.unique(dec.tooth), np.arange(60 - missing)))
+    assert dec.edge_times.size == pytest.approx(FLUCT.theta(T[-1]) / 6.0 * (60 - missing) / 60, abs=60)
 
 
 def test_60_1_wheel_counts_a_dropped_pulse_apart_from_the_gap():
