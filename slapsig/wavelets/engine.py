@@ -17,6 +17,7 @@ vectorises across lines) and are shared among threads.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable
@@ -82,6 +83,18 @@ def make_plan(
     n: int, fs: float, scales: np.ndarray, omega0: float, norm: str, cdtype: np.dtype, D: int,
     block: int | None,
 ) -> Plan:
+    """The block geometry and wavelet spectra for a record of ``n`` samples
+    (cached: repeated transforms of equal-length segments reuse it)."""
+    return _make_plan(int(n), float(fs), tuple(float(s) for s in scales), float(omega0), norm, np.dtype(cdtype),
+                      int(D), None if block is None else int(block))
+
+
+@functools.lru_cache(maxsize=16)
+def _make_plan(
+    n: int, fs: float, scales_t: tuple[float, ...], omega0: float, norm: str, cdtype: np.dtype, D: int,
+    block: int | None,
+) -> Plan:
+    scales = np.array(scales_t)
     tol = TOL[cdtype]
     K = -(-_context(scales, fs, tol) // D) * D
     n_d = -(-n // D) * D
