@@ -52,7 +52,7 @@ from model.spec import EngineSpec, Geometry
 from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, complete_cycles, cycle_table, to_angle_grid
 from slapsig.encoder import EncoderDecode, decode, tooth_kinematics
 from slapsig.errors import ChannelError, SignalError
-from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, fit_polytropic_for
+from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, PolytropicFit, fit_polytropic_for
 from slapsig.recording import Channel, Recording
 
 __all__ = [
@@ -240,11 +240,17 @@ def estimate_tdc(
     windows: tuple[tuple[float, float], ...] = (COMPRESSION_WINDOW, EXPANSION_WINDOW),
     iterations: int = 4,
     max_scatter_cycles: int = 30,
+    starts_deg: tuple[float, ...] = (0.0, -8.0, 8.0, -16.0, 16.0),
 ) -> TdcEstimate:
     """Estimate firing TDC on a crank-angle grid from cycles of pressure.
 
     The estimate is the fit of the ensemble-mean cycle (its windows re-centred
-    on the estimate until it moves less than 0.01 deg); up to
+    on the estimate until it moves less than 0.01 deg).  The windows end a
+    few degrees before exhaust-valve opening and combustion, so a provisional
+    TDC that is several degrees off puts blow-down or heat release into them
+    and the fit into a false minimum: the fit therefore starts from
+    provisional shifts across ``starts_deg`` and keeps the one whose
+    re-centred windows are the most polytropic (smallest residual).  Up to
     ``max_scatter_cycles`` cycles, spread evenly, are fitted one by one for
     the scatter.  The uncertainty is twice the larger of the standard error
     ``std(per-cycle) / sqrt(n_cycles)`` and the mean fit's curvature error.
@@ -262,6 +268,8 @@ def estimate_tdc(
         Re-centre the windows on the estimate this many times at most.
     max_scatter_cycles : int
         Cycles fitted one by one.
+    starts_deg : tuple of float
+        Provisional TDC shifts the fit starts from.
 
     Returns
     -------
@@ -274,17 +282,22 @@ def estimate_tdc(
     """
     p = np.atleast_2d(np.asarray(pressure, dtype=np.float64))
     mean = p.mean(axis=0)
-    s = 0.0
-    start = None
-    for _ in range(max(iterations, 1)):
-        win = tuple((a + s, b + s) for a, b in windows)
-        fit = fit_polytropic_for(geometry, crank_deg, mean, windows=win, fit_tdc=True, start=start)
-        new = float(fit.tdc_shift_deg)
-        start = (new, np.ravel(fit.n))
-        done = abs(new - s) < 0.01
-        s = new
-        if done:
-            break
+
+    def converge(s: float) -> tuple[float, tuple[tuple[float, float], ...], PolytropicFit, tuple]:
+        """Fit from provisional shift ``s``, re-centring the windows on the estimate."""
+        start = (s, [1.3] * len(windows))
+        for _ in range(max(iterations, 1)):
+            win = tuple((a + s, b + s) for a, b in windows)
+            fit = fit_polytropic_for(geometry, crank_deg, mean, windows=win, fit_tdc=True, start=start)
+            new = float(fit.tdc_shift_deg)
+            start = (new, np.ravel(fit.n))
+            done = abs(new - s) < 0.01
+            s = new
+            if done:
+                break
+        return s, win, fit, start
+
+    s, win, fit, start = min((converge(float(s0)) for s0 in starts_deg), key=lambda r: float(r[2].rms_pa))
     comp = (crank_deg >= win[0][0]) & (crank_deg <= win[0][1])
     rise = float(mean[comp][-1] - mean[comp][0]) if comp.sum() >= 2 else 0.0
     if not rise > 10.0 * float(fit.rms_pa):

@@ -206,6 +206,30 @@ def test_demo_recording_against_its_truth_channel():
     ca = crank_angle(rec.with_channels([no_offset], "offset removed"))
     assert ca.tdc_source == "pressure"
     assert abs(ca.tdc_offset_deg - 36.0) <= ca.tdc_uncertainty_deg < 1.5
+    # without the encoder: cycles and firing TDC from the pressure peaks and the polytropic fit
+    with pytest.warns(UserWarning, match="no encoder"):
+        ca = crank_angle(rec.pick(["acc_ts", "pressure"]))
+    assert ca.method == "pressure" and ca.tdc_source == "pressure" and ca.n_cycles == 28
+    err = ca.channel_angle(rec["pressure"]) - truth
+    # measured: mean -0.14 deg (TDC), rms 0.98 deg (the +1.2 % speed swing within each cycle is not resolved)
+    assert abs(err[200:-200].mean()) <= ca.tdc_uncertainty_deg < 1.0
+    assert err[200:-200].std() < 1.2
+
+
+@pytest.mark.parametrize("offset", [-20.0, -12.0, -6.5, 0.0, 6.5, 12.0, 20.0])
+def test_tdc_estimate_independent_of_the_provisional_angle(offset):
+    # the pressure handed over with firing TDC at `offset` on its angle axis (the provisional TDC, 0, is off by
+    # -offset): the windows end 5 deg before EVO and 35 deg before TDC, so one start from 0 fell into a false
+    # minimum (exponent at its bound) for offsets of -12 and -20 deg
+    from slapsig.angle import estimate_tdc
+
+    step = TRACE.crank_deg[1] - TRACE.crank_deg[0]
+    shifted = np.roll(TRACE.pressure, int(round(offset / step)), axis=1)
+    est = estimate_tdc(TRACE.crank_deg, shifted, SPEC.geometry)
+    unshifted = estimate_tdc(TRACE.crank_deg, TRACE.pressure, SPEC.geometry)
+    assert est.shift_deg - offset == pytest.approx(unshifted.shift_deg, abs=0.05)
+    assert abs(unshifted.shift_deg) <= unshifted.uncertainty_deg
+    assert all(1.25 < n < 1.4 for n in est.exponents)
 
 
 def test_missing_channels():
