@@ -197,6 +197,7 @@ def cycle_floor(
     window_deg: float = 90.0,
     quantile: float = 0.2,
     min_cycles: int = 3,
+    iterations: int = 2,
 ) -> CycleFloor | None:
     """The per-crank-angle floor of ``cf`` that repeats every cycle.
 
@@ -227,6 +228,9 @@ def cycle_floor(
         Quantile of the pooled samples (the same as the time background's).
     min_cycles : int
         Fewest complete cycles for a floor; with fewer, ``None``.
+    iterations : int
+        Passes; each takes the quantile of ``cf`` over the floor of the pass
+        before, which removes the bias of a window on a slope of the floor.
 
     Returns
     -------
@@ -254,21 +258,27 @@ def cycle_floor(
     half = min(window_deg, 720.0) / 2.0
     # windows as index ranges of the phase-sorted samples, thrice over for the wrap
     ps2 = np.concatenate([ps - 720.0, ps, ps + 720.0])
-    vs2 = np.concatenate([vs, vs, vs])
     lo = np.searchsorted(ps2, centres - half, side="left")
     hi = np.searchsorted(ps2, centres + half, side="left")
-    floor_q = np.full(nbins, np.nan)
     min_n = 3 * (last - first + 1)
-    for k in range(nbins):
-        m = hi[k] - lo[k]
-        if m >= min_n:
-            # a quantile of 20 000 evenly strided samples is as good as of all
-            # of them, and keeps long records linear in cost
-            floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 20000)], quantile)
-    good = np.isfinite(floor_q)
-    if not np.any(good):
-        return None
-    floor_q = np.interp(centres, centres[good], floor_q[good], period=720.0)
+    level = np.ones(nbins)
+    for _ in range(max(1, iterations)):
+        # each pass takes the quantile of cf over the previous pass's floor,
+        # so that a window on a slope of the floor no longer leans to its low side
+        prev = np.interp(ps, centres, level, period=720.0)
+        vs2 = np.tile(vs / prev, 3)
+        floor_q = np.full(nbins, np.nan)
+        for k in range(nbins):
+            m = hi[k] - lo[k]
+            if m >= min_n:
+                # a quantile of 20 000 evenly strided samples is as good as of
+                # all of them, and keeps long records linear in cost
+                floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 20000)], quantile)
+        good = np.isfinite(floor_q)
+        if not np.any(good):
+            return None
+        floor_q = np.interp(centres, centres[good], floor_q[good], period=720.0) * level
+        level = floor_q
     norm = np.median(floor_q)
     floor = floor_q / norm if norm > 0 else np.ones(nbins)
     return CycleFloor(centres, floor, floor_q, int(last - first + 1), float(window_deg))

@@ -284,15 +284,18 @@ class EventsResult:
 
 # ---------------------------------------------------------------- channel
 def onset_filter(x: np.ndarray, fs: float, low: float = 450.0, high: float = 3500.0) -> np.ndarray:
-    """The waveform the AIC picker reads: causal high-pass, zero-phase low-pass.
+    """The waveform the AIC picker reads: causal, so nothing precedes an onset.
 
     A zero-phase band-pass (the one the band power and the figures use)
     rings at its low edge *before* an abrupt onset, for milliseconds at
-    450 Hz, and pulls AIC picks early by 0.1-0.3 ms at 15-20 dB.  A causal
-    high-pass has no precursor and removes the combustion response below the
-    band (8th-order Butterworth at ``low``); the zero-phase low-pass at twice
-    ``high`` (4th order, below 0.45 fs) removes broadband noise while its
-    precursor stays within about 0.05 ms.
+    450 Hz, and pulls AIC picks early by 0.1-0.3 ms at 15-20 dB; even a
+    zero-phase low-pass at 7 kHz leaks a few per cent of an onset 0.1 ms
+    ahead, which the picker finds at 40 dB.  Here an 8th-order Butterworth
+    high-pass at ``low`` removes the combustion response below the band and
+    a 2nd-order low-pass at twice ``high`` (below 0.45 fs) the broadband
+    noise above it, both causal; the output is advanced by the low-pass's
+    group delay at low frequency, ``sqrt(2) / (2 pi f_c)`` (0.03 ms at
+    7 kHz), so that picks need no correction.
     """
     import scipy.signal as sps
 
@@ -300,8 +303,11 @@ def onset_filter(x: np.ndarray, fs: float, low: float = 450.0, high: float = 350
     y = sps.sosfilt(hp, np.asarray(x, dtype=np.float64))
     f_lp = min(2.0 * high, 0.45 * fs)
     if f_lp > high:
-        lp = sps.butter(4, f_lp, "lowpass", fs=fs, output="sos")
-        y = sps.sosfiltfilt(lp, y)
+        lp = sps.butter(2, f_lp, "lowpass", fs=fs, output="sos")
+        y = sps.sosfilt(lp, y)
+        shift = int(round(math.sqrt(2.0) / (2.0 * math.pi * f_lp) * fs))
+        if shift:
+            y = np.concatenate([y[shift:], np.zeros(shift)])
     return y
 
 
@@ -426,9 +432,10 @@ def detect_array(
                                  min_separation=min_sep)
         return bgs, cfw, bgw, picks
 
-    # pass 1 on running quantiles alone; pass 2 adds the per-angle floors of
+    # pass 1 with per-angle floors from all samples (a low quantile over wide
+    # windows keeps most events out), pass 2 with per-angle floors of
     # the band power outside pass 1's events (module notes of slapsig.detect)
-    bgs, cfw, bgw, picks = run(None, None)
+    bgs, cfw, bgw, picks = run(a_cf, None)
     pad = int(round(st.mask_pad_s * fcf))
     for _ in range(st.passes - 1):
         bgs, cfw, bgw, picks = run(a_cf, _windows_mask(cf.size, picks, pad))
