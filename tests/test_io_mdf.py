@@ -67,9 +67,10 @@ def test_garbage_and_missing_dependency(tmp_path, monkeypatch):
     with pytest.raises(FileFormatError, match=r"g.mf4: not a readable MDF file \(asammdf: .*not a valid ASAM MDF"):
         slapsig.read(g)
     import slapsig.io.mdf as mdfmod
+    from slapsig.io.raw import OpenFiles
 
     monkeypatch.setitem(sys.modules, "asammdf", None)
-    monkeypatch.setattr(mdfmod, "_open", type(mdfmod._open)())
+    monkeypatch.setattr(mdfmod, "_files", OpenFiles(mdfmod._open_mdf))  # nothing open from before
     with pytest.raises(MissingDependencyError, match=r"pip install 'slapsig\[mdf\]'"):
         slapsig.read(g)
 

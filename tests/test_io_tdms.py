@@ -167,8 +167,8 @@ def test_direct_slices_equal_nptdms_across_segments_types_and_scaling(tmp_path):
     ref = {k: v[:] for k, v in ((f"{g.name}/{ch.name}", ch) for g in TdmsFile.read(path).groups()
                                  for ch in g.channels())}
     np.testing.assert_array_equal(ref["H/s"], b[:200] * 2.0 + 0.5)  # npTDMS applies the scaling
-    assert tdms_mod._layout(tdms_mod._opened(str(path)), "H", "s") is None  # so scaled channels go through it
-    lay = tdms_mod._layout(tdms_mod._opened(str(path)), "G", "a")
+    assert tdms_mod._layout(tdms_mod._files.get(path), "H", "s") is None  # so scaled channels go through it
+    lay = tdms_mod._layout(tdms_mod._files.get(path), "G", "a")
     assert lay.first.tolist() == [0, 10000, 20000] and lay.dtype == np.dtype("<f8")
     for src, arr in ref.items():
         g, name = src.split("/")
@@ -178,6 +178,44 @@ def test_direct_slices_equal_nptdms_across_segments_types_and_scaling(tmp_path):
             got = s.read(i, j)
             np.testing.assert_array_equal(got, arr[i:j])
             assert j == i or got.dtype == arr.dtype
+
+
+def test_lazy_file_rewritten_on_disk_is_read_afresh(tmp_path):
+    from slapsig.io.raw import OpenFiles
+
+    path = tmp_path / "r.tdms"
+    write_tdms(path, {"G": {"a": (np.arange(1000.0), {"wf_increment": 1e-3})}})
+    first = read_quietly(path, lazy=True)["a"]
+    np.testing.assert_array_equal(first.read(10, 13), [10.0, 11.0, 12.0])
+    write_tdms(path, {"G": {"a": (-np.arange(2000.0), {"wf_increment": 1e-3})}})  # new size: new handle, new layout
+    again = read_quietly(path, lazy=True)["a"]
+    assert again.n == 2000
+    np.testing.assert_array_equal(again.read(1990, 1993), [-1990.0, -1991.0, -1992.0])
+    # the cache keeps `limit` files open, least recently used first out, with what was derived from them
+    closed = []
+
+    class Handle:
+        def __init__(self, p):
+            self.p = p
+
+        def close(self):
+            closed.append(self.p)
+
+    files = OpenFiles(Handle, limit=2)
+    names = []
+    for k in range(3):
+        (tmp_path / f"f{k}").write_bytes(b"x")
+        names.append(str(tmp_path / f"f{k}"))
+    files.memo(names[0])["layout"] = 1
+    h0 = files.get(names[0])
+    assert files.get(names[0]) is h0 and files.memo(names[0]) == {"layout": 1}
+    files.get(names[1])
+    files.get(names[2])  # a third file: the least recently used one is closed
+    assert closed == [names[0]]
+    assert files.memo(names[0]) == {} and closed == [names[0], names[1]]  # reopened afresh, evicting f1
+    assert files.get(names[0]) is not h0
+    files.close_all()
+    assert sorted(closed) == sorted([names[0], names[1], names[2], names[0]])
 
 
 def test_lazy_false_loads(two_groups):

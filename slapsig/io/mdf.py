@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import collections
 import os
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,14 +29,10 @@ from typing import Any
 import numpy as np
 
 from slapsig.errors import FileFormatError, MissingDependencyError
-from slapsig.io.raw import RawChannel, RawFile, check_file, plain_properties, rate_from_times
+from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, plain_properties, rate_from_times
 from slapsig.recording import ArraySource
 
 __all__ = ["read_mdf", "MdfSource"]
-
-_open: collections.OrderedDict[tuple[str, int, int], Any] = collections.OrderedDict()
-_lock = threading.Lock()
-
 
 def _asammdf(path: Path) -> Any:
     try:
@@ -49,25 +44,18 @@ def _asammdf(path: Path) -> Any:
     return asammdf
 
 
-def _opened(path: str) -> Any:
-    st = os.stat(path)
-    key = (path, st.st_mtime_ns, st.st_size)
-    with _lock:
-        m = _open.get(key)
-        if m is None:
-            asammdf = _asammdf(Path(path))
-            try:
-                m = asammdf.MDF(path)
-            except Exception as e:  # MdfException, struct errors on truncated files ...
-                raise FileFormatError(
-                    f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})"
-                ) from e
-            _open[key] = m
-            while len(_open) > 4:
-                _open.popitem(last=False)[1].close()
-        else:
-            _open.move_to_end(key)
-        return m
+def _open_mdf(path: str) -> Any:
+    asammdf = _asammdf(Path(path))
+    try:
+        return asammdf.MDF(path)
+    except Exception as e:  # MdfException, struct errors on truncated files ...
+        raise FileFormatError(
+            f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})"
+        ) from e
+
+
+#: Open ``MDF`` objects shared by the channels reading them.
+_files = OpenFiles(_open_mdf, limit=4)
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +72,7 @@ class MdfSource:
         start, stop = max(0, start), min(stop, self.n)
         if stop <= start:
             return np.empty(0, dtype=np.float64)
-        m = _opened(self.path)
+        m = _files.get(self.path)
         s = m.get(group=self.group, index=self.index, raw=self.raw, record_offset=start,
                   record_count=stop - start, samples_only=True)[0]
         return np.asarray(s)
@@ -113,7 +101,7 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
     p = check_file(path)
     if text_channels not in ("skip", "raw"):
         raise FileFormatError(f"text_channels={text_channels!r}: expected 'skip' or 'raw'")
-    m = _opened(str(p))
+    m = _files.get(p)
     labels = []
     for gi, grp in enumerate(m.groups):
         acq = getattr(grp.channel_group, "acq_name", "") or ""

@@ -9,9 +9,12 @@ sample rate and start time) and the file's properties.  The channel map
 
 from __future__ import annotations
 
+import atexit
+import collections
 import hashlib
 import os
-from collections.abc import Iterator, Mapping
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +26,7 @@ from slapsig.recording import DataSource
 
 __all__ = [
     "RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file",
-    "sha256_of", "plain_properties", "BLOCK",
+    "sha256_of", "plain_properties", "BLOCK", "OpenFiles",
 ]
 
 #: Samples read at a time by passes over a whole channel (NaN check,
@@ -153,6 +156,72 @@ class PatchedSource:
         if i1 > i0:
             out[self.index[i0:i1] - start] = self.values[i0:i1]
         return out
+
+
+class OpenFiles:
+    """Open handles of recently read files, shared by the channels reading
+    them: an LRU cache of ``limit`` files, keyed by path, modification time
+    and size, so that a file changed on disk is opened afresh.
+
+    ``memo(path)`` is a dict for what is derived from a handle (e.g. where
+    each TDMS channel's samples lie); it is dropped with the handle.
+
+    Parameters
+    ----------
+    opener : callable
+        ``opener(path) -> handle`` (raising the format's ``FileFormatError``);
+        handles have a ``close()`` method.
+    limit : int
+        Files kept open at most.
+    """
+
+    def __init__(self, opener: Callable[[str], Any], limit: int = 8) -> None:
+        self._opener = opener
+        self._limit = limit
+        self._files: collections.OrderedDict[tuple[str, int, int], tuple[Any, dict]] = collections.OrderedDict()
+        self._lock = threading.RLock()
+        atexit.register(self.close_all)
+
+    def get(self, path: str | os.PathLike[str]) -> Any:
+        """The open handle of ``path`` (opened now if it is not open)."""
+        return self._entry(str(path))[0]
+
+    def memo(self, path: str | os.PathLike[str]) -> dict:
+        """The dict of things derived from the handle of ``path``."""
+        return self._entry(str(path))[1]
+
+    def drop(self, path: str | os.PathLike[str]) -> None:
+        """Close ``path``'s handle so that the next use opens it again."""
+        with self._lock:
+            for key in [k for k in self._files if k[0] == str(path)]:
+                self._close(self._files.pop(key))
+
+    def close_all(self) -> None:
+        with self._lock:
+            while self._files:
+                self._close(self._files.popitem()[1])
+
+    def _entry(self, path: str) -> tuple[Any, dict]:
+        st = os.stat(path)
+        key = (path, st.st_mtime_ns, st.st_size)
+        with self._lock:
+            entry = self._files.get(key)
+            if entry is not None:
+                self._files.move_to_end(key)
+                return entry
+            self.drop(path)  # an older version of the file
+            entry = (self._opener(path), {})
+            self._files[key] = entry
+            while len(self._files) > self._limit:
+                self._close(self._files.popitem(last=False)[1])
+            return entry
+
+    @staticmethod
+    def _close(entry: tuple[Any, dict]) -> None:
+        try:
+            entry[0].close()
+        except Exception:  # noqa: BLE001 - closing must not hide the error being handled
+            pass
 
 
 def nice_rate(fs: float) -> float:

@@ -23,12 +23,10 @@ interleaved or truncated segments and scaled channels go through npTDMS.
 
 from __future__ import annotations
 
-import atexit
 import collections
 import contextlib
 import logging
 import os
-import threading
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -38,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from slapsig.errors import FileFormatError
-from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, plain_properties
+from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, nice_rate, plain_properties
 from slapsig.recording import ArraySource
 
 __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
@@ -46,9 +44,6 @@ __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
 #: Files at least this big are read lazily by default.
 LAZY_BYTES = 64 * 2**20
 
-_OPEN_MAX = 8
-_open_files: collections.OrderedDict[tuple[str, int, int], Any] = collections.OrderedDict()
-_lock = threading.Lock()
 
 
 def _tdms_error(path: Path, e: BaseException) -> FileFormatError:
@@ -106,47 +101,22 @@ def _check_truncation(path: Path, messages: list[str], allow: bool) -> None:
     warnings.warn(f"{path.name}: truncated TDMS file, reading what is there (npTDMS: {hits[0]})", stacklevel=4)
 
 
-def _opened(path: str) -> Any:
-    """An open ``TdmsFile`` for ``path``, shared by the channels reading it
-    (a small LRU cache; reopened when the file changed)."""
+def _open_tdms(path: str) -> Any:
     from nptdms import TdmsFile
 
-    st = os.stat(path)
-    key = (path, st.st_mtime_ns, st.st_size)
-    with _lock:
-        f = _open_files.get(key)
-        if f is not None:
-            _open_files.move_to_end(key)
-            return f
-        try:
-            f = TdmsFile.open(path)
-        except Exception as e:  # npTDMS raises ValueError, struct.error, EOFError ...
-            raise _tdms_error(Path(path), e) from e
-        _open_files[key] = f
-        while len(_open_files) > _OPEN_MAX:
-            _, old = _open_files.popitem(last=False)
-            old.close()
-        return f
+    try:
+        return TdmsFile.open(path)
+    except Exception as e:  # npTDMS raises ValueError, struct.error, EOFError ...
+        raise _tdms_error(Path(path), e) from e
 
 
-def _drop_cached(path: str) -> None:
-    for key in [k for k in _open_files if k[0] == path]:
-        _open_files.pop(key).close()
-    for key in [k for k in _layouts if k[0] == path]:
-        del _layouts[key]
-
-
-@atexit.register
-def _close_all() -> None:
-    with _lock:
-        while _open_files:
-            _open_files.popitem()[1].close()
+#: Open ``TdmsFile`` handles shared by the channels reading them.
+_files = OpenFiles(_open_tdms, limit=8)
 
 
 #: Channels stored in more runs than this are read through npTDMS (their
 #: chunks are small, so npTDMS's chunk-wise reading is bounded anyway).
 _MAX_RUNS = 200_000
-_layouts: dict[tuple[str, int, int, str, str], _Layout | None] = {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,13 +215,11 @@ def _layout(tf: Any, group: str, channel: str) -> _Layout | None:
 
 
 def _layout_of(path: str, group: str, channel: str) -> _Layout | None:
-    st = os.stat(path)
-    key = (path, st.st_mtime_ns, st.st_size, group, channel)
-    if key not in _layouts:
-        lay = _layout(_opened(path), group, channel)
-        with _lock:
-            _layouts[key] = lay
-    return _layouts[key]
+    """The layout of a channel, worked out once per open file."""
+    memo = _files.memo(path)
+    if (group, channel) not in memo:
+        memo[(group, channel)] = _layout(_files.get(path), group, channel)
+    return memo[(group, channel)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -273,7 +241,7 @@ class TdmsSource:
             lay = _layout_of(self.path, self.group, self.channel)
             if lay is not None:
                 return lay.read(self.path, start, stop)
-            ch = _opened(self.path)[self.group][self.channel]
+            ch = _files.get(self.path)[self.group][self.channel]
             return np.asarray(ch.read_data(offset=start, length=stop - start))
         except FileFormatError:
             raise
@@ -336,9 +304,8 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
     with _nptdms_warnings() as logged:
         try:
             if lazy:
-                with _lock:  # a cached handle must not hide the truncation check
-                    _drop_cached(str(p))
-                tf = _opened(str(p))
+                _files.drop(p)  # a cached handle must not hide the truncation check
+                tf = _files.get(p)
             else:
                 tf = TdmsFile.read(p)
         except FileFormatError:
