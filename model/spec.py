@@ -574,8 +574,8 @@ def _convert(dotted: str, value: Any, unit: str, where: str) -> Any:
             return tuple((float(x), float(d) * scale) for x, d in pts)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(f"{where}: {dotted} value {value!r} is not a number")
-        if dim == "rpm":
-            return to_si(float(value), unit, "rotational_speed") * 60.0
+        if dim == "rpm":  # kept in rpm; the ratio of factors keeps 2000 rpm exactly 2000.0
+            return float(value) * (to_si(1.0, unit, "rotational_speed") / to_si(1.0, "rpm", "rotational_speed"))
         if dim.startswith("per_angle:"):
             # N m per deg from the unit system, stored per rad
             return to_si(float(value), unit, dim.split(":", 1)[1]) * (180.0 / math.pi)

@@ -65,6 +65,10 @@ def test_overrides_by_dotted_key_si_and_with_units():
     assert s3.lumped.contact_stiffness == 1e9 and s3.piston.clearance == 20e-6
     assert s.lumped.contact_stiffness != 1e9  # the original is untouched
     assert parse_override("piston.clearance=20um") == ("piston.clearance", "20um")
+    # speeds stay in rpm without round-off (rpm -> Hz -> rpm gave 2000.0000000000002)
+    assert [load_engine(n).operating.speed_rpm for n in ("hartz-243", "ricardo-hydra", "gupta-table-4-2")] == \
+        [2000.0, 2000.0, 2000.0]
+    assert load_engine("honda-crf450r", {"operating.speed_rpm": "70 Hz"}).operating.speed_rpm == pytest.approx(4200.0)
 
 
 @pytest.mark.parametrize(
