@@ -176,18 +176,16 @@ def child(case: str, n: int) -> dict:
     t_max, f_max, wrap = _locate(out, freqs, dt_out)
     out_bytes = out.nbytes
     del out
-    # Then, where a call is short, 3 more after that warm-up (the first
-    # touch of fresh memory is slow on this virtual machine, for every
-    # library); their median is the time.
+    # Then, after that warm-up (the first touch of fresh memory is slow on
+    # this virtual machine, for every library), 3 more calls where a call
+    # is short, 1 where it takes 5-20 s; their median is the time.
     times = []
-    if first < 5.0:
-        for _ in range(3):
-            t = time.perf_counter()
-            r = call(x)
-            times.append(time.perf_counter() - t)
-            del r
-    else:
-        times = [first]
+    for _ in range(3 if first < 5.0 else 1 if first < 20.0 else 0):
+        t = time.perf_counter()
+        r = call(x)
+        times.append(time.perf_counter() - t)
+        del r
+    times = times or [first]
     res = {
         "case": case, "n": n, "time_s": statistics.median(times), "times": times, "first_s": first, "peak_mb": peak,
         "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
