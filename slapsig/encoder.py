@@ -490,11 +490,14 @@ def decode(
             dp = np.diff(pi)
             revs = np.rint(dp / ppr)
             off = np.abs(dp - revs * ppr)
-            if (revs < 1).any() or (off > 0.5).any():
-                bad = ti[1:][(revs < 1) | (off > 0.5)]
+            wrong = (revs < 1) | (off > 0.5)
+            if wrong.any():
+                gaps = dp[wrong]
+                shown = ", ".join(f"{g:.4g}" for g in gaps[:5]) + (f" and {gaps.size - 5} more" if gaps.size > 5 else "")
                 raise EncoderError(
-                    f"channel {iname!r}: index pulses {np.median(dp):.4g} encoder teeth apart at {_where(bad)}, "
-                    f"not a multiple of pulses_per_rev = {ppr}; check pulses_per_rev in the channel map"
+                    f"channel {iname!r}: index pulses {shown} encoder teeth apart (typically {np.median(dp):.4g}) "
+                    f"ending at {_where(ti[1:][wrong])}, not a multiple of pulses_per_rev = {ppr}; check "
+                    "pulses_per_rev in the channel map, and the index and encoder signals there"
                 )
             if (revs > 1).any():
                 warn.append(f"index channel {iname!r}: {int((revs - 1).sum())} index pulses missing")
