@@ -178,6 +178,9 @@ def test_info_recording_shorter_than_a_cycle(tmp_path, capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["crank_angle"]["method"] is None and s["crank_angle"]["n_cycles"] == 0
     assert "shorter than one engine cycle" in s["crank_angle"]["reason"]
+    assert main(["info", str(csv), "--channels", str(toml)]) == 0
+    text = capsys.readouterr().out
+    assert "crank angle: none (encoder 'encoder' of " in text and "short.csv is 0.01971 s long, shorter than one engine cycle (0.03428 s at 3500 rpm)" in text
     assert [c["role"] for c in s["channels"]] == ["encoder", "encoder_index"]
     assert csv.read_bytes() == before  # inputs untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.csv", "short.toml"]  # nothing written
@@ -320,3 +323,13 @@ def test_info_flags_nan_and_clipped_samples(tmp_path, capsys):
     assert main(["info", str(tmp_path / "q.csv")]) == 0
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("  mic_ts"))
     assert row.split()[8:10] == ["0", "3"]  # the clipped and NaN columns
+
+
+def test_info_pressure_without_crank_angle_says_why(tmp_path, capsys):
+    t = np.arange(0.0, 0.02, 1 / 51200.0)  # shorter than one cycle at 3500 rpm
+    pd.DataFrame({"time": t, "p_cyl [bar]": 1.0 + 40.0 * np.exp(-(((t - 0.01) / 0.001) ** 2))}).to_csv(
+        tmp_path / "p.csv", index=False)
+    assert main(["info", str(tmp_path / "p.csv"), "--rpm", "3500"]) == 0
+    out = capsys.readouterr().out
+    assert "  p_cyl  cylinder_pressure" in out and "shorter than one engine cycle" in out
+    assert "pressure:    not evaluated without a crank angle (see above)" in out

@@ -275,8 +275,13 @@ def render(s: dict[str, Any]) -> str:
         out.append(f"firing TDC:  {tdc}")
     p = s["pressure"]
     if p is None:
-        out.append("pressure:    " + ("no cylinder-pressure channel" if not any(
-            c["role"] == "cylinder_pressure" for c in s["channels"]) else "no complete cycle"))
+        if not any(c["role"] == "cylinder_pressure" for c in s["channels"]):
+            why = "no cylinder-pressure channel"
+        elif ca["method"] is None:
+            why = "not evaluated without a crank angle (see above)"
+        else:
+            why = "no complete cycle"
+        out.append(f"pressure:    {why}")
     else:
         out.append(f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
                    f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg")
