@@ -391,9 +391,15 @@ def _resolve_geometry(rec: Recording, spec: EngineSpec | Geometry | str | Path |
     name = spec if spec is not None else rec.meta.engine
     if name is None:
         return None
+    from model.errors import SpecError
     from model.spec import load_engine
 
-    return load_engine(name).geometry
+    try:
+        return load_engine(name).geometry
+    except SpecError as exc:
+        if spec is None and rec.meta.channel_map:  # say where the name came from
+            raise SpecError(f"channel map {rec.meta.channel_map}: [recording] engine = {name!r}: {exc}") from None
+        raise
 
 
 def _warn(msgs: list[str], text: str) -> None:

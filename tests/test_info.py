@@ -278,6 +278,11 @@ def _bad_input(case, d):
     if case == "engine spec syntax":
         (d / "e.toml").write_text(honda + "\n[broken\n")
         return ["--engine", str(d / "e.toml")], ["e.toml: TOML syntax error"]
+    if case == "unknown engine in the map":
+        m = _map(d / "m.toml", 'sensitivity = 10\nsensitivity_unit = "mV/(m/s^2)"\n')
+        m.write_text('[recording]\nengine = "honda-crf451r"\n' + m.read_text())
+        return [str(ok), "--channels", str(m), "--rpm", "3500"], [
+            "m.toml: [recording] engine = 'honda-crf451r': unknown engine", "bundled: gupta-table-4-2"]
     if case == "unknown engine":
         return ["--engine", "no-such-engine"], ["unknown engine 'no-such-engine'", "bundled: gupta-table-4-2",
                                                 "honda-crf450r"]
@@ -287,7 +292,8 @@ def _bad_input(case, d):
 BAD_INPUTS = ("missing file", "unknown type", "empty file", "garbage tdms", "truncated tdms",
               "csv without numeric rows", "csv time not increasing", "map toml syntax", "map unknown source",
               "map unknown unit", "map zero sensitivity", "map negative sensitivity", "map unknown key",
-              "engine spec bad value", "engine spec valve timing", "engine spec syntax", "unknown engine")
+              "engine spec bad value", "engine spec valve timing", "engine spec syntax", "unknown engine",
+              "unknown engine in the map")
 
 
 @pytest.mark.parametrize("case", BAD_INPUTS)
