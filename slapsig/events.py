@@ -321,12 +321,15 @@ def peak_frequencies(
     voices_per_octave: float = 24.0,
     chunk: int = 128,
 ) -> np.ndarray:
-    """Frequency of the largest CWT power at sample indices ``centres``.
+    """Frequency of the largest CWT power of the events at sample indices
+    ``centres``, above each scale's background.
 
     The Torrence-Compo power (whose labels are Fourier frequencies, so a
     tone's power peaks at its own frequency) is computed on segments of
     ``+-4`` largest scales around each centre, laid end to end in one
-    transform; the maximum over frequency is refined by a parabola in
+    transform.  At each centre the power above the segment's median power of
+    the same scale is the event's own (a stationary tone, constant in time,
+    drops out); its maximum over frequency is refined by a parabola in
     log-frequency.
     """
     centres = np.asarray(centres, dtype=np.int64)
@@ -345,7 +348,9 @@ def peak_frequencies(
         valid = (idx >= 0) & (idx < x.size)
         segs = np.where(valid, x[np.clip(idx, 0, x.size - 1)], 0.0).ravel()
         res = _cwt.cwt(segs, fs, f, omega0=omega0, decimate=D, output="power")
-        p = np.asarray(res.power, dtype=np.float64)[:, (half // D)::(seg // D)][:, : c.size]
+        pw = np.asarray(res.power, dtype=np.float64)[:, : c.size * (seg // D)].reshape(f.size, c.size, seg // D)
+        p = pw[:, :, half // D] - np.median(pw, axis=2)
+        p = np.maximum(p, 1e-300)
         j = np.argmax(p, axis=0)
         lp = np.log(np.maximum(p, 1e-300))
         jm, jp = np.clip(j - 1, 0, f.size - 1), np.clip(j + 1, 0, f.size - 1)

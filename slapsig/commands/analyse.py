@@ -1,0 +1,363 @@
+"""Band-pass, Morlet CWT and slap-event detection on a recording.
+
+  slapsig analyse                                  # the bundled SYNTHETIC demo
+  slapsig analyse run12.tdms --channels run12.toml --out run12-analysis
+  slapsig analyse run12.tdms --channels run12.toml --engine my_engine.toml --band 500 3000
+
+Detects events on every accelerometer and microphone (CWT band power over
+--band, 450-3500 Hz by default as in seed 004 section 7), attributes each to
+the thrust (TS) or anti-thrust (ATS) side, labels those at the engine's
+valve timings ``valve-coincident``, clusters them by crank angle across
+cycles, and computes sound (and vibration) level histories raw and
+band-passed.  Writes into --out, atomically (nothing partial on failure):
+
+  events.csv      one row per event (DESIGN.md events columns, then event,
+                  valve, attribution, n_channels, channels, cluster)
+  detections.csv  one row per detection on a channel
+  clusters.csv    per-cycle repeatability (mean angle, spread, fraction of cycles)
+  cycles.csv      per cycle: times, speed, pressure, IMEP, events per side
+  levels.csv      level histories against crank angle, raw and band-passed
+  summary.json    inputs with sha256, settings, counts, levels, versions
+  traces.png, scalogram_ts.png, scalogram_ats.png, levels.png, events.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import platform
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["add_arguments", "run", "analyse", "level_table", "N_CYCLES_PLOTTED"]
+
+#: Consecutive cycles drawn in the trace and scalogram figures (seed 004 Fig 15 shows three).
+N_CYCLES_PLOTTED = 3
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", nargs="?", default=None,
+                        help="recording (TDMS, CSV/TSV, WAV, MDF, UFF); default: the bundled SYNTHETIC demo")
+    parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML)")
+    parser.add_argument("--engine", default=None, metavar="NAME|TOML",
+                        help="bundled engine name or engine TOML (valve timing; default: the map's)")
+    parser.add_argument("--band", nargs=2, type=float, default=(450.0, 3500.0), metavar=("LO", "HI"),
+                        help="band in Hz (default 450 3500, seed 004)")
+    parser.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
+
+
+def _sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    import matplotlib
+    import scipy
+
+    try:
+        own = version("slapsig")
+    except PackageNotFoundError:  # a source tree that is not installed
+        own = "unknown"
+    return {"slapsig": own, "numpy": np.__version__, "scipy": scipy.__version__, "pandas": pd.__version__,
+            "matplotlib": matplotlib.__version__, "python": platform.python_version()}
+
+
+def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: float = 10.0,
+                hop_deg: float = 2.0) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
+    """Level histories against crank angle of the microphones (dB re 20 uPa),
+    or of the accelerometers when there are none (dB re 1 um/s^2), raw and
+    band-passed, and their energy averages (seed 004 section 8's "average
+    noise level" is that of the band-passed SPL).
+
+    Returns
+    -------
+    table : DataFrame
+        Columns crank_deg, time_s, then ``<channel>_raw_db`` and
+        ``<channel>_filtered_db`` per channel (rows: window centres common to
+        all channels).
+    levels : dict
+        Per channel: role, reference, window_deg, raw/filtered equivalent
+        level of the whole record and energy average of the history (dB).
+    """
+    from slapsig.filters import bandpass
+    from slapsig.progress import progress
+    from slapsig.spl import level_db, reference_for, spl_history_angle
+
+    chans = [c for c in rec if c.role == "sound_pressure"] or [c for c in rec if c.role == "acceleration"]
+    levels: dict[str, dict[str, Any]] = {}
+    cols: dict[str, pd.Series] = {}
+    for c in progress(chans, total=len(chans), desc="levels"):
+        ref = reference_for(c.role)
+        x = c.data
+        y = bandpass(x, c.fs, band[0], band[1])
+        ang = ca.angle(c.times())
+        raw = spl_history_angle(x, ang, window_deg=window_deg, hop_deg=hop_deg, ref=ref, fs=c.fs, t0=c.t0)
+        fil = spl_history_angle(y, ang, window_deg=window_deg, hop_deg=hop_deg, ref=ref, fs=c.fs, t0=c.t0)
+        key = np.round(raw.crank_deg / hop_deg).astype(np.int64)
+        cols[f"{c.name}_raw_db"] = pd.Series(raw.level_db, index=key)
+        cols[f"{c.name}_filtered_db"] = pd.Series(fil.level_db, index=key)
+        cols.setdefault("time_s", pd.Series(raw.times, index=key))
+        levels[c.name] = {
+            "role": c.role, "side": c.side, "reference": ref, "unit": "dB re 20 uPa" if c.role == "sound_pressure"
+            else "dB re 1 um/s^2", "window_deg": window_deg,
+            "raw_leq_db": level_db(x, ref), "filtered_leq_db": level_db(y, ref),
+            "raw_energy_average_db": raw.energy_average_db(), "filtered_energy_average_db": fil.energy_average_db(),
+            "filtered_max_db": float(np.max(fil.level_db)), "band_hz": [float(band[0]), float(band[1])],
+        }
+    if not cols:
+        return pd.DataFrame(columns=["crank_deg", "time_s"]), levels
+    tab = pd.DataFrame(cols).dropna()
+    tab.insert(0, "crank_deg", tab.index.to_numpy() * hop_deg)
+    time = tab.pop("time_s")
+    tab.insert(1, "time_s", time)
+    return tab.reset_index(drop=True), levels
+
+
+def _cycles_table(ca: Any, result: Any) -> pd.DataFrame:
+    cyc = ca.cycles.copy()
+    counts = result.counts()
+    if not counts.empty:
+        cyc = cyc.merge(counts, on="cycle", how="left")
+    for c in ("TS", "ATS", "none", "total"):
+        if c not in cyc:
+            cyc[c] = 0
+        cyc[c] = cyc[c].fillna(0).astype(int)
+    return cyc.rename(columns={"TS": "events_ts", "ATS": "events_ats", "none": "events_no_side",
+                               "total": "events_total"})
+
+
+def _plot_window(ca: Any) -> tuple[float, float]:
+    """Times of the first N_CYCLES_PLOTTED complete cycles."""
+    cyc = ca.cycles
+    if len(cyc) == 0:
+        return ca.span
+    k = min(N_CYCLES_PLOTTED, len(cyc))
+    return float(cyc["t_start_s"].iloc[0]), float(cyc["t_end_s"].iloc[k - 1])
+
+
+def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataFrame, band: tuple[float, float],
+                  title: str) -> list[str]:
+    """The analysis figures (module notes); returns the file names."""
+    from slapsig import figures as F
+    from slapsig.cwt import scalogram
+    from slapsig.filters import bandpass
+    from slapsig.spl import reference_for
+
+    written: list[str] = []
+    t0, t1 = _plot_window(ca)
+    a_range = (float(ca.angle(t0)), float(ca.angle(t1)))
+    ev = result.events
+    in_win = ev[(ev["time_s"] >= t0) & (ev["time_s"] < t1)] if len(ev) else ev
+    det = result.detections
+    chans = [rec[n] for n in result.channels]
+
+    # filtered traces against crank angle, TDC and valve marks, events
+    fig, axes = F.figure(len(chans), 1, row_height=1.9)
+    for ax, c in zip(axes[:, 0], chans):
+        seg = c.crop(t0, t1)
+        y = bandpass(c.data, c.fs, band[0], band[1])[seg.start - c.start:seg.stop - c.start]
+        F.plot_trace(ax, ca.angle(seg.times()), y, color=F.SIDE_COLOURS.get(c.side or "", "k"))
+        F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
+        d = det[(det["channel"] == c.name) & (det["time_s"] >= t0) & (det["time_s"] < t1)]
+        F.mark_events(ax, d["crank_deg"].to_numpy(float), sides=[c.side or ""] * len(d), size=18)
+        ax.set_ylabel(f"{c.name}\n({c.unit})", fontsize=8)
+        ax.set_xlim(*a_range)
+    axes[-1, 0].set_xlabel(F.CRANK_LABEL)
+    fig.suptitle(f"{title}: band-passed {band[0]:g}-{band[1]:g} Hz, detections marked", fontsize=10)
+    written.append(F.save(fig, folder / "traces.png").name)
+
+    # scalograms of each side (microphones as seed 004 Fig 15, else accelerometers)
+    for side in ("TS", "ATS"):
+        pick = [c for c in chans if c.side == side and c.role == "sound_pressure"] or \
+               [c for c in chans if c.side == side]
+        if not pick:
+            continue
+        c = pick[0]
+        seg = c.crop(t0, t1)
+        sc = scalogram(seg.data, c.fs, fmin=band[0], fmax=band[1], n_freqs=64, width=1500, t0=seg.t0)
+        fig, axes = F.figure(1, 1, row_height=3.6)
+        ax = axes[0, 0]
+        mesh = F.plot_scalogram(ax, sc, ca.angle, ref=reference_for(c.role), dynamic_range_db=30.0)
+        fig.colorbar(mesh, ax=ax, label="wavelet power (dB re " + ("20 uPa)" if c.role == "sound_pressure"
+                                                                   else "1 um/s^2)"))
+        F.cycle_marks(ax, a_range, valves=result.valves)
+        # events of this side at their onset on this channel: the delay of a
+        # microphone shown where the sound arrives
+        delay = result.acoustic_delays.get(c.name, 0.0)
+        mine = in_win[in_win["side"] == side]
+        F.mark_events(ax, ca.angle(mine["time_s"].to_numpy(float) + delay), sides=[side] * len(mine),
+                      labels=[f"{a % 720:.0f}" for a in mine["crank_deg"]])
+        other = in_win[in_win["side"] != side]
+        F.mark_events(ax, ca.angle(other["time_s"].to_numpy(float) + delay), sides=list(other["side"]),
+                      marker="x", size=16)
+        ax.set_xlim(*a_range)
+        ax.set_xlabel(F.CRANK_LABEL)
+        ax.set_title(f"{title}: CWT of {c.name} ({side}), omega0 = 8; events of the {side} (labelled with their "
+                     f"angle in the cycle) and others (x)", fontsize=9)
+        written.append(F.save(fig, folder / f"scalogram_{side.lower()}.png").name)
+
+    # level histories, raw and band-passed
+    if len(levels):
+        names = sorted({k.rsplit("_", 2)[0] for k in levels.columns if k.endswith("_db")})
+        fig, axes = F.figure(len(names), 1, row_height=2.2)
+        for ax, name in zip(axes[:, 0], names):
+            info = _averages(levels, name)
+            F.plot_levels(ax, levels["crank_deg"], levels[f"{name}_raw_db"], label="raw", color="0.5",
+                          average_db=info[0])
+            F.plot_levels(ax, levels["crank_deg"], levels[f"{name}_filtered_db"],
+                          label=f"{band[0]:g}-{band[1]:g} Hz", color="tab:purple", average_db=info[1])
+            F.cycle_marks(ax, (float(levels["crank_deg"].iloc[0]), float(levels["crank_deg"].iloc[-1])),
+                          valves=result.valves, label=ax is axes[0, 0])
+            ax.set_ylabel(f"{name}\n(dB)", fontsize=8)
+            ax.legend(loc="lower right", fontsize=7)
+        axes[-1, 0].set_xlabel(F.CRANK_LABEL)
+        fig.suptitle(f"{title}: level histories, 10 deg windows; dashed: energy averages", fontsize=10)
+        written.append(F.save(fig, folder / "levels.png").name)
+
+    # repeatability: events by angle in the cycle and cycle
+    fig, axes = F.figure(1, 1, row_height=3.4)
+    if len(ev):
+        F.plot_event_raster(axes[0, 0], ev["crank_deg"].to_numpy(float), ev["cycle"].to_numpy(float),
+                            list(ev["side"]), valves=result.valves)
+    axes[0, 0].set_title(f"{title}: events per cycle ({len(ev)} events, {result.n_cycles} complete cycles)",
+                         fontsize=9)
+    written.append(F.save(fig, folder / "events.png").name)
+    return written
+
+
+def _averages(levels: pd.DataFrame, name: str) -> tuple[float, float]:
+    """Energy averages of a channel's raw and filtered columns in a level table."""
+    from slapsig.spl import energy_average_db
+
+    return (energy_average_db(levels[f"{name}_raw_db"].to_numpy()),
+            energy_average_db(levels[f"{name}_filtered_db"].to_numpy()))
+
+
+def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | None = None,
+            band: tuple[float, float] = (450.0, 3500.0)) -> dict[str, Any]:
+    """Run the analysis and write everything into ``out`` (atomically).
+
+    Returns the summary (also written as ``summary.json``).
+    """
+    import slapsig
+    from model.spec import engine_path, load_engine
+    from slapsig.angle import crank_angle
+    from slapsig.errors import SignalError
+    from slapsig.events import detect
+    from slapsig.filters import check_band
+    from slapsig.output import atomic_dir, write_json
+
+    band = (float(band[0]), float(band[1]))
+    notes: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = slapsig.read(path, channels)
+    notes += [str(w.message) for w in caught]
+    event_chans = [c for c in rec if c.role in ("acceleration", "sound_pressure")]
+    for c in event_chans:  # refuse a rate that cannot carry the band before any work
+        check_band(c.fs, band[0], band[1], what=f"{path}: channel {c.name!r}")
+    name = engine or rec.meta.engine
+    spec = load_engine(name) if name else None
+    if spec is None:
+        notes.append("no engine given (--engine, or engine in the map's [recording]): no valve labels")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ca = crank_angle(rec, spec=spec)
+    notes += [str(w.message) for w in caught] + [w for w in ca.warnings if w not in notes]
+    if ca.n_cycles == 0:
+        raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
+    result = detect(rec, ca, spec=spec, band=band)
+    levels_tab, levels = level_table(rec, ca, band)
+    cycles = _cycles_table(ca, result)
+    ev = result.events
+    side_counts = {s: int((ev["side"] == s).sum()) for s in ("TS", "ATS")} if len(ev) else {"TS": 0, "ATS": 0}
+    side_counts["none"] = int(len(ev) - side_counts["TS"] - side_counts["ATS"])
+    inputs: dict[str, Any] = {"file": str(Path(path).resolve()), "sha256": rec.meta.sha256 or _sha256(path)}
+    if channels is not None:
+        inputs.update(channel_map=str(Path(channels).resolve()), channel_map_sha256=_sha256(channels))
+    if spec is not None:
+        try:
+            ep = engine_path(name)
+            inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=_sha256(ep))
+        except Exception:  # an engine given some other way: name it only
+            inputs.update(engine=spec.name)
+    title = f"{Path(path).name}" + (f", {spec.name}" if spec is not None else "") + f", {ca.mean_rpm:.0f} rpm"
+    if "SYNTHETIC" in " ".join(str(v) for v in rec.meta.extra.values()).upper() or "demo" in Path(path).parts:
+        title += " (SYNTHETIC)"
+    summary: dict[str, Any] = {
+        "inputs": inputs,
+        "recording": {
+            "duration_s": rec.duration, "nominal_speed_rpm": rec.meta.speed_rpm, "torque_nm": rec.meta.torque_nm,
+            "channels": [{"name": c.name, "role": c.role, "side": c.side, "unit": c.unit, "fs_hz": c.fs}
+                         for c in rec],
+        },
+        "crank_angle": {
+            "method": ca.method, "n_cycles": ca.n_cycles, "mean_rpm": ca.mean_rpm,
+            "tdc_offset_deg": ca.tdc_offset_deg, "tdc_uncertainty_deg": ca.tdc_uncertainty_deg,
+            "tdc_source": ca.tdc_source,
+        },
+        "settings": {"band_hz": list(band), "detector": dataclasses.asdict(result.settings),
+                     "channels_used": list(result.channels), "valves_deg": result.valves,
+                     "acoustic_delays_s": result.acoustic_delays},
+        "events": {
+            "total": int(len(ev)), "per_side": side_counts,
+            "per_label": {str(k): int(v) for k, v in ev["label"].value_counts().items()} if len(ev) else {},
+            "mean_per_cycle": float(cycles["events_total"].mean()) if len(cycles) else None,
+            "per_cycle": cycles[["cycle", "events_ts", "events_ats", "events_no_side", "events_total"]]
+            .to_dict(orient="records"),
+            "detections": int(len(result.detections)),
+            "microphone_only_detections": int((result.detections["event"] < 0).sum()) if len(result.detections)
+            else 0,
+        },
+        "clusters": result.clusters.to_dict(orient="records"),
+        "levels": levels,
+        "versions": _versions(),
+        "warnings": notes,
+    }
+    file_inputs = [path] + ([channels] if channels is not None else [])
+    with atomic_dir(out, inputs=tuple(file_inputs)) as tmp:
+        result.to_csv(tmp / "events.csv")
+        result.detections.to_csv(tmp / "detections.csv", index=False)
+        result.clusters.to_csv(tmp / "clusters.csv", index=False)
+        cycles.to_csv(tmp / "cycles.csv", index=False)
+        levels_tab.to_csv(tmp / "levels.csv", index=False, float_format="%.6g")
+        summary["figures"] = write_figures(tmp, rec, ca, result, levels_tab, band, title)
+        summary["tables"] = ["events.csv", "detections.csv", "clusters.csv", "cycles.csv", "levels.csv"]
+        write_json(tmp / "summary.json", summary)
+    return summary
+
+
+def run(args: argparse.Namespace) -> int:
+    path, cmap = args.file, args.channels
+    if path is None:
+        from slapsig import datasets
+
+        demo = datasets.path("demo")
+        path = str(demo / "demo.tdms")
+        if cmap is None:
+            cmap = str(demo / "demo_channels.toml")
+    s = analyse(path, cmap, args.out, engine=args.engine, band=tuple(args.band))
+    if not args.quiet:
+        for w in s["warnings"]:
+            print(f"warning: {w}", file=sys.stderr)
+    e = s["events"]
+    print(f"{e['total']} events in {s['crank_angle']['n_cycles']} complete cycles at "
+          f"{s['crank_angle']['mean_rpm']:.0f} rpm: TS {e['per_side']['TS']}, ATS {e['per_side']['ATS']}, "
+          f"no side {e['per_side']['none']}; " + ", ".join(f"{k} {v}" for k, v in e["per_label"].items()))
+    for name, lv in s["levels"].items():
+        print(f"{name}: {lv['raw_leq_db']:.1f} {lv['unit']} raw, {lv['filtered_leq_db']:.1f} band-passed "
+              f"{lv['band_hz'][0]:g}-{lv['band_hz'][1]:g} Hz")
+    print(f"written to {Path(args.out).resolve()}: {', '.join(s['tables'] + s['figures'] + ['summary.json'])}")
+    return 0

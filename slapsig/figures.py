@@ -1,0 +1,221 @@
+"""Plotting helpers for results against crank angle: traces, scalograms,
+level histories, event marks, TDC and valve marks.
+
+Figures are :class:`matplotlib.figure.Figure` objects drawn without pyplot
+(no global state, no display: the Agg canvas), so commands and tests can
+make them anywhere.  The helpers draw into axes they are given and return
+what they drew; :func:`figure` and :func:`save` make and write a figure.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "SIDE_COLOURS",
+    "CRANK_LABEL",
+    "figure",
+    "save",
+    "cycle_marks",
+    "plot_trace",
+    "plot_scalogram",
+    "mark_events",
+    "plot_levels",
+    "plot_event_raster",
+]
+
+#: Colours of the two sides (and of events without a side).
+SIDE_COLOURS: Mapping[str, str] = {"TS": "tab:red", "ATS": "tab:blue", "": "0.35"}
+
+#: Axis label of crank angle (DESIGN.md convention).
+CRANK_LABEL = "crank angle (deg, 0 = firing TDC)"
+
+
+def figure(nrows: int = 1, ncols: int = 1, *, width: float = 11.0, row_height: float = 2.6,
+           sharex: bool | str = True, **kw: Any) -> tuple[Any, np.ndarray]:
+    """A new Agg figure and its axes (always a 2-D array)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, max(2.0, row_height * nrows)), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **kw)
+    return fig, axes
+
+
+def save(fig: Any, path: str | os.PathLike[str], *, dpi: int = 110) -> Path:
+    """Write ``fig`` as PNG (or the format of the suffix) and return the path."""
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def cycle_marks(
+    ax: Any,
+    crank_range: tuple[float, float],
+    *,
+    valves: Mapping[str, float] | None = None,
+    label: bool = True,
+) -> None:
+    """Vertical marks at firing TDC (solid), gas-exchange TDC (dotted) and the
+    valve events (dashed, named at the top) of every cycle in ``crank_range``
+    (unwrapped deg)."""
+    a0, a1 = crank_range
+    trans = ax.get_xaxis_transform()
+    for k in range(int(np.floor(a0 / 720.0)), int(np.floor(a1 / 720.0)) + 1):
+        for off, style, name in ((0.0, "-", "TDC"), (360.0, ":", "TDC")):
+            x = 720.0 * k + off
+            if a0 <= x <= a1:
+                ax.axvline(x, color="k", lw=0.8, ls=style, alpha=0.6)
+                if label:
+                    ax.text(x, 1.0, name, transform=trans, ha="center", va="bottom", fontsize=7)
+        for name, deg in (valves or {}).items():
+            x = 720.0 * k + float(deg)
+            if a0 <= x <= a1:
+                ax.axvline(x, color="tab:green", lw=0.8, ls="--", alpha=0.7)
+                if label:
+                    ax.text(x, 1.0, name, transform=trans, ha="center", va="bottom", fontsize=7, color="tab:green")
+
+
+def plot_trace(ax: Any, crank_deg: np.ndarray, y: np.ndarray, *, max_points: int = 20000, **kw: Any) -> Any:
+    """Plot ``y`` against crank angle; long traces are reduced to a min/max
+    envelope of ``max_points`` points so that every peak stays visible."""
+    x = np.asarray(crank_deg, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if y.size > max_points:
+        n = max_points // 2
+        edges = np.linspace(0, y.size, n + 1).astype(np.int64)
+        lo = np.minimum.reduceat(y, edges[:-1])
+        hi = np.maximum.reduceat(y, edges[:-1])
+        xc = x[(edges[:-1] + edges[1:]) // 2]
+        x = np.repeat(xc, 2)
+        y = np.column_stack([lo, hi]).ravel()
+    kw.setdefault("lw", 0.5)
+    (line,) = ax.plot(x, y, **kw)
+    return line
+
+
+def plot_scalogram(
+    ax: Any,
+    sc: Any,
+    angle: Callable[[np.ndarray], np.ndarray] | None = None,
+    *,
+    dynamic_range_db: float = 30.0,
+    ref: float = 1.0,
+    cmap: str = "viridis",
+) -> Any:
+    """Draw a pooled scalogram (:class:`slapsig.cwt.Scalogram`) in dB.
+
+    Parameters
+    ----------
+    sc : Scalogram
+        Power pooled to pixels (``power`` (n_freqs, width), ``freqs``,
+        ``t_edges``, ``coi_frequency``).
+    angle : callable, optional
+        Crank angle of times; the x axis is crank angle with it, time without.
+    dynamic_range_db : float
+        Colours span this many dB below the maximum (seed 004 Fig 15 used a
+        21 dB "gradient" in AutoSignal).
+    ref : float
+        Reference of the dB values (e.g. 20e-6 Pa).
+    """
+    p = np.asarray(sc.power, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        db = 10.0 * np.log10(np.maximum(p, 1e-300) / ref**2)
+    top = float(np.nanmax(db))
+    te = np.asarray(sc.t_edges, dtype=np.float64)
+    xe = angle(te) if angle is not None else te
+    f = np.asarray(sc.freqs, dtype=np.float64)
+    lf = np.log(f)
+    mid = np.exp(0.5 * (lf[1:] + lf[:-1])) if f.size > 1 else f
+    fe = np.concatenate([[f[0] ** 2 / mid[0] if f.size > 1 else f[0] * 0.9], mid,
+                         [f[-1] ** 2 / mid[-1] if f.size > 1 else f[0] * 1.1]])
+    order = np.argsort(f)
+    if not np.all(order == np.arange(f.size)):  # pcolormesh needs increasing edges
+        db = db[order]
+        fe = np.sort(fe)
+    mesh = ax.pcolormesh(xe, fe, db, cmap=cmap, vmin=top - dynamic_range_db, vmax=top, shading="flat",
+                         rasterized=True)
+    coi = np.asarray(getattr(sc, "coi_frequency", np.full(p.shape[1], np.nan)), dtype=np.float64)
+    xc = 0.5 * (xe[1:] + xe[:-1])
+    inside = np.isfinite(coi)
+    if np.any(inside):
+        ax.fill_between(xc, fe[0], np.clip(np.where(inside, coi, fe[-1]), fe[0], fe[-1]), color="w", alpha=0.35,
+                        lw=0, label="cone of influence")
+    ax.set_yscale("log")
+    ax.set_ylim(fe[0], fe[-1])
+    ax.set_ylabel("frequency (Hz)")
+    return mesh
+
+
+def mark_events(
+    ax: Any,
+    x: np.ndarray,
+    *,
+    sides: Sequence[str] | None = None,
+    y: float | np.ndarray | None = None,
+    labels: Sequence[str] | None = None,
+    marker: str = "v",
+    size: float = 30.0,
+) -> None:
+    """Mark events at ``x`` (crank angle or time): a marker at ``y`` (default
+    the top of the axes) coloured by side, optional text labels."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size == 0:
+        return
+    sides = list(sides) if sides is not None else [""] * x.size
+    colours = [SIDE_COLOURS.get(str(s) if s is not None else "", SIDE_COLOURS[""]) for s in sides]
+    from matplotlib.markers import MarkerStyle
+
+    edge = {"edgecolors": "k", "linewidths": 0.4} if MarkerStyle(marker).is_filled() else {}
+    if y is None:
+        yy = np.full(x.size, 0.97)
+        trans = ax.get_xaxis_transform()
+    else:
+        yy = np.broadcast_to(np.asarray(y, dtype=np.float64), x.shape)
+        trans = ax.transData
+    ax.scatter(x, yy, transform=trans, c=colours, marker=marker, s=size, zorder=5, **edge)
+    if labels is not None:
+        for xi, yi, lab in zip(x, yy, labels):
+            ax.annotate(str(lab), (xi, yi), xycoords=trans, xytext=(0, -9), textcoords="offset points",
+                        ha="center", va="top", fontsize=6)
+
+
+def plot_levels(ax: Any, x: np.ndarray, level_db: np.ndarray, *, average_db: float | None = None,
+                **kw: Any) -> Any:
+    """A level history (dB) with its energy average as a horizontal line."""
+    (line,) = ax.plot(x, level_db, lw=kw.pop("lw", 0.8), **kw)
+    if average_db is not None and np.isfinite(average_db):
+        ax.axhline(average_db, color=line.get_color(), ls="--", lw=0.8)
+        ax.text(1.0, average_db, f" {average_db:.1f} dB", transform=ax.get_yaxis_transform(), va="center",
+                ha="left", fontsize=7, color=line.get_color())
+    return line
+
+
+def plot_event_raster(ax: Any, crank_deg: np.ndarray, cycle: np.ndarray, sides: Sequence[str], *,
+                      valves: Mapping[str, float] | None = None) -> None:
+    """Events as points of (angle in the cycle, cycle): a repeating event is
+    a vertical column; valve timings as dashed lines."""
+    a = np.mod(np.asarray(crank_deg, dtype=np.float64), 720.0)
+    c = np.asarray(cycle, dtype=np.float64)
+    sides = [str(s) if s is not None else "" for s in sides]
+    for side in ("TS", "ATS", ""):
+        sel = np.array([s == side for s in sides], dtype=bool)
+        if np.any(sel):
+            ax.scatter(a[sel], c[sel], s=14, c=SIDE_COLOURS[side], label=side or "no side", marker="o",
+                       edgecolors="none")
+    for name, deg in (valves or {}).items():
+        ax.axvline(float(deg), color="tab:green", ls="--", lw=0.8)
+        ax.text(float(deg), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7,
+                color="tab:green")
+    for x in (0.0, 360.0, 720.0):
+        ax.axvline(x, color="k", lw=0.8, ls="-" if x != 360.0 else ":", alpha=0.6)
+    ax.set_xlim(0.0, 720.0)
+    ax.set_xticks(np.arange(0, 721, 90))
+    ax.set_xlabel("crank angle in the cycle (deg, 0 = firing TDC)")
+    ax.set_ylabel("cycle")
+    if len(a):
+        ax.legend(loc="upper right", fontsize=7)
