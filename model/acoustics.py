@@ -19,11 +19,49 @@ steps 1 and 2:
   conservation liner -> block ``rho_v h_v A_v v_v^2 = rho_r h_r A_r v_r^2``).
 * acoustic power ``P_a = eta P_v`` (eq 8); it reduces to
   ``sigma rho_a c_a (rho_v h_v)/(rho_r h_r) A_v v_v^2``: the impedance
-  cancels, which :func:`acoustic_power` uses and a test checks.
+  cancels, which :func:`acoustic_power` uses and a test checks.  The one
+  change to the paper: ``eta <= 1`` per element (:func:`acoustic_power`),
+  since eq 13 lets nearly unloaded elements radiate more than they receive.
 * sound power level (eq 15) ``Lw = 10 log10(P_a / 1e-12 W)``; SPL at the
   distance ``R_b`` with the field factor ``s0`` (eq 16, 1 free field,
   2 hemispherical as in the paper) ``SPL = Lw + 10 log10(s0 / (4 pi R_b^2))``;
   sides and elements combined energetically (eq 17).
+
+The levels of seed 004 cannot be reached with its own equations
+-----------------------------------------------------------------
+The chain above is the paper's, checked term by term (tests), with no
+per-element/summed, mm/m, area or 10/20 log slip: powers of elements are
+summed (eq 17 sums ``10^(SPL/10)``, i.e. powers), areas are the grid
+elements' ``dx dy`` in m^2 and the impedance cancels.  What is left,
+``P_a = sigma rho_a c_a (rho_v h_v)/(rho_r h_r) A_v v_v^2``, caps the
+radiated power by the approach velocity.  With Table 1 (liner 2800 kg/m^3,
+5.25 mm; block 2753 kg/m^3, 16 mm; sigma = 1, air 1.204 kg/m^3 at
+343.2 m/s) the factor is 137.9 Pa s/m; one 60 deg x 32 mm skirt pad of the
+96 mm bore is 1.61e-3 m^2.  Even with the whole pad approaching at
+0.2 m/s, the largest velocity of the paper's Fig 10, all the time,
+``P_a`` = 8.9e-3 W: Lw = 99.5 dB and 91.5 dB SPL at 1 m (s0 = 2).
+
+* The paper's filtered averages, 104.05 dB (3500 rpm) and 106.59 dB
+  (4250 rpm) at 1 m, mean Lw = 112.0 / 114.6 dB, i.e. 0.16 / 0.29 W
+  radiated on average: a whole pad approaching at 0.85 / 1.14 m/s
+  throughout, four to six times Fig 10's peak.  (0.16 W is 1.1e-5 of the
+  14.7 kW brake power, a usual figure for all of an engine's noise, which
+  the measured 106.04 dB is.)
+* Its Fig 12 peaks near 140 dB = 100 W would need 21 m/s.  They match the
+  impact power ``P_v`` itself: the CRF450R run of
+  ``benchmarks/bench_transient.py`` (3500 rpm, 40 N m, 68.5 bar) has
+  ``P_v`` up to 216 W (143 dB re 1 pW) and 4.6 W on average on TS, while
+  its radiated ``P_a`` peaks at 1.1e-3 W (90.4 dB), a mean attenuation
+  ``P_a / P_v`` of 3e-6, and the band-passed SPL averages 63.7 dB
+  (64.7 dB at 4250 rpm / 42 N m): 40-42 dB below the paper.  Fig 12 thus
+  looks like ``10 log10(P_v / 1e-12 W)``, attenuation about 1, which
+  would give about 119 dB SPL, above the paper's 104 dB.
+
+Seed 004 states no skirt geometry, clearance or areas, so the gap cannot
+be traced to one slip; the model keeps the equations as printed and the
+paper's levels are compared qualitatively only (DESIGN.md).  Eq 12 gives
+the liner the piston's approach velocity, which if anything overstates
+the radiated power.
 """
 
 from __future__ import annotations
@@ -125,12 +163,24 @@ def attenuation(impedance, area, structure):
     return _structure_ratio(structure) * np.asarray(area, float) / np.asarray(impedance, float)
 
 
-def acoustic_power(velocity, area, structure):
+def acoustic_power(velocity, area, structure, *, impact_power=None):
     """Radiated acoustic power per element, ``P_a = eta_a/v P_v`` (seed 004
     eqs 8-13), W: ``sigma rho_a c_a (rho_v h_v)/(rho_r h_r) A_v v_v^2`` for
-    approaching elements (``v_v > 0``), 0 elsewhere."""
+    approaching elements (``v_v > 0``), 0 elsewhere.
+
+    With ``impact_power`` (each element's ``P_v``, W) the attenuation is
+    capped at 1: an element cannot radiate more than the film delivers to
+    it.  Eq 13 alone exceeds 1 where the impedance ``Z = F/v_v`` falls below
+    ``sigma rho_a c_a (rho_v h_v)/(rho_r h_r) A_v`` (a few mN s/m for a
+    millimetre-sized element): nearly unloaded elements at the edge of the
+    pressurised film, whose radiation eq 13 makes independent of their
+    vanishing force.
+    """
     v = np.asarray(velocity, float)
-    return _structure_ratio(structure) * np.asarray(area, float) * np.where(v > 0, v * v, 0.0)
+    pa = _structure_ratio(structure) * np.asarray(area, float) * np.where(v > 0, v * v, 0.0)
+    if impact_power is None:
+        return pa
+    return np.minimum(pa, np.maximum(np.asarray(impact_power, float), 0.0))  # eq 8 with eta_a/v <= 1
 
 
 def sound_power_level(power):

@@ -82,3 +82,44 @@ def test_predicted_signal_follows_the_envelope():
         ac.predicted_signal(-ms, fs)
     with pytest.raises(ModelInputError):
         ac.predicted_signal(ms, 5000.0)  # modes above Nyquist
+
+
+def test_attenuation_is_capped_at_one_per_element():
+    """Eq 13 exceeds 1 for nearly unloaded elements (Z = F/v tiny); with the
+    element's impact power given, no element radiates more than it receives."""
+    v = np.array([0.05, 0.05, 0.05, -0.05])
+    force = np.array([100.0, 1e-5, 0.0, 10.0])
+    area = 1.5e-5
+    pv = force * np.maximum(v, 0.0)  # P_v = W/dt = F v (eqs 7, 10)
+    free = ac.acoustic_power(v, area, STRUCT)
+    eta = ac.attenuation(ac.impact_impedance(force, v), area, STRUCT)
+    assert eta[0] < 1e-3 and eta[1] > 1.0  # eq 13 as printed
+    capped = ac.acoustic_power(v, area, STRUCT, impact_power=pv)
+    np.testing.assert_allclose(capped, [free[0], pv[1], 0.0, 0.0], rtol=1e-12)
+    assert np.all(capped <= pv + 1e-300)
+
+
+def test_ceiling_of_eqs_9_to_16_for_the_crf450r_is_far_below_the_papers_levels():
+    """The numbers of model.acoustics' docstring: with seed 004 Table 1 and
+    sigma = 1, a whole 60 deg x 32 mm skirt pad approaching at 0.2 m/s (the
+    largest velocity of the paper's Fig 10) all the time radiates 8.9 mW,
+    Lw 99.5 dB, 91.5 dB at 1 m over a hemisphere, whereas the paper's
+    filtered 104.05 dB would need 0.85 m/s and its Fig 12's 140 dB 21 m/s."""
+    from model.spec import load_engine
+
+    spec = load_engine("honda-crf450r")
+    st = spec.structure
+    pad = spec.piston.skirt_length * np.radians(spec.piston.skirt_arc_deg) * spec.geometry.bore / 2
+    assert pad == pytest.approx(1.608e-3, rel=1e-3)
+    # written out from eqs 9 and 12 with Table 1 (rho 2800 / 2753 kg/m^3, thicknesses (106.5 - 96)/2
+    # and (138.5 - 106.5)/2 mm) and air at 20 C
+    ratio = 1.204 * 343.2 * (2800 * 0.00525) / (2753 * 0.016)
+    pa = ac.acoustic_power(0.2, pad, st)
+    assert pa == pytest.approx(ratio * pad * 0.04, rel=1e-12) and pa == pytest.approx(8.87e-3, rel=1e-3)
+    lw = ac.sound_power_level(pa)
+    assert lw == pytest.approx(99.48, abs=0.01)
+    assert ac.spl_at_distance(lw, st.microphone_distance, 2.0) == pytest.approx(91.50, abs=0.01)
+    for spl, v_needed in ((104.05, 0.848), (106.59, 1.137)):  # seed 004 section 8 filtered averages
+        p_needed = ac.P_REF_W * 10 ** ((spl - 10 * np.log10(2 / (4 * np.pi))) / 10)
+        assert np.sqrt(p_needed / (ratio * pad)) == pytest.approx(v_needed, rel=1e-3)
+    assert np.sqrt(100.0 / (ratio * pad)) == pytest.approx(21.2, rel=1e-2)  # Lw 140 dB = 100 W
