@@ -15,14 +15,17 @@ __all__ = ["SimulationResult", "TRACE_COLUMNS", "MODES"]
 MODES = ("quasi-static", "lumped", "transient")
 
 #: Traces columns of the contract (SI), present where the mode computes them.
-#: Extra columns of this implementation: ``pressure_pa`` (every mode) and
+#: Extra columns of this implementation: ``pressure_pa`` (every mode),
+#: ``impedance_*_n_s_m`` / ``attenuation_*`` (transient: seed 004 eqs 8-14
+#: per side, :func:`model.transient.solve_transient`) and
 #: ``contact_force_ts_n`` / ``contact_force_ats_n`` (lumped: the force the
 #: piston exerts on each wall, >= 0).
 TRACE_COLUMNS = (
     "time_s", "crank_deg", "cycle", "pressure_pa", "side_force_qs_n", "side_force_n", "gas_force_n",
     "e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s", "tilt_rad", "h_min_ts_m", "h_min_ats_m",
     "f_hyd_ts_n", "f_hyd_ats_n", "squeeze_velocity_ts_m_s", "squeeze_velocity_ats_m_s",
-    "energy_ts_j", "energy_ats_j", "impact_power_ts_w", "impact_power_ats_w", "lw_ts_db", "lw_ats_db",
+    "energy_ts_j", "energy_ats_j", "impact_power_ts_w", "impact_power_ats_w",
+    "impedance_ts_n_s_m", "impedance_ats_n_s_m", "attenuation_ts", "attenuation_ats", "lw_ts_db", "lw_ats_db",
     "spl_ts_db", "spl_ats_db", "block_accel_ts_m_s2", "block_accel_ats_m_s2", "contact_force_ts_n",
     "contact_force_ats_n", "predicted_signal_ts", "predicted_signal_ats",
 )

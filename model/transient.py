@@ -125,8 +125,9 @@ TRACE_COLUMNS = (
     "time_s", "crank_deg", "cycle", "side_force_n", "gas_force_n", "e_t_m", "e_b_m",
     "e_t_dot_m_s", "e_b_dot_m_s", "tilt_rad", "h_min_ts_m", "h_min_ats_m", "f_hyd_ts_n",
     "f_hyd_ats_n", "squeeze_velocity_ts_m_s", "squeeze_velocity_ats_m_s", "energy_ts_j",
-    "energy_ats_j", "impact_power_ts_w", "impact_power_ats_w", "lw_ts_db", "lw_ats_db",
-    "spl_ts_db", "spl_ats_db", "predicted_signal_ts", "predicted_signal_ats",
+    "energy_ats_j", "impact_power_ts_w", "impact_power_ats_w", "impedance_ts_n_s_m", "impedance_ats_n_s_m",
+    "attenuation_ts", "attenuation_ats", "lw_ts_db", "lw_ats_db", "spl_ts_db", "spl_ats_db",
+    "predicted_signal_ts", "predicted_signal_ats",
 )
 
 #: Settings of :func:`solve_transient` and their defaults.
@@ -718,7 +719,14 @@ def solve_transient(
         ``squeeze_velocity_*_m_s`` (``-dh/dt`` at the thinnest point, +
         approaching) per pad, ``energy_*_j`` the eq 7 energy transferred in
         the output interval ending at the sample, ``impact_power_*_w`` that
-        energy over the interval, ``lw_*_db`` / ``spl_*_db`` eqs 15-16 of
+        energy over the interval, ``attenuation_*`` the interval's
+        radiated over impact power (eq 8; eq 13 per element),
+        ``impedance_*_n_s_m`` the elements' impact impedance (eq 14)
+        averaged with weights ``v_v^2 dt``, for which eq 13 holds for the
+        side (``attenuation = sigma rho_a c_a (rho_v h_v)/(rho_r h_r) A_el / Z``)
+        unless elements were capped at an attenuation of 1
+        (:func:`model.acoustics.acoustic_power`; both NaN where nothing
+        radiates), ``lw_*_db`` / ``spl_*_db`` eqs 15-16 of
         the interval's mean acoustic power per side (NaN where none is
         radiated, the gaps of seed 004 Fig 12), ``predicted_signal_*`` the
         microphone pressure (Pa) of each side's source,
@@ -769,6 +777,7 @@ def solve_transient(
     n_out = out_idx.size
     rec = {name: np.zeros(n_out) for name in TRACE_COLUMNS if not name.startswith("predicted_signal")}
     pa_out = np.zeros((2, n_out))  # acoustic power, W, mean over each output interval
+    v2_out = np.zeros((2, n_out))  # mean of sum v_v^2 over each output interval, m^2/s^2
 
     e = np.array(s["initial_state"][:2], dtype=float)
     v = np.array(s["initial_state"][2:], dtype=float)
@@ -779,7 +788,8 @@ def solve_transient(
     forces_now = [(0.0, 0.0)] * 2
     acc_energy = np.zeros(2)
     acc_pa = np.zeros(2)
-    ratio = acoustics._structure_ratio(spec.structure)
+    acc_v2 = np.zeros(2)  # sum of v_v^2 dt of the radiating elements (impedance, eq 14)
+    acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
     area = pads[0].area
     book = {"film_energy_signed_j": np.zeros(2), "film_work_on_piston_j": 0.0, "external_work_j": 0.0}
     newton_total = 0
@@ -807,6 +817,7 @@ def solve_transient(
             rec[f"energy_{key}_j"][j] = acc_energy[k]
             rec[f"impact_power_{key}_w"][j] = acc_energy[k] / interval
             pa_out[k, j] = acc_pa[k] / interval
+            v2_out[k, j] = acc_v2[k] / interval
 
     record(0, 0, v)
     j_out = 1
@@ -850,7 +861,8 @@ def solve_transient(
             w = np.maximum(w, 0.0)
             vel = np.where(w > 0, acoustics.impact_velocity(h_old[k], h_now[k], dt), 0.0)
             acc_energy[k] += w.sum()
-            acc_pa[k] += ratio * area * float(np.sum(vel * vel)) * dt
+            acc_v2[k] += float(np.sum(vel * vel)) * dt
+            acc_pa[k] += float(acoustics.acoustic_power(vel, area, spec.structure, impact_power=w / dt).sum()) * dt
             book["film_work_on_piston_j"] += 0.5 * (gen @ (np.array(forces_now[k]) + np.array(forces_new[k]))) @ de
         q_x_old = ext_all[n - 1] + mech.external_stiffness(kin.a[n - 1]) @ e
         q_x_new = ext_all[n] + k_ext @ result.e
@@ -863,12 +875,24 @@ def solve_transient(
             record(j_out, n, v)
             acc_energy[:] = 0.0
             acc_pa[:] = 0.0
+            acc_v2[:] = 0.0
             j_out += 1
 
     # seed 004 eqs 15-16 per side; the predicted microphone signal
     distance = spec.structure.microphone_distance
     fs_out = 1.0 / (k_out * dt)
     for k, key in enumerate(("ts", "ats")):
+        # eq 8 per side and interval, and the impedance for which eq 13 holds for the side (where no
+        # element is capped at eta = 1): the mean of the elements' Z = F/v_v (eq 14) weighted by
+        # v_v^2 dt, i.e. sum W / sum v_v^2 dt (eq 10)
+        p_v = rec[f"impact_power_{key}_w"]
+        radiating = (p_v > 0) & (pa_out[k] > 0)
+        eta = np.full(n_out, np.nan)
+        np.divide(pa_out[k], p_v, out=eta, where=radiating)
+        rec[f"attenuation_{key}"] = eta
+        z = np.full(n_out, np.nan)
+        np.divide(p_v, v2_out[k], out=z, where=radiating)
+        rec[f"impedance_{key}_n_s_m"] = z
         rec[f"lw_{key}_db"] = acoustics.sound_power_level(pa_out[k])
         rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s["field_factor"])
         rec[f"predicted_signal_{key}"] = acoustics.predicted_signal(

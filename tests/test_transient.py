@@ -11,7 +11,7 @@ import pytest
 
 from model.errors import ModelError, ModelInputError
 from model.lubricant import Rheology
-from model.pressure import synthetic_pressure
+from model.pressure import imep_from_torque, synthetic_pressure
 from model.reynolds import solve
 from model.spec import load_engine
 from model.transient import (
@@ -317,11 +317,15 @@ def test_errors():
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=400, h_floor=45e-6)
 
 
-def test_crf450r_cycle_shape():
-    """Three cycles at 3500 rpm (coarse grid, 10 us): periodic motion, six
-    side-force reversals per cycle (seed 004 section 8.1), eccentricities of
-    tens of micrometres inside the clearance plus profile."""
-    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=3, grid=(16, 8))
+@pytest.mark.parametrize("rpm, torque", [(3500.0, 40.0), (4250.0, 42.0)])  # seed 004 sections 8.1, 8.2
+def test_crf450r_cycle_shape(rpm, torque):
+    """Three cycles (coarse grid, 10 us) with the pressure of the torque
+    (peak 68-72 bar): periodic motion, six side-force reversals per cycle
+    (seed 004 section 8.1), eccentricities of tens of micrometres inside the
+    clearance plus profile, and the acoustic columns obeying eqs 8-15."""
+    pressure = synthetic_pressure(SPEC, rpm, imep=imep_from_torque(SPEC, torque, rpm), step_deg=0.25)
+    assert 60e5 < pressure.pressure.max() < 80e5  # realistic SI peak (seed 004 Fig 11 axis: 80 bar)
+    sol = solve_transient(SPEC, rpm, pressure, dt=1e-5, cycles=3, grid=(16, 8))
     tr, d = sol.traces, sol.diagnostics
     assert d["periodicity"] < 0.01
     last = tr["cycle"] == 2
@@ -334,3 +338,28 @@ def test_crf450r_cycle_shape():
         assert 10e-6 < np.abs(e).max() < SPEC.piston.clearance + 30e-6
     assert 1e3 < tr["side_force_n"].max() < 1e4  # kN range of seed 004 Fig 8
     assert np.nanmax(tr["lw_ts_db"]) > np.nanmax(tr["lw_ats_db"])  # the power-stroke slap on TS is the loudest
+    check_acoustic_columns(tr, sol.diagnostics, grid=(16, 8))
+
+
+def check_acoustic_columns(tr, diag, grid):
+    """Seed 004 eqs 8, 13, 15, 16 hold between the per-side columns, and the
+    radiated power stays under its eq 9-13 ceiling for the run's velocities."""
+    ratio = 1.0 * 1.204 * 343.2 * (2800.0 * 5.25e-3) / (2753.0 * 16e-3)  # sigma rho_a c_a rho_v h_v / rho_r h_r
+    pad = skirt_pads(SPEC, grid)[0]
+    u_max = max(np.abs(tr["e_t_dot_m_s"]).max(), np.abs(tr["e_b_dot_m_s"]).max())
+    for key in ("ts", "ats"):
+        lw, eta, z, pv = (tr[f"{c}_{key}{u}"] for c, u in
+                          (("lw", "_db"), ("attenuation", ""), ("impedance", "_n_s_m"), ("impact_power", "_w")))
+        pa = 1e-12 * 10 ** (lw / 10)  # eq 15 inverted
+        ok = np.isfinite(lw)
+        assert ok.mean() > 0.5
+        np.testing.assert_array_equal(np.isfinite(eta), ok)
+        np.testing.assert_allclose(eta[ok] * pv[ok], pa[ok], rtol=1e-9)  # eq 8
+        eq13 = ratio * pad.area / z[ok]  # eq 13 with the eq 14 impedance, no element capped at eta = 1
+        assert np.all(eta[ok] <= eq13 * (1 + 1e-9)) and np.all(eta[ok] <= 1.0 + 1e-12)
+        assert np.mean(np.isclose(eta[ok], eq13, rtol=1e-9)) > 0.9  # the cap bites only on unloaded elements
+        loud = pv[ok] > 0.1 * np.nanmax(pv)
+        assert np.all(eta[ok][loud] < 1e-3)  # the block radiates a tiny part of the impact power
+        # every element approaches at most at max(|e_t'|, |e_b'|): P_a <= ratio A_pad u_max^2 (eqs 9-13)
+        assert pa[ok].max() <= ratio * pad.xi.size * pad.psi.size * pad.area * u_max**2
+        np.testing.assert_allclose(tr[f"spl_{key}_db"][ok], lw[ok] + 10 * np.log10(2 / (4 * np.pi)), rtol=1e-12)
