@@ -32,10 +32,10 @@ from model.quasistatic import quasi_static
 from model.result import MODES, SimulationResult
 from model.spec import EngineSpec, apply_overrides, load_engine
 
-__all__ = ["simulate", "quasi_static_traces", "SETTINGS"]
+__all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SETTINGS"]
 
-#: Settings of the quasi-static and lumped modes (the transient mode passes
-#: the others to ``model.transient.run_transient``).
+#: Settings of the quasi-static and lumped modes and of the result (the
+#: transient mode passes the others to ``model.transient.solve_transient``).
 SETTINGS = {
     "step_deg": "output crank-angle step of the quasi-static and lumped modes, deg (default 0.25; 720 must be a multiple)",
     "peak_pressure": "synthetic pressure: absolute peak, Pa",
@@ -47,7 +47,10 @@ SETTINGS = {
     "max_step": "lumped mode: largest solver step, s (default 2e-5)",
     "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
     "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
+    "skip_deg": "transient mode: start-up left out of the model's events and acoustic averages, deg "
+                "(default 20, as seed 004 section 8.1 discounts the first 20 deg)",
 }
+_SKIP_DEG = 20.0
 _PRE_ROLL_DEG = 30.0
 
 
@@ -158,7 +161,10 @@ def simulate(
         Dotted spec keys, e.g. ``{"piston.clearance": 20e-6}`` (parameter sweeps).
     settings : mapping, optional
         See :data:`SETTINGS`; in transient mode the others go to
-        ``model.transient.run_transient``.
+        ``model.transient.solve_transient`` (e.g. ``dt``, ``grid``,
+        ``cavitation``, ``tol``), whose diagnostics then appear in
+        ``summary["transient"]`` and :func:`acoustic_summary` in
+        ``summary["acoustics"]``.
     progress : bool
         Progress bar (transient mode).
 
@@ -190,6 +196,10 @@ def simulate(
 
     impacts = None
     lumped_info: dict[str, Any] = {}
+    transient_info: dict[str, Any] | None = None
+    skip_deg = float(settings.get("skip_deg", _SKIP_DEG))
+    if not (math.isfinite(skip_deg) and skip_deg >= 0):
+        raise ModelInputError(f"skip_deg = {settings.get('skip_deg')!r}: expected an angle >= 0 deg")
     if mode == "transient":
         try:
             transient = importlib.import_module("model.transient")
@@ -200,12 +210,12 @@ def simulate(
                 "transient mode not available: model.transient is not built in this installation; "
                 "use --mode quasi-static or lumped"
             ) from None
-        tr_kw = {k: v for k, v in settings.items() if k not in SETTINGS or k in ("step_deg",)}
-        tr_kw.pop("step_deg", None)
-        out = transient.run_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
-        traces = pd.DataFrame({k: np.asarray(v) for k, v in out.items()})
+        tr_kw = {k: v for k, v in settings.items() if k not in SETTINGS}
+        sol = transient.solve_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
+        transient_info = sol.diagnostics
+        traces = pd.DataFrame({k: np.asarray(v) for k, v in sol.traces.items()})
         if "crank_deg" not in traces or "time_s" not in traces:
-            raise ModelInputError("model.transient.run_transient returned no crank_deg/time_s columns")
+            raise ModelInputError("model.transient.solve_transient returned no crank_deg/time_s columns")
         th = traces["crank_deg"].to_numpy(float)
         step = float(np.median(np.diff(th))) if th.size > 1 else 0.25
         n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
@@ -254,10 +264,69 @@ def simulate(
     t_first = float(traces["time_s"].iloc[0])
     events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
     events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
+    if transient_info is not None and len(events):
+        # the transient run starts from a centred piston at rest: its own traces' events during the
+        # start-up are artefacts of that start (the quasi-static ones are not)
+        th0 = float(traces["crank_deg"].iloc[0])
+        start_up = (events["crank_deg"] + 720.0 * events["cycle"] < th0 + skip_deg) & (
+            events["channel"] != "side_force_qs_n")
+        events = events[~start_up].reset_index(drop=True)
     summary = _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts,
                        settings, overrides, lumped_info)
+    if transient_info is not None:
+        summary["transient"] = _plain(transient_info)
+        if {"lw_ts_db", "lw_ats_db"} <= set(traces.columns):
+            summary["acoustics"] = acoustic_summary(traces, skip_deg)
     return SimulationResult(traces=traces, events=events, summary=summary, spec=spec, mode=mode,
                             impacts=impacts, pressure=trace)
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copy of diagnostics (numpy scalars, tuples)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    return value
+
+
+def acoustic_summary(traces: pd.DataFrame, skip_deg: float = _SKIP_DEG) -> dict[str, Any]:
+    """Sound levels of a transient run (seed 004 eqs 8-17), after the first
+    ``skip_deg`` of crank angle.
+
+    Per side: the largest sound power level, the mean impact power ``P_v``
+    (eq 10) and radiated power ``P_a`` (eq 8) over the time samples, their
+    ratio (the run's attenuation), and the energy-average SPL at the
+    microphone (eq 16); ``combined``: the energy average of both sides'
+    sources at one microphone (eq 17).  Unfiltered; the band-passed level
+    of the predicted signal is added by ``slapsig simulate``.
+    """
+    from model.acoustics import P_REF_PA, P_REF_W, mean_square_pressure
+
+    th = traces["crank_deg"].to_numpy(float)
+    keep = th >= th[0] + skip_deg
+    if not keep.any():
+        raise ModelInputError(f"skip_deg = {skip_deg:g} deg leaves no samples of the run")
+    out: dict[str, Any] = {"skip_deg": float(skip_deg), "samples": int(keep.sum())}
+    ms_total = np.zeros(int(keep.sum()))
+    for key in ("ts", "ats"):
+        lw = traces[f"lw_{key}_db"].to_numpy(float)[keep]
+        p_a = np.where(np.isfinite(lw), P_REF_W * 10.0 ** (np.nan_to_num(lw, nan=0.0) / 10.0), 0.0)
+        p_v = traces[f"impact_power_{key}_w"].to_numpy(float)[keep]
+        ms = mean_square_pressure(traces[f"spl_{key}_db"].to_numpy(float)[keep])
+        ms_total += ms
+        out[key] = {
+            "lw_max_db": float(np.nanmax(lw)) if np.isfinite(lw).any() else None,
+            "impact_power_mean_w": float(p_v.mean()),
+            "acoustic_power_mean_w": float(p_a.mean()),
+            "attenuation_mean": float(p_a.mean() / p_v.mean()) if p_v.mean() > 0 else None,
+            "spl_energy_average_db": float(10.0 * np.log10(ms.mean() / P_REF_PA**2)) if ms.mean() > 0 else None,
+        }
+    m = float(ms_total.mean())
+    out["combined_spl_energy_average_db"] = float(10.0 * np.log10(m / P_REF_PA**2)) if m > 0 else None
+    return out
 
 
 def _mean_speed(traces: pd.DataFrame, speed: float) -> float:

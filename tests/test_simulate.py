@@ -11,7 +11,7 @@ import pytest
 
 from model.errors import ModelInputError, SpecError
 from model.kinematics import crank_time
-from model.pressure import PressureTrace, imep, synthetic_pressure
+from model.pressure import PressureTrace, synthetic_pressure
 from model.simulate import simulate
 from model.spec import load_engine
 
@@ -93,26 +93,57 @@ def test_lumped_mode_with_a_mobility_style_override():
     assert (r.events["method"] == "impact").sum() == r.impacts["primary"].sum()
 
 
-def test_transient_mode_dispatches_to_run_transient(monkeypatch):
+def test_transient_mode_dispatches_to_solve_transient(monkeypatch):
+    """simulate() hands the settings it does not know to model.transient,
+    drops the transient channels' events of the start-up (skip_deg) and
+    summarises the sound levels of eqs 8-17 (checked here on made-up
+    traces with known levels)."""
     calls = {}
 
-    def run_transient(spec, speed_rpm, pressure, *, dt=5e-6, cycles=3, grid=(40, 20), progress=False, **kw):
+    def solve_transient(spec, speed_rpm, pressure, *, dt=5e-6, cycles=3, grid=(40, 20), progress=False, **kw):
         calls.update(speed=speed_rpm, cycles=cycles, dt=dt, kw=kw, n_cycles=pressure.n_cycles)
         th = np.arange(0, 720.0 * cycles, 0.5)
         t = th / (6 * speed_rpm)
         h = 20e-6 - 10e-6 * np.cos(np.deg2rad(th - 200))
-        return {"time_s": t, "crank_deg": th, "side_force_n": np.sin(np.deg2rad(th)),
-                "h_min_ts_m": h, "squeeze_velocity_ts_m_s": -np.gradient(h, t)}
+        on = np.deg2rad(th) % (2 * np.pi) < np.pi  # TS radiates half of each revolution
+        traces = {"time_s": t, "crank_deg": th, "side_force_n": np.sin(np.deg2rad(th)),
+                  "h_min_ts_m": h, "squeeze_velocity_ts_m_s": -np.gradient(h, t),
+                  "impact_power_ts_w": np.where(on, 2.0, 0.0), "impact_power_ats_w": np.full(th.size, 0.5),
+                  "lw_ts_db": np.where(on, 90.0, np.nan), "lw_ats_db": np.full(th.size, 80.0)}
+        traces["spl_ts_db"] = traces["lw_ts_db"] + 10 * np.log10(2 / (4 * np.pi))
+        traces["spl_ats_db"] = traces["lw_ats_db"] + 10 * np.log10(2 / (4 * np.pi))
+        return types.SimpleNamespace(traces=traces, diagnostics={"steps": th.size, "grid": tuple(grid),
+                                                                  "wall_time_s": np.float64(0.5)})
 
     fake = types.ModuleType("model.transient")
-    fake.run_transient = run_transient
+    fake.solve_transient = solve_transient
     monkeypatch.setitem(sys.modules, "model.transient", fake)
-    r = simulate("honda-crf450r", 3500, mode="transient", cycles=2, settings={"dt": 1e-5, "grid": (10, 6)})
+    r = simulate("honda-crf450r", 3500, mode="transient", cycles=2,
+                 settings={"dt": 1e-5, "grid": (10, 6), "skip_deg": 0.0})
     assert calls == {"speed": 3500.0, "cycles": 2, "dt": 1e-5, "kw": {}, "n_cycles": 1}
     methods = set(r.events["method"])
     assert {"lateral-force reversal", "minimum film thickness", "squeeze-velocity sign change"} <= methods
     assert "side_force_qs_n" in r.traces and "cycle" in r.traces
     assert r.summary["per_cycle"][1]["force_reversals_qs"] == 6
+    assert r.summary["transient"] == {"steps": 2880, "grid": [10, 6], "wall_time_s": 0.5}
+    json.dumps(r.summary)
+    ac = r.summary["acoustics"]
+    assert ac["ts"]["lw_max_db"] == 90.0
+    assert ac["ts"]["acoustic_power_mean_w"] == pytest.approx(0.5e-3)  # 1 mW half of the time
+    assert ac["ts"]["attenuation_mean"] == pytest.approx(0.5e-3 / 1.0)
+    assert ac["ats"]["spl_energy_average_db"] == pytest.approx(80.0 - 7.9818, abs=1e-4)
+    # both sources at one microphone: 10 log10(0.5 * 10^9.0 + 10^8.0) over the hemisphere factor
+    assert ac["combined_spl_energy_average_db"] == pytest.approx(
+        10 * np.log10(0.5e9 + 1e8) - 7.9818, abs=1e-4)
+    # the start-up of the transient traces: their events before skip_deg are dropped, not the quasi-static ones
+    def start_up(res, channel):
+        ev = res.events
+        return set(ev[(ev["crank_deg"] + 720 * ev["cycle"] < 250.0) & (ev["channel"] == channel)]["method"])
+
+    early = simulate("honda-crf450r", 3500, mode="transient", cycles=2, settings={"skip_deg": 250.0})
+    for channel in ("side_force_n", "h_min_ts_m"):
+        assert start_up(r, channel) and not start_up(early, channel)
+    assert start_up(early, "side_force_qs_n") == start_up(r, "side_force_qs_n") == {"lateral-force reversal"}
 
 
 def test_transient_mode_unavailable_is_an_input_error(monkeypatch):
@@ -137,3 +168,54 @@ def test_bad_input(kwargs, err, match):
         simulate("honda-crf450r", 3500, **kwargs)
     with pytest.raises(ModelInputError, match="speed"):
         simulate("honda-crf450r", -5)
+
+
+def test_every_spec_value_can_be_overridden_for_sweeps():
+    """Each dotted key of a spec takes an override (here its own value, so
+    the spec stays valid), and the override is recorded in the provenance."""
+    from model.spec import apply_overrides
+
+    spec = load_engine("honda-crf450r")
+    keys = sorted(spec.provenance)
+    assert len(keys) == 63
+    for key in keys:
+        table, field = key.split(".")
+        value = getattr(getattr(spec, table), field)
+        new = apply_overrides(spec, {key: value})
+        assert getattr(getattr(new, table), field) == value
+        assert new.provenance[key].startswith("override")
+
+
+def test_transient_sweep_of_the_microphone_distance_follows_eq_16():
+    """An override reaches the transient model: twice the distance, 6.02 dB
+    less SPL (seed 004 eq 16) with the same sound power."""
+    kw = dict(mode="transient", cycles=1, settings={"grid": (10, 6), "max_steps": 300, "out_deg": 0.5,
+                                                    "skip_deg": 0.0})
+    near = simulate("honda-crf450r", 3500, **kw)
+    far = simulate("honda-crf450r", 3500, overrides={"structure.microphone_distance": "2 m"}, **kw)
+    assert far.spec.structure.microphone_distance == 2.0
+    np.testing.assert_allclose(far.traces["lw_ts_db"], near.traces["lw_ts_db"], rtol=1e-12)
+    ok = np.isfinite(near.traces["spl_ts_db"])
+    assert ok.sum() > 10
+    np.testing.assert_allclose((near.traces["spl_ts_db"] - far.traces["spl_ts_db"])[ok], 10 * np.log10(4), rtol=1e-9)
+    assert near.summary["acoustics"]["combined_spl_energy_average_db"] - \
+        far.summary["acoustics"]["combined_spl_energy_average_db"] == pytest.approx(10 * np.log10(4), rel=1e-9)
+
+
+def test_model_never_imports_slapsig():
+    """DESIGN.md: slapsig may import model; model never imports slapsig (a
+    fresh interpreter importing every model module loads no slapsig module)."""
+    import pkgutil
+    import subprocess
+
+    import model
+
+    mods = sorted(f"model.{m.name}" for m in pkgutil.iter_modules(model.__path__))
+    assert {"model.simulate", "model.transient", "model.reynolds", "model.acoustics"} <= set(mods)
+    code = ("import importlib, sys\n"
+            f"for m in {mods!r}: importlib.import_module(m)\n"
+            "bad = sorted(m for m in sys.modules if m == 'slapsig' or m.startswith('slapsig.'))\n"
+            "print(len(bad)); sys.exit(1 if bad else 0)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert res.stdout.strip() == "0"
