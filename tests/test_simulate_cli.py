@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -51,3 +52,45 @@ def test_existing_output_is_replaced_only_on_success(tmp_path):
     assert main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--cycles", "1", "--out", str(out),
                  "--set", "geometry.bore=1km"]) == 2
     assert (out / "summary.json").read_text() == before
+
+
+def test_transient_writes_its_figures_levels_and_a_progress_bar(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SLAPSIG_PROGRESS", "1")
+    out = tmp_path / "run"
+    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--torque", "40", "--mode", "transient",
+               "--cycles", "1", "--out", str(out), "--set", "max_steps=600", "--set", "out_deg=0.2"])
+    assert rc == 0
+    captured = capsys.readouterr()
+    assert "transient EHL" in captured.err and "/600 [" in captured.err  # tqdm bar of the time steps
+    names = {p.name for p in out.iterdir()}
+    assert {"summary.json", "predicted_events.csv", "traces.csv", "side_force.png", "eccentricity.png",
+            "eccentricity_velocity.png", "film_thickness.png", "sound_power.png", "spl.png"} <= names
+    s = json.loads((out / "summary.json").read_text())
+    assert s["transient"]["steps"] == 600 and s["settings"]["max_steps"] == 600
+    ac = s["acoustics"]
+    assert ac["band_hz"] == [450.0, 3500.0]
+    tr = pd.read_csv(out / "traces.csv")
+    assert {"impedance_ts_n_s_m", "attenuation_ts", "spl_ats_db", "predicted_signal_ts"} <= set(tr.columns)
+    # the filtered level recomputed from traces.csv: both sources at one microphone, band-passed at the
+    # output rate, energy average after the start-up
+    from slapsig.filters import bandpass
+
+    fs = 1.0 / np.median(np.diff(tr["time_s"]))
+    assert fs == pytest.approx(s["transient"]["output_sample_rate_hz"], rel=1e-6)
+    mic = bandpass((tr["predicted_signal_ts"] + tr["predicted_signal_ats"]).to_numpy(), fs, 450.0, 3500.0)
+    keep = tr["crank_deg"] >= tr["crank_deg"].iloc[0] + ac["skip_deg"]
+    level = 10 * np.log10(np.mean(mic[keep.to_numpy()] ** 2) / 20e-6**2)
+    assert ac["filtered_spl_energy_average_db"] == pytest.approx(level, abs=1e-3)  # CSV rounding only
+    assert abs(level - ac["combined_spl_energy_average_db"]) < 3.0
+    assert "band-passed 450-3500 Hz" in captured.out
+
+
+def test_model_failure_exits_3_with_one_line_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
+               "--out", str(out), "--set", "max_newton=1", "--set", "tol=1e-12", "--no-progress"])
+    assert rc == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: transient EHL did not converge at crank angle")
+    assert "step 1 of" in err[0]
+    assert not out.exists()

@@ -1,11 +1,18 @@
 """Run the bundled tribodynamic model for an engine and operating point.
 
 Writes summary.json, predicted_events.csv, traces.csv (impacts.csv in lumped
-mode) and figures against crank angle into --out, atomically.
+mode) and figures against crank angle into --out, atomically: side force
+(seed 004 Fig 8), eccentricities (Fig 9), their velocities (Fig 10,
+transient), minimum film thickness, sound power levels per side (Fig 12)
+and SPL at the microphone (Figs 13-14) in transient mode, block
+acceleration in lumped mode.  The transient summary holds the solver's
+diagnostics and the sound levels, including the energy average of the
+band-passed (450-3500 Hz) predicted microphone signal.
 
   slapsig simulate --engine honda-crf450r --rpm 3500 --torque 40
   slapsig simulate --engine my_engine.toml --rpm 2000 --pressure p.csv --mode lumped
   slapsig simulate --engine honda-crf450r --rpm 3500 --set piston.clearance=20um --set step_deg=0.5
+  slapsig simulate --engine honda-crf450r --rpm 4250 --torque 42 --mode transient --set cavitation=jfo
 
 --set KEY=VALUE: a dotted key (piston.clearance=20um) overrides the engine
 spec, a plain key (step_deg=0.5, peak_pressure=6e6) is a model setting.
@@ -17,7 +24,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_arguments", "run", "write_figures", "parse_sets"]
+__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,8 +83,10 @@ def write_figures(result, folder: Path) -> list[str]:
         ax.set_xlabel("crank angle (deg, 0 = firing TDC)")
         ax.set_ylabel(ylabel)
         ax.set_title(title)
-        for k in range(int(np.ceil(th[-1] / 720.0)) + 1):
+        # firing TDCs within the run (a transient run ends a hair past its last one)
+        for k in range(int(np.ceil(th[0] / 720.0 - 1e-6)), int(np.floor(th[-1] / 720.0 + 1e-6)) + 1):
             ax.axvline(720.0 * k, color="0.8", lw=0.8, zorder=0)
+        ax.set_xlim(th[0], th[-1])
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
         fig.tight_layout()
@@ -106,16 +115,43 @@ def write_figures(result, folder: Path) -> list[str]:
         ax.axhline(c, color="k", ls="--", lw=0.8, label="clearance (TS +, ATS -)")
         ax.axhline(-c, color="k", ls="--", lw=0.8)
         finish(fig, ax, "eccentricity.png", "eccentricity (um, + towards TS)")
+    if "e_t_dot_m_s" in tr and result.mode == "transient":  # seed 004 Fig 10
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["e_t_dot_m_s"], label="de_t/dt (skirt top)")
+        ax.plot(th, tr["e_b_dot_m_s"], label="de_b/dt (skirt bottom)", alpha=0.8)
+        ax.axhline(0.0, color="k", lw=0.6)
+        finish(fig, ax, "eccentricity_velocity.png", "eccentricity velocity (m/s, + towards TS)")
     if "h_min_ts_m" in tr:
         fig, ax = plt.subplots(figsize=(10, 4))
         ax.plot(th, tr["h_min_ts_m"] * 1e6, label="TS")
         ax.plot(th, tr["h_min_ats_m"] * 1e6, label="ATS")
+        mins = ev[ev["method"] == "minimum film thickness"]
+        for side, colour in (("TS", "C0"), ("ATS", "C1")):
+            m = mins[mins["side"] == side]
+            if len(m):
+                at = m["crank_deg"].to_numpy(float) + 720.0 * m["cycle"].to_numpy(float)
+                ax.plot(at, np.interp(at, th, tr[f"h_min_{side.lower()}_m"]) * 1e6, "v", color=colour, ms=4,
+                        label=f"{side} film minima (events)")
         finish(fig, ax, "film_thickness.png", "minimum film thickness (um)")
     if "lw_ts_db" in tr:
         fig, ax = plt.subplots(figsize=(10, 4))
         ax.plot(th, tr["lw_ts_db"], label="TS")
         ax.plot(th, tr["lw_ats_db"], label="ATS", alpha=0.8)
         finish(fig, ax, "sound_power.png", "sound power level (dB re 1e-12 W)")
+    if "spl_ts_db" in tr:  # seed 004 Figs 13-14: SPL at the microphone, both sources combined (eq 17)
+        from model.acoustics import combine_levels
+
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(th, tr["spl_ts_db"], lw=0.8, label="TS source")
+        ax.plot(th, tr["spl_ats_db"], lw=0.8, label="ATS source", alpha=0.8)
+        ax.plot(th, combine_levels(tr["spl_ts_db"].to_numpy(), tr["spl_ats_db"].to_numpy()), "k", lw=0.6,
+                label="combined")
+        ac = result.summary.get("acoustics", {})
+        if ac.get("filtered_spl_energy_average_db") is not None:
+            ax.axhline(ac["filtered_spl_energy_average_db"], color="r", ls="--", lw=0.8,
+                       label=f"filtered energy average {ac['filtered_spl_energy_average_db']:.1f} dB")
+        d = result.spec.structure.microphone_distance
+        finish(fig, ax, "spl.png", f"SPL at {d:g} m (dB re 20 uPa)")
     if "block_accel_ts_m_s2" in tr:
         fig, ax = plt.subplots(figsize=(10, 4))
         ax.plot(th, tr["block_accel_ts_m_s2"], lw=0.7, label="TS accelerometer")
@@ -124,6 +160,27 @@ def write_figures(result, folder: Path) -> list[str]:
             ax.plot(imp["crank_deg"] + 720.0 * imp["cycle"], np.zeros(len(imp)), "rv", ms=5, label="slaps")
         finish(fig, ax, "block_acceleration.png", "block acceleration (m/s^2)")
     return written
+
+
+def filtered_levels(result, band: tuple[float, float] = (450.0, 3500.0)) -> dict[str, Any]:
+    """Energy-average SPL of the band-passed predicted microphone signal
+    (TS and ATS sources at one microphone), after the summary's ``skip_deg``:
+    the model's counterpart of the measured "average noise level" of seed
+    004 section 8 (450-3500 Hz, section 7)."""
+    import numpy as np
+
+    from model.acoustics import P_REF_PA
+    from slapsig.filters import bandpass
+
+    tr = result.traces
+    ac = result.summary["acoustics"]
+    fs = float(result.summary["transient"]["output_sample_rate_hz"])
+    th = tr["crank_deg"].to_numpy(float)
+    keep = th >= th[0] + ac["skip_deg"]
+    mic = tr["predicted_signal_ts"].to_numpy(float) + tr["predicted_signal_ats"].to_numpy(float)
+    ms = float(np.mean(bandpass(mic, fs, band[0], band[1])[keep] ** 2))
+    return {"band_hz": [float(band[0]), float(band[1])],
+            "filtered_spl_energy_average_db": float(10.0 * np.log10(ms / P_REF_PA**2)) if ms > 0 else None}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -143,6 +200,8 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(args.engine, args.rpm, torque_nm=args.torque, pressure=args.pressure, mode=args.mode,
                       cycles=args.cycles, overrides=overrides or None, settings=settings or None,
                       progress=progress_enabled())
+    if "predicted_signal_ts" in result.traces and "acoustics" in result.summary:
+        result.summary["acoustics"].update(filtered_levels(result))
     out = Path(args.out)
     with atomic_dir(out, inputs=tuple(inputs)) as tmp:
         write_json(tmp / "summary.json", result.summary)
@@ -158,5 +217,10 @@ def run(args: argparse.Namespace) -> int:
                  if "impacts_ts" in c else "")
         print(f"  cycle {c['cycle']}: side force {c['side_force_qs_max_ts_n'] / 1e3:.2f} kN TS, "
               f"{c['side_force_qs_max_ats_n'] / 1e3:.2f} kN ATS, {c['force_reversals_qs']} reversals{extra}")
+    ac = s.get("acoustics")
+    if ac and ac.get("filtered_spl_energy_average_db") is not None:
+        print(f"  SPL at {result.spec.structure.microphone_distance:g} m (both sources, after the first "
+              f"{ac['skip_deg']:g} deg): {ac['combined_spl_energy_average_db']:.1f} dB, band-passed "
+              f"{ac['band_hz'][0]:g}-{ac['band_hz'][1]:g} Hz {ac['filtered_spl_energy_average_db']:.1f} dB")
     print(f"wrote {out}/ (summary.json, predicted_events.csv, traces.csv, {', '.join(figs)})")
     return 0
