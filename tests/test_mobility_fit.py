@@ -1,6 +1,7 @@
 """Fitting lumped models to synthetic FRFs of known M, K, C: recovery,
 uncertainty coverage, model choice, identifiability, bad input."""
 
+import re
 import warnings
 
 import numpy as np
@@ -96,6 +97,22 @@ def test_series_high_damping_warns_that_k_is_not_identifiable():
         fit_model(noisy("series", seed=1), "series")
 
 
+def test_wrong_model_and_non_driving_point_warn():
+    """A 3-parameter model on a two-mode FRF misses it by far more than the noise:
+    lack of fit; a mobility of inverted sign is no passive driving point."""
+    fit = fit_model(noisy("2dof", seed=2, freq=DENSE), "sdof", band_hz=(20, 2000), warn=False)
+    assert fit.nrmse > 0.25
+    assert any("lack of fit" in w for w in fit.warnings), fit.warnings
+    frf = noisy("series", seed=2)
+    flipped = FRF(frf.freq, -frf.values, "mobility")
+    fit = fit_model(flipped, "series", warn=False)
+    (note,) = [w for w in fit.warnings if "real part is negative" in w]
+    assert int(re.match(r"series: (\d+) %", note).group(1)) > 80
+    # the true model on the true sign: neither note
+    fit = fit_model(frf, "series", warn=False)
+    assert not [w for w in fit.warnings if "lack of fit" in w or "negative" in w]
+
+
 def test_feature_outside_band_warns():
     frf = noisy("series", seed=2)
     fit = fit_model(frf, "series", band_hz=(500, 2000), warn=False)
@@ -156,15 +173,41 @@ def test_too_few_points_and_bad_weighting():
 
 
 def test_lumped_overrides_for_the_model():
+    """The seeds' reading: a series fit's M, K, C as the skirt's lumped mass and coupling."""
     fit = fit_model(noisy("series", seed=4), "series", warn=False)
     ov = fit.lumped_overrides("skirt")
     assert ov == {"lumped.skirt_mass": fit.params["M"], "lumped.skirt_stiffness": fit.params["K"],
                   "lumped.skirt_damping": fit.params["C"]}
     from model.spec import load_engine
 
-    spec = load_engine("honda-crf450r", overrides=ov)  # the fit feeds the lumped model
+    spec = load_engine("honda-crf450r", overrides=ov)
     assert spec.lumped.skirt_mass == fit.params["M"] and spec.lumped.skirt_damping == fit.params["C"]
     with pytest.raises(FitError, match="'skirt' or 'block'"):
         fit.lumped_overrides("liner")
-    with pytest.raises(FitError, match="come from the 'series' model"):
-        fit_model(noisy("sdof"), "sdof", warn=False).lumped_overrides("block")
+    with pytest.raises(FitError, match="come from the 'sdof' or 'series' model"):
+        fit_model(noisy("2dof"), "2dof", warn=False).lumped_overrides("block")
+
+
+def test_block_fit_drives_the_lumped_simulation():
+    """A block impact test (mass on a spring-damper to the ground, as the lumped
+    model's block) fitted with sdof and passed to model.simulate as overrides:
+    the simulated block then rings at the fitted block's natural frequency."""
+    from model.simulate import simulate
+
+    block = dict(m=16.0, k=1.0e9, c=2 * 0.05 * np.sqrt(16.0 * 1.0e9))  # 1258 Hz, zeta 5 %
+    fit = fit_model(noisy("sdof", params=block, seed=6, freq=Frequency.from_hz(np.geomspace(50, 5000, 800))), "sdof",
+                    warn=False)
+    ov = fit.lumped_overrides("block")
+    for key, name in (("mass", "m"), ("stiffness", "k"), ("damping", "c")):
+        assert ov[f"lumped.block_{key}"] == pytest.approx(block[name], rel=0.01)
+    res = simulate("honda-crf450r", mode="lumped", cycles=2, overrides=ov)
+    used = res.summary["lumped"]["parameters"]
+    assert (used["m_b"], used["k_b"], used["c_b"]) == (fit.params["m"], fit.params["k"], fit.params["c"])
+    t = res.traces["time_s"].to_numpy()
+    a = res.traces["block_accel_ts_m_s2"].to_numpy()
+    spec = np.abs(np.fft.rfft(a * np.hanning(a.size)))
+    f = np.fft.rfftfreq(a.size, float(np.median(np.diff(t))))
+    sel = (f > 200) & (f < 4000)
+    f_peak = f[sel][np.argmax(spec[sel])]
+    fn = np.sqrt(fit.params["k"] / fit.params["m"]) / (2 * np.pi)
+    assert f_peak == pytest.approx(fn, rel=0.03)  # the spec's own block rings at ~1.0 kHz

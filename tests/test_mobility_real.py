@@ -1,12 +1,14 @@
 """Mobility work on real measurements (../shared/real; skipped with a reason where absent):
 pyFRF's five impact-hammer hits and pyuff's measured accelerances."""
 
+import functools
+
 import numpy as np
 import pytest
 
 from conftest import real_file
 from slapsig.errors import FileFormatError
-from slapsig.mobility import FRF, fit_modes, measure_frf
+from slapsig.mobility import FRF, fit_model, fit_modes, measure_frf
 from slapsig.mobility.io import is_frf_file, load_hit_array, read_frf_file
 
 pytestmark = pytest.mark.real
@@ -48,26 +50,32 @@ def test_pyfrf_five_hits_consistent_frf(pyfrf):
 
 def test_pyfrf_modes_fitted_and_repeatable(pyfrf):
     modes = fit_modes(pyfrf.frf, band_hz=(300, 5000), prominence=0.1)
-    single = []
-    for i in range(5):
-        fi = FRF(pyfrf.frf.freq, pyfrf.frf.spectra.X[i] / pyfrf.frf.spectra.F[i], "accelerance")
-        single.append(fit_modes(fi, band_hz=(700, 3800), prominence=0.1))
     for f0 in PYFRF_MODES:
         md = _nearest(modes, f0)
         assert md.fit is not None and abs(md.freq_hz / f0 - 1) < 0.005, (f0, md.freq_hz)
         assert 1e-5 < md.damping_ratio < 0.01
-        # the same mode from each hit alone: natural frequency within 0.05 %
-        fn = np.array([_nearest(s, f0).freq_hz for s in single])
-        assert np.max(np.abs(fn / md.freq_hz - 1)) < 5e-4, fn
+        # the same mode from each hit alone (same band and model): natural frequency within 0.05 %
+        fn = []
+        for i in range(5):
+            fi = FRF(pyfrf.frf.freq, pyfrf.frf.spectra.X[i] / pyfrf.frf.spectra.F[i], "accelerance")
+            one = fit_model(fi, md.fit.model, band_hz=md.band_hz, warn=False)
+            (res,) = [ft for ft in one.features if ft.kind == "resonance"]
+            fn.append(res.freq_hz)
+        assert np.max(np.abs(np.array(fn) / md.freq_hz - 1)) < 5e-4, fn
+
+
+@functools.lru_cache(maxsize=None)
+def _uff_modes(point):
+    path = real_file("uff", f"meas_point_{point}.txt")
+    assert is_frf_file(path)
+    (frf,) = read_frf_file(path, df_hz=1.0, kind="accelerance")
+    return frf, fit_modes(frf, band_hz=(10, 1000))
 
 
 @pytest.mark.parametrize("point", [1, 2, 3])
 def test_uff_measured_accelerances_fitted_mode_by_mode(point):
-    path = real_file("uff", f"meas_point_{point}.txt")
-    assert is_frf_file(path)
-    (frf,) = read_frf_file(path, df_hz=1.0, kind="accelerance")
+    frf, modes = _uff_modes(point)
     assert len(frf.freq) == 1001 and frf.freq.hz[-1] == 1000.0
-    modes = fit_modes(frf, band_hz=(10, 1000))
     # every mode the README lists is found at this point, except where the point sits near a node
     expected = set(UFF_PEAKS) - ({460} if point == 2 else set())
     for q in expected:
@@ -77,13 +85,17 @@ def test_uff_measured_accelerances_fitted_mode_by_mode(point):
         assert abs(md.freq_hz - md.peak_hz) < 1.0  # within the 1 Hz line spacing
         assert 0 < md.damping_ratio < 0.01
         assert md.fit.nrmse < 0.3
+    # every note of a mode fit names its mode (the 1 Hz lines leave the damping of some unresolved)
+    notes = [w for md in modes if md.fit is not None for w in md.fit.warnings]
+    for md in modes:
+        for w in md.fit.warnings if md.fit is not None else ():
+            assert w.startswith(f"mode at {md.freq_hz:.5g} Hz"), w
+    if point == 3:
+        assert any("c reached its bound" in w or "c is poorly identified" in w for w in notes), notes
 
 
 def test_uff_points_agree_on_natural_frequencies():
-    sets = []
-    for point in (1, 2, 3):
-        (frf,) = read_frf_file(real_file("uff", f"meas_point_{point}.txt"), df_hz=1.0, kind="accelerance")
-        sets.append({round(md.peak_hz): md for md in fit_modes(frf, band_hz=(10, 1000))})
+    sets = [{round(md.peak_hz): md for md in _uff_modes(point)[1]} for point in (1, 2, 3)]
     for q in (142, 279, 687, 959):
         fn = [s[q].freq_hz for s in sets]
         assert np.ptp(fn) < 0.1, (q, fn)  # one structure: the same modes at every reference point

@@ -31,6 +31,7 @@ ranks them by AIC or BIC (Gaussian likelihood with unknown variance).
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -39,10 +40,12 @@ import numpy as np
 from scipy import optimize, stats
 
 from slapsig.errors import FitError
+from slapsig.mobility.conversions import convert
 from slapsig.mobility.frequency import Frequency, as_frequency
-from slapsig.mobility.frf import FRF
+from slapsig.mobility.frf import ESTIMATORS, FRF, estimate
 from slapsig.mobility.models import Feature, LumpedModel, ModalSDOF, get_model
 from slapsig.mobility.rational import rational_fit
+from slapsig.progress import progress
 
 __all__ = [
     "MobilityFitWarning",
@@ -62,6 +65,14 @@ __all__ = [
 EPS_FLOOR = 1e-3
 #: Relative standard deviation above which a parameter is reported as poorly identified.
 REL_STD_WARN = 0.25
+#: Lack of fit: chi2/dof above this (coherence weighting: the misfit is twice the
+#: random error or more) together with an rms relative misfit above NRMSE_WARN.
+CHI2_WARN = 4.0
+NRMSE_WARN = 0.25
+#: Share of the measured mobility's real part (weighted by |Re Y|, each line the
+#: median of its neighbours) that may be negative before the FRF is called no
+#: passive driving-point mobility (2 % noise on a lightly damped series model: ~0.12).
+NEGATIVE_REAL_WARN = 0.25
 
 
 def _one_blas_thread(func):
@@ -208,14 +219,25 @@ class FitResult:
         return self.model.mobility(as_frequency(freq, freq_hz=freq_hz), self.params)
 
     def lumped_overrides(self, part: str) -> dict[str, float]:
-        """Engine-spec overrides for the lumped model (``lumped.<part>_mass`` ...)
-        from a fit of the seeds' series model; ``part`` is "skirt" or "block"."""
-        if self.model.name != "series":
-            raise FitError(f"lumped overrides come from the 'series' model; this fit is {self.model.name!r}")
+        """Engine-spec overrides ``lumped.<part>_mass``, ``_stiffness``,
+        ``_damping`` for :func:`model.simulate.simulate` (``mode="lumped"``);
+        ``part`` is "skirt" or "block".
+
+        From the ``sdof`` model (m, k, c), the lumped model's own structure:
+        its block is a mass on a spring-damper to the ground, and its piston
+        with the block held is a mass on the skirt coupling.  From the seeds'
+        ``series`` model (M, K, C), the seeds' reading (seed 001 eq 7 fed with
+        the mobility's M, K, C): K, C then stand for a spring-damper between
+        the struck point and M, not to the ground.
+        """
+        names = {"sdof": ("m", "k", "c"), "series": ("M", "K", "C")}
+        if self.model.name not in names:
+            raise FitError(f"lumped overrides come from the 'sdof' or 'series' model; this fit is "
+                           f"{self.model.name!r}")
         if part not in ("skirt", "block"):
             raise FitError(f"part {part!r}: expected 'skirt' or 'block'")
-        return {f"lumped.{part}_mass": self.params["M"], f"lumped.{part}_stiffness": self.params["K"],
-                f"lumped.{part}_damping": self.params["C"]}
+        m, k, c = (self.params[n] for n in names[self.model.name])
+        return {f"lumped.{part}_mass": m, f"lumped.{part}_stiffness": k, f"lumped.{part}_damping": c}
 
     def summary(self) -> dict:
         """Plain-data summary for JSON."""
@@ -512,6 +534,8 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
                              f"({corr[i, j]:+.3f}); only a combination of them is identified")
 
     fitted = m.evaluate(s, p)
+    nrmse = float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2)))
+    notes += _fit_quality_notes(m, y, chi2, nrmse, used_weighting)
     rd = (fitted - y) / sigma_data
     aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * n, k)
     num, den = m.polynomials(p)
@@ -521,7 +545,7 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     result = FitResult(
         model=m, params=m.unpack(p), estimates=tuple(estimates), covariance_log=cov, correlation=corr,
         freq=Frequency.from_hz(fhz), measured=y, fitted=fitted, sigma=sigma, residuals=(fitted - y) / sigma,
-        rss=rss, chi2_reduced=chi2, nrmse=float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2))), aic=aic,
+        rss=rss, chi2_reduced=chi2, nrmse=nrmse, aic=aic,
         bic=bic, band_hz=(lo, hi), weighting=used_weighting, window_decay=sw, confidence=confidence,
         start=m.unpack(p0), features=feats, apparent_features=apparent, warnings=tuple(dict.fromkeys(notes)))
     if bootstrap:
@@ -530,6 +554,30 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
         for note in result.warnings:
             warnings.warn(note, MobilityFitWarning, stacklevel=2)
     return result
+
+
+def _fit_quality_notes(m: LumpedModel, y: np.ndarray, chi2: float, nrmse: float, weighting: str) -> list[str]:
+    """Warnings where the model does not describe the FRF: lack of fit, and a
+    measured mobility that no passive driving point has."""
+    notes = []
+    if nrmse > NRMSE_WARN and (weighting == "uniform" or chi2 > CHI2_WARN):
+        noise = ("" if weighting == "uniform"
+                 else f" and chi2/dof = {chi2:.3g} (misfit {np.sqrt(chi2):.2g} times the random error)")
+        advice = ("try another model, a narrower band or the modes one by one" if m.driving_point
+                  else "the band may hold a second mode: narrow it")
+        notes.append(f"{m.name}: lack of fit: the model misses the measured FRF by {nrmse * 100:.0f} % rms{noise}; "
+                     f"it does not describe this FRF (see the residuals): {advice}")
+    # the neighbours' median keeps noise (which flips the sign of a small
+    # real part next to a large imaginary one) from counting
+    re = _neighbour_median(np.real(y))
+    weight = float(np.sum(np.abs(re)))
+    if m.driving_point and weight > 0:
+        neg = float(np.sum(np.abs(re[re < 0]))) / weight
+        if neg > NEGATIVE_REAL_WARN:
+            notes.append(f"{m.name}: {neg * 100:.0f} % of the measured mobility's real part is negative, which no "
+                         "passive driving-point mobility has (Re Y >= 0): a transfer FRF, or a response of inverted "
+                         "sign (transducer orientation); the lumped models describe driving points only")
+    return notes
 
 
 def _shift_features(feats: Sequence[Feature], sigma_w: float) -> list[Feature]:
@@ -555,10 +603,6 @@ def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int 
     """Add a bootstrap over hits to a fit: hits are resampled with
     replacement, the FRF re-estimated and the model refitted (from the fit,
     with its point weights).  Needs the per-hit spectra of a hit-averaged FRF."""
-    import dataclasses
-
-    from slapsig.mobility.conversions import convert
-
     if frf.spectra is None or frf.spectra.n < 3:
         raise FitError("a bootstrap over hits needs an FRF estimated from three or more hits "
                        "(per-hit spectra); this FRF has none")
@@ -581,11 +625,7 @@ def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int 
             scale_lin[i] = max(abs(result.estimates[i].std), abs(p_hat[i]), 1e-300)
     Fk, Xk = frf.spectra.F[:, keep], frf.spectra.X[:, keep]
     nh = frf.spectra.n
-    est = frf.estimator if frf.estimator in ("H1", "H2", "Hv") else "H1"
-    from slapsig.mobility.frf import estimate
-
-    from slapsig.progress import progress
-
+    est = frf.estimator if frf.estimator in ESTIMATORS else "H1"
     for _ in progress(range(n_boot), total=n_boot, desc="bootstrap over hits"):
         idx = rng.integers(0, nh, nh)
         h, _coh = estimate(Fk[idx], Xk[idx], estimator=est)
@@ -730,6 +770,11 @@ def fit_modes(frf: FRF, *, peaks_hz: Sequence[float] | None = None, band_hz: tup
             continue
         res = [ft for ft in best.features if ft.kind == "resonance"]
         ft = res[0] if res else Feature("resonance", float("nan"), float("nan"))
+        # name the mode in its notes: "mode: ..." -> "mode at 812.3 Hz: ..."
+        where = f"mode at {ft.freq_hz:.5g} Hz" + (" (negative modal constant)" if best.model.sign < 0 else "")
+        best = dataclasses.replace(best, warnings=tuple(
+            where + note[len(best.model.name):] if note.startswith(best.model.name + ":") else note
+            for note in best.warnings))
         if warn:
             for note in best.warnings:
                 warnings.warn(note, MobilityFitWarning, stacklevel=2)

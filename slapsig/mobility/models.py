@@ -157,6 +157,8 @@ class LumpedModel:
     Subclasses set ``name``, ``title``, ``parameters``, the rational structure
     (``num_degree``, ``den_degree`` and the powers forced to zero) and
     implement :meth:`evaluate`, :meth:`polynomials` and :meth:`from_rational`.
+    ``driving_point`` models are passive driving-point mobilities (Re Y >= 0
+    at every frequency); a modal fit of a transfer FRF is not.
     """
 
     name: str = ""
@@ -166,6 +168,7 @@ class LumpedModel:
     den_degree: int = 0
     num_zero: tuple[int, ...] = ()
     den_zero: tuple[int, ...] = ()
+    driving_point: bool = True
 
     # -- parameters -----------------------------------------------------
     @property
@@ -462,6 +465,7 @@ class ModalSDOF(LumpedModel):
     """
 
     num_degree, den_degree, num_zero = 1, 2, (0,)
+    driving_point = False
 
     def __init__(self, sign: float = 1.0) -> None:
         self.sign = 1.0 if sign >= 0 else -1.0
