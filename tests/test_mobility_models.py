@@ -141,6 +141,15 @@ def test_asymptote_method_needs_a_dip():
     frf = FRF(FREQ, MODELS["series"].mobility(FREQ, TRUTH["series"]), "mobility")
     with pytest.raises(FitError, match="no anti-resonance"):
         asymptote_method(frf, band_hz=(400, 2000))
+    # a mobility falling to the band's end has no dip, although noise puts its
+    # smallest value a few lines inside the band
+    y = MODELS["sdof"].mobility(FREQ, TRUTH["sdof"])
+    rng = np.random.default_rng(1)
+    noisy = FRF(FREQ, y * (1 + 0.05 * rng.standard_normal(y.size)), "mobility")
+    i = int(np.argmin(np.abs(noisy.values[FREQ.hz <= 2000])))
+    assert 0 < i < np.count_nonzero(FREQ.hz <= 2000) - 1
+    with pytest.raises(FitError, match="no anti-resonance"):
+        asymptote_method(noisy, band_hz=(200, 2000))
 
 
 def test_unknown_model():

@@ -18,6 +18,9 @@ from slapsig.mobility.frf import FRF
 
 __all__ = ["AsymptoteEstimate", "asymptote_method", "asymptote_bias"]
 
+#: How far |Y| must rise from its minimum to both band edges to count as an anti-resonance dip.
+DIP_RISE = 2.0
+
 
 @dataclass(frozen=True)
 class AsymptoteEstimate:
@@ -70,9 +73,15 @@ def asymptote_method(frf: FRF, *, band_hz: tuple[float, float] | None = None) ->
         raise FitError(f"band {lo:g}-{hi:g} Hz holds fewer than 3 frequencies for the asymptote method")
     fs_, ys = f[sel], np.abs(y.values[sel])
     i = int(np.argmin(ys))
-    if i == 0 or i == ys.size - 1:
-        raise FitError(f"no anti-resonance inside {lo:g}-{hi:g} Hz (|Y| is smallest at the band edge "
-                       f"{fs_[i]:g} Hz); the asymptote method needs the dip inside the band")
+    # a dip rises on both sides: the band's edges (median of their first and
+    # last 5 % of lines) stand at DIP_RISE times the minimum or more; a
+    # minimum that noise puts near the edge of a falling mobility is none
+    edge = max(1, ys.size // 20)
+    rise = min(np.median(ys[:edge]), np.median(ys[-edge:])) / ys[i]
+    if i == 0 or i == ys.size - 1 or rise < DIP_RISE:
+        raise FitError(f"no anti-resonance inside {lo:g}-{hi:g} Hz (|Y| is smallest at {fs_[i]:g} Hz, and the "
+                       f"band's edges stand only {rise:.3g} times above it); the asymptote method needs the dip "
+                       "inside the band")
     wa = 2 * np.pi * fs_[i]
     ya = float(ys[i])
     return AsymptoteEstimate(anti_resonance_hz=float(fs_[i]), mobility_at_anti_resonance=ya,
