@@ -2,6 +2,7 @@
 
 import csv
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -9,7 +10,8 @@ from nptdms import ChannelObject, TdmsWriter
 
 from conftest import real_file
 from slapsig.cli import main
-from slapsig.mobility import MODELS, Frequency
+from slapsig.mobility import MODELS, Frequency, MobilityFitWarning
+from slapsig.mobility.hammer import ImpactTestWarning
 from slapsig.mobility.simulate import simulate_hammer_test
 
 from test_mobility_models import TRUTH
@@ -130,6 +132,7 @@ def test_cli_chooses_the_model(hammer_file, tmp_path, capsys):
     (["--force", "hammer", "--response", "acc_fast"], "differ in sample rate"),
     (["--force", "hammer", "--response", "mic"], "not a motion"),
     (["--force", "acc", "--response", "acc"], "must have role 'force'"),
+    (["--force", "hammer", "--response", "noise_force"], "response channel 'noise_force' has role 'force'"),
     (["--force", "noise_force", "--response", "acc"], "no hits found"),
     (["--force", "hammer", "--response", "acc", "--band", "20", "20000"], "beyond the data"),
     (["--force", "hammer", "--response", "acc", "--band", "20000", "30000"], "outside the data"),
@@ -246,3 +249,37 @@ def test_cli_shaker_segments(tmp_path, capsys):
     for k, v in TRUTH["sdof"].items():
         assert js["fit"]["parameters"][k]["value"] == pytest.approx(v, rel=0.02)
     assert not (out / "time_records.png").exists() and (out / "frf.png").exists()
+
+
+def test_cli_csv_free_mass_in_one_record(tmp_path, capsys):
+    """Hits on the seeds' free mass in one CSV record: by default the later
+    records do not start at rest, which is reported (stderr, mobility.json);
+    --response-offset pretrigger corrects it and recovers M, K, C."""
+    rng = np.random.default_rng(7)
+    times = 0.02 + 0.5 * np.arange(6) + rng.uniform(0, 0.02, 6)
+    f, v = simulate_hammer_test("series", TRUTH["series"], fs=FS, n=int(3.1 * FS), hit_times_s=times,
+                                peaks_n=100 * (1 + 0.2 * rng.standard_normal(6)), response="velocity")
+    f = f + 0.2 * rng.standard_normal(f.size)
+    v = v + 0.01 * np.max(np.abs(v)) * rng.standard_normal(v.size)
+    path = tmp_path / "free.csv"
+    np.savetxt(path, np.column_stack([np.arange(f.size) / FS, f, v]), delimiter=",", header="time_s,force_N,vel_m_s",
+               comments="")
+    (tmp_path / "map.toml").write_text('[recording]\ntime = "time_s"\n[channels.hammer]\nsource = "force_N"\n'
+                                       'role = "force"\nunit = "N"\n[channels.vel]\nsource = "vel_m_s"\n'
+                                       'role = "velocity"\nunit = "m/s"\n')
+    common = [path, "--channels", tmp_path / "map.toml", "--force", "hammer", "--response", "vel", "--model", "series",
+              "--band", 30, 2000, "--bootstrap", 0]
+    with pytest.warns(MobilityFitWarning, match="lack of fit"), \
+            pytest.warns(ImpactTestWarning, match=r"not at rest before hit\(s\) 2, 3, 4, 5, 6 "):
+        rc, _, err = _run([*common, "--out", tmp_path / "raw"], capsys)
+    assert rc == 0, err
+    js = json.loads((tmp_path / "raw" / "mobility.json").read_text())
+    assert js["hits"]["notes"] and any("lack of fit" in w for w in js["fit"]["warnings"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ImpactTestWarning)
+        rc, _, err = _run([*common, "--response-offset", "pretrigger", "--out", tmp_path / "pre"], capsys)
+    assert rc == 0, err
+    js = json.loads((tmp_path / "pre" / "mobility.json").read_text())
+    assert js["frf"]["kind"] == "mobility" and not js["hits"]["notes"] and not js["fit"]["warnings"]
+    for k, v in TRUTH["series"].items():
+        assert js["fit"]["parameters"][k]["value"] == pytest.approx(v, rel=0.02), k

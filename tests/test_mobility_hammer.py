@@ -9,7 +9,9 @@ import pytest
 from slapsig.errors import ChannelError, SignalError
 from slapsig.mobility import (MODELS, Frequency, detect_hits, estimate, fit_model, hammer_frf, measure_frf,
                               welch_frf)
+from slapsig.mobility.hammer import ImpactTestWarning
 from slapsig.mobility.simulate import simulate_hammer_test, simulate_response
+from slapsig.mobility.windows import exponential_window_damping
 from slapsig.recording import Channel, Recording
 
 from test_mobility_models import TRUTH
@@ -157,7 +159,8 @@ def test_exponential_window_added_damping_is_corrected():
     (app,) = [ft for ft in fit.apparent_features if ft.kind == "resonance"]
     zeta = p["c"] / (2 * np.sqrt(p["k"] * p["m"]))
     assert phys.damping_ratio == pytest.approx(zeta, rel=0.03)
-    added = m.decay_rate / (2 * np.pi * phys.freq_hz)
+    added = exponential_window_damping(m.decay_rate, freq_hz=phys.freq_hz)
+    assert added == pytest.approx(m.decay_rate / (2 * np.pi * phys.freq_hz), rel=1e-12)
     assert app.damping_ratio == pytest.approx(zeta + added, rel=0.03)
     assert added > zeta  # the window more than doubles the apparent damping here
     # without the correction (window unknown to the fit) the damping would be wrong by that much
@@ -192,6 +195,27 @@ def test_random_error_matches_scatter_over_repeated_tests():
     assert abs(fr[np.argmin(coh)] - 300) < 20
 
 
+def test_free_structure_in_one_record_is_flagged_and_corrected():
+    """Hits in one record on the seeds' free mass: after the first hit the mass
+    keeps moving, so the later records do not start at rest.  That is reported
+    (not silently averaged), and the pre-trigger offset removes it."""
+    f, x, _ = hammer_test("series", response="velocity", seed=11)
+    with pytest.warns(ImpactTestWarning, match=r"not at rest before hit\(s\) 2, 3, 4, 5, 6, 7, 8, 9, 10"):
+        m = hammer_frf(f, x, FS, kind="mobility")
+    assert len(m.notes) == 1 and m.hits_summary()["notes"] == list(m.notes)
+    fit = fit_model(m.frf, "series", band_hz=(30, 2000), warn=False)
+    assert any("lack of fit" in w for w in fit.warnings)  # what the user would otherwise get
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ImpactTestWarning)
+        mp = hammer_frf(f, x, FS, kind="mobility", response_offset="pretrigger")
+    assert not mp.notes
+    fit = fit_model(mp.frf, "series", band_hz=(30, 2000), warn=False)
+    for k, v in TRUTH["series"].items():
+        assert fit.params[k] == pytest.approx(v, rel=0.02), k
+
+
 def test_bootstrap_over_hits():
     f, x, _ = hammer_test("series", response="velocity", seed=8, separate=True)
     m = hammer_frf(f, x, FS, kind="mobility")
@@ -223,6 +247,18 @@ def test_estimators_under_force_noise():
     assert r1 == pytest.approx(1 / 1.25, rel=0.02)
     assert r2 == pytest.approx(1.0, rel=0.02)
     assert r1 < rv < r2
+    # with the default noise ratio S_xx/S_ff, Hv is the geometric mean of H1 and H2
+    np.testing.assert_allclose(np.abs(hv.values[freq_sel]),
+                               np.sqrt(np.abs(h1.values[freq_sel]) * np.abs(h2.values[freq_sel])), rtol=1e-9)
+    # Welch sums and coherence agree with scipy's independent estimators
+    from scipy import signal as sps
+
+    _, pff = sps.welch(f_meas, FS, nperseg=4096)
+    _, pfx = sps.csd(f_meas, x, FS, nperseg=4096)
+    _, coh_sp = sps.coherence(f_meas, x, FS, nperseg=4096)
+    np.testing.assert_allclose(h1.values[1:-1], pfx[1:-1] / pff[1:-1], rtol=1e-9)
+    np.testing.assert_allclose(h1.coherence[1:-1], coh_sp[1:-1], rtol=1e-9)
+    assert h1.n_averages == 2 * n // 4096 - 1
     assert np.median(h1.coherence[freq_sel]) == pytest.approx(0.8, rel=0.03)
     # estimate() on per-average spectra gives the same as the Welch sums
     F = np.fft.rfft(rng.standard_normal((5, 64)), axis=1)

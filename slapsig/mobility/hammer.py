@@ -9,6 +9,8 @@ bootstrap over hits).
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -21,7 +23,15 @@ from slapsig.mobility.frf import ESTIMATORS, FRF, AverageSpectra, _as_records, e
 from slapsig.mobility.hits import Hit, HitDetection, detect_hits
 from slapsig.mobility.windows import exponential_decay_for_end_level, exponential_window, force_window
 
-__all__ = ["MeasuredFRF", "hammer_frf", "measure_frf", "check_channels"]
+__all__ = ["ImpactTestWarning", "MeasuredFRF", "hammer_frf", "measure_frf", "check_channels"]
+
+#: A response whose pre-trigger mean lies this far from zero (relative to the
+#: record's peak, and beyond twice the pre-trigger's scatter) is not at rest.
+NOT_AT_REST = 0.05
+
+
+class ImpactTestWarning(UserWarning):
+    """The impact test breaks an assumption of the FRF estimate (records that start at rest)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +53,9 @@ class MeasuredFRF:
     decay_rate : float
         Exponential window decay sigma_w in 1/s (0: none).
     force_name, response_name : str
+    notes : tuple of str
+        What the estimate assumed and the data did not meet (also issued as
+        :class:`ImpactTestWarning`).
     """
 
     frf: FRF
@@ -55,6 +68,7 @@ class MeasuredFRF:
     decay_rate: float = 0.0
     force_name: str = "force"
     response_name: str = "response"
+    notes: tuple[str, ...] = ()
 
     @property
     def hits(self) -> tuple[Hit, ...]:
@@ -82,7 +96,7 @@ class MeasuredFRF:
                 "pretrigger_s": self.pretrigger_samples / self.fs if self.fs else None,
                 "force_window_s": self.force_window_stop / self.fs if self.fs else None,
                 "exponential_decay_1_s": self.decay_rate,
-                "threshold_n": [d.threshold for d in self.detections]}
+                "threshold_n": [d.threshold for d in self.detections], "notes": list(self.notes)}
 
 
 def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", exp_decay: float | str | None = "auto",
@@ -181,6 +195,9 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
         base_f = np.mean(fr[:pre]) if pre >= 4 else dets[h.record].baseline
         segs_f[i] = fr - base_f
         segs_x[i] = xr - (np.mean(xr[:pre]) if response_offset == "pretrigger" else base_x[h.record])
+    notes = _not_at_rest(segs_x, pre, [h for h, _, _ in used]) if response_offset == "none" else []
+    for note in notes:
+        warnings.warn(note, ImpactTestWarning, stacklevel=2)
     if exp_decay == "auto":
         # has the response decayed by the end of the record, to end_level of
         # its peak or into the noise (the pre-trigger's level)?
@@ -210,7 +227,24 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     frf = FRF(freq, h, kind, estimator=estimator, coherence=coh, n_averages=len(used), window_decay=decay,
               spectra=AverageSpectra(F, X), label=f"impact test, {len(used)} hits")
     return MeasuredFRF(frf=frf, method="hits", detections=tuple(dets), fs=float(fs), record_samples=L,
-                       pretrigger_samples=pre, force_window_stop=fw_stop, decay_rate=decay)
+                       pretrigger_samples=pre, force_window_stop=fw_stop, decay_rate=decay, notes=tuple(notes))
+
+
+def _not_at_rest(segs_x: np.ndarray, pre: int, hits: Sequence[Hit]) -> list[str]:
+    """A note naming the hits whose response does not start at rest: its
+    pre-trigger mean stands off zero by NOT_AT_REST of the record's peak."""
+    if pre < 4:
+        return []
+    mean = np.mean(segs_x[:, :pre], axis=1)
+    off = np.abs(mean) / np.max(np.abs(segs_x), axis=1)
+    bad = (off > NOT_AT_REST) & (np.abs(mean) > 2 * np.std(segs_x[:, :pre], axis=1))
+    if not np.any(bad):
+        return []
+    which = ", ".join(str(h.number) for h, b in zip(hits, bad) if b)
+    return [f"the response is not at rest before hit(s) {which} (pre-trigger mean up to {np.max(off[bad]) * 100:.0f} % "
+            "of the record's peak): a free structure still moving from an earlier hit, or an offset; the FRF "
+            "assumes records that start at rest: remove it with response_offset='pretrigger' "
+            "(--response-offset pretrigger) or 'channel'"]
 
 
 def _no_hits_message(dets: Sequence[HitDetection]) -> str:
@@ -279,6 +313,4 @@ def measure_frf(recordings, *, force: str, response: str, method: str = "hits", 
         out = MeasuredFRF(frf=frf, method="segments", fs=fs, record_samples=int(kw.get("nperseg", 4096)))
     else:
         raise SignalError(f"method {method!r}: expected 'hits' or 'segments'")
-    import dataclasses
-
     return dataclasses.replace(out, force_name=force, response_name=response)
