@@ -230,7 +230,8 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
     plots.plot_coherence(frf, path=tmp / "coherence.png", band_hz=band)
     if modes is not None:
         fits = [md.fit for md in modes if md.fit is not None]
-        plots.plot_frf(frf, None, path=tmp / "frf.png", title="measured mobility (modes fitted one by one)")
+        plots.plot_frf(frf, None, path=tmp / "frf.png", title="measured mobility (modes fitted one by one)",
+                       modes=modes)
         plots.plot_modes(frf, modes, path=tmp / "modes.png")
         if fits:
             plots.plot_residuals(fits, path=tmp / "residuals.png")
@@ -244,7 +245,8 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
     else:
         plots.plot_frf(frf, fit, path=tmp / "frf.png")
         fits = [fit] if selection is None else [selection.fits[n] for n in selection.fits]
-        plots.plot_residuals(fits, path=tmp / "residuals.png", chosen=fit.model.name)
+        plots.plot_residuals(fits, path=tmp / "residuals.png", chosen=fit.model.name,
+                             failed=None if selection is None else selection.failed)
 
 
 def _print(summary: dict, out: Path) -> None:

@@ -38,8 +38,10 @@ def _shade(ax, band_hz):
         ax.axvspan(band_hz[0], band_hz[1], color="0.92", zorder=0, label="fitted band")
 
 
-def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[str], title: str = "") -> None:
-    """|Y| (log-log) and phase of the measured mobility with the fit and its asymptotes."""
+def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[str], title: str = "",
+             modes: Sequence | None = None) -> None:
+    """|Y| (log-log) and phase of the measured mobility with the fit and its
+    asymptotes, or with the modes of a mode-by-mode fit in their bands."""
     y = frf.to("mobility")
     f = y.freq.hz
     ok = (f > 0) & np.isfinite(y.values)
@@ -56,7 +58,8 @@ def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[
         axp.semilogx(f[ok], np.degrees(np.angle(yw)), color="C3", lw=1.2)
         if fit.window_decay:
             yp = fit.mobility(fm)
-            ax.loglog(f[ok], np.abs(yp), color="C3", lw=1, ls="--", label=f"{fit.model.name}: physical (window removed)")
+            ax.loglog(f[ok], np.abs(yp), color="C3", lw=1, ls="--",
+                      label=f"{fit.model.name}: physical (window removed)")
         top = np.nanmax(np.abs(y.values[ok]))
         bottom = np.nanmin(np.abs(y.values[ok]))
         styles = {"mass": ":", "spring": "-.", "damper": "--"}
@@ -70,6 +73,13 @@ def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[
                 ax.axvline(ft.freq_hz, color="0.5", lw=0.6, ls=":")
                 ax.annotate(f"{ft.kind}\n{ft.freq_hz:.4g} Hz, zeta {ft.damping_ratio:.3g}", (ft.freq_hz, top),
                             fontsize=7, ha="center", va="top")
+    fitted_modes = [md for md in modes or () if md.fit is not None]
+    for i, md in enumerate(fitted_modes):
+        fm = md.fit
+        ax.loglog(fm.freq.hz, np.abs(fm.fitted), color="C3", lw=1.3,
+                  label="modes fitted one by one" if i == 0 else None)
+        axp.semilogx(fm.freq.hz, np.degrees(np.angle(fm.fitted)), color="C3", lw=1.1)
+        ax.axvline(md.freq_hz, color="0.5", lw=0.6, ls=":")
     ax.set_ylabel("|Y| [m/(N s)]")
     axp.set_ylabel("phase [deg]")
     axp.set_xlabel("frequency [Hz]")
@@ -117,6 +127,9 @@ def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[flo
     _shade(ax, band_hz)
     if frf.coherence is not None:
         ax.semilogx(f[f > 0], frf.coherence[f > 0], color="k", lw=1)
+    else:
+        ax.text(0.5, 0.5, f"no coherence: this FRF ({frf.estimator}) was not estimated from averages here",
+                transform=ax.transAxes, ha="center")
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("coherence")
     ax.set_title(f"coherence and random error ({frf.n_averages} averages)")
@@ -133,28 +146,70 @@ def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[flo
     _save(fig, path)
 
 
-def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], chosen: str | None = None) -> None:
-    """Normalised residuals (fitted - measured) / sigma of each model."""
-    fig = Figure(figsize=(9, 2.2 * max(len(fits), 1) + 0.8))
-    axes = np.atleast_1d(fig.subplots(max(len(fits), 1), 1, sharex=True))
+def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], chosen: str | None = None,
+                   failed: dict[str, str] | None = None) -> None:
+    """Normalised residuals (fitted - measured) / sigma of each model, one
+    panel a model (fits on one band share the frequency axis; the modes of a
+    mode-by-mode fit get a panel each in a grid); ``failed`` models are named
+    with the reason below the panels."""
+    n = max(len(fits), 1)
+    same_band = len({fr.band_hz for fr in fits}) <= 1
+    ncol = 1 if same_band else min(3, n)
+    nrow = int(np.ceil(n / ncol))
+    fig = Figure(figsize=(9 if ncol == 1 else 4 * ncol, 2.2 * nrow + 0.8 + 0.25 * len(failed or {})))
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, sharex=same_band)).ravel()
     for ax, fr in zip(axes, fits):
         f = fr.freq.hz
-        ax.semilogx(f, fr.residuals.real, lw=0.8, label="real")
-        ax.semilogx(f, fr.residuals.imag, lw=0.8, label="imag")
+        plot = ax.semilogx if same_band else ax.plot
+        plot(f, fr.residuals.real, lw=0.8, label="real")
+        plot(f, fr.residuals.imag, lw=0.8, label="imag")
+        res = [ft for ft in fr.features if ft.kind == "resonance"]
+        name = fr.model.name if same_band or not res else f"mode at {res[0].freq_hz:.5g} Hz"
         mark = " (chosen)" if fr.model.name == chosen else ""
-        ax.set_title(f"{fr.model.name}{mark}: chi2/dof {fr.chi2_reduced:.3g}, AIC {fr.aic:.1f}, BIC {fr.bic:.1f}",
-                     fontsize=9)
+        ax.set_title(f"{name}{mark}: chi2/dof {fr.chi2_reduced:.3g}, AIC {fr.aic:.1f}, BIC {fr.bic:.1f}",
+                     fontsize=9 if ncol == 1 else 7)
         ax.axhline(0, color="k", lw=0.5)
-        ax.set_ylabel("residual / sigma")
+        ax.set_ylabel("residual / sigma", fontsize=9 if ncol == 1 else 7)
+        ax.tick_params(labelsize=7)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    axes[-1].set_xlabel("frequency [Hz]")
-    fig.tight_layout()
+        if not same_band:
+            ax.set_xlabel("frequency [Hz]", fontsize=7)
+    for ax in axes[len(fits):]:
+        ax.set_visible(False)
+    if same_band:
+        axes[-1].set_xlabel("frequency [Hz]")
+    lines = [f"{name}: not fitted ({why})" for name, why in (failed or {}).items()]
+    if lines:
+        fig.text(0.01, 0.005, "\n".join(lines), fontsize=7, color="C3", va="bottom")
+    fig.tight_layout(rect=(0, 0.04 * len(lines) / nrow, 1, 1))
     _save(fig, path)
 
 
-def _stride(n: int) -> int:
-    return max(1, n // _MAX_POINTS)
+def _envelope(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At most ~_MAX_POINTS points that keep every peak: the minimum and the
+    maximum of each block of samples (plain decimation would drop the peaks
+    of short pulses and ringing)."""
+    block = x.size // (_MAX_POINTS // 2)
+    if block < 2:
+        return t, x
+    n = (x.size // block) * block
+    xb = x[:n].reshape(-1, block)
+    tb = t[:n].reshape(-1, block)
+    lo, hi = np.argmin(xb, axis=1), np.argmax(xb, axis=1)
+    first = np.minimum(lo, hi)[:, None]
+    second = np.maximum(lo, hi)[:, None]
+    idx = np.concatenate([first, second], axis=1)
+    rows = np.arange(xb.shape[0])[:, None]
+    return tb[rows, idx].ravel(), xb[rows, idx].ravel()
+
+
+_RESPONSE_UNITS = {"accelerance": "m/s^2", "mobility": "m/s", "receptance": "m"}
+
+
+def _short_reason(reason: str) -> str:
+    """"double hit: 2 pulses, ..." -> "double hit"."""
+    return reason.split(":", 1)[0]
 
 
 def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], response: Sequence[np.ndarray], *,
@@ -162,27 +217,31 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
     """Force and response records with accepted and rejected hits, and the
     windows of the first accepted hit."""
     fs = measured.fs
+    unit = _RESPONSE_UNITS.get(measured.frf.kind, "SI")
     fig = Figure(figsize=(10, 8))
     ax_f, ax_x, ax_zf, ax_zx = fig.subplots(4, 1)
     offset = 0.0
     for r, (fr, xr) in enumerate(zip(force, response)):
-        st = _stride(fr.size)
-        t = offset + np.arange(0, fr.size, st) / fs
-        ax_f.plot(t, fr[::st], color="k", lw=0.6)
-        ax_x.plot(t, xr[::st], color="C0", lw=0.6)
-        for h in (d for d in measured.detections if d.hits and d.hits[0].record == r):
-            for hit in h.hits:
+        t = offset + np.arange(fr.size) / fs
+        ax_f.plot(*_envelope(t, fr), color="k", lw=0.6)
+        ax_x.plot(*_envelope(t, xr), color="C0", lw=0.6)
+        for det in measured.detections:
+            for hit in det.hits:
+                if hit.record != r:
+                    continue
                 th = offset + hit.start / fs
                 if hit.accepted:
-                    ax_f.axvline(th, color="C2", lw=0.8)
+                    ax_f.axvline(th, color="C2", lw=0.8, zorder=0)
                 else:
                     ax_f.plot([th], [hit.peak_force], "x", color="C3", ms=8)
-                    ax_f.annotate(f"hit {hit.number}: {hit.reason[:48]}", (th, hit.peak_force), fontsize=6,
-                                  color="C3", rotation=20)
+                    ax_f.annotate(f"{hit.number}: {_short_reason(hit.reason)}", (th, hit.peak_force),
+                                  xytext=(4, -10), textcoords="offset points", fontsize=7, color="C3")
         offset += fr.size / fs
     ax_f.set_ylabel("force [N]")
-    ax_f.set_title(f"{len(measured.accepted)} hits used (green), {len(measured.rejected)} rejected (red x)")
-    ax_x.set_ylabel(f"{measured.response_name}")
+    ax_f.margins(y=0.15)
+    ax_f.set_title(f"{len(measured.accepted)} hits used (green lines), {len(measured.rejected)} rejected "
+                   "(red x; reasons in hits.csv)", fontsize=10)
+    ax_x.set_ylabel(f"{measured.response_name} [{unit}]")
     ax_x.set_xlabel("time over all records [s]")
     if measured.accepted:
         hit = measured.accepted[0]
@@ -198,12 +257,12 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
         ax_zf.set_ylabel("force [N]")
         ax_zf.legend(fontsize=7)
         ew = exponential_window(L, fs, decay_rate=measured.decay_rate, origin=measured.pretrigger_samples)
-        st = _stride(L)
-        ax_zx.plot(t[::st], xr[::st], color="C0", lw=0.6, label=f"hit {hit.number} response")
+        ax_zx.plot(*_envelope(t, xr), color="C0", lw=0.6, label=f"hit {hit.number} response")
         label = (f"exponential window, decay {measured.decay_rate:.3g} 1/s (scaled)" if measured.decay_rate
                  else "no exponential window (response decays within the record)")
-        ax_zx.plot(t[::st], ew[::st] * np.max(np.abs(xr)), color="C1", lw=1, label=label)
+        ax_zx.plot(t, ew * np.max(np.abs(xr)), color="C1", lw=1, label=label)
         ax_zx.set_xlabel("time in record [ms]")
+        ax_zx.set_ylabel(f"{measured.response_name} [{unit}]")
         ax_zx.legend(fontsize=7)
     for a in (ax_f, ax_x, ax_zf, ax_zx):
         a.grid(True, alpha=0.3)
