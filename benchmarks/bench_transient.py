@@ -68,18 +68,20 @@ def reference_rate(spec, rpm, pressure, numba_sol, grid, n_steps=24, n_warm=4, a
 
 def summarise(spec, rpm, sol, skip_deg=20.0):
     """Validation figures of one run (the first ``skip_deg`` discounted, as
-    seed 004 section 8.1 does)."""
-    from slapsig.filters import bandpass
+    seed 004 section 8.1 does); the sound levels by the functions the
+    simulate command uses."""
+    import pandas as pd
+
+    from model.simulate import acoustic_summary
+    from slapsig.commands.simulate import filtered_levels
 
     tr = sol.traces
     th = tr["crank_deg"]
     keep = th >= th[0] + skip_deg
     fs = sol.diagnostics["output_sample_rate_hz"]
-    mic = tr["predicted_signal_ts"] + tr["predicted_signal_ats"]  # both sources at the TS microphone
-    filtered = bandpass(mic, fs, 450.0, 3500.0)
-    p_ref2 = (20e-6) ** 2
-    ms_ts = np.where(np.isfinite(tr["spl_ts_db"]), p_ref2 * 10 ** (np.nan_to_num(tr["spl_ts_db"]) / 10), 0.0)
-    ms_ats = np.where(np.isfinite(tr["spl_ats_db"]), p_ref2 * 10 ** (np.nan_to_num(tr["spl_ats_db"]) / 10), 0.0)
+    frame = pd.DataFrame(tr)
+    ac = acoustic_summary(frame, skip_deg)
+    ac.update(filtered_levels(frame, fs, skip_deg))
     c_last = int(round(th[-1] / 720.0)) - 1  # the last complete cycle
     last = tr["cycle"] == c_last
     # reversals counted from 10 deg before its firing TDC, where one of them lies
@@ -87,17 +89,23 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
     f = tr["side_force_n"][win]
     big = np.abs(f) > 1.0
     cycle_energy = {k: float(tr[f"energy_{k}_j"][last].sum()) for k in ("ts", "ats")}
+    p_v = {k: tr[f"impact_power_{k}_w"][keep] for k in ("ts", "ats")}
     return {
         "speed_rpm": rpm,
         "e_t_um": [float(tr["e_t_m"][keep].min() * 1e6), float(tr["e_t_m"][keep].max() * 1e6)],
         "e_b_um": [float(tr["e_b_m"][keep].min() * 1e6), float(tr["e_b_m"][keep].max() * 1e6)],
+        "e_dot_max_m_s": float(max(np.abs(tr["e_t_dot_m_s"][keep]).max(), np.abs(tr["e_b_dot_m_s"][keep]).max())),
         "h_min_um": {"ts": float(tr["h_min_ts_m"][keep].min() * 1e6), "ats": float(tr["h_min_ats_m"][keep].min() * 1e6)},
         "side_force_kn": [float(tr["side_force_n"].min() / 1e3), float(tr["side_force_n"].max() / 1e3)],
         "reversals_per_cycle": int(np.count_nonzero(np.diff(np.sign(f[big])) != 0)),
         "energy_per_cycle_j": cycle_energy,
-        "lw_max_db": {"ts": float(np.nanmax(tr["lw_ts_db"][keep])), "ats": float(np.nanmax(tr["lw_ats_db"][keep]))},
-        "spl_energy_average_db": float(10 * np.log10(np.mean((ms_ts + ms_ats)[keep]) / p_ref2)),
-        "filtered_spl_energy_average_db": float(10 * np.log10(np.mean(filtered[keep] ** 2) / p_ref2)),
+        "lw_max_db": {k: ac[k]["lw_max_db"] for k in ("ts", "ats")},
+        # the impact power's own level: what seed 004 Fig 12 (up to ~140 dB) resembles (model.acoustics)
+        "impact_power_max_w": {k: float(v.max()) for k, v in p_v.items()},
+        "impact_power_level_max_db": {k: float(10 * np.log10(v.max() / 1e-12)) for k, v in p_v.items()},
+        "attenuation_mean": {k: ac[k]["attenuation_mean"] for k in ("ts", "ats")},
+        "spl_energy_average_db": ac["combined_spl_energy_average_db"],
+        "filtered_spl_energy_average_db": ac["filtered_spl_energy_average_db"],
         "paper_filtered_spl_db": PAPER_SPL.get(int(rpm)),
         "periodicity_of_clearance": sol.diagnostics["periodicity"],
     }
@@ -213,9 +221,12 @@ def main(argv=None) -> int:
               f"{v['h_min_um']['ats']:.2f} um, side force {v['side_force_kn'][0]:.2f}..{v['side_force_kn'][1]:.2f} kN, "
               f"{v['reversals_per_cycle']} side-force reversals per cycle")
         print(f"    energy/cycle TS {v['energy_per_cycle_j']['ts']:.3g} J, ATS {v['energy_per_cycle_j']['ats']:.3g} J; "
-              f"Lw max TS {v['lw_max_db']['ts']:.1f}, ATS {v['lw_max_db']['ats']:.1f} dB; SPL energy average "
+              f"|de/dt| max {v['e_dot_max_m_s']:.3f} m/s; impact power max TS {v['impact_power_max_w']['ts']:.3g} W "
+              f"({v['impact_power_level_max_db']['ts']:.1f} dB re 1 pW), mean attenuation TS "
+              f"{v['attenuation_mean']['ts']:.2g}")
+        print(f"    Lw max TS {v['lw_max_db']['ts']:.1f}, ATS {v['lw_max_db']['ats']:.1f} dB; SPL energy average "
               f"{v['spl_energy_average_db']:.1f} dB, filtered {v['filtered_spl_energy_average_db']:.1f} dB "
-              f"(paper {v['paper_filtered_spl_db']} dB)")
+              f"(paper {v['paper_filtered_spl_db']} dB; model.acoustics explains the gap)")
     figure(spec, results, out / "transient_crf450r.png")
     (out / "bench_transient.json").write_text(json.dumps({"speed": speed, "validation": val}, indent=2))
     print(f"\nwrote {out / 'transient_crf450r.png'} and {out / 'bench_transient.json'}")

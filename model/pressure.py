@@ -223,6 +223,7 @@ def imep_from_torque(spec: EngineSpec, torque_nm: float, speed_rpm: float) -> fl
 
 
 def _wiebe(theta, start, duration, a, m):
+    # Wiebe burn fraction x_b = 1 - exp(-a y^(m+1)) (Heywood 1988, ch. 9; not in the seeds)
     y = np.clip((theta - start) / duration, 0.0, None)
     xb = 1.0 - np.exp(-a * np.minimum(y, 1.0) ** (m + 1.0))
     return np.where(theta < start, 0.0, xb)
@@ -248,7 +249,7 @@ def _components(spec: EngineSpec, step_deg: float) -> tuple[np.ndarray, np.ndarr
     xb = _wiebe(tf, _CYCLE + cb.start_deg, cb.duration_deg, cb.wiebe_a, cb.wiebe_m)
     integrand = vf ** (n - 1.0)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(xb))])
-    unit_f = (n - 1.0) * cum / vf**n  # first law with constant n, per joule released
+    unit_f = (n - 1.0) * cum / vf**n  # first law with constant n (module docstring), per joule released
     p_base = np.empty_like(th)
     p_unit = np.zeros_like(th)
     # closed part samples (angles in [ivc, 720) and [0, evo - 720])

@@ -85,7 +85,10 @@ previous iterate.  Convergence: residual force below ``tol`` times the
 forces acting (default 1e-3; seed 004 used 1 % on the accelerations).  The
 density's time derivative of eq 3 follows the same formula; with the
 mass-conserving cavitation (``cavitation="jfo"``) it is the film content
-``rho theta h`` that is differentiated, carried from step to step.  A step that
+``rho theta h`` that is differentiated, carried from step to step.  The
+film is at the liner temperature (seed 004 section 3; setting
+``film_temperature``); ``operating.oil_temperature`` is not used, and
+``lubricant.eta0`` is taken at ``lubricant.t0``.  A step that
 does not converge is retried with backward Euler; if that fails too,
 :class:`~model.errors.ModelError` says at which crank angle, step and why.
 """

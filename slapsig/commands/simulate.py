@@ -162,22 +162,31 @@ def write_figures(result, folder: Path) -> list[str]:
     return written
 
 
-def filtered_levels(result, band: tuple[float, float] = (450.0, 3500.0)) -> dict[str, Any]:
+def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float] = (450.0, 3500.0)) -> dict[str, Any]:
     """Energy-average SPL of the band-passed predicted microphone signal
-    (TS and ATS sources at one microphone), after the summary's ``skip_deg``:
-    the model's counterpart of the measured "average noise level" of seed
-    004 section 8 (450-3500 Hz, section 7)."""
+    (TS and ATS sources at one microphone) after the first ``skip_deg`` of
+    the run: the model's counterpart of the measured "average noise level"
+    of seed 004 section 8 (band 450-3500 Hz, section 7).
+
+    Parameters
+    ----------
+    traces : DataFrame or mapping of arrays
+        Transient traces with ``crank_deg`` and ``predicted_signal_ts/_ats`` (Pa).
+    fs : float
+        Their sample rate, Hz.
+    skip_deg : float
+        Start-up left out, crank degrees.
+    band : (float, float)
+        Pass band, Hz.
+    """
     import numpy as np
 
     from model.acoustics import P_REF_PA
     from slapsig.filters import bandpass
 
-    tr = result.traces
-    ac = result.summary["acoustics"]
-    fs = float(result.summary["transient"]["output_sample_rate_hz"])
-    th = tr["crank_deg"].to_numpy(float)
-    keep = th >= th[0] + ac["skip_deg"]
-    mic = tr["predicted_signal_ts"].to_numpy(float) + tr["predicted_signal_ats"].to_numpy(float)
+    th = np.asarray(traces["crank_deg"], float)
+    keep = th >= th[0] + skip_deg
+    mic = np.asarray(traces["predicted_signal_ts"], float) + np.asarray(traces["predicted_signal_ats"], float)
     ms = float(np.mean(bandpass(mic, fs, band[0], band[1])[keep] ** 2))
     return {"band_hz": [float(band[0]), float(band[1])],
             "filtered_spl_energy_average_db": float(10.0 * np.log10(ms / P_REF_PA**2)) if ms > 0 else None}
@@ -201,7 +210,9 @@ def run(args: argparse.Namespace) -> int:
                       cycles=args.cycles, overrides=overrides or None, settings=settings or None,
                       progress=progress_enabled())
     if "predicted_signal_ts" in result.traces and "acoustics" in result.summary:
-        result.summary["acoustics"].update(filtered_levels(result))
+        s = result.summary
+        s["acoustics"].update(filtered_levels(result.traces, s["transient"]["output_sample_rate_hz"],
+                                              s["acoustics"]["skip_deg"]))
     out = Path(args.out)
     with atomic_dir(out, inputs=tuple(inputs)) as tmp:
         write_json(tmp / "summary.json", result.summary)
