@@ -142,7 +142,10 @@ class DetectSettings:
         Microphone distance from the block in m; default the engine spec's,
         else 1 m (seed 004 section 6).
     valve_tolerance_deg : float
-        Events this close to a valve event are ``valve-coincident``.
+        Events this close to a valve event are ``valve-coincident``: spec
+        timings are nominal ("about", seed 004 section 8.1), seating impacts
+        follow them by a few degrees, and an onset 0.2 ms off is 4 deg at
+        3500 rpm.
     cluster_gap_deg : float
         Events of one side closer than this in the cycle form a cluster.
     peak_voices_per_octave : float
@@ -173,7 +176,7 @@ class DetectSettings:
     arrival_margin_s: float = 5e-5
     sound_speed: float = 343.0
     microphone_distance: float | None = None
-    valve_tolerance_deg: float = 5.0
+    valve_tolerance_deg: float = 10.0
     cluster_gap_deg: float = 15.0
     peak_voices_per_octave: float = 24.0
 

@@ -1,0 +1,186 @@
+"""`slapsig analyse` on the bundled SYNTHETIC demo against its ground truth,
+its outputs, and bad input."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_events_synthetic import match_events
+
+from slapsig import datasets
+from slapsig.cli import main
+
+DEMO = datasets.path("demo")
+
+
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("analyse") / "demo"
+    assert main(["analyse", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def matched(demo_out):
+    ev = pd.read_csv(demo_out / "events.csv")
+    truth = pd.read_csv(DEMO / "demo_events.csv", comment="#")
+    which, err = match_events(ev["time_s"].to_numpy(), truth["time_s"].to_numpy(), tol=1e-3)
+    return ev, truth, which, err
+
+
+@pytest.mark.slow
+def test_outputs_and_summary(demo_out):
+    names = {p.name for p in demo_out.iterdir()}
+    assert {"events.csv", "detections.csv", "clusters.csv", "cycles.csv", "levels.csv", "summary.json",
+            "traces.png", "scalogram_ts.png", "scalogram_ats.png", "levels.png", "events.png"} <= names
+    assert not any(n.startswith(".") for n in names)
+    s = json.loads((demo_out / "summary.json").read_text())
+    tdms = DEMO / "demo.tdms"
+    assert s["inputs"]["sha256"] == hashlib.sha256(tdms.read_bytes()).hexdigest()
+    assert s["inputs"]["channel_map_sha256"] == hashlib.sha256((DEMO / "demo_channels.toml").read_bytes()).hexdigest()
+    assert s["inputs"]["engine"] == "honda-crf450r"
+    assert s["settings"]["band_hz"] == [450.0, 3500.0]
+    assert s["settings"]["valves_deg"] == {"IVO": 345.0, "IVC": 590.0, "EVO": 125.0, "EVC": 385.0}
+    assert set(s["versions"]) >= {"slapsig", "numpy", "scipy"}
+    assert s["crank_angle"]["method"] == "encoder" and s["crank_angle"]["n_cycles"] >= 25
+    ev = pd.read_csv(demo_out / "events.csv")
+    assert list(ev.columns[:10]) == ["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db",
+                                     "snr_db", "duration_ms", "label"]
+    assert s["events"]["total"] == len(ev)
+    assert sum(s["events"]["per_side"].values()) == len(ev)
+    cyc = pd.read_csv(demo_out / "cycles.csv")
+    assert cyc["events_total"].sum() == (ev["cycle"].isin(cyc["cycle"])).sum()
+    assert s["events"]["per_cycle"][0]["cycle"] == int(cyc["cycle"].iloc[0])
+    # the microphones are 0.5 m and 0.6 m from the block: 1.46 and 1.75 ms
+    d = s["settings"]["acoustic_delays_s"]
+    assert d["mic_ts"] == pytest.approx(0.5 / 343, abs=0.15e-3)
+    assert d["mic_ats"] == pytest.approx(0.6 / 343, abs=0.15e-3)
+    import matplotlib.image as mpimg
+
+    for png in ("traces.png", "scalogram_ts.png", "levels.png", "events.png"):
+        img = mpimg.imread(demo_out / png)
+        assert img.shape[0] > 200 and img.shape[1] > 600 and img.std() > 0.01
+
+
+@pytest.mark.slow
+def test_levels_equal_independent_computation(demo_out):
+    import slapsig
+    from slapsig.filters import bandpass
+
+    s = json.loads((demo_out / "summary.json").read_text())
+    rec = slapsig.read(DEMO / "demo.tdms", DEMO / "demo_channels.toml")
+    for name in ("mic_ts", "mic_ats"):
+        x = rec[name].data
+        raw = 10 * np.log10(np.mean(x**2) / 20e-6**2)
+        fil = 10 * np.log10(np.mean(bandpass(x, rec[name].fs) ** 2) / 20e-6**2)
+        lv = s["levels"][name]
+        assert lv["raw_leq_db"] == pytest.approx(raw, abs=1e-6)
+        assert lv["filtered_leq_db"] == pytest.approx(fil, abs=1e-6)
+        # the energy average of the 10-deg history is the record's level (windows overlap and cover it)
+        assert lv["filtered_energy_average_db"] == pytest.approx(fil, abs=0.3)
+    tab = pd.read_csv(demo_out / "levels.csv")
+    assert {"crank_deg", "time_s", "mic_ts_raw_db", "mic_ts_filtered_db"} <= set(tab.columns)
+    assert np.all(np.diff(tab["crank_deg"]) > 0)
+
+
+@pytest.mark.slow
+def test_events_against_demo_ground_truth(matched):
+    ev, truth, which, err = matched
+    m = which >= 0
+    recall = m.mean()
+    precision = m.sum() / len(ev)
+    onset_ms = np.median(np.abs(err)) * 1e3
+    print(f"\ndemo: {len(truth)} true events, {len(ev)} detected: recall {recall:.3f}, precision {precision:.3f}, "
+          f"onset |error| median {onset_ms:.3f} ms, p90 {np.quantile(np.abs(err), 0.9) * 1e3:.3f} ms")
+    phase = truth["crank_deg"].to_numpy() % 720
+    for a in (10, 175, 365, 387, 545, 592, 700):  # the demo's slap and valve angles (make_demo.py)
+        sel = np.abs(phase - a) < 6
+        e = err[np.cumsum(m)[m & sel] - 1]
+        med = f"{np.median(np.abs(e)) * 1e3:.3f} ms" if e.size else "-"
+        print(f"  {a:5.0f} deg: found {np.sum(m & sel)}/{sel.sum()}, onset median {med}")
+    # measured on this demo: recall 0.63, precision 0.93, onset median 0.18 ms.  What is
+    # missed: the 700-deg ATS slap 1.4 ms before the large 10-deg TS slap (their band power
+    # merges on the ATS accelerometer), the 365-deg slap 1 ms before the EVC closure, and
+    # half of the weak 545-deg slaps next to the ATS's 1250 Hz tone
+    assert recall >= 0.55 and precision >= 0.85
+    assert onset_ms < 0.25
+    # the large TS slap at 10 deg: every cycle, on the TS, onset within 0.05 ms
+    big = m & (np.abs(phase - 10) < 6)
+    assert big.sum() == (np.abs(phase - 10) < 6).sum()
+    assert np.all(ev["side"].to_numpy()[which[big]] == "TS")
+    assert np.median(np.abs(err[np.cumsum(m)[big] - 1])) < 0.05e-3
+    # sides of the slaps found, labels of the valve closures found
+    slap = m & (truth["label"] == "slap").to_numpy()
+    assert np.mean(ev["side"].to_numpy()[which[slap]] == truth["side"].to_numpy()[slap]) >= 0.9
+    assert np.all(ev["label"].to_numpy()[which[slap]] == "slap")
+    ivc = m & (truth["source"] == "IVC").to_numpy()
+    assert ivc.sum() >= 20
+    assert np.mean(ev["label"].to_numpy()[which[ivc]] == "valve-coincident") >= 0.85
+
+
+@pytest.mark.slow
+def test_repeatability_of_demo(demo_out):
+    cl = pd.read_csv(demo_out / "clusters.csv")
+    ts10 = cl[(cl["side"] == "TS") & ((cl["mean_deg"] < 20) | (cl["mean_deg"] > 700))]
+    assert len(ts10) == 1
+    r = ts10.iloc[0]
+    assert r["fraction_of_cycles"] >= 0.95
+    assert abs(((r["mean_deg"] - 10.0 + 360) % 720) - 360) < 3.0  # the true angle (+-0.5 deg jitter)
+    assert r["spread_deg"] < 3.0
+
+
+# ------------------------------------------------------------------ bad input
+def _csv_recording(folder: Path, fs: float) -> tuple[Path, Path]:
+    t = np.arange(int(0.3 * fs)) / fs
+    x = np.sin(2 * np.pi * 300 * t)
+    csv = folder / "slow.csv"
+    pd.DataFrame({"time": t, "acc": x}).to_csv(csv, index=False)
+    cmap = folder / "slow.toml"
+    cmap.write_text('[recording]\nspeed_rpm = 3000\ntime = "time"\n\n[channels.acc]\nsource = "acc"\n'
+                    'role = "acceleration"\nside = "TS"\nsensitivity = 1\nsensitivity_unit = "V/(m/s^2)"\n')
+    return csv, cmap
+
+
+def test_sample_rate_that_cannot_carry_the_band(tmp_path, capsys):
+    csv, cmap = _csv_recording(tmp_path, 6000.0)
+    out = tmp_path / "out"
+    assert main(["analyse", str(csv), "--channels", str(cmap), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert "channel 'acc'" in err[0] and "7000 Hz" in err[0] and "6000 Hz" in err[0]
+    assert not out.exists()
+    assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["--band", "3000", "500"], "not a band"),
+    (["--engine", "no-such-engine"], "no-such-engine"),
+])
+def test_bad_options(tmp_path, capsys, argv, expect):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("old result")
+    assert main(["analyse", "--out", str(out), "--no-progress", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expect in err[0]
+    # a failed run leaves the old output as it was
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["analyse", str(tmp_path / "nope.tdms"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope.tdms" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_output_folder_must_not_hold_the_input(tmp_path, capsys):
+    csv, cmap = _csv_recording(tmp_path, 51200.0)
+    assert main(["analyse", str(csv), "--channels", str(cmap), "--out", str(tmp_path)]) == 2
+    assert "holds the input" in capsys.readouterr().err
+    assert csv.exists() and cmap.exists()
