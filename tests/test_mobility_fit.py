@@ -40,7 +40,9 @@ def test_parameters_within_1_percent_at_2_percent_noise(name):
 
 
 @pytest.mark.parametrize("name,freq", [("series", Frequency.from_hz(np.geomspace(20, 2000, 200))),
-                                       ("sdof", Frequency.from_hz(np.geomspace(20, 1000, 300)))])
+                                       ("sdof", Frequency.from_hz(np.geomspace(20, 1000, 300))),
+                                       ("2dof", Frequency.from_hz(np.geomspace(20, 1000, 500))),
+                                       ("series-suspended", Frequency.from_hz(np.geomspace(5, 2000, 500)))])
 def test_uncertainty_covers_truth_at_stated_level(name, freq):
     """200 noise draws: the 95 % intervals from the Jacobian contain the truth 90-99 % of the time."""
     hits = {k: 0 for k in TRUTH[name]}

@@ -216,6 +216,30 @@ def test_free_structure_in_one_record_is_flagged_and_corrected():
         assert fit.params[k] == pytest.approx(v, rel=0.02), k
 
 
+@pytest.mark.parametrize("g2", [0.5, 0.8, 0.95])
+def test_random_error_formulas_against_monte_carlo(g2):
+    """Bendat & Piersol's random errors of |H1| and of the coherence, under their
+    assumptions (Gaussian force, Gaussian response noise of known S_nn/S_ff =
+    (1 - g2)/g2), against the scatter of 4000 estimates from 32 averages each."""
+    from slapsig.mobility.frf import random_error_coherence, random_error_magnitude
+
+    rng = np.random.default_rng(int(g2 * 100))
+    nd, nrep, H = 32, 4000, 2.0 - 1.0j
+
+    def cgauss():
+        return (rng.standard_normal((nd, nrep)) + 1j * rng.standard_normal((nd, nrep))) / np.sqrt(2)
+
+    F = cgauss()
+    X = H * F + np.sqrt((1 - g2) / g2) * abs(H) * cgauss()
+    h, coh = estimate(F, X)
+    assert np.mean(coh) == pytest.approx(g2, abs=0.01)
+    eps_h = np.std(np.abs(h)) / abs(H)
+    eps_g = np.std(coh) / g2
+    assert eps_h / random_error_magnitude(np.array([g2]), nd)[0] == pytest.approx(1.0, abs=0.08)
+    assert eps_g / random_error_coherence(np.array([g2]), nd)[0] == pytest.approx(1.0, abs=0.08)
+    assert np.isnan(random_error_magnitude(np.array([g2]), 1)[0])  # one average: coherence 1 by construction
+
+
 def test_bootstrap_over_hits():
     f, x, _ = hammer_test("series", response="velocity", seed=8, separate=True)
     m = hammer_frf(f, x, FS, kind="mobility")

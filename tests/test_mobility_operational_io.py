@@ -69,6 +69,36 @@ def test_operational_mobility_feeds_the_fit():
         assert fit.params[k] == pytest.approx(v, rel=0.02), k
 
 
+def test_operational_mobility_over_the_models_side_force():
+    """The side force the model predicts (CRF450R, quasi-static, 3000 rpm) as
+    the input: a block velocity made of the series mobility times that force
+    at each order comes back as the mobility, at the orders only."""
+    from model.simulate import simulate
+    from slapsig.mobility.operational import order_coefficients
+
+    sim = simulate("honda-crf450r", RPM, cycles=1)
+    deg = sim.traces["crank_deg"].to_numpy()
+    force = sim.traces["side_force_qs_n"].to_numpy()
+    harmonics = np.arange(1, 41)  # orders 0.5 .. 20
+    fc = order_coefficients(force, deg.size, harmonics)[0]
+    w = 2 * np.pi * (harmonics / 2.0) * RPM / 60.0
+    Y = MODELS["series"].mobility(Frequency.from_rad_s(w), TRUTH["series"])
+    t = np.arange(int(10 * 2 * 60 / RPM * FS) + 1) / FS  # 10 cycles
+    theta = 360.0 * RPM / 60.0 * t
+    v = np.zeros(t.size)
+    for k, h in enumerate(harmonics):
+        v += np.real(Y[k] * fc[k] * np.exp(1j * np.deg2rad(theta) * h / 2.0))
+    op = operational_mobility(v, crank_deg=theta, side_force=force, side_force_crank_deg=deg, time_s=t, max_order=20,
+                              n_per_cycle=deg.size)
+    assert op.n_cycles == 10 and "engine orders only" in op.label
+    np.testing.assert_allclose(op.force, fc, rtol=1e-9)
+    ok = op.reliable
+    assert ok.sum() >= 30  # the slider-crank side force carries most orders up to 20
+    np.testing.assert_allclose(op.mobility[ok], Y[ok], rtol=1e-3)
+    frf = op.to_frf()
+    np.testing.assert_allclose(frf.freq.hz, harmonics[ok] / 2.0 * RPM / 60.0)
+
+
 def test_operational_mobility_bad_input():
     t, theta, x, side_force, *_ = _engine(n_cycles=1)
     with pytest.raises(SignalError, match="no complete 720 deg cycle"):
