@@ -283,3 +283,21 @@ def test_cli_csv_free_mass_in_one_record(tmp_path, capsys):
     assert js["frf"]["kind"] == "mobility" and not js["hits"]["notes"] and not js["fit"]["warnings"]
     for k, v in TRUTH["series"].items():
         assert js["fit"]["parameters"][k]["value"] == pytest.approx(v, rel=0.02), k
+
+
+def test_time_record_figure_keeps_every_peak():
+    """Long records are drawn as a min/max envelope: the spike of a 0.3 ms hit in
+    a 2-million-sample record survives, which every-n-th-sample decimation loses."""
+    from slapsig.mobility.plots import _MAX_POINTS, _envelope
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(2_000_003)
+    x[1_234_567] = 80.0
+    x[777] = -60.0
+    x[-1] = 70.0  # in the last, incomplete block
+    t = np.arange(x.size) / FS
+    te, xe = _envelope(t, x)
+    assert xe.size <= _MAX_POINTS + 400 and np.all(np.diff(te) > 0)
+    assert xe.max() == 80.0 and xe.min() == -60.0 and xe[-1] == 70.0
+    assert te[np.argmax(xe)] == t[1_234_567]
+    assert x[:: x.size // _MAX_POINTS].max() < 80.0  # what plain decimation would have drawn

@@ -27,6 +27,8 @@ __all__ = ["plot_frf", "plot_modes", "plot_coherence", "plot_residuals", "plot_t
 
 _MAX_POINTS = 20000
 _KIND_UNITS = {"mass": "kg", "spring": "N/m", "damper": "N s/m"}
+#: How the measured kind became the plotted mobility (in the frequency domain).
+_CONVERTED = {"accelerance": ", accelerance / s", "mobility": "", "receptance": ", receptance x s"}
 
 
 def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
@@ -48,7 +50,7 @@ def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[
     fig = Figure(figsize=(9, 7))
     ax, axp = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     _shade(ax, None if fit is None else fit.band_hz)
-    ax.loglog(f[ok], np.abs(y.values[ok]), color="k", lw=1, label=f"measured ({frf.estimator}, {frf.kind} / s)")
+    ax.loglog(f[ok], np.abs(y.values[ok]), color="k", lw=1, label=f"measured ({frf.estimator}{_CONVERTED[frf.kind]})")
     axp.semilogx(f[ok], np.degrees(np.angle(y.values[ok])), color="k", lw=1)
     if fit is not None:
         fm = Frequency.from_hz(f[ok])
@@ -201,7 +203,8 @@ def _envelope(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     second = np.maximum(lo, hi)[:, None]
     idx = np.concatenate([first, second], axis=1)
     rows = np.arange(xb.shape[0])[:, None]
-    return tb[rows, idx].ravel(), xb[rows, idx].ravel()
+    # the last, incomplete block is drawn sample by sample
+    return np.concatenate([tb[rows, idx].ravel(), t[n:]]), np.concatenate([xb[rows, idx].ravel(), x[n:]])
 
 
 _RESPONSE_UNITS = {"accelerance": "m/s^2", "mobility": "m/s", "receptance": "m"}
