@@ -70,6 +70,23 @@ def test_features_analytic():
     # anti-resonance of a drive point at m1: m2 on k2 alone
     anti = [f.freq_hz for f in MODELS["2dof"].features(p) if f.kind == "anti-resonance"]
     np.testing.assert_allclose(anti, [np.sqrt(p["k2"] / p["m2"]) / (2 * np.pi)], rtol=1e-8)
+    # damped: the poles are the eigenvalues of the state matrix [[0, I], [-M^-1 K, -M^-1 C]]
+    p = TRUTH["2dof"]
+    Kk = np.array([[p["k1"] + p["k2"], -p["k2"]], [-p["k2"], p["k2"]]])
+    Cc = np.array([[p["c1"] + p["c2"], -p["c2"]], [-p["c2"], p["c2"]]])
+    Minv = np.linalg.inv(np.diag([p["m1"], p["m2"]]))
+    lam = np.linalg.eigvals(np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ Kk, -Minv @ Cc]]))
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(np.abs(lam))]
+    res = sorted((f for f in MODELS["2dof"].features(p) if f.kind == "resonance"), key=lambda f: f.freq_hz)
+    np.testing.assert_allclose([f.freq_hz for f in res], np.abs(lam) / (2 * np.pi), rtol=1e-9)
+    np.testing.assert_allclose([f.damping_ratio for f in res], -lam.real / np.abs(lam), rtol=1e-7)
+    # the suspended series model's anti-resonance: M on K + k_s with C + c_s (the drive point held)
+    p = TRUTH["series-suspended"]
+    (anti,) = [f for f in MODELS["series-suspended"].features(p) if f.kind == "anti-resonance"]
+    ka, ca = p["K"] + p["k_s"], p["C"] + p["c_s"]
+    assert anti.freq_hz == pytest.approx(np.sqrt(ka / p["M"]) / (2 * np.pi), rel=1e-10)
+    assert anti.damping_ratio == pytest.approx(ca / (2 * np.sqrt(ka * p["M"])), rel=1e-9)
 
 
 def test_modal_model_polynomials():
