@@ -120,9 +120,21 @@ def quasi_static_traces(
     })
 
 
+_NUMERIC_SETTINGS = ("step_deg", "peak_pressure", "imep", "cov_imep", "rtol", "max_step", "hysteresis_frac",
+                     "prominence_frac", "skip_deg")
+
+
 def _check_settings(mode: str, settings: Mapping[str, Any]) -> None:
+    for key in _NUMERIC_SETTINGS:
+        v = settings.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                              or not math.isfinite(float(v))):
+            raise ModelInputError(f"setting {key} = {v!r}: expected a number ({SETTINGS[key]})")
+    seed = settings.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ModelInputError(f"setting seed = {seed!r}: expected a whole number >= 0")
     if mode == "transient":
-        return
+        return  # the others are model.transient's, checked there
     unknown = sorted(set(settings) - set(SETTINGS))
     if unknown:
         raise ModelInputError(
@@ -307,9 +319,9 @@ def acoustic_summary(traces: pd.DataFrame, skip_deg: float = _SKIP_DEG) -> dict[
 
     th = traces["crank_deg"].to_numpy(float)
     keep = th >= th[0] + skip_deg
-    if not keep.any():
-        raise ModelInputError(f"skip_deg = {skip_deg:g} deg leaves no samples of the run")
     out: dict[str, Any] = {"skip_deg": float(skip_deg), "samples": int(keep.sum())}
+    if not keep.any():  # a run shorter than its start-up
+        return out
     ms_total = np.zeros(int(keep.sum()))
     for key in ("ts", "ats"):
         lw = traces[f"lw_{key}_db"].to_numpy(float)[keep]
@@ -346,8 +358,8 @@ def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, even
         ev = events[events["cycle"] == k]
         d: dict[str, Any] = {
             "cycle": k,
-            "side_force_qs_max_ts_n": float(rows["side_force_qs_n"].max()) if len(rows) else None,
-            "side_force_qs_max_ats_n": float(-rows["side_force_qs_n"].min()) if len(rows) else None,
+            "side_force_qs_max_ts_n": max(0.0, float(rows["side_force_qs_n"].max())) if len(rows) else None,
+            "side_force_qs_max_ats_n": max(0.0, float(-rows["side_force_qs_n"].min())) if len(rows) else None,
             "events": {m: int((ev["method"] == m).sum()) for m in sorted(set(events["method"]))},
             "force_reversals_qs": int(((ev["method"] == "lateral-force reversal")
                                        & (ev["channel"] == "side_force_qs_n")).sum()),

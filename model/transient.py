@@ -276,7 +276,7 @@ class SkirtPad:
 def skirt_pads(spec: EngineSpec, grid: tuple[int, int] = (40, 20)) -> tuple[SkirtPad, SkirtPad]:
     """The TS and ATS pads of the spec's skirt on a grid of ``grid = (n_axial,
     n_circumferential)`` nodes each (edges included)."""
-    nx, ny = (int(g) for g in grid)
+    nx, ny = _grid(grid)
     if nx < 5 or ny < 5:
         raise ModelInputError(f"grid = {grid!r}: expected at least 5 x 5 nodes per pad")
     pis = spec.piston
@@ -413,9 +413,41 @@ def _settings(settings: dict[str, Any]) -> dict[str, Any]:
     if s["backend"] not in ("numba", "reference"):
         raise ModelInputError(f"backend = {s['backend']!r}: expected 'numba' or 'reference'")
     for key in ("tol", "reynolds_tol", "sensitivity_tol", "out_deg", "h_floor"):
-        if not (isinstance(s[key], (int, float)) and s[key] > 0):
+        if not (_is_number(s[key]) and s[key] > 0):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0")
+    for key in ("start_deg", "p_cav", "field_factor", "signal_damping", "periodicity_tol"):
+        if not _is_number(s[key]):
+            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number")
+    for key in ("omega", "film_temperature"):
+        if s[key] is not None and not (_is_number(s[key]) and s[key] > 0):
+            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0 (or None for the default)")
+    for key, low in (("max_newton", 1), ("max_sweeps", 1), ("refresh", 1), ("signal_seed", 0), ("max_steps", 1)):
+        v = s[key]
+        if not (v is None and key == "max_steps") and not (_is_number(v) and float(v).is_integer() and v >= low):
+            raise ModelInputError(f"setting {key} = {v!r}: expected a whole number >= {low}")
+    for key in ("piezoviscous", "compressible"):
+        if not isinstance(s[key], (bool, np.bool_)):
+            raise ModelInputError(f"setting {key} = {s[key]!r}: expected true or false")
+    for key, n in (("initial_state", 4), ("signal_modes_hz", None)):
+        v = s[key]
+        ok = isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)
+        if not ok or (n is not None and len(v) != n):
+            what = f"{n} numbers" if n else "a list of numbers"
+            raise ModelInputError(f"setting {key} = {v!r}: expected {what} (CLI: comma-separated)")
     return s
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)) \
+        and math.isfinite(float(v))
+
+
+def _grid(grid) -> tuple[int, int]:
+    ok = isinstance(grid, (tuple, list, np.ndarray)) and len(grid) == 2 and all(
+        _is_number(g) and float(g).is_integer() for g in grid)
+    if not ok:
+        raise ModelInputError(f"grid = {grid!r}: expected two whole numbers (axial, circumferential), e.g. 40,20")
+    return int(grid[0]), int(grid[1])
 
 
 class SkirtFilm:
@@ -750,12 +782,13 @@ def solve_transient(
         Bad settings or inputs.
     """
     s = _settings(settings)
-    if not (np.isfinite(speed_rpm) and speed_rpm > 0):
+    if not (_is_number(speed_rpm) and speed_rpm > 0):
         raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a speed > 0")
-    if not (np.isfinite(dt) and 0 < dt <= 1e-3):
+    if not (_is_number(dt) and 0 < dt <= 1e-3):
         raise ModelInputError(f"dt = {dt!r} s: expected 0 < dt <= 1 ms")
-    if int(cycles) != cycles or cycles < 1:
+    if not (_is_number(cycles) and float(cycles).is_integer() and cycles >= 1):
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
+    grid = _grid(grid)
     wall0 = time.perf_counter()
     mech = PistonMechanics.from_spec(spec)
     pads = skirt_pads(spec, grid)

@@ -34,6 +34,16 @@ def test_simulate_writes_summary_tables_and_figures(tmp_path, capsys):
         (["--engine", "honda-crf450r", "--rpm", "3500", "--set", "nokey"], "key=value"),
         (["--engine", "honda-crf450r", "--rpm", "3500", "--pressure", "absent.csv"], "not found"),
         (["--engine", "honda-crf450r", "--rpm", "0"], "speed"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "lumped", "--set", "rtol=abc"], "rtol"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--set", "skip_deg=x"], "skip_deg"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "dt=abc"], "dt"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "grid=40x20"], "grid"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "max_steps=1.5"],
+         "max_steps"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "piezoviscous=yes"],
+         "piezoviscous"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=0,0"],
+         "initial_state"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, args, match):
@@ -43,6 +53,17 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, ar
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and match in err[0]
     assert not out.exists()
+
+
+def test_set_values_parse_to_booleans_numbers_and_tuples():
+    from slapsig.commands.simulate import parse_sets
+
+    overrides, settings = parse_sets(["piston.clearance=20um", "grid=40,20", "dt=2.5e-6", "max_steps=300",
+                                      "piezoviscous=false", "cavitation=jfo", "signal_modes_hz=700, 1300.5"])
+    assert overrides == {"piston.clearance": "20um"}
+    assert settings == {"grid": (40, 20), "dt": 2.5e-6, "max_steps": 300, "piezoviscous": False,
+                        "cavitation": "jfo", "signal_modes_hz": (700, 1300.5)}
+    assert isinstance(settings["max_steps"], int) and isinstance(settings["dt"], float)
 
 
 def test_existing_output_is_replaced_only_on_success(tmp_path):

@@ -309,6 +309,11 @@ def test_errors():
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=5, tolerance=1e-3)
     with pytest.raises(ModelInputError, match="grid"):
         run_transient(SPEC, 3500, PRESSURE, grid=(3, 3), max_steps=5)
+    for kw, key in ((dict(grid="40,20"), "grid"), (dict(dt="5e-6"), "dt"), (dict(cycles=1.5), "cycles"),
+                    (dict(max_newton=0), "max_newton"), (dict(omega="fast"), "omega"),
+                    (dict(initial_state=(0.0, 0.0)), "initial_state"), (dict(compressible=1), "compressible")):
+        with pytest.raises(ModelInputError, match=key):
+            run_transient(SPEC, 3500, PRESSURE, **{"grid": (10, 6), "max_steps": 5, **kw})
     with pytest.raises(ModelInputError, match="speed_rpm"):
         run_transient(SPEC, -10, PRESSURE, grid=(10, 6), max_steps=5)
     with pytest.raises(ModelError, match=r"crank angle .* deg \(step \d+ of"):

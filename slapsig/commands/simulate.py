@@ -36,13 +36,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycles", type=int, default=3, help="engine cycles to simulate (default 3)")
     parser.add_argument("--out", default="simulation", help="output folder (default ./simulation)")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                        help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5)")
+                        help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5, "
+                             "grid=40,20 in transient mode)")
 
 
 def _value(text: str) -> Any:
+    """A setting's value from text: true/false, a number, comma-separated
+    numbers (a tuple, e.g. grid=40,20), else the text itself."""
     low = text.strip().lower()
     if low in ("true", "false"):
         return low == "true"
+    if "," in text:
+        parts = [_value(t) for t in text.split(",")]
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in parts):
+            return tuple(parts)
+        return text.strip()
     try:
         f = float(text)
     except ValueError:
@@ -209,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(args.engine, args.rpm, torque_nm=args.torque, pressure=args.pressure, mode=args.mode,
                       cycles=args.cycles, overrides=overrides or None, settings=settings or None,
                       progress=progress_enabled())
-    if "predicted_signal_ts" in result.traces and "acoustics" in result.summary:
+    if "predicted_signal_ts" in result.traces and result.summary.get("acoustics", {}).get("samples"):
         s = result.summary
         s["acoustics"].update(filtered_levels(result.traces, s["transient"]["output_sample_rate_hz"],
                                               s["acoustics"]["skip_deg"]))
