@@ -99,6 +99,9 @@ def test_cli_fits_a_hammer_recording(hammer_file, tmp_path, capsys):
     assert reasons[4].startswith("double hit") and reasons[7].startswith("force overload")
     assert js["fit"]["fit_quality"]["n_points"] > 100 and js["fit"]["weighting"] == "coherence"
     assert "asymptote_method" in js
+    # ready for `slapsig simulate --mode lumped --set lumped.block_mass=...`
+    assert js["lumped_overrides"]["block"] == {f"lumped.block_{q}": js["fit"]["parameters"][k]["value"]
+                                               for q, k in (("mass", "m"), ("stiffness", "k"), ("damping", "c"))}
     with open(out / "frf.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert {"freq_hz", "accelerance_re", "mobility_abs", "coherence", "random_error", "fit_mobility_re"} <= set(rows[0])

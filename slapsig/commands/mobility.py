@@ -184,6 +184,9 @@ def _fit(frf, args, band):
         fit = fit_model(frf, args.model, band_hz=band, bootstrap=nboot)
     summary["model"] = fit.model.name
     summary["fit"] = fit.summary()
+    if fit.model.name in ("sdof", "series"):
+        # for `slapsig simulate --mode lumped --set KEY=VALUE` (see FitResult.lumped_overrides)
+        summary["lumped_overrides"] = {part: fit.lumped_overrides(part) for part in ("skirt", "block")}
     try:
         a = asymptote_method(frf, band_hz=band)
         ref = None
@@ -268,7 +271,12 @@ def _print(summary: dict, out: Path) -> None:
                      f"(chi2/dof {fs['fit_quality']['chi2_reduced']:.3g})")
         for name, p in fs["parameters"].items():
             ci = next(v for k, v in p.items() if k.startswith("ci"))
+            boot = f", bootstrap +- {p['bootstrap_std']:.2g}" if np.isfinite(p["bootstrap_std"]) else ""
             lines.append(f"  {name} = {p['value']:.5g} {p['unit']} +- {p['std']:.2g} "
-                         f"(95 % {ci[0]:.5g}..{ci[1]:.5g})")
+                         f"(95 % {ci[0]:.5g}..{ci[1]:.5g}{boot})")
+    if summary.get("lumped_overrides"):
+        ov = summary["lumped_overrides"]["block"]
+        sets = " ".join(f"--set {k.replace('block', 'PART', 1)}={v:.6g}" for k, v in ov.items())
+        lines.append(f"lumped model: slapsig simulate --mode lumped {sets} (PART = skirt or block)")
     lines.append(f"wrote {out}")
     print("\n".join(lines), file=sys.stdout)
