@@ -271,9 +271,9 @@ def cycle_floor(
         for k in range(nbins):
             m = hi[k] - lo[k]
             if m >= min_n:
-                # a quantile of 20 000 evenly strided samples is as good as of
+                # a quantile of 4000 evenly strided samples is as good as of
                 # all of them, and keeps long records linear in cost
-                floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 20000)], quantile)
+                floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 4000)], quantile)
         good = np.isfinite(floor_q)
         if not np.any(good):
             return None

@@ -178,7 +178,7 @@ class DetectSettings:
     microphone_distance: float | None = None
     valve_tolerance_deg: float = 10.0
     cluster_gap_deg: float = 15.0
-    peak_voices_per_octave: float = 24.0
+    peak_voices_per_octave: float = 12.0
 
     def __post_init__(self) -> None:
         lo, hi = self.band
@@ -321,7 +321,7 @@ def peak_frequencies(
     *,
     band: tuple[float, float] = (450.0, 3500.0),
     omega0: float = 8.0,
-    voices_per_octave: float = 24.0,
+    voices_per_octave: float = 12.0,
     chunk: int = 128,
 ) -> np.ndarray:
     """Frequency of the largest CWT power of the events at sample indices
@@ -329,8 +329,9 @@ def peak_frequencies(
 
     The Torrence-Compo power (whose labels are Fourier frequencies, so a
     tone's power peaks at its own frequency) is computed on segments of
-    ``+-4`` largest scales around each centre, laid end to end in one
-    transform.  At each centre the power above the segment's median power of
+    ``+-3`` largest scales around each centre (the wavelet's weight beyond is
+    below 1 %), laid end to end in one transform.
+    At each centre the power above the segment's median power of
     the same scale is the event's own (a stationary tone, constant in time,
     drops out); its maximum over frequency is refined by a parabola in
     log-frequency.
@@ -340,7 +341,7 @@ def peak_frequencies(
         return np.empty(0)
     f = _cwt.frequencies(band[0], band[1], voices_per_octave=voices_per_octave)
     D = max(1, min(_cwt.max_decimation(fs, f, omega0=omega0), 16))
-    half = int(math.ceil(4.0 * float(np.max(_cwt.scales_for(f, omega0))) * fs / D)) * D
+    half = int(math.ceil(3.0 * float(np.max(_cwt.scales_for(f, omega0))) * fs / D)) * D
     seg = 2 * half + D
     offs = np.arange(-half, half + D)
     out = np.empty(centres.size)
@@ -855,10 +856,11 @@ def detect(
         # with accelerometers, an event is something the block did: groups
         # heard only by microphones (other sources in the cell, or a block
         # event's second acoustic path) stay detections, not events
-        has_acc = dets.groupby("event")["role"].agg(lambda r: (r == "acceleration").any())
-        dets.loc[~dets["event"].map(has_acc).to_numpy(dtype=bool), "event"] = -1
-        keep = np.sort(dets.loc[dets["event"] >= 0, "event"].unique())
-        dets["event"] = dets["event"].map({int(e): i for i, e in enumerate(keep)}).fillna(-1).astype(np.int64)
+        ev_ = dets["event"].to_numpy(dtype=np.int64)
+        keep = np.unique(ev_[dets["role"].to_numpy() == "acceleration"])
+        new = np.full(ev_.max(initial=-1) + 1, -1, dtype=np.int64)
+        new[keep] = np.arange(keep.size)
+        dets["event"] = np.where(ev_ >= 0, new[np.maximum(ev_, 0)], -1)
     valves = dict(spec.valves.as_dict()) if spec is not None and getattr(spec, "valves", None) is not None else {}
     complete = _complete_cycles(ca)
     ev_id = dets["event"].to_numpy(dtype=np.int64)
