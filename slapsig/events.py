@@ -425,8 +425,8 @@ def detect_array(
     tcf = t0 + np.arange(cf.size) / fcf
     a_cf = angle(tcf) if angle is not None else None
     min_sep = max(1, int(round(st.min_separation_s * fcf)))
-    bg_kw = dict(window_s=st.background_s, quantile=st.quantile, floor_window_s=st.floor_window_s,
-                 min_cycles=st.min_cycles)
+    bg_kw = {"window_s": st.background_s, "quantile": st.quantile, "floor_window_s": st.floor_window_s,
+             "min_cycles": st.min_cycles}
     tiny = np.finfo(np.float64).tiny
 
     def run(crank: np.ndarray | None, mask: np.ndarray | None):
@@ -729,7 +729,7 @@ def repeatability(
     """
     cl = np.full(len(events), -1, dtype=np.int64)
     rows: list[dict[str, Any]] = []
-    complete = set(int(c) for c in complete_cycles)
+    complete = {int(c) for c in complete_cycles}
     n_complete = len(complete)
     if events.empty or events["crank_deg"].isna().all():
         return pd.DataFrame(columns=list(CLUSTER_COLUMNS)), cl

@@ -151,7 +151,7 @@ def test_cycle_floor_follows_stroke_scale_floor_not_repeating_events():
     first_pass = np.abs(ph - 100) < 30  # widened by the mask pad, as in detection
     fl = d.cycle_floor(cf, ang, mask=first_pass, bin_deg=4.0, window_deg=120.0)
     assert fl is not None and fl.n_cycles == 17  # 0.6 s at 3500 rpm from angle 0
-    at = lambda a: float(np.interp(a, fl.crank_deg, fl.floor))  # noqa: E731
+    at = lambda a: float(np.interp(a, fl.crank_deg, fl.floor))
     assert 10 * np.log10(at(200) / at(500)) == pytest.approx(6.0, abs=1.0)
     # the event at 100 deg, 30x the floor in every cycle, lifts the floor there by < 1 dB
     assert 10 * np.log10(at(100) / at(200)) < 1.0

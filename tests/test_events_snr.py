@@ -8,6 +8,8 @@ Run with ``-s`` to see the table.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from test_events_synthetic import make_synthetic, match_events
@@ -75,7 +77,7 @@ def test_detection_table_0_to_20_db():
     _print(rows)
     rec = [r["recall"] for r in rows]
     assert rec[0] < 0.3  # at 0 dB an event is as strong as the noise: mostly missed
-    assert all(b >= a - 0.02 for a, b in zip(rec, rec[1:]))  # recall grows with SNR
+    assert all(b >= a - 0.02 for a, b in itertools.pairwise(rec))  # recall grows with SNR
     for r in rows[3:]:
         assert r["recall"] >= 0.9 and r["precision"] >= 0.9 and r["side"] >= 0.95, r
     for r in rows:

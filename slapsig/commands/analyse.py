@@ -288,11 +288,8 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     if channels is not None:
         inputs.update(channel_map=str(Path(channels).resolve()), channel_map_sha256=_sha256(channels))
     if spec is not None:
-        try:
-            ep = engine_path(name)
-            inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=_sha256(ep))
-        except Exception:  # an engine given some other way: name it only
-            inputs.update(engine=spec.name)
+        ep = engine_path(name)
+        inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=_sha256(ep))
     title = f"{Path(path).name}" + (f", {spec.name}" if spec is not None else "") + f", {ca.mean_rpm:.0f} rpm"
     if "SYNTHETIC" in " ".join(str(v) for v in rec.meta.extra.values()).upper() or "demo" in Path(path).parts:
         title += " (SYNTHETIC)"
