@@ -208,22 +208,24 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
                      f"angle in the cycle) and others (x)", fontsize=9)
         written.append(F.save(fig, folder / f"scalogram_{side.lower()}.png").name)
 
-    # level histories, raw and band-passed
+    # level histories, raw and band-passed, over the plotted cycles; the
+    # energy averages are those of the whole record
     if len(levels):
         names = sorted({k.rsplit("_", 2)[0] for k in levels.columns if k.endswith("_db")})
+        win = levels[(levels["crank_deg"] >= a_range[0]) & (levels["crank_deg"] <= a_range[1])]
         fig, axes = F.figure(len(names), 1, row_height=2.2)
         for ax, name in zip(axes[:, 0], names):
-            info = _averages(levels, name)
-            F.plot_levels(ax, levels["crank_deg"], levels[f"{name}_raw_db"], label="raw", color="0.5",
-                          average_db=info[0])
-            F.plot_levels(ax, levels["crank_deg"], levels[f"{name}_filtered_db"],
-                          label=f"{band[0]:g}-{band[1]:g} Hz", color="tab:purple", average_db=info[1])
-            F.cycle_marks(ax, (float(levels["crank_deg"].iloc[0]), float(levels["crank_deg"].iloc[-1])),
-                          valves=result.valves, label=ax is axes[0, 0])
+            raw_avg, fil_avg = _averages(levels, name)
+            F.plot_levels(ax, win["crank_deg"], win[f"{name}_raw_db"], label="raw", color="0.5", average_db=raw_avg)
+            F.plot_levels(ax, win["crank_deg"], win[f"{name}_filtered_db"], label=f"{band[0]:g}-{band[1]:g} Hz",
+                          color="tab:purple", average_db=fil_avg)
+            F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
             ax.set_ylabel(f"{name}\n(dB)", fontsize=8)
+            ax.set_xlim(*a_range)
             ax.legend(loc="lower right", fontsize=7)
         axes[-1, 0].set_xlabel(F.CRANK_LABEL)
-        fig.suptitle(f"{title}: level histories, 10 deg windows; dashed: energy averages", fontsize=10)
+        fig.suptitle(f"{title}: level histories, 10 deg windows; dashed: energy averages of the whole record",
+                     fontsize=10)
         written.append(F.save(fig, folder / "levels.png").name)
 
     # repeatability: events by angle in the cycle and cycle
