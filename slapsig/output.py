@@ -39,6 +39,10 @@ def atomic_dir(out: str | os.PathLike[str], inputs: tuple[str | os.PathLike[str]
         raise SlapsigError(f"output {out} exists and is not a folder; choose another --out")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    # mkdtemp makes the folder private (0700); a report folder gets the usual umask
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
     try:
         yield tmp
     except BaseException:
