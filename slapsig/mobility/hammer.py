@@ -72,15 +72,17 @@ class MeasuredFRF:
 
     @property
     def hits(self) -> tuple[Hit, ...]:
+        """Every detected hit of every record, in order; ``accepted`` and
+        ``rejected`` split them as :class:`HitDetection` does per record."""
         return tuple(h for d in self.detections for h in d.hits)
 
     @property
     def accepted(self) -> tuple[Hit, ...]:
-        return tuple(h for h in self.hits if h.accepted)
+        return sum((d.accepted for d in self.detections), ())
 
     @property
     def rejected(self) -> tuple[Hit, ...]:
-        return tuple(h for h in self.hits if not h.accepted)
+        return sum((d.rejected for d in self.detections), ())
 
     def hits_summary(self) -> dict:
         """Hits used and rejected (with reasons), for JSON."""
