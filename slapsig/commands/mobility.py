@@ -215,7 +215,7 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
         fitted[idx] = fit.fitted
     with open(tmp / "frf.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow([f"freq_hz", f"{frf.kind}_re", f"{frf.kind}_im", "mobility_re", "mobility_im", "mobility_abs",
+        w.writerow(["freq_hz", f"{frf.kind}_re", f"{frf.kind}_im", "mobility_re", "mobility_im", "mobility_abs",
                     "mobility_phase_deg", "coherence", "random_error", "fit_mobility_re", "fit_mobility_im"])
         for row in zip(f, frf.values.real, frf.values.imag, y.values.real, y.values.imag, np.abs(y.values),
                        np.degrees(np.angle(y.values)), coh, err, fitted.real, fitted.imag):

@@ -538,7 +538,6 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     notes += _fit_quality_notes(m, y, chi2, nrmse, used_weighting)
     rd = (fitted - y) / sigma_data
     aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * n, k)
-    num, den = m.polynomials(p)
     feats = tuple(m.features(p))
     sw = frf.window_decay
     apparent = tuple(_shift_features(feats, sw))

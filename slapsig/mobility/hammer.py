@@ -243,10 +243,11 @@ def _not_at_rest(segs_x: np.ndarray, pre: int, hits: Sequence[Hit]) -> list[str]
     if not np.any(bad):
         return []
     which = ", ".join(str(h.number) for h, b in zip(hits, bad) if b)
-    return [f"the response is not at rest before hit(s) {which} (pre-trigger mean up to {np.max(off[bad]) * 100:.0f} % "
-            "of the record's peak): a free structure still moving from an earlier hit, or an offset; the FRF "
-            "assumes records that start at rest: remove it with response_offset='pretrigger' "
-            "(--response-offset pretrigger) or 'channel'"]
+    worst = np.max(off[bad]) * 100
+    return [(f"the response is not at rest before hit(s) {which} (pre-trigger mean up to {worst:.0f} % "
+             "of the record's peak): a free structure still moving from an earlier hit, or an offset; the FRF "
+             "assumes records that start at rest: remove it with response_offset='pretrigger' "
+             "(--response-offset pretrigger) or 'channel'")]
 
 
 def _no_hits_message(dets: Sequence[HitDetection]) -> str:
