@@ -23,7 +23,7 @@ from slapsig.mobility.fit import (FitResult, MobilityFitWarning, ModelSelection,
                                   bootstrap_hits, fit_model, fit_modes, select_model)
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF, AverageSpectra, estimate, welch_frf
-from slapsig.mobility.hammer import MeasuredFRF, hammer_frf, measure_frf
+from slapsig.mobility.hammer import ImpactTestWarning, MeasuredFRF, hammer_frf, measure_frf
 from slapsig.mobility.hits import Hit, HitDetection, detect_hits
 from slapsig.mobility.models import MODELS, Feature, LumpedModel, get_model
 from slapsig.mobility.operational import OperationalMobility, operational_mobility
@@ -31,7 +31,7 @@ from slapsig.mobility.rational import RationalFit, rational_fit
 
 __all__ = [
     "Frequency", "FRF", "AverageSpectra", "estimate", "welch_frf", "convert", "kind_for_response",
-    "Hit", "HitDetection", "detect_hits", "MeasuredFRF", "hammer_frf", "measure_frf",
+    "Hit", "HitDetection", "detect_hits", "MeasuredFRF", "ImpactTestWarning", "hammer_frf", "measure_frf",
     "MODELS", "LumpedModel", "Feature", "get_model", "RationalFit", "rational_fit",
     "FitResult", "ParameterEstimate", "ModelSelection", "ModeFit", "MobilityFitWarning",
     "fit_model", "select_model", "fit_modes", "bootstrap_hits",
