@@ -231,9 +231,19 @@ def _size_name(n: int) -> str:
     return f"2^{k}" if (1 << k) == n else f"{n:.0e}".replace("+0", "")
 
 
+def _fcwt_ref(results: list[dict]) -> dict[int, dict]:
+    """The faster fCWT variant (passive or spinning OpenMP waits) per size."""
+    ref: dict[int, dict] = {}
+    for r in results:
+        if r["case"].startswith("fcwt") and "skip" not in r:
+            if r["n"] not in ref or r["time_s"] < ref[r["n"]]["time_s"]:
+                ref[r["n"]] = r
+    return ref
+
+
 def table(results: list[dict], sizes: list[int]) -> str:
-    ref = {r["n"]: r for r in results if r["case"] == "fcwt" and "skip" not in r}
-    head = "| case | " + " | ".join(f"{_size_name(n)} s / MB (x fCWT time)" for n in sizes) + " |"
+    ref = _fcwt_ref(results)
+    head = "| case | " + " | ".join(f"{_size_name(n)} s / MB (time / fCWT's)" for n in sizes) + " |"
     rows = [head, "|" + "---|" * (len(sizes) + 1)]
     for case in CASES:
         cells = []
@@ -270,23 +280,42 @@ def agreement(results: list[dict]) -> tuple[str, bool]:
 
 def targets(results: list[dict]) -> str:
     get = {(r["case"], r["n"]): r for r in results if "skip" not in r}
+    ref = _fcwt_ref(results)
     out = []
     n20 = 1 << 20
-    if ("slapsig-full", n20) in get and ("fcwt", n20) in get:
-        a, b = get[("slapsig-full", n20)], get[("fcwt", n20)]
-        out.append(f"full-resolution complex64 at 2^20: {a['time_s']:.3f} s vs fCWT {b['time_s']:.3f} s "
+    if ("slapsig-full", n20) in get and n20 in ref:
+        a, b = get[("slapsig-full", n20)], ref[n20]
+        out.append(f"full-resolution complex64 at 2^20: {a['time_s']:.3f} s vs {b['case']} {b['time_s']:.3f} s "
                    f"({b['time_s'] / a['time_s']:.2f}x faster; target >= 1), peak {a['peak_mb']:.0f} MB = "
                    f"{a['peak_mb'] / a['out_mb']:.3f} x output (target <= 1.2)")
-    if ("slapsig-dec8", n20) in get and ("fcwt", n20) in get:
-        a, b = get[("slapsig-dec8", n20)], get[("fcwt", n20)]
+    if ("slapsig-dec8", n20) in get and n20 in ref:
+        a, b = get[("slapsig-dec8", n20)], ref[n20]
         out.append(f"decimated (D=8) block-wise at 2^20: {a['time_s']:.3f} s, {b['time_s'] / a['time_s']:.1f}x "
-                   "faster than fCWT (target >= 10)")
+                   f"faster than {b['case']} (target >= 10)")
     for case in ("slapsig-dec8-power", "slapsig-bandpower", "slapsig-dec8"):
         if (case, 10_000_000) in get:
             a = get[(case, 10_000_000)]
             out.append(f"{case} at N = 1e7: {a['time_s']:.3f} s, peak {a['peak_mb']:.0f} MB "
                        f"(target < 1.5 s and < 512 MB; output {a['out_mb']:.0f} MB)")
     return "\n".join(out)
+
+
+def report(results: list[dict], sizes: list[int], header: str) -> bool:
+    print(f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
+          f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call "
+          f"(output included); ratios against the faster fCWT variant\n{header}\n")
+    print(table(results, sizes))
+    text, ok = agreement(results)
+    print("\nBurst maximum (1000 Hz burst at 70 % of the record):")
+    print(text)
+    print(f"all agree on the burst maximum (|dt| < 0.5 ms, |df/f| < 5 %): {'yes' if ok else 'NO'}")
+    late = [r for r in results if "late_wrap" in r]
+    if late:
+        print("\nWrap-around (2^16 samples, burst 2 ms before the end): max |W| in the first 5 ms / peak")
+        for r in late:
+            print(f"  {r['case']:<20} {r['late_wrap']:.3g}")
+    print("\nTargets:\n" + targets(results))
+    return ok
 
 
 def main() -> int:
@@ -298,10 +327,29 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=2,
                     help="fresh processes per case (cases under 10 s only); the lowest median is kept")
     ap.add_argument("--json", help="also write the raw results here")
+    ap.add_argument("--report", nargs="+", metavar="JSON", help="print the tables of saved runs (merged: lowest time per case)")
     args = ap.parse_args()
     if args.child:
         print(json.dumps(child(args.child[0], int(args.child[1]))), flush=True)
         return 0
+    if args.report:
+        runs = []
+        for path in args.report:
+            with open(path) as fh:
+                run = json.load(fh)
+            if isinstance(run, list):  # older files: results only
+                run = {"header": "", "sizes": sorted({r["n"] for r in run}), "results": run}
+            runs.append(run)
+        merged: dict[tuple[str, int], dict] = {}
+        for run in runs:
+            for r in run["results"]:
+                k = (r["case"], r["n"])
+                if k not in merged or ("skip" in merged[k] and "skip" not in r) or (
+                    "skip" not in r and r["time_s"] < merged[k]["time_s"]
+                ):
+                    merged[k] = r
+        sizes = sorted({n for run in runs for n in run["sizes"]})
+        return 0 if report(list(merged.values()), sizes, " / ".join(run["header"] for run in runs)) else 1
     sizes = [int(s) for s in args.sizes]
     load0 = os.getloadavg()[0]
     best: dict[tuple[str, int], dict] = {}
@@ -321,26 +369,12 @@ def main() -> int:
                 print(f"round {rnd + 1} {_size_name(n):>6} {case:<20} {msg}", file=sys.stderr, flush=True)
     results = list(best.values())
     load1 = os.getloadavg()[0]
-    print(f"(1-minute load average {load0:.2f} before, {load1:.2f} after; each time is the lowest, over "
-          f"{args.rounds} fresh processes, of the median of its timed calls)")
-    print(f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
-          f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call\n")
-    print(table(results, sizes))
-    text, ok = agreement(results)
-    print("\nBurst maximum (1000 Hz burst at 70 % of the record):")
-    print(text)
-    print(f"all agree on the burst maximum (|dt| < 0.5 ms, |df/f| < 5 %): {'yes' if ok else 'NO'}")
-    late = [r for r in results if "late_wrap" in r]
-    if late:
-        print("\nWrap-around (2^16 samples, burst 2 ms before the end): max |W| in the first 5 ms / peak")
-        for r in late:
-            print(f"  {r['case']:<20} {r['late_wrap']:.3g}")
-    print("\nTargets:\n" + targets(results))
+    header = (f"(1-minute load average {load0:.2f} before, {load1:.2f} after; each time is the lowest, over up "
+              f"to {args.rounds} fresh processes, of the median of its timed calls)")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(results, fh, indent=1)
-    return 0 if ok else 1
-
+            json.dump({"header": header, "sizes": sizes, "results": results}, fh, indent=1)
+    return 0 if report(results, sizes, header) else 1
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -441,7 +441,7 @@ def _cwt(
     coefs = pw = None
     if output == "coefs":
         # The inverse FFTs run in place in the output (plus one block of slack).
-        base = np.empty((len(scales), store_width(plan, n)), dtype=cd)
+        base = np.zeros((len(scales), store_width(plan, n)), dtype=cd)  # pages stay unmapped until used
         run(plan, read, n, None, w_, store=base, desc="CWT")
         coefs = base[:, :nq]
     else:

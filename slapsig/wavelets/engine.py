@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -36,6 +37,8 @@ __all__ = ["Plan", "make_plan", "run", "store_width", "workers_or_default", "Rea
 # _CTX_FACTOR times the context (rounded up to a power of two).
 _M_MIN_LOG2 = 13
 _CTX_FACTOR = 8
+# Output values (scales x block samples x blocks) from which threads are used.
+_THREADED_MIN = 1 << 18
 
 
 @dataclass
@@ -170,18 +173,19 @@ def run(
     decimated coefficients of scales ``j0:j1`` for output samples ``q0:q0 +
     W.shape[1]`` (a view, valid during the call only), or, with ``whole``,
     the block's entire circular transform with ``q0 = a``.  With ``store``
-    (complex, ``(J, >= (blocks - 1) H / D + L / D)``) the inverse FFTs run in
-    place in ``store`` instead: each block's garbage tail is overwritten by
-    the next block.  ``flush(a)`` runs after each block.  Scale batches are
+    (complex, zeros, ``(J, >= (blocks - 1) H / D + L / D)``) the inverse FFTs
+    run in place in ``store`` instead: each block's garbage tail is zeroed or
+    overwritten by the next block, whose other samples are still zero.  ``flush(a)`` runs after each block.  Scale batches are
     shared among ``workers`` threads (numpy and pocketfft release the GIL),
     so sinks must only write rows ``j0:j1`` or lock.
     """
     D, L, K, H, M = plan.D, plan.L, plan.K, plan.H, plan.M
     J = len(plan.scales)
     batches = [(j0, min(J, j0 + batch)) for j0 in range(0, J, batch)]
-    T = max(1, min(workers, len(batches)))
-    bufs = [np.zeros((batch, M), dtype=plan.cdtype) for _ in range(T)] if store is None else []
     starts = list(range(0, n, H))
+    # Threads pay off from a few hundred thousand output values on.
+    T = max(1, min(workers, len(batches))) if J * M * len(starts) >= _THREADED_MIN else 1
+    bufs = [np.zeros((batch, M), dtype=plan.cdtype) for _ in range(T)] if store is None else []
 
     def spectrum(a: int) -> np.ndarray:
         seg = np.zeros(L, dtype=plan.rdtype)
@@ -197,8 +201,10 @@ def run(
         nq = -(-min(H, n - a) // D)
         for j0, j1 in batches[t::T]:
             buf = bufs[t][: j1 - j0] if store is None else store[j0:j1, q0 : q0 + M]
+            # A zeroed store holds zeros beyond the previous block's tail.
+            dirty = M if store is None else (0 if a == 0 else M - H // D)
             for r, j in enumerate(range(j0, j1)):
-                _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j])
+                _fill(buf[r], X, int(plan.k0[j]), plan.gains[j], plan.pieces[j], dirty)
             w = sfft.ifft(buf, axis=-1, overwrite_x=True, workers=1)
             if store is not None:
                 if not np.shares_memory(w, store):  # pragma: no cover - scipy works in place here
@@ -208,25 +214,34 @@ def run(
             else:
                 sink(j0, j1, q0, w[:, :nq])  # type: ignore[misc]
 
-    pool = ThreadPoolExecutor(T) if T > 1 else None
-    try:
-        X = spectrum(starts[0])
-        for i, a in enumerate(progress(starts, total=len(starts), desc=desc)):
-            if pool is None:
-                work(0, X, a)
-                X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
-            else:
-                futs = [pool.submit(work, t, X, a) for t in range(T)]
-                # the next block's spectrum while the threads work on this one
-                X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
-                for fut in futs:
-                    fut.result()
-            if flush is not None:
-                flush(a)
-            X = X_next  # type: ignore[assignment]
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    pool = _pool(T) if T > 1 else None
+    X = spectrum(starts[0])
+    for i, a in enumerate(progress(starts, total=len(starts), desc=desc)):
+        if pool is None:
+            work(0, X, a)
+            X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
+        else:
+            futs = [pool.submit(work, t, X, a) for t in range(T)]
+            # the next block's spectrum while the threads work on this one
+            X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
+            for fut in futs:
+                fut.result()
+        if flush is not None:
+            flush(a)
+        X = X_next  # type: ignore[assignment]
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
+
+
+def _pool(T: int) -> ThreadPoolExecutor:
+    """A process-wide pool of ``T`` threads, created once (starting threads
+    for every call costs milliseconds)."""
+    with _POOLS_LOCK:
+        if T not in _POOLS:
+            _POOLS[T] = ThreadPoolExecutor(T, thread_name_prefix="slapsig-cwt")
+        return _POOLS[T]
 
 
 def store_width(plan: Plan, n: int) -> int:
@@ -235,15 +250,19 @@ def store_width(plan: Plan, n: int) -> int:
     return last // plan.D + plan.M
 
 
-def _fill(row: np.ndarray, X: np.ndarray, k0: int, g: np.ndarray, pieces: list[tuple[int, int, int]]) -> None:
-    """Write the folded product ``X[k] G[k]`` into ``row`` (zeros elsewhere)."""
+def _fill(
+    row: np.ndarray, X: np.ndarray, k0: int, g: np.ndarray, pieces: list[tuple[int, int, int]], dirty: int
+) -> None:
+    """Write the folded product ``X[k] G[k]`` into ``row`` and zeros
+    elsewhere in ``row[:dirty]`` (the rest of ``row`` is zero already)."""
     if len(pieces) == 1:
         i0, i1, d0 = pieces[0]
         d1 = d0 + (i1 - i0)
-        row[:d0] = 0
+        row[: min(d0, dirty)] = 0
         np.multiply(X[k0 + i0 : k0 + i1], g[i0:i1], out=row[d0:d1])
-        row[d1:] = 0
+        if dirty > d1:
+            row[d1:dirty] = 0
         return
-    row[:] = 0
+    row[:dirty] = 0
     for i0, i1, d0 in pieces:
         row[d0 : d0 + (i1 - i0)] += X[k0 + i0 : k0 + i1] * g[i0:i1]
