@@ -9,7 +9,7 @@ the peak resident-set rise of the first timed call (VmHWM reset through
 maximum |W| lies (time, frequency label) so that the libraries can be
 checked against each other.
 
-Run:  python benchmarks/bench_cwt.py            (all sizes, ~4 min)
+Run:  python benchmarks/bench_cwt.py            (all sizes, ~10 min)
       python benchmarks/bench_cwt.py --sizes 65536 262144 --quick
 """
 
