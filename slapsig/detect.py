@@ -13,7 +13,10 @@ so that each can be tested and replaced on its own:
    narrow peaks (the events themselves, which also repeat) opened away;
 3. *triggers* with hysteresis on the ratio ``cf / background``
    (:func:`trigger_onset`, as ObsPy's), split at troughs into single events
-   that keep a minimum separation (:func:`pick_events`);
+   that keep a minimum separation (:func:`pick_events`), and split again
+   where a sharper characteristic function (the sub-bands of good time
+   resolution alone) shows two maxima that the smooth one merged
+   (:func:`split_picks`);
 4. an *onset* refined on the full-resolution band-passed waveform by the
    AIC picker (:func:`aic_onset`; Maeda 1985, as in ObsPy's ``aic_simple``),
    because the wavelet's time spread (about 1.3 ms at 1 kHz for omega0 = 8)
@@ -42,6 +45,8 @@ __all__ = [
     "background",
     "trigger_onset",
     "pick_events",
+    "split_picks",
+    "envelope_power",
     "aic",
     "aic_onset",
     "refine_onsets",
@@ -416,6 +421,98 @@ def pick_events(
         stop[i] = cut
         start[i + 1] = cut
     return Picks(pk.astype(np.int64), start.astype(np.int64), stop.astype(np.int64), r[pk])
+
+
+def envelope_power(
+    y: np.ndarray, fs: float, *, smooth_s: float = 1e-4, decimate: int = 1, block: int = 1 << 16, pad: int = 4096
+) -> np.ndarray:
+    """Squared Hilbert envelope of a band-passed waveform, smoothed by a
+    Gaussian of ``smooth_s`` (s), every ``decimate``-th sample.
+
+    A characteristic function of much better time resolution than the band
+    power (whose wavelets last milliseconds at the low end of the band), for
+    telling apart events a millisecond apart (:func:`split_picks`).  The
+    analytic signal is taken by FFT in blocks of ``block`` samples with
+    ``pad`` samples of overlap on each side (memory stays bounded): the
+    Hilbert transformer's response decays slowly, but for a band-passed
+    ``y`` the blocks join within a few 1e-3 of the mean power at the
+    default ``pad`` (tested).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    n = y.size
+    env = np.empty(n)
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        lo, hi = max(0, a - pad), min(n, b + pad)
+        z = signal.hilbert(y[lo:hi])
+        env[a:b] = (z.real**2 + z.imag**2)[a - lo:b - lo]
+    if smooth_s > 0:
+        env = ndimage.gaussian_filter1d(env, smooth_s * fs, mode="nearest")
+    return env[:: max(1, int(decimate))]
+
+
+def split_picks(
+    picks: Picks,
+    ratio_db: np.ndarray,
+    sharp_db: np.ndarray,
+    *,
+    on_db: float = 7.0,
+    sharp_on_db: float = 5.0,
+    prominence_db: float = 3.0,
+    min_separation: int = 1,
+) -> Picks:
+    """Split picks whose extent holds two or more maxima of a sharper
+    characteristic function.
+
+    The band power of the low sub-bands spreads an event over their long
+    wavelets (2.8 ms at 450 Hz for omega0 = 8), so two events a millisecond
+    or two apart can make one maximum, or a maximum and a shoulder, of the
+    whitened band power ``ratio_db``.  The sub-bands with short wavelets
+    alone (``sharp_db``) still show them apart.  Inside each pick's extent,
+    the maxima of ``sharp_db`` that reach ``sharp_on_db``, stand out by
+    ``prominence_db``, lie where ``ratio_db`` is above ``on_db`` and are at
+    least ``min_separation`` samples apart (the larger wins) become the
+    picks, split at the lowest ``sharp_db`` between them.  A pick with fewer
+    than two such maxima is kept as it is.
+
+    Parameters
+    ----------
+    picks : Picks
+        From :func:`pick_events` on ``ratio_db``.
+    ratio_db, sharp_db : ndarray
+        The characteristic function the picks were made on and the sharper
+        one, both in dB over their backgrounds, on the same samples.
+
+    Returns
+    -------
+    Picks
+        ``ratio_db`` of the new picks is that of ``ratio_db`` at their peaks.
+    """
+    r = np.asarray(ratio_db, dtype=np.float64)
+    q = np.asarray(sharp_db, dtype=np.float64)
+    if q.shape != r.shape:
+        raise SignalError(f"sharp characteristic function has {q.shape} samples, the picks' {r.shape}")
+    if len(picks) == 0:
+        return picks
+    qp = np.concatenate([[-np.inf], q, [-np.inf]])
+    cand, _ = signal.find_peaks(qp, height=sharp_on_db, prominence=prominence_db,
+                                distance=max(1, int(min_separation)))
+    cand = cand - 1
+    cand = cand[r[cand] > on_db]
+    peak, start, stop = [], [], []
+    for p0, a, b in zip(picks.peak, picks.start, picks.stop):
+        inner = cand[(cand >= a) & (cand < b)]
+        if inner.size < 2:
+            peak.append([p0])
+            start.append([a])
+            stop.append([b])
+            continue
+        cuts = [int(i + np.argmin(q[i:j + 1])) for i, j in zip(inner[:-1], inner[1:])]
+        peak.append(list(inner))
+        start.append([a, *cuts])
+        stop.append([*cuts, b])
+    pk = np.concatenate(peak).astype(np.int64)
+    return Picks(pk, np.concatenate(start).astype(np.int64), np.concatenate(stop).astype(np.int64), r[pk])
 
 
 def aic(x: np.ndarray) -> np.ndarray:

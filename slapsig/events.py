@@ -1,11 +1,13 @@
 """Slap events of a recording: detection per channel, TS/ATS attribution,
 valve labels and per-cycle repeatability.
 
-Per channel (:func:`detect_array`, :func:`detect_channel`) the layers of
+Per channel (:func:`detect_array`, :func:`detect_channel`) stationary tones
+are first removed (:func:`slapsig.tones.remove_tones`), then the layers of
 :mod:`slapsig.detect` run on the CWT band power (:func:`slapsig.cwt.band_power`,
-decimated exactly): robust background, hysteresis triggers, AIC onsets on
-the full-resolution waveform, SNR against the noise around each event, and
-the peak frequency from the CWT power at the band-power maximum.
+decimated exactly): robust background, hysteresis triggers, picks split
+where the band-passed envelope shows two events the band power merged, AIC
+onsets on the full-resolution waveform, SNR against the noise around each
+event, and the peak frequency from the CWT power at the band-power maximum.
 
 Across channels (:func:`detect`) detections coincide when their onsets lie
 within ``coincidence_s`` (microphone onsets first moved back by their
@@ -39,10 +41,11 @@ import pandas as pd
 from slapsig import cwt as _cwt
 from slapsig import detect as _det
 from slapsig.errors import ChannelError, SignalError
-from slapsig.filters import check_band
+from slapsig.filters import bandpass, check_band
 from slapsig.progress import progress
 from slapsig.recording import Channel, Recording
 from slapsig.spl import reference_for
+from slapsig.tones import remove_tones
 
 __all__ = [
     "EVENT_COLUMNS",
@@ -97,16 +100,29 @@ class DetectSettings:
         Scale spacing of the band power.
     n_bands : int
         Sub-bands of the whitened band power (1: the plain band power).
+    remove_tones, tone_threshold_db, tone_frame_s
+        Remove stationary tones (spectral lines standing ``tone_threshold_db``
+        above their neighbourhood, in frames of ``tone_frame_s``) from each
+        channel before anything else (:func:`slapsig.tones.remove_tones`):
+        a tone masks weak events near its frequency and misleads the AIC
+        onset picker.
     decimate : int or None
         Decimation of the band power; default the largest exact one
         (:func:`slapsig.cwt.max_decimation`), at most 16.
     on_db, off_db : float
         Hysteresis thresholds on ``band power / background`` (the background
         tracks the 20 % quantile, 1.7-1.9 dB below the mean of noise; white
-        noise alone exceeds 7 dB a few times a second, noise with stationary
-        tones of as much power hardly ever).
+        noise alone exceeds 7 dB a few times a second, 8 dB about once).
     prominence_db : float
         How far a maximum must stand out to be an event of its own.
+    split, split_smooth_s, split_separation_s, split_on_db, split_prominence_db
+        Split picks of the (smooth) whitened band power where the squared
+        Hilbert envelope of the band-passed channel, smoothed over
+        ``split_smooth_s``, shows maxima at least ``split_separation_s``
+        apart, each ``split_on_db`` over its background and standing out by
+        ``split_prominence_db`` (:func:`slapsig.detect.split_picks`).  The
+        envelope's background tracks its 20 % quantile, 6.5 dB below the
+        mean of noise, so 16 dB is about 10 dB above the noise.
     min_separation_s : float
         Closest two events on one channel (the larger survives).
     background_s : float
@@ -128,6 +144,10 @@ class DetectSettings:
         0.2 ms, at most ``aic_lead_s``.  Bounds the AIC window so that an
         earlier event merged into the same trigger window is not picked
         instead.
+    aic_post_s : float
+        The AIC window runs this far past the band-power maximum (never
+        beyond half-way to the next): a burst shorter than a wavelet scale
+        has its maximum at its onset.
     noise_s : float
         Window of the noise estimate for the SNR.
     coincidence_s : float
@@ -156,10 +176,18 @@ class DetectSettings:
     omega0: float = 8.0
     voices_per_octave: float = 8.0
     n_bands: int = 6
+    remove_tones: bool = True
+    tone_threshold_db: float = 10.0
+    tone_frame_s: float = 0.04
     decimate: int | None = None
-    on_db: float = 7.0
+    on_db: float = 8.0
     off_db: float = 3.0
     prominence_db: float = 2.0
+    split: bool = True
+    split_smooth_s: float = 0.1e-3
+    split_separation_s: float = 0.7e-3
+    split_on_db: float = 16.0
+    split_prominence_db: float = 6.0
     min_separation_s: float = 1e-3
     background_s: float = 0.03
     quantile: float = 0.2
@@ -170,6 +198,7 @@ class DetectSettings:
     aic_pre_s: float = 1e-3
     aic_lead_s: float = 2e-3
     aic_lead_scales: float = 1.2
+    aic_post_s: float = 0.5e-3
     noise_s: float = 0.03
     coincidence_s: float = 1e-3
     power_margin_db: float = 3.0
@@ -413,6 +442,9 @@ def detect_array(
     lo, hi = st.band
     check_band(fs, lo, hi, what=name)
     x = np.asarray(x, dtype=np.float64)
+    if st.remove_tones:
+        x = remove_tones(x, fs, band=(0.5 * lo, min(2.0 * hi, 0.5 * fs)), frame_s=st.tone_frame_s,
+                         threshold_db=st.tone_threshold_db).signal
     D = _choose_decimation(fs, st)
     # band power in n_bands contiguous sub-bands of one log-spaced scale grid:
     # their sum is the band power of the whole band
@@ -429,6 +461,14 @@ def detect_array(
              "min_cycles": st.min_cycles}
     tiny = np.finfo(np.float64).tiny
 
+    # a sharper characteristic function, for splitting events that the
+    # whitened band power merges: the band-passed envelope power smoothed
+    # over split_smooth_s, on the grid of cf
+    split = st.split
+    if split:
+        yb = bandpass(x, fs, lo, hi)
+        cf_sharp = _det.envelope_power(yb, fs, smooth_s=st.split_smooth_s, decimate=D)[: cf.size]
+
     def run(crank: np.ndarray | None, mask: np.ndarray | None):
         # whitened band power: each sub-band over its own background, averaged,
         # so that a stationary tone (constant power in its sub-band) does not
@@ -439,6 +479,12 @@ def detect_array(
         ratio = 10.0 * np.log10(np.maximum(cfw, tiny) / bgw.level)
         picks = _det.pick_events(ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db,
                                  min_separation=min_sep)
+        if split:
+            bsh = _det.background(cf_sharp, fcf, crank_deg=crank, mask=mask, **bg_kw)
+            sharp = 10.0 * np.log10(np.maximum(cf_sharp, tiny) / bsh.level)
+            picks = _det.split_picks(picks, ratio, sharp, on_db=st.on_db, sharp_on_db=st.split_on_db,
+                                     prominence_db=st.split_prominence_db,
+                                     min_separation=max(1, int(round(st.split_separation_s * fcf))))
         return bgs, cfw, bgw, picks
 
     # pass 1 with per-angle floors from all samples (a low quantile over wide
@@ -464,8 +510,16 @@ def detect_array(
     lead = np.minimum(st.aic_lead_s, st.aic_lead_scales * scale + 0.2e-3)
     lo_i = np.maximum(picks.start * D - int(round(st.aic_pre_s * fs)), peak_full - np.round(lead * fs).astype(np.int64))
     lo_i = np.maximum(lo_i, np.concatenate([[0], peak_full[:-1]]))
+    # an event split from the one before it starts no earlier than the cut
+    cut = np.concatenate([[False], picks.start[1:] == picks.stop[:-1]])
+    lo_i = np.where(cut, np.maximum(lo_i, picks.start * D), lo_i)
     lo_i = np.maximum(lo_i, 0)
-    hi_i = np.minimum(peak_full + D, x.size)
+    # the band power of a short burst (decay below a wavelet scale) peaks at
+    # its onset, so the window runs on past the maximum to hold the burst's
+    # first cycles, but not into the next event's rise
+    nxt = np.concatenate([peak_full[1:], [x.size]])
+    hi_i = np.minimum(peak_full + max(D, int(round(st.aic_post_s * fs))), (peak_full + nxt) // 2 + D)
+    hi_i = np.minimum(hi_i, x.size)
     onset = _det.refine_onsets(y, lo_i, np.maximum(hi_i, lo_i + 5))
     # band-power noise around each event, every triggered sample masked out,
     # each sub-band following its own per-angle floor

@@ -103,12 +103,19 @@ def test_events_against_demo_ground_truth(matched):
         e = err[np.cumsum(m)[m & sel] - 1]
         med = f"{np.median(np.abs(e)) * 1e3:.3f} ms" if e.size else "-"
         print(f"  {a:5.0f} deg: found {np.sum(m & sel)}/{sel.sum()}, onset median {med}")
-    # measured on this demo: recall 0.63, precision 0.93, onset median 0.18 ms.  What is
-    # missed: the 700-deg ATS slap 1.4 ms before the large 10-deg TS slap (their band power
-    # merges on the ATS accelerometer), the 365-deg slap 1 ms before the EVC closure, and
-    # half of the weak 545-deg slaps next to the ATS's 1250 Hz tone
-    assert recall >= 0.55 and precision >= 0.85
-    assert onset_ms < 0.25
+    # measured on this demo: recall 0.995, precision 0.995, onset median 0.018 ms (before the
+    # tones were removed and merged events split: recall 0.65, every 700-deg ATS slap 1.4 ms
+    # before the large 10-deg TS slap lost in its band power, half the 365-deg slaps 1 ms
+    # before the EVC closure, and half the weak 545-deg slaps next to the ATS's 1250 Hz tone)
+    assert recall >= 0.95 and precision >= 0.95
+    assert onset_ms < 0.05
+    for a in (10, 175, 365, 387, 545, 592, 700):
+        sel = np.abs(phase - a) < 6
+        assert np.sum(m & sel) >= 0.9 * sel.sum(), a
+    # the ATS slap 1.4 ms before the TS slap: its own event, on the ATS, onset within 0.05 ms
+    s700 = m & (np.abs(phase - 700) < 6)
+    assert np.mean(ev["side"].to_numpy()[which[s700]] == "ATS") >= 0.9
+    assert np.median(np.abs(err[np.cumsum(m)[s700] - 1])) < 0.05e-3
     # the large TS slap at 10 deg: every cycle, on the TS, onset within 0.05 ms
     big = m & (np.abs(phase - 10) < 6)
     assert big.sum() == (np.abs(phase - 10) < 6).sum()
@@ -118,6 +125,10 @@ def test_events_against_demo_ground_truth(matched):
     slap = m & (truth["label"] == "slap").to_numpy()
     assert np.mean(ev["side"].to_numpy()[which[slap]] == truth["side"].to_numpy()[slap]) >= 0.9
     assert np.all(ev["label"].to_numpy()[which[slap]] == "slap")
+    # cycles numbered as slapsig.angle numbers them: cycle k spans [720 k, 720 (k + 1)) deg, and
+    # cycle 0 is the incomplete one the record starts in (at 250 deg), as in the ground truth
+    assert truth["cycle"].min() == 0 and ev["cycle"].min() == 0
+    assert np.mean(ev["cycle"].to_numpy()[which[m]] == truth["cycle"].to_numpy()[m]) >= 0.99
     ivc = m & (truth["source"] == "IVC").to_numpy()
     assert ivc.sum() >= 20
     assert np.mean(ev["label"].to_numpy()[which[ivc]] == "valve-coincident") >= 0.85

@@ -318,3 +318,73 @@ def test_bad_input_is_refused_with_one_line():
         detect(rec2, channels=["p"])
     with pytest.raises(SignalError, match="hysteresis"):
         DetectSettings(on_db=3.0, off_db=4.0)
+
+
+# ------------------------------------------------------ close events, split
+def test_split_picks_at_a_dip_of_the_sharp_function():
+    n = 400
+    i = np.arange(n)
+    # the smooth function merges two events into one maximum and a shoulder;
+    # the sharp one shows them apart, a third maximum is noise below sharp_on
+    ratio = 10 + 8 * np.exp(-0.5 * ((i - 200) / 30) ** 2)
+    sharp = (25 * np.exp(-0.5 * ((i - 170) / 5) ** 2) + 28 * np.exp(-0.5 * ((i - 215) / 5) ** 2)
+             + 12 * np.exp(-0.5 * ((i - 300) / 3) ** 2))
+    p = d.pick_events(ratio, on_db=8, off_db=3, prominence_db=2, min_separation=20)
+    assert len(p) == 1
+    q = d.split_picks(p, ratio, sharp, on_db=8, sharp_on_db=16, prominence_db=6, min_separation=10)
+    assert list(q.peak) == [170, 215]
+    cut = 170 + int(np.argmin(sharp[170:216]))
+    assert list(q.stop) == [cut, p.stop[0]] and list(q.start) == [p.start[0], cut]
+    np.testing.assert_allclose(q.ratio_db, ratio[[170, 215]])
+    # closer than the separation: the larger survives, the pick stays one
+    q2 = d.split_picks(p, ratio, sharp, on_db=8, sharp_on_db=16, prominence_db=6, min_separation=60)
+    assert list(q2.peak) == list(p.peak)
+
+
+def test_envelope_power_of_a_tone_and_blocks_join():
+    t = np.arange(200000) / FS
+    y = 3.0 * np.sin(2 * np.pi * 1500 * t)
+    e = d.envelope_power(y, FS, smooth_s=1e-4, block=1 << 14, pad=4096)
+    # the squared envelope of A sin is A^2, without the 2 f ripple of y^2
+    np.testing.assert_allclose(e[5000:-5000], 9.0, rtol=1e-3)
+    rng = np.random.default_rng(12)
+    from slapsig.filters import bandpass
+    z = bandpass(rng.normal(size=100000), FS)
+    one = d.envelope_power(z, FS, smooth_s=0, block=1 << 20)
+    blocks = d.envelope_power(z, FS, smooth_s=0, block=1 << 13, pad=4096)
+    # the record's own ends differ (one transform wraps around, the blocks do not); the seams do not
+    inner = slice(4096, -4096)
+    np.testing.assert_allclose(blocks[inner], one[inner], rtol=0, atol=5e-3 * np.mean(one))
+
+
+def test_weak_slap_just_before_a_strong_one_is_its_own_event():
+    # as on the demo's ATS accelerometer: an ATS slap, then 1.4 ms later a TS
+    # slap 8 dB louder on its own side and 8 dB weaker on the ATS, each seen
+    # on the other side at 0.4 of the amplitude 0.15 ms later
+    from test_events_synthetic import KnownAngle
+
+    rng = np.random.default_rng(13)
+    n = int(0.4 * FS)
+    t = np.arange(n) / FS
+    ca = KnownAngle(t, 3500 * 6.0 * t)
+    x = rng.normal(0, 0.5, (2, n))
+    truth = []
+    for c in range(10):
+        t1 = (720 * c + 100.0) / (3500 * 6.0)
+        if t1 > t[-1] - 0.01:
+            continue
+        for t_on, side, f, a in ((t1, 1, 1800.0, 20.0), (t1 + 1.4e-3, 0, 2400.0, 50.0)):
+            for k, scale, delay in ((side, 1.0, 0.0), (1 - side, 0.4, 0.15e-3)):
+                m = t >= t_on + delay
+                tt = t[m] - t_on - delay
+                x[k, m] += scale * a * np.exp(-tt / 0.4e-3) * np.sin(2 * np.pi * f * tt)
+            truth.append((t_on, "TS" if side == 0 else "ATS"))
+    rec = Recording((Channel.from_array(x[0], FS, "acc_ts", role="acceleration", side="TS"),
+                     Channel.from_array(x[1], FS, "acc_ats", role="acceleration", side="ATS")))
+    ev = detect(rec, ca).events
+    assert len(ev) == len(truth)
+    for (t_on, side), (_, r) in zip(truth, ev.iterrows()):
+        assert abs(r.time_s - t_on) < 0.05e-3
+        assert r.side == side
+    # without the split the weak slap merges into the strong one
+    assert len(detect(rec, ca, split=False).events) < len(truth)

@@ -63,7 +63,7 @@ def test_detection_at_10_to_20_db():
         assert r["freq_err_median"] < (0.08 if r["snr_db"] < 15 else 0.05), r
     pooled = np.concatenate([r["errors"] for r in rows])
     assert np.median(np.abs(pooled)) < 0.1e-3
-    assert rows[0]["onset_median_ms"] < 0.15
+    assert rows[0]["onset_median_ms"] < 0.1
     assert rows[1]["onset_median_ms"] < 0.05 and rows[2]["onset_median_ms"] < 0.05
     # the reported SNR follows the injected one (it is measured against the
     # noise around the event, which the events' tails raise a little)
