@@ -91,6 +91,20 @@ film is at the liner temperature (seed 004 section 3; setting
 ``lubricant.eta0`` is taken at ``lubricant.t0``.  A step that
 does not converge is retried with backward Euler; if that fails too,
 :class:`~model.errors.ModelError` says at which crank angle, step and why.
+
+Cycles and periodicity
+----------------------
+Every cycle has the same whole number of steps and of output samples (the
+step is shortened to at most ``dt``), so consecutive cycles are sampled at
+the same crank angles and compared sample by sample.  The run starts at rest
+half a cycle early (``pre_roll_deg``) and integrates cycle after cycle until
+the reported ones repeat their neighbours within ``periodicity_tol``
+(:func:`solve_transient`, Notes).  Measured on the CRF450R at 3500 rpm the
+motion forgets its start within one cycle (with tight solver tolerances the
+mismatch falls 0.6, 1e-6, 3e-13 of the clearance from cycle to cycle); at
+the default Newton ``tol`` it stops at a noise floor of about 2e-4 of the
+clearance in position and 2e-3 (CRF450R) to 3e-2 (Ricardo Hydra) of
+``C omega`` in velocity, which the default tolerance of 0.05 clears.
 """
 
 from __future__ import annotations
@@ -156,9 +170,12 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "signal_damping": 0.08,
     "signal_seed": 0,
     "backend": "numba",  # or "reference" (numpy/scipy Reynolds, for benchmarks)
-    "periodicity_tol": 0.05,  # last two cycles within this fraction of C, else a warning
-    "initial_state": (0.0, 0.0, 0.0, 0.0),  # e_t, e_b, e_t', e_b' at t = 0
-    "max_steps": None,  # stop after this many steps (tests, benchmarks)
+    "periodicity_tol": 0.05,  # a cycle matches the previous one: max(|de|/C, |de'|/(C omega)) (solve_transient)
+    "run_in": "periodic",  # cycles before the reported ones: until periodic, or a whole number (fixed)
+    "max_cycles": None,  # most cycles integrated, run-in included; None: cycles + 8
+    "initial_state": "rest",  # centred at rest; or e_t, e_b, e_t', e_b' at the start; or a previous run (its end)
+    "pre_roll_deg": 360.0,  # a start at rest begins this far before the first cycle (gas-exchange TDC)
+    "max_steps": None,  # stop after this many steps, without run-in (tests, benchmarks)
 }
 
 
@@ -415,25 +432,38 @@ def _settings(settings: dict[str, Any]) -> dict[str, Any]:
     for key in ("tol", "reynolds_tol", "sensitivity_tol", "out_deg", "h_floor"):
         if not (_is_number(s[key]) and s[key] > 0):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0")
-    for key in ("start_deg", "p_cav", "field_factor", "signal_damping", "periodicity_tol"):
+    for key in ("start_deg", "p_cav", "field_factor", "signal_damping"):
         if not _is_number(s[key]):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number")
     for key in ("omega", "film_temperature"):
         if s[key] is not None and not (_is_number(s[key]) and s[key] > 0):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0 (or None for the default)")
-    for key, low in (("max_newton", 1), ("max_sweeps", 1), ("refresh", 1), ("signal_seed", 0), ("max_steps", 1)):
+    if not (_is_number(s["pre_roll_deg"]) and 0 <= s["pre_roll_deg"] < 720):
+        raise ModelInputError(f"setting pre_roll_deg = {s['pre_roll_deg']!r}: expected an angle 0 <= deg < 720")
+    if not (_is_number(s["periodicity_tol"]) and s["periodicity_tol"] > 0):
+        raise ModelInputError(f"setting periodicity_tol = {s['periodicity_tol']!r}: expected a number > 0 (a fraction "
+                              "of the clearance)")
+    for key, low in (("max_newton", 1), ("max_sweeps", 1), ("refresh", 1), ("signal_seed", 0), ("max_steps", 1),
+                     ("max_cycles", 1)):
         v = s[key]
-        if not (v is None and key == "max_steps") and not (_is_number(v) and float(v).is_integer() and v >= low):
+        if not (v is None and key in ("max_steps", "max_cycles")) and not (
+                _is_number(v) and float(v).is_integer() and v >= low):
             raise ModelInputError(f"setting {key} = {v!r}: expected a whole number >= {low}")
+    run_in = s["run_in"]
+    if run_in != "periodic" and not (_is_number(run_in) and float(run_in).is_integer() and run_in >= 0):
+        raise ModelInputError(f"setting run_in = {run_in!r}: expected 'periodic' or a whole number of cycles >= 0")
+    s["run_in"] = run_in if run_in == "periodic" else int(run_in)
     for key in ("piezoviscous", "compressible"):
         if not isinstance(s[key], (bool, np.bool_)):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected true or false")
-    for key, n in (("initial_state", 4), ("signal_modes_hz", None)):
-        v = s[key]
-        ok = isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)
-        if not ok or (n is not None and len(v) != n):
-            what = f"{n} numbers" if n else "a list of numbers"
-            raise ModelInputError(f"setting {key} = {v!r}: expected {what} (CLI: comma-separated)")
+    init = s["initial_state"]
+    if isinstance(init, str) and init != "rest" or isinstance(init, (tuple, list, np.ndarray)) and not (
+            len(init) == 4 and all(_is_number(x) for x in init)):
+        raise ModelInputError(f"setting initial_state = {init!r}: expected 4 numbers e_t, e_b, e_t', e_b' "
+                              "(CLI: comma-separated), 'rest' or a previous transient run")
+    v = s["signal_modes_hz"]
+    if not (isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)):
+        raise ModelInputError(f"setting signal_modes_hz = {v!r}: expected a list of numbers (CLI: comma-separated)")
     return s
 
 
@@ -690,26 +720,290 @@ def implicit_step(film, scheme: str, dt: float, e, v, e_prev, v_prev, mass, q_ex
     return StepResult(False, reason=reason)
 
 
-def _time_grid(spec, speed_rpm, pressure, dt, cycles, start_deg, max_steps):
-    """Step times, crank angles, speeds (rpm) and crank accelerations."""
-    total_deg = 720.0 * cycles
+# --------------------------------------------------------------------------- cycles
+
+
+@dataclass(frozen=True)
+class _Forcing:
+    """One engine cycle's prescribed axial motion and loads at its step
+    times (step 0 = the cycle's start, the last = its end)."""
+
+    t: np.ndarray  # s from the cycle's start
+    theta: np.ndarray  # unwrapped crank angle, deg
+    accel: np.ndarray  # piston axial acceleration, m/s^2
+    gas: np.ndarray  # gas force, N
+    ext: np.ndarray  # (steps + 1, 2) generalised external forces without the tilt term
+    u_mean: np.ndarray  # entrainment speed, m/s
+    dt: float
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def _cycle_duration(pressure, speed_rpm: float, theta0: float) -> float:
+    """Duration of the cycle starting at ``theta0``, s."""
     if pressure.speed_rpm is None:
-        n_steps = int(math.ceil(total_deg / (6.0 * speed_rpm * dt) - 1e-9))
-        if max_steps is not None:
-            n_steps = min(n_steps, int(max_steps))
+        return 720.0 / (6.0 * speed_rpm)
+    fine = theta0 + np.arange(14401) / 20.0
+    return float(crank_time(fine, pressure.speed_at(fine))[-1])
+
+
+def _forcing(spec, mech, pressure, speed_rpm: float, theta0: float, theta1: float, n_steps: int) -> _Forcing:
+    """Crank angles ``theta0`` to ``theta1`` (a cycle or a part of one) in
+    ``n_steps`` equal time steps: the slider-crank and the quasi-static loads."""
+    if pressure.speed_rpm is None:
+        dt = (theta1 - theta0) / (6.0 * speed_rpm) / n_steps
         t = np.arange(n_steps + 1) * dt
-        theta = start_deg + 6.0 * speed_rpm * t
-        return t, theta, np.full(t.shape, float(speed_rpm)), np.zeros(t.shape)
-    # measured speed: theta(t) from t(theta) = int dtheta / omega (H3's crank_time)
-    fine = start_deg + np.arange(0.0, total_deg + 1.0, 0.05)
-    n_fine = pressure.speed_at(fine)
-    t_fine = crank_time(fine, n_fine)
-    n_steps = int(math.floor(t_fine[-1] / dt)) if max_steps is None else min(int(max_steps), int(t_fine[-1] / dt))
-    t = np.arange(n_steps + 1) * dt
-    theta = np.interp(t, t_fine, fine)
-    n_rpm = pressure.speed_at(theta)
-    alpha = np.interp(theta, fine, angular_acceleration(fine, n_fine))
-    return t, theta, n_rpm, alpha
+        theta = theta0 + (theta1 - theta0) * np.arange(n_steps + 1) / n_steps
+        theta[-1] = theta1
+        n_rpm = np.full(t.shape, float(speed_rpm))
+        alpha = np.zeros(t.shape)
+    else:
+        # measured speed: theta(t) from t(theta) = int dtheta / omega (crank_time); the 2 deg margins keep
+        # the acceleration's differences central at the ends
+        fine = theta0 + np.arange(-40, math.ceil((theta1 - theta0) * 20.0) + 41) / 20.0
+        n_fine = pressure.speed_at(fine)
+        t_fine = crank_time(fine, n_fine)
+        t_fine = t_fine - t_fine[40]
+        duration = float(np.interp(theta1, fine, t_fine))
+        dt = duration / n_steps
+        t = np.arange(n_steps + 1) * dt
+        t[-1] = duration
+        theta = np.interp(t, t_fine, fine)
+        theta[0], theta[-1] = theta0, theta1
+        n_rpm = pressure.speed_at(theta)
+        alpha = np.interp(theta, fine, angular_acceleration(fine, n_fine))
+    kin = slider_crank(spec.geometry, theta, n_rpm, alpha)
+    qs = quasi_static(spec, kin, pressure.at(theta))
+    ext = mech.external(qs.side_force, qs.gas_force, kin.a, 0.0, 0.0)  # tilt term: external_stiffness
+    return _Forcing(t=t, theta=theta, accel=kin.a, gas=qs.gas_force, ext=ext, u_mean=-0.5 * kin.v, dt=dt)
+
+
+#: Trace columns recorded at every output sample (the acoustic ones follow from them).
+_STEP_COLUMNS = tuple(c for c in TRACE_COLUMNS if not c.startswith(("predicted_signal", "attenuation", "impedance",
+                                                                     "lw_", "spl_")))
+_STATE_COLUMNS = ("e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s")
+
+
+@dataclass
+class _CycleRecord:
+    """Output samples of one integrated cycle at its steps ``k_out, 2 k_out,
+    ... `` (the cycle's end included, its start not: that is the previous
+    cycle's end), the eq 7 books of its steps and its closing kinetic energy."""
+
+    rec: dict[str, np.ndarray]
+    pa: np.ndarray  # (2, n) acoustic power, W, mean over each output interval
+    v2: np.ndarray  # (2, n) mean of sum v_v^2 over each output interval, m^2/s^2
+    book: dict[str, Any]
+    kinetic_end: float
+    theta0: float  # crank angle of the cycle's start (its forcing's labels)
+    duration: float
+    complete: bool
+
+    @property
+    def phase(self) -> np.ndarray:
+        return self.rec["crank_deg"] - self.theta0
+
+
+class _Integrator:
+    """Steps the piston through one engine cycle after another; the state,
+    the films and the output accumulators carry over from cycle to cycle."""
+
+    def __init__(self, spec, mech, pads, film, s, state, k_out, bar=None):
+        self.spec, self.mech, self.pads, self.film, self.s = spec, mech, pads, film, s
+        self.k_out = k_out
+        self.bar = bar
+        self.mass = mech.mass_matrix()
+        self.gen = _generalised(mech)
+        self.area = pads[0].area
+        self.e = np.array(state[:2], dtype=float)
+        self.v = np.array(state[2:], dtype=float)
+        self.e_prev, self.v_prev = self.e.copy(), self.v.copy()
+        self.dt_prev: float | None = None  # no step yet: the first is backward Euler
+        film.start(self.e)
+        self.h_now = [pad.h.copy() for pad in pads]
+        self.p_prev = [np.zeros_like(pad.p) for pad in pads]
+        self.forces_now = [(0.0, 0.0)] * 2
+        self.acc = np.zeros((3, 2))  # since the last output sample: eq 7 energy, acoustic energy, sum v_v^2 dt
+        self.newton = 0
+        self.fallbacks = 0
+        self.steps = 0
+        self.cycles = 0
+        self.t_run = 0.0
+
+    def kinetic(self) -> float:
+        return float(0.5 * self.v @ (self.gen @ self.mass) @ self.v)
+
+    def _sample(self, rec, pa, v2, j, f: _Forcing, n: int, interval: float) -> None:
+        e, u = self.e, self.v
+        rec["time_s"][j] = f.t[n]
+        rec["crank_deg"][j] = f.theta[n]
+        rec["gas_force_n"][j] = f.gas[n]
+        ft, fa = -self.forces_now[0][0], self.forces_now[1][0]  # magnitudes: the TS film pushes towards -z
+        rec["f_hyd_ts_n"][j] = ft
+        rec["f_hyd_ats_n"][j] = fa
+        rec["side_force_n"][j] = ft - fa  # on the liner, + towards TS
+        rec["e_t_m"][j], rec["e_b_m"][j] = e
+        rec["e_t_dot_m_s"][j], rec["e_b_dot_m_s"][j] = u
+        rec["tilt_rad"][j] = (e[0] - e[1]) / self.mech.length
+        for k, (pad, key) in enumerate(zip(self.pads, ("ts", "ats"))):
+            h = self.h_now[k]
+            i_min = np.unravel_index(np.argmin(h), h.shape)
+            rec[f"h_min_{key}_m"][j] = h[i_min]
+            uu = u[0] + (u[1] - u[0]) * pad.xi[i_min[0]] / pad.length
+            rec[f"squeeze_velocity_{key}_m_s"][j] = pad.sign * uu * pad.cospsi[i_min[1]]  # -dh/dt, + approaching
+            rec[f"energy_{key}_j"][j] = self.acc[0, k]
+            rec[f"impact_power_{key}_w"][j] = self.acc[0, k] / interval
+            pa[k, j] = self.acc[1, k] / interval
+            v2[k, j] = self.acc[2, k] / interval
+        self.acc[:] = 0.0
+
+    def initial(self, f: _Forcing) -> _CycleRecord:
+        """The one sample of the initial state (no interval: energies 0)."""
+        rec = {name: np.zeros(1) for name in _STEP_COLUMNS}
+        pa, v2 = np.zeros((2, 1)), np.zeros((2, 1))
+        self._sample(rec, pa, v2, 0, f, 0, f.dt)
+        return _CycleRecord(rec, pa, v2, _empty_book(), self.kinetic(), float(f.theta[0]), 0.0, False)
+
+    def cycle(self, f: _Forcing, stop: int | None = None) -> _CycleRecord:
+        """Integrate the cycle ``f`` (its first ``stop`` steps only, if given)."""
+        s, mech, film, pads = self.s, self.mech, self.film, self.pads
+        n_cycle = f.t.size - 1
+        stop = n_cycle if stop is None else min(int(stop), n_cycle)
+        n_rec = stop // self.k_out
+        rec = {name: np.zeros(n_rec) for name in _STEP_COLUMNS}
+        pa, v2 = np.zeros((2, n_rec)), np.zeros((2, n_rec))
+        book = _empty_book()
+        dt = f.dt
+        interval = self.k_out * dt
+        whole = abs(f.theta[-1] - f.theta[0] - 720.0) < 1e-6  # a cycle, not a pre-roll
+        structure = self.spec.structure
+        for n in range(1, stop + 1):
+            # backward Euler to start, and where the step changes (cycles of different durations)
+            first = self.dt_prev is None or s["scheme"] == "euler" or abs(dt - self.dt_prev) > 1e-9 * dt
+            k_ext = mech.external_stiffness(f.accel[n])
+            result = None
+            for scheme in ("euler",) if first else ("bdf2", "euler"):
+                if result is not None:
+                    self.fallbacks += 1
+                    film.restore()
+                if scheme == "bdf2":
+                    film.begin_step(f.u_mean[n], 1.5 / dt, -2.0 / dt, 0.5 / dt)
+                else:
+                    film.begin_step(f.u_mean[n], 1.0 / dt, -1.0 / dt, 0.0)
+                result = implicit_step(film, scheme, dt, self.e, self.v, self.e_prev, self.v_prev, self.mass,
+                                       f.ext[n], k_ext, tol=s["tol"], max_newton=s["max_newton"],
+                                       h_floor=s["h_floor"])
+                if result.ok:
+                    break
+            if not result.ok:
+                where = f"cycle {self.cycles + 1} of the run" if whole else "the pre-roll"
+                raise ModelError(
+                    f"transient EHL did not converge at crank angle {f.theta[n]:.3f} deg (step {n} of {n_cycle} "
+                    f"of {where}, t = {(self.t_run + f.t[n]) * 1e3:.4f} ms into the run): {result.reason}; "
+                    "try a smaller dt, a finer grid or a larger tol"
+                )
+            self.newton += result.iterations
+            film.accept()
+            h_old, self.h_now = self.h_now, [pad.h.copy() for pad in pads]
+            forces_new = [(i[0], i[1]) for i in film.info]
+            # seed 004 eq 7 and eqs 8-13 per element between steps n-1 and n
+            de = result.e - self.e
+            for k, pad in enumerate(pads):
+                w = acoustics.transferred_energy(self.p_prev[k] * self.area, pad.p * self.area, h_old[k],
+                                                 self.h_now[k], squeezed_only=False)
+                book["film_energy_signed_j"][k] += w.sum()
+                w = np.maximum(w, 0.0)
+                vel = np.where(w > 0, acoustics.impact_velocity(h_old[k], self.h_now[k], dt), 0.0)
+                self.acc[0, k] += w.sum()
+                self.acc[2, k] += float(np.sum(vel * vel)) * dt
+                self.acc[1, k] += float(acoustics.acoustic_power(vel, self.area, structure,
+                                                                 impact_power=w / dt).sum()) * dt
+                book["film_work_on_piston_j"] += 0.5 * (
+                    self.gen @ (np.array(self.forces_now[k]) + np.array(forces_new[k]))) @ de
+            q_x_old = f.ext[n - 1] + mech.external_stiffness(f.accel[n - 1]) @ self.e
+            q_x_new = f.ext[n] + k_ext @ result.e
+            book["external_work_j"] += 0.5 * (self.gen @ (q_x_old + q_x_new)) @ de
+            self.p_prev = [pad.p.copy() for pad in pads]
+            self.forces_now = forces_new
+            self.e_prev, self.v_prev = self.e, self.v
+            self.e, self.v = result.e, result.u
+            self.dt_prev = dt
+            if n % self.k_out == 0:
+                self._sample(rec, pa, v2, n // self.k_out - 1, f, n, interval)
+            if self.bar is not None:
+                self.bar.update()
+        self.steps += stop
+        self.cycles += whole
+        self.t_run += f.t[stop]
+        return _CycleRecord(rec, pa, v2, book, self.kinetic(), float(f.theta[0]), float(f.t[stop]),
+                            whole and stop == n_cycle)
+
+
+def _empty_book() -> dict[str, Any]:
+    return {"film_energy_signed_j": np.zeros(2), "film_work_on_piston_j": 0.0, "external_work_j": 0.0}
+
+
+def _mismatch(prev: _CycleRecord | None, cur: _CycleRecord, clearance: float, omega: float):
+    """(positions, velocities) of ``cur`` against ``prev`` at the same
+    crank-angle phases: the largest |d e_t|, |d e_b| over the clearance and
+    |d e_t'|, |d e_b'| over clearance x crank angular speed; None when there
+    is nothing complete to compare."""
+    if prev is None or not (prev.complete and cur.complete):
+        return None
+    same = prev.phase.size == cur.phase.size and np.allclose(prev.phase, cur.phase, rtol=0.0, atol=1e-6)
+    out = []
+    for keys, scale in ((_STATE_COLUMNS[:2], clearance), (_STATE_COLUMNS[2:], clearance * omega)):
+        worst = 0.0
+        for key in keys:
+            # cycles of different speed traces: the previous cycle interpolated at this one's phases
+            ref = prev.rec[key] if same else np.interp(cur.phase, prev.phase, prev.rec[key])
+            worst = max(worst, float(np.max(np.abs(cur.rec[key] - ref))))
+        out.append(worst / scale)
+    return tuple(out)
+
+
+def _previous_run(value, start_deg: float) -> tuple[tuple[float, float, float, float], _CycleRecord | None]:
+    """Final state of a previous run (a TransientSolution, a transient
+    SimulationResult or their traces) and its last complete cycle as a
+    record to compare the first cycle of this run with."""
+    tr = value.traces if hasattr(value, "traces") else value
+    try:
+        th = np.asarray(tr["crank_deg"], dtype=float)
+        cols = {k: np.asarray(tr[k], dtype=float) for k in _STATE_COLUMNS}
+    except (KeyError, TypeError, IndexError, ValueError):
+        raise ModelInputError(
+            f"initial_state {type(value).__name__}: expected 4 numbers (e_t, e_b, e_t', e_b'), 'rest' or a "
+            f"previous transient run (its traces with crank_deg, {', '.join(_STATE_COLUMNS)})"
+        ) from None
+    if th.size < 2 or not all(np.isfinite(c[-1]) for c in cols.values()):
+        raise ModelInputError("initial_state: the previous run has no final state (fewer than 2 samples or NaN)")
+    off = (th[-1] - start_deg) % 720.0
+    if min(off, 720.0 - off) > 1e-6:
+        raise ModelInputError(
+            f"initial_state: the previous run ends at crank angle {th[-1]:.6g} deg, not at this run's start "
+            f"(start_deg = {start_deg:g} deg, modulo 720); give its state as 4 numbers to start from it anyway"
+        )
+    state = tuple(float(cols[k][-1]) for k in _STATE_COLUMNS)
+    sel = th > th[-1] - 720.0 + 1e-6
+    if th[0] > th[-1] - 720.0 + 1e-6:  # shorter than a cycle: nothing to compare with
+        return state, None
+    rec = {k: v[sel] for k, v in cols.items()}
+    rec["crank_deg"] = th[sel]
+    return state, _CycleRecord(rec, np.zeros((2, 0)), np.zeros((2, 0)), _empty_book(), 0.0, float(th[-1] - 720.0),
+                               0.0, True)
+
+
+def _steps_per_cycle(durations: list[float], dt: float, out_deg: float) -> tuple[int, int]:
+    """(steps per cycle, steps per output sample): a whole number of output
+    samples per cycle, so that every cycle is sampled at the same crank
+    angles, with steps no longer than ``dt`` in the longest cycle."""
+    t_mean = float(np.mean(durations))
+    deg_per_step = 720.0 * dt / t_mean
+    k_out = max(1, round(out_deg / deg_per_step))
+    n_out = math.ceil(max(durations) / (k_out * dt) - 1e-9)
+    return n_out * k_out, k_out
 
 
 def solve_transient(
@@ -723,7 +1017,8 @@ def solve_transient(
     progress: bool = False,
     **settings: Any,
 ) -> TransientSolution:
-    """Run the transient EHL model and return traces and diagnostics.
+    """Run the transient EHL model until its motion repeats and return the
+    traces of the last cycles and diagnostics.
 
     Parameters
     ----------
@@ -731,12 +1026,13 @@ def solve_transient(
     speed_rpm : float
         Crank speed (used when the pressure trace carries no speed).
     pressure : model.pressure.PressureTrace
-        Absolute cylinder pressure; cycle k of the run uses its cycle
-        k modulo its number of cycles.
+        Absolute cylinder pressure; reported cycle k uses its cycle k
+        modulo its number of cycles (run-in cycles: their mean, see below).
     dt : float
-        Time step, s (seed 004: 5 us).
+        Largest time step, s (seed 004: 5 us); shortened to a whole number
+        of output samples per cycle (``diagnostics["dt_s"]``).
     cycles : int
-        Engine cycles to run (seed 004: three).
+        Engine cycles reported (seed 004: three), after the run-in.
     grid : (int, int)
         Nodes per pad, (axial, circumferential).
     progress : bool
@@ -744,10 +1040,42 @@ def solve_transient(
     **settings
         See :data:`DEFAULT_SETTINGS`.
 
+    Notes
+    -----
+    *Periodicity.*  The mismatch of a cycle is the largest difference of
+    its state from the previous cycle's at the same output crank angles:
+    ``max(|de_t|, |de_b|) / C`` for the positions and ``max(|de_t'|,
+    |de_b'|) / (C omega)`` for the velocities (``C`` the clearance,
+    ``omega`` the mean crank angular speed: the velocity that crosses the
+    clearance in one radian), the larger of the two compared with
+    ``periodicity_tol``.  With ``run_in="periodic"`` (default) cycles are
+    integrated one after another until the last ``cycles`` of them each
+    match their predecessor; those are reported, relabelled to start at
+    ``start_deg`` and t = 0, and the ones before are the run-in.  Not
+    periodic within ``max_cycles`` cycles (run-in included; default
+    ``cycles + 8``): :class:`~model.errors.ModelError`.  With a trace of
+    several pressure cycles (cycle-to-cycle variation is physical and never
+    repeats) the run-in uses the trace's mean cycle until one cycle matches
+    its predecessor, and the ``cycles`` reported cycles follow with the
+    trace itself; their mismatches are recorded, not tested.  With
+    ``run_in=R`` (a whole number) exactly ``R`` run-in cycles precede the
+    reported ones and a reported cycle that does not match its
+    predecessor is a :class:`RuntimeWarning`, not an error; ``max_steps``
+    implies ``run_in=0``.
+
+    *Initial state.*  ``initial_state``: 4 numbers ``(e_t, e_b, e_t',
+    e_b')``, default ``(0, 0, 0, 0)`` (centred at rest), or a previous run
+    (a :class:`TransientSolution`, a transient ``SimulationResult``, or
+    their traces) ending at this run's start angle: it starts from that
+    run's final state and its last cycle is the predecessor the first
+    cycle here is compared with, so a continuation (or a close point of a
+    sweep) needs no run-in.
+
     Returns
     -------
     TransientSolution
-        ``traces`` (every ``out_deg`` of crank angle, uniform in time):
+        ``traces`` (every ``out_deg`` of crank angle, uniform in time within
+        a cycle, the reported cycles and the sample closing the last one):
         ``side_force_n`` the film forces on the liner (TS minus ATS, + TS;
         the transient counterpart of the quasi-static side force),
         ``f_hyd_*_n`` each film's force magnitude, ``h_min_*_m`` and
@@ -767,17 +1095,23 @@ def solve_transient(
         microphone pressure (Pa) of each side's source,
         :func:`model.acoustics.predicted_signal`, at
         ``diagnostics["output_sample_rate_hz"]``.  ``diagnostics``: counts
-        (steps, Reynolds solves, sweeps, Newton iterations, Euler fallbacks),
-        wall time, the energy books (eq 7 signed totals, film and external
-        work, kinetic-energy change) and ``periodicity`` (largest change of
-        e_t/e_b between the last two cycles over the clearance).
+        over the whole run (steps, Reynolds solves, sweeps, Newton
+        iterations, Euler fallbacks), wall time, the energy books of the
+        reported cycles (eq 7 signed totals, film and external work,
+        kinetic-energy change), ``final_state`` and ``periodicity``: the
+        tolerance, whether it was ``reached`` (None: not assessed),
+        ``cycles_run``, ``run_in_cycles``, ``last`` (the last cycle's
+        mismatch) and ``per_cycle`` (each integrated cycle, numbered like
+        the reported ones so that run-in cycles are negative, with its
+        ``mismatch``, ``position`` and ``velocity`` parts).
 
     Raises
     ------
     ModelError
         A step that neither BDF2 nor backward Euler could converge, or a
-        film that collapses below ``h_floor``; the message gives the crank
-        angle, the step and the reason.
+        film that collapses below ``h_floor`` (the message gives the crank
+        angle, the step and the reason); motion not periodic within
+        ``max_cycles``.
     ModelInputError
         Bad settings or inputs.
     """
@@ -788,7 +1122,9 @@ def solve_transient(
         raise ModelInputError(f"dt = {dt!r} s: expected 0 < dt <= 1 ms")
     if not (_is_number(cycles) and float(cycles).is_integer() and cycles >= 1):
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
+    n_report = int(cycles)
     grid = _grid(grid)
+    start_deg = float(s["start_deg"])
     wall0 = time.perf_counter()
     mech = PistonMechanics.from_spec(spec)
     pads = skirt_pads(spec, grid)
@@ -797,126 +1133,153 @@ def solve_transient(
     film = SkirtFilm(pads, rheo, omega=s["omega"], p_cav=s["p_cav"], reynolds_tol=s["reynolds_tol"],
                      sensitivity_tol=s["sensitivity_tol"], max_sweeps=s["max_sweeps"], refresh=s["refresh"],
                      backend=s["backend"], cavitation=s["cavitation"])
-
-    t, theta, n_rpm, alpha = _time_grid(spec, speed_rpm, pressure, dt, int(cycles), float(s["start_deg"]),
-                                        s["max_steps"])
-    kin = slider_crank(spec.geometry, theta, n_rpm, alpha)
-    qs = quasi_static(spec, kin, pressure.at(theta))
-    ext_all = mech.external(qs.side_force, qs.gas_force, kin.a, 0.0, 0.0)  # tilt term: external_stiffness
-    u_mean_all = -0.5 * kin.v  # the liner slides at -v in the piston frame
-
-    mass = mech.mass_matrix()
-    n_steps = t.size - 1
-    deg_per_step = 6.0 * float(np.mean(n_rpm)) * dt
-    k_out = max(1, int(round(s["out_deg"] / deg_per_step)))
-    out_idx = np.arange(0, n_steps + 1, k_out)
-    n_out = out_idx.size
-    rec = {name: np.zeros(n_out) for name in TRACE_COLUMNS if not name.startswith("predicted_signal")}
-    pa_out = np.zeros((2, n_out))  # acoustic power, W, mean over each output interval
-    v2_out = np.zeros((2, n_out))  # mean of sum v_v^2 over each output interval, m^2/s^2
-
-    e = np.array(s["initial_state"][:2], dtype=float)
-    v = np.array(s["initial_state"][2:], dtype=float)
-    e_prev, v_prev = e.copy(), v.copy()
-    film.start(e)
-    h_now = [pad.h.copy() for pad in pads]
-    film_p_prev = [np.zeros_like(pad.p) for pad in pads]
-    forces_now = [(0.0, 0.0)] * 2
-    acc_energy = np.zeros(2)
-    acc_pa = np.zeros(2)
-    acc_v2 = np.zeros(2)  # sum of v_v^2 dt of the radiating elements (impedance, eq 14)
     acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
-    area = pads[0].area
-    book = {"film_energy_signed_j": np.zeros(2), "film_work_on_piston_j": 0.0, "external_work_j": 0.0}
-    newton_total = 0
-    fallbacks = 0
-    gen = _generalised(mech)
 
-    def record(j, n, u_vec):
-        rec["time_s"][j] = t[n]
-        rec["crank_deg"][j] = theta[n]
-        rec["cycle"][j] = math.floor(theta[n] / 720.0)
-        rec["gas_force_n"][j] = qs.gas_force[n]
-        ft, fa = -forces_now[0][0], forces_now[1][0]  # magnitudes: the TS film pushes towards -z
-        rec["f_hyd_ts_n"][j] = ft
-        rec["f_hyd_ats_n"][j] = fa
-        rec["side_force_n"][j] = ft - fa  # on the liner, + towards TS
-        rec["e_t_m"][j], rec["e_b_m"][j] = e
-        rec["e_t_dot_m_s"][j], rec["e_b_dot_m_s"][j] = u_vec
-        rec["tilt_rad"][j] = (e[0] - e[1]) / mech.length
-        interval = k_out * dt if n > 0 else dt
-        for k, (pad, key) in enumerate(zip(pads, ("ts", "ats"))):
-            i_min = np.unravel_index(np.argmin(h_now[k]), h_now[k].shape)
-            rec[f"h_min_{key}_m"][j] = h_now[k][i_min]
-            uu = u_vec[0] + (u_vec[1] - u_vec[0]) * pad.xi[i_min[0]] / pad.length
-            rec[f"squeeze_velocity_{key}_m_s"][j] = pad.sign * uu * pad.cospsi[i_min[1]]  # -dh/dt, + approaching
-            rec[f"energy_{key}_j"][j] = acc_energy[k]
-            rec[f"impact_power_{key}_w"][j] = acc_energy[k] / interval
-            pa_out[k, j] = acc_pa[k] / interval
-            v2_out[k, j] = acc_v2[k] / interval
+    init = s["initial_state"]
+    if isinstance(init, str):
+        state, reference, init_kind = (0.0, 0.0, 0.0, 0.0), None, "rest"
+    elif isinstance(init, (tuple, list, np.ndarray)):
+        state, reference, init_kind = tuple(float(x) for x in init), None, "given"
+    else:
+        state, reference = _previous_run(init, start_deg)
+        init_kind = "previous run"
+    max_steps = s["max_steps"]
+    run_in = 0 if (max_steps is not None and s["run_in"] == "periodic") else s["run_in"]
+    if max_steps is not None and run_in != 0:
+        raise ModelInputError(f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, "
+                              f"not {run_in!r}")
+    periodic = run_in == "periodic"
+    multi = pressure.n_cycles > 1  # cycle-to-cycle variation: run-in with the mean cycle, then the trace
+    max_cycles = n_report + 8 if s["max_cycles"] is None else int(s["max_cycles"])
+    if multi:
+        least = n_report + (1 if reference is not None else 2)
+    else:
+        least = n_report if (n_report >= 2 or reference is not None) else 2
+    if periodic and max_cycles < least:
+        raise ModelInputError(
+            f"max_cycles = {max_cycles} with cycles = {n_report}: too few to compare a cycle with the one before; "
+            f"expected max_cycles >= {least}"
+        )
+    tol = float(s["periodicity_tol"])
+    clearance = spec.piston.clearance
 
-    record(0, 0, v)
-    j_out = 1
-    steps = range(1, n_steps + 1)
+    run_in_trace = pressure.mean() if multi else pressure
+    durations = [_cycle_duration(run_in_trace, speed_rpm, start_deg)]
+    if multi and pressure.speed_rpm is not None:
+        durations += [_cycle_duration(pressure, speed_rpm, start_deg + 720.0 * k)
+                      for k in range(min(n_report, pressure.n_cycles))]
+    n_cycle, k_out = _steps_per_cycle(durations, dt, s["out_deg"])
+    f_run_in = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg, start_deg + 720.0, n_cycle)
+    omega = 4.0 * math.pi / f_run_in.duration  # mean crank angular speed, rad/s (two revolutions a cycle)
+    # a start at rest begins pre_roll_deg before the first cycle (a whole number of steps)
+    n_pre = round(s["pre_roll_deg"] / 720.0 * n_cycle) if (init_kind == "rest" and max_steps is None) else 0
+    f_pre = None
+    if n_pre:
+        f_pre = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg - 720.0 * n_pre / n_cycle, start_deg, n_pre)
+
+    # steps a run needs at least (the progress bar grows when more are needed)
+    if periodic:
+        expected = n_report + (1 if n_report == 1 else 0) + (0 if (n_pre or reference is not None) else 1)
+        expected += 1 if multi else 0
+    else:
+        expected = run_in + n_report
+    total_steps = n_pre + expected * n_cycle if max_steps is None else min(int(max_steps), expected * n_cycle)
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        steps = tqdm(steps, total=n_steps, desc="transient EHL", leave=False)
-    for n in steps:
-        first = n == 1 or s["scheme"] == "euler"
-        k_ext = mech.external_stiffness(kin.a[n])
-        result = None
-        for scheme in ("euler",) if first else ("bdf2", "euler"):
-            if result is not None:
-                fallbacks += 1
-                film.restore()
-            if scheme == "bdf2":
-                film.begin_step(u_mean_all[n], 1.5 / dt, -2.0 / dt, 0.5 / dt)
+        bar = tqdm(total=total_steps, desc="transient EHL", leave=False)
+    integ = _Integrator(spec, mech, pads, film, s, state, k_out, bar)
+    history: list[tuple[_CycleRecord, tuple | None]] = []  # every integrated cycle and its mismatch
+    first = integ.initial(f_pre or f_run_in)
+
+    def run_cycle(f: _Forcing, stop: int | None = None) -> _CycleRecord:
+        prev = history[-1][0] if history else reference
+        need = integ.steps + (f.t.size - 1 if stop is None else stop)
+        if bar is not None and need > bar.total:
+            bar.total = need
+            bar.refresh()
+        rec = integ.cycle(f, stop)
+        m = _mismatch(prev, rec, clearance, omega)
+        history.append((rec, m))
+        if bar is not None and m is not None:
+            bar.set_postfix_str(f"mismatch {max(m):.2g}")
+        return rec
+
+    def full() -> int:
+        return sum(r.complete for r, _ in history)
+
+    def matched(window: int) -> bool:
+        last = [m for _, m in history[-window:]]
+        return len(last) == window and all(m is not None and max(m) <= tol for m in last)
+
+    def not_periodic() -> ModelError:
+        ms = [f"{max(m):.2g}" if m is not None else "-" for r, m in history if r.complete]
+        m = history[-1][1]
+        parts = f" (positions {m[0]:.2g}, velocities {m[1]:.2g})" if m is not None else ""
+        return ModelError(
+            f"transient EHL: the motion is not periodic after {full()} cycles (max_cycles = {max_cycles}): "
+            f"the last cycle differs from the one before by {max(m) if m else float('nan'):.2g}{parts} "
+            f"(mismatch per cycle: {', '.join(ms)}), tolerance periodicity_tol = {tol:g}; raise max_cycles or "
+            "periodicity_tol, or give a fixed run-in (run_in = N cycles: a warning instead)"
+        )
+
+    # single-cycle forcing: the reported cycles are the run's last ones, each matching its neighbour (the
+    # first the second, ..., the last the one before it; a single one the run-in cycle before it)
+    window = max(n_report - 1, 1)
+    try:
+        if max_steps is not None:  # a truncated run from the initial state (tests, benchmarks)
+            remaining = int(max_steps)
+            k = 0
+            while remaining > 0 and k < n_report:
+                f = f_run_in if not multi else _forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k,
+                                                        start_deg + 720.0 * (k + 1), n_cycle)
+                run_cycle(f, min(remaining, n_cycle))
+                remaining -= n_cycle
+                k += 1
+            report = [r for r, _ in history]
+        else:
+            if f_pre is not None:
+                run_cycle(f_pre)
+            if not multi:
+                while True:
+                    run_cycle(f_run_in)
+                    if periodic:
+                        if full() >= n_report and matched(window):
+                            break
+                        if full() >= max_cycles:
+                            raise not_periodic()
+                    elif full() >= run_in + n_report:
+                        break
+                report = [r for r, _ in history[-n_report:]]
             else:
-                film.begin_step(u_mean_all[n], 1.0 / dt, -1.0 / dt, 0.0)
-            result = implicit_step(film, scheme, dt, e, v, e_prev, v_prev, mass, ext_all[n], k_ext,
-                                   tol=s["tol"], max_newton=s["max_newton"], h_floor=s["h_floor"])
-            if result.ok:
-                break
-        if not result.ok:
-            raise ModelError(
-                f"transient EHL did not converge at crank angle {theta[n]:.3f} deg (step {n} of {n_steps}, "
-                f"t = {t[n] * 1e3:.4f} ms): {result.reason}; try a smaller dt, a finer grid or a larger tol"
-            )
-        newton_total += result.iterations
-        film.accept()
-        p_old = film_p_prev
-        h_old = h_now
-        h_now = [pad.h.copy() for pad in pads]
-        forces_new = [(i[0], i[1]) for i in film.info]
-        # seed 004 eq 7 and eqs 8-13 per element between steps n-1 and n
-        de = result.e - e
-        for k, pad in enumerate(pads):
-            w = acoustics.transferred_energy(p_old[k] * area, pad.p * area, h_old[k], h_now[k], squeezed_only=False)
-            book["film_energy_signed_j"][k] += w.sum()
-            w = np.maximum(w, 0.0)
-            vel = np.where(w > 0, acoustics.impact_velocity(h_old[k], h_now[k], dt), 0.0)
-            acc_energy[k] += w.sum()
-            acc_v2[k] += float(np.sum(vel * vel)) * dt
-            acc_pa[k] += float(acoustics.acoustic_power(vel, area, spec.structure, impact_power=w / dt).sum()) * dt
-            book["film_work_on_piston_j"] += 0.5 * (gen @ (np.array(forces_now[k]) + np.array(forces_new[k]))) @ de
-        q_x_old = ext_all[n - 1] + mech.external_stiffness(kin.a[n - 1]) @ e
-        q_x_new = ext_all[n] + k_ext @ result.e
-        book["external_work_j"] += 0.5 * (gen @ (q_x_old + q_x_new)) @ de
-        film_p_prev = [pad.p.copy() for pad in pads]
-        forces_now = forces_new
-        e_prev, v_prev = e, v
-        e, v = result.e, result.u
-        if j_out < n_out and n == out_idx[j_out]:
-            record(j_out, n, v)
-            acc_energy[:] = 0.0
-            acc_pa[:] = 0.0
-            acc_v2[:] = 0.0
-            j_out += 1
+                while not (matched(1) if periodic else full() >= run_in):
+                    if periodic and full() >= max_cycles - n_report:
+                        raise not_periodic()
+                    run_cycle(f_run_in)
+                report = [run_cycle(_forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k,
+                                             start_deg + 720.0 * (k + 1), n_cycle)) for k in range(n_report)]
+    finally:
+        if bar is not None:
+            bar.close()
+
+    n_run_in = len(history) - len(report)
+    before = history[n_run_in - 1][0] if n_run_in > 0 else first
+    # the reported cycles relabelled: the first starts at start_deg and t = 0
+    pieces = [_relabel(before, -1, start_deg, 0.0, last_only=True)]
+    t0 = 0.0
+    for j, r in enumerate(report):
+        pieces.append(_relabel(r, j, start_deg, t0))
+        t0 += r.duration
+    rec = {name: np.concatenate([p[name] for p in pieces]) for name in _STEP_COLUMNS}
+    rec["cycle"] = np.floor(rec["crank_deg"] / 720.0 + 1e-9)
+    pa_out = np.concatenate([before.pa[:, -1:]] + [r.pa for r in report], axis=1)
+    v2_out = np.concatenate([before.v2[:, -1:]] + [r.v2 for r in report], axis=1)
+    n_out = rec["time_s"].size
 
     # seed 004 eqs 15-16 per side; the predicted microphone signal
     distance = spec.structure.microphone_distance
-    fs_out = 1.0 / (k_out * dt)
+    fs_out = 1.0 / (k_out * f_run_in.dt)
     for k, key in enumerate(("ts", "ats")):
         # eq 8 per side and interval, and the impedance for which eq 13 holds for the side (where no
         # element is capped at eta = 1): the mean of the elements' Z = F/v_v (eq 14) weighted by
@@ -936,18 +1299,54 @@ def solve_transient(
             damping=s["signal_damping"], seed=int(s["signal_seed"]) + k,
         )
     traces = {name: rec[name] for name in TRACE_COLUMNS}
-    kinetic = 0.5 * v @ (gen @ mass) @ v - 0.5 * np.asarray(s["initial_state"][2:], float) @ (gen @ mass) @ np.asarray(
-        s["initial_state"][2:], float)
+
+    book = _empty_book()
+    for r in report:
+        for key in book:
+            book[key] = book[key] + r.book[key]
+    per_cycle = []
+    for i, (r, m) in enumerate(history):
+        span = 720.0 if r.complete else (float(r.phase[-1]) if r.phase.size else 0.0)
+        per_cycle.append({"cycle": i - n_run_in, "span_deg": span, "mismatch": None if m is None else max(m),
+                          "position": None if m is None else m[0], "velocity": None if m is None else m[1]})
+    last = history[-1][1]
+    if max_steps is not None:
+        reached = None if last is None else max(last) <= tol
+    elif multi:
+        checked = history[n_run_in - 1][1] if n_run_in else None
+        reached = None if checked is None else max(checked) <= tol
+    else:
+        ms = [m for _, m in history[-window:]]
+        reached = None if any(m is None for m in ms) else all(max(m) <= tol for m in ms)
+    spans = sum(p["span_deg"] for p in per_cycle) / 720.0
+    periodicity = {
+        "tolerance": tol,
+        "measure": "max(|de|/C, |de'|/(C omega)) against the previous cycle at the same crank angles",
+        "run_in": run_in,
+        "reached": reached,
+        "cycles_run": spans,
+        "run_in_cycles": sum(p["span_deg"] for p in per_cycle[:n_run_in]) / 720.0,
+        "cycles_reported": len(report),
+        "max_cycles": max_cycles if periodic else None,
+        "initial_state": init_kind,
+        "pre_roll_deg": 720.0 * n_pre / n_cycle,
+        "compared_with_previous_run": reference is not None and history[0][1] is not None,
+        "run_in_pressure": "mean of the trace's cycles" if multi else "the trace",
+        "last": None if last is None else max(last),
+        "per_cycle": per_cycle,
+    }
     diag = {
-        "steps": n_steps,
-        "dt_s": dt,
+        "steps": integ.steps,
+        "steps_per_cycle": n_cycle,
+        "dt_s": f_run_in.dt,
+        "dt_requested_s": float(dt),
         "output_every_steps": k_out,
         "output_sample_rate_hz": fs_out,
         "reynolds_solves": film.solves,
         "sor_sweeps": film.sweeps,
         "sensitivity_sweeps": film.sens_sweeps,
-        "newton_iterations": newton_total,
-        "euler_fallbacks": fallbacks,
+        "newton_iterations": integ.newton,
+        "euler_fallbacks": integ.fallbacks,
         "wall_time_s": time.perf_counter() - wall0,
         "grid": tuple(grid),
         "omega": film.omega,
@@ -957,15 +1356,34 @@ def solve_transient(
         "film_energy_signed_j": book["film_energy_signed_j"].tolist(),
         "film_work_on_piston_j": book["film_work_on_piston_j"],
         "external_work_j": book["external_work_j"],
-        "kinetic_energy_change_j": float(kinetic),
+        "kinetic_energy_change_j": report[-1].kinetic_end - before.kinetic_end if report else 0.0,
+        "final_state": [float(x) for x in (*integ.e, *integ.v)],
+        "periodicity": periodicity,
     }
-    diag["periodicity"] = _periodicity(traces, spec.piston.clearance)
-    if diag["periodicity"] is not None and diag["periodicity"] > s["periodicity_tol"]:
+    if reached is False and not periodic:
         warnings.warn(
-            f"transient EHL: the last two cycles differ by {diag['periodicity']:.3g} of the clearance "
-            f"(tolerance {s['periodicity_tol']}); run more cycles", RuntimeWarning, stacklevel=2,
+            f"transient EHL: the last cycle differs from the one before by {max(last):.3g} (positions "
+            f"{last[0]:.2g} of the clearance, velocities {last[1]:.2g} of clearance x crank speed) after "
+            f"{n_run_in} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = {tol:g}; "
+            "run more cycles or let the run-in find periodicity (run_in = 'periodic')",
+            RuntimeWarning, stacklevel=2,
         )
     return TransientSolution(traces=traces, diagnostics=diag)
+
+
+def _relabel(r: _CycleRecord, j: int, start_deg: float, t0: float, last_only: bool = False) -> dict[str, np.ndarray]:
+    """Samples of a record as reported cycle ``j`` (crank angles from
+    ``start_deg + 720 j``, times from ``t0``); ``last_only``: its closing
+    sample as the one opening the reported window."""
+    sl = slice(-1, None) if last_only else slice(None)
+    out = {name: r.rec[name][sl].copy() for name in _STEP_COLUMNS}
+    if last_only:
+        out["crank_deg"] = np.array([start_deg])
+        out["time_s"] = np.array([t0])
+    else:
+        out["crank_deg"] = r.rec["crank_deg"] - r.theta0 + start_deg + 720.0 * j
+        out["time_s"] = r.rec["time_s"] + t0
+    return out
 
 
 def _generalised(mech: PistonMechanics) -> np.ndarray:
@@ -973,29 +1391,6 @@ def _generalised(mech: PistonMechanics) -> np.ndarray:
     conjugate to (e_t, e_b): virtual work ``F de(a) + M dbeta``."""
     L, a = mech.length, mech.a
     return np.array([[1.0 - a / L, 1.0 / L], [a / L, -1.0 / L]])
-
-
-def _periodicity(traces, clearance) -> float | None:
-    """Largest difference of e_t, e_b between the last two complete cycles,
-    as a fraction of the clearance (None with fewer than two cycles)."""
-    th = traces["crank_deg"]
-    last = math.floor(th[-1] / 720.0 + 1e-9)
-    if th[-1] - 720.0 * last < 720.0 - 1.0:
-        last -= 1
-    if th[-1] < 720.0 * (last + 1) - 1.0:
-        last -= 1
-    first = last - 1
-    lo = 720.0 * first
-    if th[0] > lo + 1e-6 or last < 1:
-        return None
-    sel = (th >= 720.0 * last) & (th < 720.0 * (last + 1))
-    if sel.sum() < 10:
-        return None
-    worst = 0.0
-    for key in ("e_t_m", "e_b_m"):
-        prev = np.interp(th[sel] - 720.0, th, traces[key])
-        worst = max(worst, float(np.max(np.abs(traces[key][sel] - prev))))
-    return worst / clearance
 
 
 def run_transient(

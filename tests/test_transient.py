@@ -189,19 +189,24 @@ def test_stepper_constant_load_disk_squeeze(scheme):
 # ------------------------------------------------------------------ the coupled model
 
 
-def short_run(dt, t_end=0.96e-3, grid=(12, 8), **kw):
+CYCLE_S = 720.0 / (6.0 * 3500.0)  # one engine cycle at 3500 rpm, s
+
+
+def short_run(dt, t_end=96 * CYCLE_S / 3430, grid=(12, 8), **kw):
     steps = int(round(t_end / dt))  # 0.96 ms = 20.2 deg at 3500 rpm
-    return solve_transient(SPEC, 3500, PRESSURE, dt=dt, cycles=1, grid=grid, max_steps=steps, out_deg=0.01, **kw)
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=dt, cycles=1, grid=grid, max_steps=steps, out_deg=0.01, **kw)
+    assert sol.diagnostics["dt_s"] == pytest.approx(dt, rel=1e-12)  # a whole number of steps per cycle: kept
+    return sol
 
 
 def test_convergence_in_dt():
     """BDF2 is second order: halving dt quarters the error of e at 20 deg
     (Newton and SOR tolerances tightened so that they do not mask it)."""
     tight = dict(tol=1e-8, reynolds_tol=1e-10, sensitivity_tol=1e-6)
-    ref = short_run(1.25e-6, **tight)
+    ref = short_run(CYCLE_S / 27440, **tight)
     t_end = ref.traces["time_s"][-1]
     errs = []
-    for dt in (10e-6, 5e-6, 2.5e-6):
+    for dt in (CYCLE_S / 3430, CYCLE_S / 6860, CYCLE_S / 13720):  # about 10, 5 and 2.5 us
         sol = short_run(dt, **tight)
         assert sol.traces["time_s"][-1] == pytest.approx(t_end, rel=1e-9)
         errs.append(np.abs(np.array([sol.traces["e_t_m"][-1], sol.traces["e_b_m"][-1]])
@@ -215,7 +220,8 @@ def test_energy_bookkeeping_over_a_cycle():
     """Seed 004 eq 7 summed over elements and steps is minus the work of the
     film forces on the piston, and the work of all forces is the change of
     the lateral kinetic energy."""
-    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=1, grid=(12, 8))
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=1, grid=(12, 8), initial_state=(0, 0, 0, 0),
+                          run_in=0)
     d = sol.diagnostics
     film_eq7 = sum(d["film_energy_signed_j"])
     assert film_eq7 == pytest.approx(-d["film_work_on_piston_j"], rel=1e-9)
@@ -225,7 +231,8 @@ def test_energy_bookkeeping_over_a_cycle():
     squeezed = sol.traces["energy_ts_j"].sum() + sol.traces["energy_ats_j"].sum()
     assert squeezed >= film_eq7 > 0
     power = sol.traces["impact_power_ts_w"]
-    np.testing.assert_allclose(power[1:], sol.traces["energy_ts_j"][1:] / (d["output_every_steps"] * 1e-5))
+    np.testing.assert_allclose(power[1:], sol.traces["energy_ts_j"][1:] / (d["output_every_steps"] * d["dt_s"]))
+    assert d["dt_s"] <= 1e-5 and CYCLE_S / d["dt_s"] == pytest.approx(d["steps"], abs=1e-6)
 
 
 @pytest.mark.parametrize("cavitation", ["reynolds", "jfo"])
@@ -316,34 +323,168 @@ def test_errors():
             run_transient(SPEC, 3500, PRESSURE, **{"grid": (10, 6), "max_steps": 5, **kw})
     with pytest.raises(ModelInputError, match="speed_rpm"):
         run_transient(SPEC, -10, PRESSURE, grid=(10, 6), max_steps=5)
+    for kw, key in ((dict(run_in="sometimes"), "run_in"), (dict(run_in=-1), "run_in"), (dict(max_cycles=0), "max_cycles"),
+                    (dict(pre_roll_deg=720), "pre_roll_deg"), (dict(periodicity_tol=0), "periodicity_tol"),
+                    (dict(initial_state="warm"), "initial_state"), (dict(initial_state=object()), "initial_state")):
+        with pytest.raises(ModelInputError, match=key):
+            run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), **kw)
+    with pytest.raises(ModelInputError, match="max_steps = 5 truncates"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=5, run_in=2)
+    with pytest.raises(ModelInputError, match="max_cycles = 1 with cycles = 1.*expected max_cycles >= 2"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), cycles=1, max_cycles=1)
+    varying = synthetic_pressure(SPEC, 3500, cycles=2, cov_imep=0.05, seed=0)  # run-in (2 cycles) + reported
+    with pytest.raises(ModelInputError, match="max_cycles = 3 with cycles = 2.*expected max_cycles >= 4"):
+        run_transient(SPEC, 3500, varying, grid=(10, 6), cycles=2, max_cycles=3)
     with pytest.raises(ModelError, match=r"crank angle .* deg \(step \d+ of"):
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=20, max_newton=1, tol=1e-12)
+    with pytest.raises(ModelError, match=r"crank angle -35\d\.\d+ deg \(step 1 of \d+ of the pre-roll"):
+        run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_newton=1, tol=1e-12)
     with pytest.raises(ModelError, match="thinner than h_floor"):
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=400, h_floor=45e-6)
 
 
 @pytest.mark.parametrize("rpm, torque", [(3500.0, 40.0), (4250.0, 42.0)])  # seed 004 sections 8.1, 8.2
 def test_crf450r_cycle_shape(rpm, torque):
-    """Three cycles (coarse grid, 10 us) with the pressure of the torque
-    (peak 68-72 bar): periodic motion, six side-force reversals per cycle
-    (seed 004 section 8.1), eccentricities of tens of micrometres inside the
-    clearance plus profile, and the acoustic columns obeying eqs 8-15."""
+    """A periodic cycle (coarse grid, 10 us) with the pressure of the torque
+    (peak 68-72 bar): six side-force reversals per cycle (seed 004 section
+    8.1), eccentricities of tens of micrometres inside the clearance plus
+    profile, and the acoustic columns obeying eqs 8-15."""
     pressure = synthetic_pressure(SPEC, rpm, imep=imep_from_torque(SPEC, torque, rpm), step_deg=0.25)
     assert 60e5 < pressure.pressure.max() < 80e5  # realistic SI peak (seed 004 Fig 11 axis: 80 bar)
-    sol = solve_transient(SPEC, rpm, pressure, dt=1e-5, cycles=3, grid=(16, 8))
+    sol = solve_transient(SPEC, rpm, pressure, dt=1e-5, cycles=1, grid=(16, 8))
     tr, d = sol.traces, sol.diagnostics
-    assert d["periodicity"] < 0.01
-    last = tr["cycle"] == 2
+    per = d["periodicity"]
+    assert per["reached"] and per["last"] < 0.01 and per["cycles_run"] < 3  # half-cycle pre-roll + 2 cycles
     th = tr["crank_deg"]
-    f = tr["side_force_n"][(th >= 1430) & (th < 2150)]  # from just before the last firing TDC
-    reversals = np.count_nonzero(np.diff(np.sign(f[np.abs(f) > 1.0])) != 0)
-    assert reversals == 6
+    one = th < 720.0  # the cycle, without the sample closing it
+    f = tr["side_force_n"][one]
+    # reversals of a periodic force: sign changes around the cycle, the wrap from 720 to 0 included
+    s = np.sign(f[np.abs(f) > 1.0])
+    assert np.count_nonzero(s != np.roll(s, 1)) == 6
     for key in ("e_t_m", "e_b_m"):
-        e = tr[key][last]
+        e = tr[key][one]
         assert 10e-6 < np.abs(e).max() < SPEC.piston.clearance + 30e-6
+        assert abs(tr[key][-1] - tr[key][0]) < per["tolerance"] * SPEC.piston.clearance  # it closes on itself
     assert 1e3 < tr["side_force_n"].max() < 1e4  # kN range of seed 004 Fig 8
     assert np.nanmax(tr["lw_ts_db"]) > np.nanmax(tr["lw_ats_db"])  # the power-stroke slap on TS is the loudest
     check_acoustic_columns(tr, sol.diagnostics, grid=(16, 8))
+
+
+# ------------------------------------------------------------------ periodicity
+
+FAST = dict(grid=(10, 6), dt=2e-5)  # 0.42 deg steps: coarse, but the run-in behaves as on the fine grid
+CENTRED = (0.0, 0.0, 0.0, 0.0)  # at rest at firing TDC, no pre-roll: the start-up of seed 004
+
+
+def mismatch_from_traces(tr, k, clearance, speed_rpm):
+    """Periodicity measure of cycle k against cycle k - 1, from the traces of
+    a fixed run (each cycle sampled at the same crank angles)."""
+    th = np.asarray(tr["crank_deg"])
+    cur = (th > 720.0 * k + 1e-6) & (th <= 720.0 * (k + 1) + 1e-6)
+    prev = (th > 720.0 * (k - 1) + 1e-6) & (th <= 720.0 * k + 1e-6)
+    np.testing.assert_allclose(th[cur] - 720.0, th[prev], atol=1e-9)
+    omega = 2 * np.pi * speed_rpm / 60
+    pos = max(np.abs(tr[c][cur] - tr[c][prev]).max() for c in ("e_t_m", "e_b_m")) / clearance
+    vel = max(np.abs(tr[c][cur] - tr[c][prev]).max() for c in ("e_t_dot_m_s", "e_b_dot_m_s")) / (clearance * omega)
+    return pos, vel
+
+
+@pytest.fixture(scope="module")
+def fixed_three():
+    """Three cycles from the centred start, no run-in, an unreachable tolerance: a warning."""
+    with pytest.warns(RuntimeWarning, match=r"last cycle differs from the one before by .* periodicity_tol = 1e-09"):
+        return solve_transient(SPEC, 3500, PRESSURE, cycles=3, initial_state=CENTRED, run_in=0,
+                               periodicity_tol=1e-9, **FAST)
+
+
+def test_fixed_run_records_the_mismatch_of_each_cycle(fixed_three):
+    per = fixed_three.diagnostics["periodicity"]
+    assert per["reached"] is False and per["run_in_cycles"] == 0 and per["cycles_run"] == 3
+    assert [c["cycle"] for c in per["per_cycle"]] == [0, 1, 2] and per["per_cycle"][0]["mismatch"] is None
+    for k in (1, 2):
+        pos, vel = mismatch_from_traces(fixed_three.traces, k, SPEC.piston.clearance, 3500)
+        c = per["per_cycle"][k]
+        assert c["position"] == pytest.approx(pos, rel=1e-9) and c["velocity"] == pytest.approx(vel, rel=1e-9)
+        assert c["mismatch"] == max(pos, vel)
+    # the start-up cycle differs by most of the clearance; the next ones repeat to the solver's noise
+    assert per["per_cycle"][1]["mismatch"] > 1.0 and per["per_cycle"][2]["mismatch"] < 0.02
+
+
+def test_run_in_stops_once_periodic(fixed_three):
+    """From the centred start the run-in takes the start-up cycle and the one
+    it is compared with, then stops (well before max_cycles); the reported
+    cycle is the fixed run's third, relabelled to cycle 0 at t = 0."""
+    sol = solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=CENTRED, **FAST)
+    per = sol.diagnostics["periodicity"]
+    assert per["reached"] is True and per["cycles_run"] == 3 and per["run_in_cycles"] == 2
+    assert per["max_cycles"] == 9 and per["tolerance"] == 0.05
+    ms = [c["mismatch"] for c in per["per_cycle"]]
+    assert [c["cycle"] for c in per["per_cycle"]] == [-2, -1, 0] and ms[0] is None
+    assert ms[1] > 100 * ms[2] and ms[2] <= per["tolerance"] and per["last"] == ms[2]
+    ref = fixed_three.traces
+    third = ref["crank_deg"] >= 1440.0 - 1e-6
+    np.testing.assert_allclose(sol.traces["crank_deg"], ref["crank_deg"][third] - 1440.0, atol=1e-9)
+    np.testing.assert_allclose(sol.traces["time_s"], ref["time_s"][third] - ref["time_s"][third][0], atol=1e-12)
+    assert sol.traces["time_s"][0] == 0.0 and sol.traces["cycle"][0] == 0 and sol.traces["cycle"][-2] == 0
+    for col in ("e_t_m", "e_b_dot_m_s", "side_force_n", "energy_ts_j", "lw_ts_db"):
+        np.testing.assert_allclose(sol.traces[col], ref[col][third], rtol=1e-9, atol=1e-15)
+    assert sol.diagnostics["steps"] == fixed_three.diagnostics["steps"]  # nothing integrated twice
+    d = sol.diagnostics  # the energy books of the reported cycle alone still balance
+    balance = d["film_work_on_piston_j"] + d["external_work_j"] - d["kinetic_energy_change_j"]
+    assert abs(balance) < 1e-3 * abs(d["external_work_j"])
+
+
+def test_not_periodic_within_max_cycles_is_a_model_error():
+    with pytest.raises(ModelError, match=r"not periodic after 2 cycles \(max_cycles = 2\): the last cycle differs "
+                                         r"from the one before by \d\.\d+ .*periodicity_tol = 0\.05; raise "
+                                         r"max_cycles"):
+        solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=CENTRED, max_cycles=2, **FAST)
+
+
+def test_rest_start_with_pre_roll_and_continuation_of_a_run(fixed_three):
+    """The default start (at rest half a cycle before, at gas-exchange TDC)
+    reaches the periodic motion by firing TDC, so the first full cycle is
+    already reported; a run continued from a previous one compares its
+    first cycle with that run's last and needs no run-in."""
+    sol = solve_transient(SPEC, 3500, PRESSURE, cycles=2, **FAST)
+    per = sol.diagnostics["periodicity"]
+    assert per["initial_state"] == "rest" and per["pre_roll_deg"] == pytest.approx(360.0, abs=0.5)
+    assert per["reached"] and per["run_in_cycles"] == pytest.approx(0.5, abs=1e-3)
+    assert per["cycles_run"] == pytest.approx(2.5, abs=1e-3)  # the centred start needs 2 + 2
+    assert [c["span_deg"] for c in per["per_cycle"]] == [pytest.approx(360.0, abs=0.5), 720.0, 720.0]
+    periodic = fixed_three.traces  # its cycle 2 is periodic to ~1e-2: the pre-rolled cycle 0 lies as close
+    late = periodic["crank_deg"] >= 1440.0 - 1e-6
+    first = sol.traces["crank_deg"] <= 720.0 + 1e-6
+    assert np.abs(sol.traces["e_t_m"][first] - periodic["e_t_m"][late]).max() < 0.05 * SPEC.piston.clearance
+    more = solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=sol, **FAST)
+    per = more.diagnostics["periodicity"]
+    assert per["initial_state"] == "previous run" and per["compared_with_previous_run"]
+    assert per["reached"] and per["cycles_run"] == 1 and per["run_in_cycles"] == 0
+    assert [more.traces[c][0] for c in ("e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s")] == \
+        sol.diagnostics["final_state"]
+    with pytest.raises(ModelInputError, match="ends at crank angle 1440 deg, not at this run's start"):
+        solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=sol, start_deg=90.0, **FAST)
+
+
+def test_cycle_to_cycle_pressure_runs_in_on_the_mean_cycle():
+    """A trace of two different cycles never repeats: the run-in uses their
+    mean until periodic, then each reported cycle k is driven by trace
+    cycle k; their mismatches are recorded, the variation shows in them."""
+    varying = synthetic_pressure(SPEC, 3500, cycles=2, cov_imep=0.1, seed=3, step_deg=0.5)
+    sol = solve_transient(SPEC, 3500, varying, cycles=2, **FAST)
+    per = sol.diagnostics["periodicity"]
+    assert per["run_in_pressure"] == "mean of the trace's cycles" and per["reached"]
+    assert per["run_in_cycles"] == pytest.approx(2.5, abs=1e-3)  # pre-roll, one cycle and its check
+    run_in_check, c1 = (per["per_cycle"][i]["mismatch"] for i in (-3, -1))
+    assert run_in_check <= per["tolerance"] < c1  # the reported cycles differ: cycle-to-cycle variation
+    from model.kinematics import slider_crank
+    from model.quasistatic import quasi_static
+
+    tr = sol.traces
+    kin = slider_crank(SPEC.geometry, tr["crank_deg"], 3500.0)
+    np.testing.assert_allclose(tr["gas_force_n"][1:], quasi_static(SPEC, kin, varying.at(tr["crank_deg"])).gas_force[1:],
+                               rtol=1e-9)
+    assert varying.pressure[0].max() != pytest.approx(varying.pressure[1].max(), rel=1e-3)
 
 
 def check_acoustic_columns(tr, diag, grid):
