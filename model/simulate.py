@@ -48,7 +48,7 @@ SETTINGS = {
     "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
     "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
     "skip_deg": "transient mode: start-up left out of the model's events and acoustic averages, deg "
-                "(default 20, as seed 004 section 8.1 discounts the first 20 deg)",
+                "(default 0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
 }
 _SKIP_DEG = 20.0
 _PRE_ROLL_DEG = 30.0
@@ -168,7 +168,10 @@ def simulate(
         Measured cylinder pressure (see the module docstring).
     mode : "quasi-static" | "lumped" | "transient"
     cycles : int
-        Engine cycles to simulate (3 as in seed 004).
+        Engine cycles to report (3 as in seed 004); the transient mode runs
+        in until its motion repeats before them (settings ``run_in``,
+        ``periodicity_tol``, ``max_cycles``, ``initial_state``; a previous
+        transient SimulationResult as ``initial_state`` continues its run).
     overrides : mapping, optional
         Dotted spec keys, e.g. ``{"piston.clearance": 20e-6}`` (parameter sweeps).
     settings : mapping, optional
@@ -225,6 +228,9 @@ def simulate(
         tr_kw = {k: v for k, v in settings.items() if k not in SETTINGS}
         sol = transient.solve_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
         transient_info = sol.diagnostics
+        per = transient_info.get("periodicity") or {}
+        if "skip_deg" not in settings and (per.get("run_in_cycles") or per.get("compared_with_previous_run")):
+            skip_deg = 0.0  # the reported cycles follow a run-in: no start-up in them to discount
         traces = pd.DataFrame({k: np.asarray(v) for k, v in sol.traces.items()})
         if "crank_deg" not in traces or "time_s" not in traces:
             raise ModelInputError("model.transient.solve_transient returned no crank_deg/time_s columns")
@@ -277,7 +283,7 @@ def simulate(
     events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
     events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
     if transient_info is not None and len(events):
-        # the transient run starts from a centred piston at rest: its own traces' events during the
+        # a transient run reported from its initial state (no run-in): its own traces' events during the
         # start-up are artefacts of that start (the quasi-static ones are not)
         th0 = float(traces["crank_deg"].iloc[0])
         start_up = (events["crank_deg"] + 720.0 * events["cycle"] < th0 + skip_deg) & (
@@ -291,6 +297,20 @@ def simulate(
             summary["acoustics"] = acoustic_summary(traces, skip_deg)
     return SimulationResult(traces=traces, events=events, summary=summary, spec=spec, mode=mode,
                             impacts=impacts, pressure=trace)
+
+
+def _setting_text(value: Any) -> Any:
+    """A setting as plain data for the summary: numbers, text and lists of
+    numbers as they are; a previous run (initial_state) by what it is."""
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return value
+    if hasattr(value, "traces") or isinstance(value, pd.DataFrame):
+        tr = value.traces if hasattr(value, "traces") else value
+        n = len(tr["crank_deg"]) if "crank_deg" in tr else 0
+        return f"previous run ({type(value).__name__}, {n} samples)"
+    if isinstance(value, (tuple, list)) and all(isinstance(v, (int, float)) for v in value):
+        return list(value)
+    return repr(value)
 
 
 def _plain(value: Any) -> Any:
@@ -372,8 +392,7 @@ def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, even
             d["slaps_ts"] = int((prim["side"] == "TS").sum())
             d["slaps_ats"] = int((prim["side"] == "ATS").sum())
         per_cycle.append(d)
-    plain_settings = {k: (v if isinstance(v, (int, float, str, bool)) or v is None else repr(v))
-                      for k, v in settings.items()}
+    plain_settings = {k: _setting_text(v) for k, v in settings.items()}
     out: dict[str, Any] = {
         "engine": spec.name,
         "engine_source": spec.source,

@@ -219,3 +219,23 @@ def test_model_never_imports_slapsig():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
     assert res.stdout.strip() == "0"
+
+
+def test_transient_run_continues_from_a_previous_result():
+    """A transient SimulationResult as initial_state: the new run starts from
+    its end, compares its first cycle with the old run's last and needs no
+    run-in; the summary names the setting without dumping the result."""
+    kw = dict(mode="transient", cycles=1)
+    fast = {"grid": (10, 6), "dt": 2e-5}
+    first = simulate("honda-crf450r", 3500, settings=fast, **kw)
+    p1 = first.summary["transient"]["periodicity"]
+    assert p1["reached"] and p1["run_in_cycles"] > 0 and first.summary["acoustics"]["skip_deg"] == 0.0
+    more = simulate("honda-crf450r", 3500, settings={**fast, "initial_state": first}, **kw)
+    p2 = more.summary["transient"]["periodicity"]
+    assert p2["compared_with_previous_run"] and p2["cycles_run"] == 1 and p2["run_in_cycles"] == 0
+    assert more.summary["settings"]["initial_state"].startswith("previous run (SimulationResult")
+    for col in ("e_t_m", "e_b_m"):
+        assert more.traces[col].iloc[0] == first.traces[col].iloc[-1]
+        # periodic to within the tolerance: the continued cycle retraces the first run's
+        np.testing.assert_allclose(more.traces[col], first.traces[col], atol=0.05 * 50e-6)
+    json.dumps(more.summary)

@@ -1,6 +1,7 @@
 """`slapsig simulate`: outputs, overrides, bad input and exit codes."""
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -114,4 +115,47 @@ def test_model_failure_exits_3_with_one_line_and_writes_nothing(tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: transient EHL did not converge at crank angle")
     assert "step 1 of" in err[0]
+    assert not out.exists()
+
+
+COARSE = ["--set", "grid=10,6", "--set", "dt=2e-5", "--no-progress"]  # the run-in behaves as on the fine grid
+
+
+def test_transient_summary_records_the_run_in(tmp_path, capsys):
+    """--cycles 1 from the centred start: the start-up cycle and the one it is
+    compared with are run in, the third is reported (summary, traces.csv
+    and the printed line)."""
+    out = tmp_path / "run"
+    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
+               "--out", str(out), "--set", "initial_state=0,0,0,0", *COARSE])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    per = s["transient"]["periodicity"]
+    assert s["cycles"] == 1 and s["settings"]["initial_state"] == [0, 0, 0, 0]
+    assert per["reached"] is True and per["cycles_run"] == 3 and per["run_in_cycles"] == 2
+    assert per["cycles_reported"] == 1 and per["tolerance"] == 0.05 and per["initial_state"] == "given"
+    assert [c["cycle"] for c in per["per_cycle"]] == [-2, -1, 0]
+    ms = [c["mismatch"] for c in per["per_cycle"]]
+    assert ms[0] is None and ms[1] > 1.0 and ms[2] <= 0.05 and per["last"] == ms[2]
+    assert all(c["mismatch"] is None or c["mismatch"] == max(c["position"], c["velocity"]) for c in per["per_cycle"])
+    tr = pd.read_csv(out / "traces.csv")
+    assert tr["crank_deg"].iloc[0] == 0.0 and tr["crank_deg"].iloc[-1] == pytest.approx(720.0)
+    assert tr["time_s"].iloc[0] == 0.0 and set(tr["cycle"]) == {0, 1}  # the closing sample starts cycle 1
+    # the reported cycle closes on itself within the tolerance
+    c = 50e-6  # the CRF450R's clearance
+    assert abs(tr["e_t_m"].iloc[-1] - tr["e_t_m"].iloc[0]) < 0.05 * c
+    assert s["acoustics"]["skip_deg"] == 0.0  # after a run-in there is no start-up to discount
+    printed = capsys.readouterr().out
+    assert re.search(r"transient: periodic \(tolerance 0\.05 of the clearance\) after 3 cycles run, 2 of them "
+                     r"run-in; mismatch per cycle: -, \d\.\d+, 0\.0\d+", printed)
+
+
+def test_not_periodic_within_max_cycles_exits_3(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
+               "--out", str(out), "--set", "initial_state=0,0,0,0", "--set", "max_cycles=2", *COARSE])
+    assert rc == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: transient EHL: the motion is not periodic after 2 cycles")
+    assert "periodicity_tol = 0.05" in err[0] and "raise max_cycles" in err[0]
     assert not out.exists()

@@ -24,7 +24,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels"]
+__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels", "periodicity_line"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--torque", type=float, default=None, help="brake torque, N m (sets the synthetic IMEP)")
     parser.add_argument("--pressure", default=None, help="CSV of cylinder pressure (crank_deg, pressure_pa, ...)")
     parser.add_argument("--mode", default="quasi-static", choices=("quasi-static", "lumped", "transient"))
-    parser.add_argument("--cycles", type=int, default=3, help="engine cycles to simulate (default 3)")
+    parser.add_argument("--cycles", type=int, default=3,
+                        help="engine cycles to report (default 3); transient mode: after a run-in until the motion "
+                             "repeats (--set run_in=N for a fixed run-in, periodicity_tol=..., max_cycles=...)")
     parser.add_argument("--out", default="simulation", help="output folder (default ./simulation)")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5, "
@@ -200,6 +202,14 @@ def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float
             "filtered_spl_energy_average_db": float(10.0 * np.log10(ms / P_REF_PA**2)) if ms > 0 else None}
 
 
+def periodicity_line(per: dict[str, Any]) -> str:
+    """One line on the transient run-in from ``summary["transient"]["periodicity"]``."""
+    ms = ", ".join("-" if c["mismatch"] is None else f"{c['mismatch']:.2g}" for c in per["per_cycle"])
+    state = {True: "periodic", False: "NOT periodic", None: "periodicity not assessed"}[per["reached"]]
+    return (f"transient: {state} (tolerance {per['tolerance']:g} of the clearance) after {per['cycles_run']:.3g} "
+            f"cycles run, {per['run_in_cycles']:.3g} of them run-in; mismatch per cycle: {ms}")
+
+
 def run(args: argparse.Namespace) -> int:
     from model.simulate import simulate
     from model.spec import engine_path
@@ -236,6 +246,9 @@ def run(args: argparse.Namespace) -> int:
                  if "impacts_ts" in c else "")
         print(f"  cycle {c['cycle']}: side force {c['side_force_qs_max_ts_n'] / 1e3:.2f} kN TS, "
               f"{c['side_force_qs_max_ats_n'] / 1e3:.2f} kN ATS, {c['force_reversals_qs']} reversals{extra}")
+    per = s.get("transient", {}).get("periodicity")
+    if per:
+        print("  " + periodicity_line(per))
     ac = s.get("acoustics")
     if ac and ac.get("filtered_spl_energy_average_db") is not None:
         print(f"  SPL at {result.spec.structure.microphone_distance:g} m (both sources, after the first "
