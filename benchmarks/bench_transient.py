@@ -1,6 +1,7 @@
 """Transient EHL model: speed, the numpy reference, and the CRF450R checks.
 
-1. Speed: three cycles of the Honda CRF450R at 3500 rpm / 40 N m, 5 us
+1. Speed: three cycles (reported, after the run-in until the motion repeats:
+   model.transient) of the Honda CRF450R at 3500 rpm / 40 N m, 5 us
    steps, 40 axial x 20 circumferential nodes per pad (TS and ATS): wall and
    CPU time, Reynolds solves per second (numba projected SOR, warm started).
 2. Reference: the same model with ``backend="reference"`` (numpy/scipy
@@ -107,7 +108,8 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
         "spl_energy_average_db": ac["combined_spl_energy_average_db"],
         "filtered_spl_energy_average_db": ac["filtered_spl_energy_average_db"],
         "paper_filtered_spl_db": PAPER_SPL.get(int(rpm)),
-        "periodicity_of_clearance": sol.diagnostics["periodicity"],
+        "periodicity_of_clearance": sol.diagnostics["periodicity"]["last"],
+        "cycles_run": sol.diagnostics["periodicity"]["cycles_run"],
     }
 
 
@@ -172,7 +174,12 @@ def main(argv=None) -> int:
     ref_step, ref_solve = reference_rate(spec, 3500.0, p3500, sol, grid, n_steps=args.ref_steps)
     ref_total = ref_step * d["steps"]
     speed = {
-        "case": f"CRF450R 3500 rpm 40 N m, {cycles} cycles, dt 5 us, grid {grid[0]}x{grid[1]} per pad (TS+ATS)",
+        "case": f"CRF450R 3500 rpm 40 N m, {cycles} cycles reported, dt 5 us, grid {grid[0]}x{grid[1]} per pad "
+                "(TS+ATS)",
+        "cycles_run": d["periodicity"]["cycles_run"],
+        "run_in_cycles": d["periodicity"]["run_in_cycles"],
+        "mismatch_per_cycle": [c["mismatch"] for c in d["periodicity"]["per_cycle"]],
+        "wall_s_per_cycle_run": wall / d["periodicity"]["cycles_run"],
         "steps": d["steps"],
         "wall_s": wall,
         "cpu_s": cpu,
@@ -181,7 +188,7 @@ def main(argv=None) -> int:
         "sor_sweeps_per_solve": d["sor_sweeps"] / d["reynolds_solves"],
         "newton_iterations_per_step": d["newton_iterations"] / d["steps"],
         "euler_fallbacks": d["euler_fallbacks"],
-        "periodicity_of_clearance": d["periodicity"],
+        "periodicity_of_clearance": d["periodicity"]["last"],
         "reference_s_per_step": ref_step,
         "reference_s_per_solve": ref_solve,
         "reference_total_s_extrapolated": ref_total,
@@ -189,7 +196,9 @@ def main(argv=None) -> int:
         "ratio_reference_over_numba_per_solve": ref_solve / (wall / d["reynolds_solves"]),
     }
     print("\n## Speed")
-    print(f"{speed['case']}: {d['steps']} steps")
+    print(f"{speed['case']}: {d['steps']} steps, {speed['cycles_run']:.3g} cycles run ({speed['run_in_cycles']:.3g} "
+          f"run-in), mismatch per cycle "
+          f"{', '.join('-' if m is None else f'{m:.2g}' for m in speed['mismatch_per_cycle'])}")
     print(f"  numba:     {wall:7.2f} s wall, {cpu:7.2f} s CPU, {speed['reynolds_solves_per_s']:8.0f} Reynolds solves/s "
           f"({speed['sor_sweeps_per_solve']:.1f} sweeps/solve, {speed['newton_iterations_per_step']:.2f} Newton it/step)")
     print(f"  reference: {ref_step * 1e3:7.2f} ms/step ({ref_solve * 1e3:.2f} ms/solve) measured on "
