@@ -271,14 +271,21 @@ def cycle_floor(
         # each pass takes the quantile of cf over the previous pass's floor,
         # so that a window on a slope of the floor no longer leans to its low side
         prev = np.interp(ps, centres, level, period=720.0)
-        vs2 = np.tile(vs / prev, 3)
+        vn = vs / prev
         floor_q = np.full(nbins, np.nan)
-        for k in range(nbins):
-            m = hi[k] - lo[k]
-            if m >= min_n:
-                # a quantile of 4000 evenly strided samples is as good as of
-                # all of them, and keeps long records linear in cost
-                floor_q[k] = np.quantile(vs2[lo[k]:hi[k]:max(1, m // 4000)], quantile)
+        m = hi - lo
+        ok = m >= min_n
+        if np.any(ok):
+            # a quantile of 4000 evenly strided samples is as good as of all
+            # of them, and keeps long records linear in cost; all bins at
+            # once, as rows padded with NaN
+            step = np.maximum(1, m[ok] // 4000)
+            cnt = -(-m[ok] // step)
+            j = np.arange(int(cnt.max()))
+            idx = lo[ok][:, None] + step[:, None] * j[None, :]
+            # indices into the thrice-repeated phases wrap onto the samples
+            rows = np.where(j[None, :] < cnt[:, None], vn[np.minimum(idx, 3 * vn.size - 1) % vn.size], np.nan)
+            floor_q[ok] = _row_quantile(rows, quantile)
         good = np.isfinite(floor_q)
         if not np.any(good):
             return None
@@ -499,20 +506,22 @@ def split_picks(
                                 distance=max(1, int(min_separation)))
     cand = cand - 1
     cand = cand[r[cand] > on_db]
-    peak, start, stop = [], [], []
-    for p0, a, b in zip(picks.peak, picks.start, picks.stop):
-        inner = cand[(cand >= a) & (cand < b)]
-        if inner.size < 2:
-            peak.append([p0])
-            start.append([a])
-            stop.append([b])
-            continue
+    # candidates inside each pick's extent (extents do not overlap)
+    c0 = np.searchsorted(cand, picks.start, side="left")
+    c1 = np.searchsorted(cand, picks.stop, side="left")
+    many = np.flatnonzero(c1 - c0 >= 2)
+    if many.size == 0:
+        return picks
+    peak, start, stop = list(picks.peak), list(picks.start), list(picks.stop)
+    for k in many[::-1]:  # from the end, so that the indices before stay valid
+        inner = cand[c0[k]:c1[k]]
         cuts = [int(i + np.argmin(q[i:j + 1])) for i, j in zip(inner[:-1], inner[1:])]
-        peak.append(list(inner))
-        start.append([a, *cuts])
-        stop.append([*cuts, b])
-    pk = np.concatenate(peak).astype(np.int64)
-    return Picks(pk, np.concatenate(start).astype(np.int64), np.concatenate(stop).astype(np.int64), r[pk])
+        a, b = start[k], stop[k]
+        peak[k:k + 1] = list(inner)
+        start[k:k + 1] = [a, *cuts]
+        stop[k:k + 1] = [*cuts, b]
+    pk = np.asarray(peak, dtype=np.int64)
+    return Picks(pk, np.asarray(start, dtype=np.int64), np.asarray(stop, dtype=np.int64), r[pk])
 
 
 def aic(x: np.ndarray) -> np.ndarray:
@@ -549,7 +558,7 @@ def aic_onset(x: np.ndarray, start: int = 0, stop: int | None = None) -> int:
     return int(start + np.argmin(aic(seg)))
 
 
-def refine_onsets(y: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def refine_onsets(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, chunk: int = 4096) -> np.ndarray:
     """AIC onsets of many events on one full-resolution waveform.
 
     Parameters
@@ -559,15 +568,46 @@ def refine_onsets(y: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     lo, hi : ndarray of int
         Search window ``[lo, hi)`` of each event, in samples of ``y``:
         noise before the onset and the event's rise.
+    chunk : int
+        Windows computed at a time (bounds memory).
 
     Returns
     -------
     ndarray of int
-        Onset index of each event in ``y``.
+        Onset index of each event in ``y``: :func:`aic_onset` of each window,
+        computed for all windows at once.
     """
+    y = np.asarray(y, dtype=np.float64)
     lo = np.clip(np.asarray(lo, dtype=np.int64), 0, y.size)
     hi = np.clip(np.asarray(hi, dtype=np.int64), 0, y.size)
-    return np.array([aic_onset(y, int(a), int(b)) for a, b in zip(lo, hi)], dtype=np.int64)
+    out = lo.copy()
+    n = hi - lo
+    tiny = np.finfo(np.float64).tiny * 1e6
+    # all windows at once, as rows padded to the longest (:func:`aic` row by row)
+    for a in range(0, lo.size, chunk):
+        sel = np.arange(a, min(lo.size, a + chunk))
+        sel = sel[n[sel] >= 5]
+        if sel.size == 0:
+            continue
+        nn = n[sel]
+        j = np.arange(int(nn.max()))
+        valid = j[None, :] < nn[:, None]
+        x = np.where(valid, y[np.minimum(lo[sel][:, None] + j[None, :], y.size - 1)], 0.0)
+        x = np.where(valid, x - (np.sum(x, axis=1) / nn)[:, None], 0.0)
+        c1 = np.cumsum(x, axis=1)
+        c2 = np.cumsum(x * x, axis=1)
+        k = j[None, 1:].astype(np.float64)  # split after k samples, k = 1 .. L - 1
+        s1a, s2a = c1[:, :-1], c2[:, :-1]
+        t1, t2 = c1[np.arange(sel.size), nn - 1][:, None], c2[np.arange(sel.size), nn - 1][:, None]
+        m = nn[:, None] - k
+        with np.errstate(divide="ignore", invalid="ignore"):
+            va = s2a / k - (s1a / k) ** 2
+            vb = (t2 - s2a) / m - ((t1 - s1a) / m) ** 2
+            val = k * np.log(np.maximum(va, tiny)) + (m - 1) * np.log(np.maximum(vb, tiny))
+        ok = (k >= 2) & (k <= nn[:, None] - 2)
+        val = np.where(ok, val, np.inf)
+        out[sel] = lo[sel] + 1 + np.argmin(val, axis=1)
+    return out
 
 
 def masked_running_mean(x: np.ndarray, mask: np.ndarray, window: int) -> np.ndarray:

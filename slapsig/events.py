@@ -626,6 +626,10 @@ def coincidence(detections: pd.DataFrame, *, window_s: float = 1e-3) -> np.ndarr
     strength = detections["ratio_db"].to_numpy(dtype=np.float64)
     per_ch = {c: np.flatnonzero(ch == c) for c in np.unique(ch)}
     per_ch = {c: idx[np.argsort(t[idx], kind="stable")] for c, idx in per_ch.items()}
+    # each detection's candidates on every channel: those within the window
+    # (sorted times), so that finding the nearest free one costs O(window)
+    ranges = {c: (np.searchsorted(t[idx], t - window_s, side="left"),
+                  np.searchsorted(t[idx], t + window_s, side="right")) for c, idx in per_ch.items()}
     lead_time = []
     g = 0
     for i in np.argsort(-strength, kind="stable"):
@@ -635,7 +639,11 @@ def coincidence(detections: pd.DataFrame, *, window_s: float = 1e-3) -> np.ndarr
         for c, idx in per_ch.items():
             if c == ch[i]:
                 continue
-            free = idx[group[idx] < 0]
+            lo, hi = ranges[c][0][i], ranges[c][1][i]
+            if hi <= lo:
+                continue
+            cand = idx[lo:hi]
+            free = cand[group[cand] < 0]
             if free.size == 0:
                 continue
             j = free[np.argmin(np.abs(t[free] - t[i]))]

@@ -90,6 +90,15 @@ def test_aic_onset_of_variance_step():
     assert np.median(np.abs(errs)) <= 1
 
 
+def test_refine_onsets_equals_aic_onset_per_window():
+    rng = np.random.default_rng(14)
+    y = rng.normal(size=20000) * np.repeat(rng.uniform(0.5, 5.0, 200), 100)
+    lo = rng.integers(-10, 19900, 600)
+    hi = lo + rng.integers(0, 300, 600)  # some shorter than 5 samples, some past the end
+    ref = [d.aic_onset(y, max(0, int(a)), min(int(b), y.size)) for a, b in zip(lo, hi)]
+    np.testing.assert_array_equal(d.refine_onsets(y, lo, hi, chunk=64), ref)
+
+
 def test_onset_filter_has_no_precursor():
     # the picking filter is causal: nothing of an abrupt onset leaks ahead
     # beyond its one-sample delay correction (a zero-phase 450 Hz edge rings
