@@ -45,6 +45,9 @@ def test_simulate_writes_summary_tables_and_figures(tmp_path, capsys):
          "piezoviscous"),
         (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=0,0"],
          "initial_state"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=nowhere"],
+         "initial_state = 'nowhere': not found"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "run_in=often"], "run_in"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, args, match):
@@ -148,6 +151,20 @@ def test_transient_summary_records_the_run_in(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert re.search(r"transient: periodic \(tolerance 0\.05 of the clearance\) after 3 cycles run, 2 of them "
                      r"run-in; mismatch per cycle: -, \d\.\d+, 0\.0\d+", printed)
+    # a sweep step from the end of that run (its folder): no run-in, the folder is only read
+    before = (out / "traces.csv").read_bytes()
+    nxt = tmp_path / "next"
+    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
+               "--out", str(nxt), "--set", f"initial_state={out}", *COARSE])
+    assert rc == 0 and (out / "traces.csv").read_bytes() == before
+    s2 = json.loads((nxt / "summary.json").read_text())
+    per2 = s2["transient"]["periodicity"]
+    assert per2["compared_with_previous_run"] and per2["cycles_run"] == 1 and per2["reached"]
+    assert s2["settings"]["initial_state"] == f"previous run: {out / 'traces.csv'}"
+    # writing over the run it starts from is refused (inputs stay untouched)
+    assert main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--out", str(out),
+                 "--set", f"initial_state={out}", *COARSE]) == 2
+    assert (out / "traces.csv").read_bytes() == before
 
 
 def test_not_periodic_within_max_cycles_exits_3(tmp_path, capsys):

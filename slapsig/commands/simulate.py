@@ -13,9 +13,14 @@ band-passed (450-3500 Hz) predicted microphone signal.
   slapsig simulate --engine my_engine.toml --rpm 2000 --pressure p.csv --mode lumped
   slapsig simulate --engine honda-crf450r --rpm 3500 --set piston.clearance=20um --set step_deg=0.5
   slapsig simulate --engine honda-crf450r --rpm 4250 --torque 42 --mode transient --set cavitation=jfo
+  slapsig simulate --engine honda-crf450r --rpm 3500 --mode transient --set piston.clearance=45um \
+      --set initial_state=simulation --out sweep45   (starts from the end of the run in ./simulation)
 
 --set KEY=VALUE: a dotted key (piston.clearance=20um) overrides the engine
 spec, a plain key (step_deg=0.5, peak_pressure=6e6) is a model setting.
+Transient mode: --cycles N reports N cycles after a run-in until the motion
+repeats (run_in, periodicity_tol, max_cycles, initial_state: see
+model.transient.solve_transient); not periodic within max_cycles: exit 3.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels", "periodicity_line"]
+__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels", "periodicity_line",
+           "previous_traces"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -210,6 +216,33 @@ def periodicity_line(per: dict[str, Any]) -> str:
             f"cycles run, {per['run_in_cycles']:.3g} of them run-in; mismatch per cycle: {ms}")
 
 
+def previous_traces(text: str) -> Path:
+    """The traces.csv of a previous ``slapsig simulate --mode transient`` run
+    (its output folder or the file), for ``--set initial_state=...``."""
+    from model.errors import ModelInputError
+
+    path = Path(text)
+    if path.is_dir():
+        path = path / "traces.csv"
+    if not path.is_file():
+        raise ModelInputError(
+            f"initial_state = {text!r}: not found; expected 4 numbers (e_t, e_b, e_t', e_b'), 'rest', or a previous "
+            "transient run's output folder or traces.csv"
+        )
+    return path
+
+
+def _read_traces(path: Path):
+    import pandas as pd
+
+    from model.errors import ModelInputError
+
+    try:
+        return pd.read_csv(path)
+    except (ValueError, OSError) as exc:
+        raise ModelInputError(f"initial_state {path}: not a readable traces CSV ({exc})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from model.simulate import simulate
     from model.spec import engine_path
@@ -220,6 +253,11 @@ def run(args: argparse.Namespace) -> int:
     inputs: list[str] = []
     if args.pressure:
         inputs.append(args.pressure)
+    previous = None
+    if isinstance(settings.get("initial_state"), str) and settings["initial_state"] != "rest":
+        previous = previous_traces(settings["initial_state"])
+        settings["initial_state"] = _read_traces(previous)
+        inputs.append(str(previous))
     try:
         inputs.append(str(engine_path(args.engine)))
     except Exception:  # resolution errors are reported by simulate() below
@@ -227,6 +265,8 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(args.engine, args.rpm, torque_nm=args.torque, pressure=args.pressure, mode=args.mode,
                       cycles=args.cycles, overrides=overrides or None, settings=settings or None,
                       progress=progress_enabled())
+    if previous is not None:
+        result.summary["settings"]["initial_state"] = f"previous run: {previous}"
     if "predicted_signal_ts" in result.traces and result.summary.get("acoustics", {}).get("samples"):
         s = result.summary
         s["acoustics"].update(filtered_levels(result.traces, s["transient"]["output_sample_rate_hz"],
