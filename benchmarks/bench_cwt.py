@@ -10,7 +10,7 @@ maximum |W| lies (time, frequency label) so that the libraries can be
 checked against each other.
 
 Run:  python benchmarks/bench_cwt.py            (all sizes, ~10 min)
-      python benchmarks/bench_cwt.py --sizes 65536 262144 --quick
+      python benchmarks/bench_cwt.py --sizes 65536 262144 --cases slapsig-full fcwt --rounds 1
 """
 
 from __future__ import annotations

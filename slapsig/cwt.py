@@ -29,7 +29,11 @@ frequency labels (never mixed):
 sqrt(2 ln(1/tol))``; those bins are not computed (``tol`` = 1e-8 for
 complex64 output, 1e-14 for complex128), and the wavelet's time support is
 the same number of ``s`` either side.  Frequencies must lie below Nyquist;
-a wavelet whose support reaches Nyquist is cut there.
+a wavelet whose support reaches Nyquist is cut there.  The analytic
+wavelet's own step at zero frequency, ``exp(-omega0^2 / 2)`` of its peak
+(1.5e-8 at omega0 = 6, 1.3e-14 at 8), has a slowly decaying time tail: for
+omega0 < 8 results agree with an infinitely padded transform to about that
+level (3e-9 of the largest coefficient at omega0 = 6), not to 1e-14.
 
 Speed and memory
 ----------------
@@ -65,6 +69,7 @@ import numpy as np
 import scipy.fft as sfft
 
 from slapsig.errors import SignalError
+from slapsig.filters import checked_reader
 from slapsig.recording import Channel
 from slapsig.wavelets.engine import Reader, make_plan, run, store_width, workers_or_default
 from slapsig.wavelets.morlet import (
@@ -136,8 +141,9 @@ class CWTResult:
     ----------
     coefs : ndarray or None, shape (n_freqs, n_times)
         Complex coefficients (``None`` when only the power was kept).  A
-        view into a buffer a few hundred samples longer (the inverse FFTs
-        ran in place there).
+        view into a buffer up to one FFT block longer (the inverse FFTs ran
+        in place there; 5112 samples for 2^16 samples, 450-3500 Hz at 51.2
+        kHz).
     freqs : ndarray
         Frequency labels in Hz, in the convention of ``norm``.
     scales : ndarray
@@ -327,17 +333,7 @@ def _channel_reader(channel: Channel) -> Reader:
     """Blocks of calibrated samples, each checked for NaN/inf as it is read."""
     if channel.n == 0:
         raise SignalError(f"channel {channel.name!r} has no samples")
-
-    def read(a: int, b: int) -> np.ndarray:
-        seg = channel.read(a, b)
-        if not np.all(np.isfinite(seg)):
-            raise SignalError(
-                f"channel {channel.name!r}: NaN or infinite samples in [{a}, {b}); "
-                "read with nonfinite='interpolate' (short gaps) or crop them out"
-            )
-        return seg
-
-    return read
+    return checked_reader(channel)
 
 
 def _check_options(dtype: Any, decimate: int, block: int | None) -> np.dtype:

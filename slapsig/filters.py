@@ -29,7 +29,11 @@ sides, an overlap chosen so that every homogeneous (start-up) response has
 decayed below 1e-13 of its size.  At the record's true ends the blocks reach
 the ends and are padded exactly as the one-shot call pads them (odd
 extension of ``padlen`` samples), so block-wise results equal
-``sosfiltfilt`` on the whole record to about 1e-13 relative.
+``sosfiltfilt`` on the whole record to about 1e-12 relative for the default
+band.  A low edge a few Hz above 0 at tens of kHz puts poles so close to
+the unit circle that float64 rounding of the one-shot filter itself reaches
+~1e-10 of the output (reordering its sections changes it that much), and
+block-wise results agree to that level.
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ __all__ = [
     "bandpass",
     "bandpass_channel",
     "bandpass_recording",
+    "checked_reader",
 ]
 
 #: Default pass band in Hz (seed 004 section 7).
@@ -219,18 +224,35 @@ def _filtfilt_blocks(
         out[..., a:b] = y[..., a - lo : b - lo]
 
 
-def _check_samples(x: np.ndarray, design: BandpassDesign, what: str) -> None:
-    n = x.shape[-1]
+def _check_length(n: int, design: BandpassDesign, what: str) -> None:
     if n <= design.padlen:
         raise SignalError(
             f"{what}: {n} samples are too few for the order-{design.order} band-pass "
             f"{design.low:g}-{design.high:g} Hz; it needs more than {design.padlen}"
         )
-    if not np.all(np.isfinite(x)):
-        raise SignalError(
-            f"{what}: NaN or infinite samples cannot be filtered; "
-            "read with nonfinite='interpolate' (short gaps) or crop them out"
-        )
+
+
+def _check_block(block: int) -> int:
+    if int(block) != block or block < 1:
+        raise SignalError(f"block length {block!r} is not a positive integer")
+    return int(block)
+
+
+def checked_reader(channel: Channel) -> Callable[[int, int], np.ndarray]:
+    """``read(start, stop)``: calibrated samples of ``channel``, refused with a
+    :class:`SignalError` naming the channel and the range where a block holds
+    NaN or inf (for block-wise processing that never loads the whole channel)."""
+
+    def read(a: int, b: int) -> np.ndarray:
+        seg = channel.read(a, b)
+        if not np.all(np.isfinite(seg)):
+            raise SignalError(
+                f"channel {channel.name!r}: NaN or infinite samples in [{a}, {b}); "
+                "read with nonfinite='interpolate' (short gaps) or crop them out"
+            )
+        return seg
+
+    return read
 
 
 def bandpass(
@@ -258,7 +280,7 @@ def bandpass(
         applied response falls at ``40 * order`` dB per decade.
     block : int, optional
         Filter in blocks of this many samples (results equal the one-shot
-        filter to ~1e-13 relative).  Default: one call up to ``4 *
+        filter to ~1e-12 relative; module notes).  Default: one call up to ``4 *
         DEFAULT_BLOCK`` samples, blocks of ``DEFAULT_BLOCK`` beyond.
     axis : int
         Time axis.
@@ -276,17 +298,19 @@ def bandpass(
     """
     design = design_bandpass(fs, low, high, order=order)
     arr = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
-    _check_samples(arr, design, "signal")
     n = arr.shape[-1]
-    if block is None:
-        block = n if n <= 4 * DEFAULT_BLOCK else DEFAULT_BLOCK
-    if int(block) != block or block < 1:
-        raise SignalError(f"block length {block!r} is not a positive integer")
+    _check_length(n, design, "signal")
+    if not np.all(np.isfinite(arr)):
+        raise SignalError(
+            "signal: NaN or infinite samples cannot be filtered; "
+            "read with nonfinite='interpolate' (short gaps) or crop them out"
+        )
+    block = _check_block(n if n <= 4 * DEFAULT_BLOCK else DEFAULT_BLOCK) if block is None else _check_block(block)
     if block >= n:
         y = sps.sosfiltfilt(design.sos, arr, axis=-1)
     else:
         y = np.empty(arr.shape, dtype=np.float64)
-        _filtfilt_blocks(design, lambda a, b: arr[..., a:b], n, int(block), y)
+        _filtfilt_blocks(design, lambda a, b: arr[..., a:b], n, block, y)
     return np.moveaxis(y, -1, axis)
 
 
@@ -314,26 +338,9 @@ def bandpass_channel(
     what = f"channel {channel.name!r}"
     check_band(channel.fs, low, high, what=what)
     design = design_bandpass(channel.fs, low, high, order=order)
-    n = channel.n
-    if n <= design.padlen:
-        raise SignalError(
-            f"{what}: {n} samples are too few for the order-{design.order} band-pass "
-            f"{low:g}-{high:g} Hz; it needs more than {design.padlen}"
-        )
-    if int(block) != block or block < 1:
-        raise SignalError(f"block length {block!r} is not a positive integer")
-
-    def read(a: int, b: int) -> np.ndarray:
-        seg = channel.read(a, b)
-        if not np.all(np.isfinite(seg)):
-            raise SignalError(
-                f"{what}: NaN or infinite samples in [{a}, {b}) cannot be filtered; "
-                "read with nonfinite='interpolate' (short gaps) or crop them out"
-            )
-        return seg
-
-    y = np.empty(n, dtype=np.float64)
-    _filtfilt_blocks(design, read, n, int(block), y)
+    _check_length(channel.n, design, what)
+    y = np.empty(channel.n, dtype=np.float64)
+    _filtfilt_blocks(design, checked_reader(channel), channel.n, _check_block(block), y)
     return channel.replace(data=y)
 
 

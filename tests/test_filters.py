@@ -137,10 +137,15 @@ def _hard_signal(n, seed=3):
 
 @pytest.mark.parametrize("block", [97, 1000, 4096, 65536])
 def test_block_wise_equals_one_shot(block):
-    x = _hard_signal(150_001)
+    n = 150_001  # no block length divides it
+    x = _hard_signal(n)
     one = sps.sosfiltfilt(design_bandpass(FS).sos, x)  # the one-shot definition
     y = bandpass(x, FS, block=block)
     assert np.max(np.abs(y - one)) <= 1e-10 * np.max(np.abs(one))
+    # also at the record's ends (odd-extension padding), against the local level
+    ov = design_bandpass(FS).overlap
+    for sl in (slice(0, ov + block), slice(n - ov - block, n)):
+        assert np.max(np.abs(y[sl] - one[sl])) <= 1e-10 * np.max(np.abs(one[sl]))
 
 
 def test_block_wise_along_an_axis_and_other_orders():
@@ -175,13 +180,15 @@ def _channel(raw, fs=FS, name="acc_ts", role="acceleration", side="TS"):
 def test_bandpass_channel_reads_in_bounded_blocks():
     raw = np.round(_hard_signal(300_000) * 100).astype(np.int16).astype(np.float64)
     ch = _channel(raw)
-    block = 50_000
+    block = 47_111  # does not divide the length: a short last block
     out = bandpass_channel(ch, block=block)
     ov = design_bandpass(FS).overlap
     reads = ch.source.reads
     assert reads and max(b - a for a, b in reads) <= block + 2 * ov
-    expected = bandpass((raw - 3.0) * 0.01, FS)
+    expected = sps.sosfiltfilt(design_bandpass(FS).sos, (raw - 3.0) * 0.01)
     assert np.max(np.abs(out.data - expected)) <= 1e-10 * np.max(np.abs(expected))
+    tail = slice(6 * block - ov, None)
+    assert np.max(np.abs(out.data[tail] - expected[tail])) <= 1e-10 * np.max(np.abs(expected[tail]))
     assert (out.name, out.role, out.side, out.unit, out.fs, out.n) == ("acc_ts", "acceleration", "TS", "m/s^2", FS, ch.n)
     assert out is not ch and "data" not in ch.__dict__  # the input was never loaded whole
 
