@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate as sint
 import scipy.optimize as sopt
 
 from slapsig import cwt as C
@@ -88,6 +89,34 @@ def test_constants_against_closed_forms(w0):
     assert c.dj0 == pytest.approx(math.sqrt(2 * math.pi) / (w0 * math.log(2)), rel=0.03)
 
 
+@pytest.mark.parametrize("w0", [6.0, 8.0, 11.3])
+def test_scale_decorrelation_against_closed_form_correlation(w0):
+    # White-noise correlation of W at scales s and 2^d s, from the product of
+    # two Gaussians integrated over all u (the Heaviside cut costs
+    # exp(-omega0^2) here): rho = sqrt(2 r / (1 + r^2)) exp(-w0^2 (1 - r)^2 / (2 (1 + r^2)))
+    def rho2(d):
+        r = 2.0**d
+        return 2 * r / (1 + r * r) * math.exp(-(w0**2) * (1 - r) ** 2 / (1 + r * r))
+
+    dj0 = sint.quad(rho2, -6, 6, points=[0.0], epsabs=0, epsrel=1e-11, limit=200)[0]
+    assert C.morlet_constants(w0).dj0 == pytest.approx(dj0, rel=1e-7)
+
+
+def test_frequencies_span_the_band():
+    f = C.frequencies(450.0, 3500.0, voices_per_octave=12)
+    steps = np.diff(np.log2(f))
+    assert f[0] == 450.0 and f[-1] == pytest.approx(3500.0, rel=1e-14)
+    assert len(f) == math.ceil(12 * math.log2(3500 / 450)) + 1 == 37
+    np.testing.assert_allclose(steps, steps[0], rtol=1e-9)
+    assert 1 / 12 * 0.95 < steps[0] <= 1 / 12
+    f64 = C.frequencies(450.0, 3500.0)
+    assert len(f64) == 64 and f64[0] == 450.0 and f64[-1] == pytest.approx(3500.0, rel=1e-14)
+    np.testing.assert_allclose(np.diff(np.log(f64)), math.log(3500 / 450) / 63, rtol=1e-9)
+    assert np.array_equal(C.cwt(np.zeros(2000), FS, voices_per_octave=12).freqs, f)
+    with pytest.raises(SignalError, match="either n or voices_per_octave"):
+        C.frequencies(450.0, 3500.0, n=10, voices_per_octave=8)
+
+
 # ------------------------------------------------- tones, bursts, labels
 @pytest.mark.parametrize("norm", C.NORMS)
 @pytest.mark.parametrize("dtype, rtol", [(np.complex128, 1e-9), (np.complex64, 2e-5)])
@@ -147,17 +176,22 @@ def test_burst_peak_location_and_amplitude(norm):
 
 # ----------------------------------------------- direct reference, modes
 @pytest.mark.parametrize("norm", C.NORMS)
-def test_agrees_with_direct_convolution(norm):
+@pytest.mark.parametrize("w0, tol", [(8.0, 1e-10), (6.0, 1e-7)])
+def test_agrees_with_direct_convolution(norm, w0, tol):
+    # at omega0 = 6 the time-domain Morlet of eq 19 and the analytic one
+    # differ by exp(-omega0^2/2) = 1.5e-8 of the peak (module notes)
     rng = np.random.default_rng(7)
     n = 3000
     t = np.arange(n) / FS
     x = rng.standard_normal(n) + np.cos(2 * np.pi * (500 + 2e5 * t) * t)  # noise plus a chirp
     freqs = C.frequencies(450, 3500, n=12)
-    ref = direct_cwt(x, FS, freqs, norm)
+    ref = direct_cwt(x, FS, freqs, norm, omega0=w0)
     scale = np.max(np.abs(ref))
-    r128 = C.cwt(x, FS, freqs, norm=norm, dtype=np.complex128)
+    r128 = C.cwt(x, FS, freqs, norm=norm, dtype=np.complex128, omega0=w0)
     assert r128.coefs.dtype == np.complex128
-    assert np.max(np.abs(r128.coefs - ref)) <= 1e-10 * scale
+    assert np.max(np.abs(r128.coefs - ref)) <= tol * scale
+    if w0 != 8.0:
+        return
     r64 = C.cwt(x, FS, freqs, norm=norm, dtype=np.complex64)
     assert r64.coefs.dtype == np.complex64
     assert np.max(np.abs(r64.coefs - ref)) <= 1e-5 * scale
@@ -204,6 +238,22 @@ def test_block_wise_equals_one_shot(block, D):
     assert np.max(np.abs(blk_p.power - one.power)) <= 1e-5 * np.max(one.power)
 
 
+def test_threads_give_the_single_thread_result():
+    # enough blocks x scales for the engine to share batches among threads
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(70_001)
+    freqs = C.frequencies(450, 3500, n=20)
+    for D in (1, 4):
+        one = C.cwt(x, FS, freqs, dtype=np.complex128, decimate=D, workers=1, block=5000)
+        two = C.cwt(x, FS, freqs, dtype=np.complex128, decimate=D, workers=2, block=5000)
+        assert np.array_equal(one.coefs, two.coefs)
+        p2 = C.cwt(x, FS, freqs, dtype=np.complex128, decimate=D, workers=2, block=5000, output="power")
+        np.testing.assert_allclose(p2.power, one.power, rtol=1e-12)
+    b1 = C.band_power(x, FS, dtype=np.float64, workers=1, block=5000)
+    b2 = C.band_power(x, FS, dtype=np.float64, workers=2, block=5000)
+    assert np.max(np.abs(b2 - b1)) <= 1e-13 * np.max(b1)
+
+
 def test_nothing_wraps_around():
     # a burst at the very end of a power-of-two record leaves nothing at its start
     n = 1 << 14
@@ -211,6 +261,8 @@ def test_nothing_wraps_around():
     x = np.exp(-0.5 * (t / 1e-3) ** 2) * np.cos(2 * np.pi * 600 * t)
     r = C.cwt(x, FS, [500.0, 600.0], dtype=np.complex128)
     assert np.max(np.abs(r.coefs[:, :2000])) < 1e-12 * np.max(np.abs(r.coefs))
+    r64 = C.cwt(x, FS, C.frequencies(450, 3500, n=16))  # the default complex64 path
+    assert np.max(np.abs(r64.coefs[:, :2000])) < 1e-7 * np.max(np.abs(r64.coefs))
 
 
 # ---------------------------------------------------------- energy
@@ -223,20 +275,26 @@ def _band_limited_noise(n, fs, f_lo, f_hi, seed=5):
     return x * np.hanning(n)  # quiet ends: all wavelet energy lies inside the record
 
 
-def test_parseval_energy_and_reconstruction():
+@pytest.mark.parametrize("w0, band", [(8.0, (500.0, 3000.0)), (6.0, (600.0, 1500.0)), (12.0, (500.0, 3000.0))])
+def test_parseval_energy_and_reconstruction(w0, band):
+    # the scales cover every wavelet of the noise's band to below 1e-5 (wider
+    # relative bandwidth at omega0 = 6: a narrower band), so these sums check
+    # the constants computed for each omega0
     fs, n = 16000.0, 1 << 14
-    x = _band_limited_noise(n, fs, 500.0, 3000.0)
+    x = _band_limited_noise(n, fs, *band)
     freqs = C.frequencies(150.0, 7000.0, voices_per_octave=16)
-    r = C.cwt(x, fs, freqs, dtype=np.complex128)
-    c = C.morlet_constants(W0)
+    r = C.cwt(x, fs, freqs, dtype=np.complex128, omega0=w0)
+    c = C.morlet_constants(w0)
     dj = math.log2(freqs[-1] / freqs[0]) / (len(freqs) - 1)
     dt = 1 / fs
     energy = np.sum(r.power / r.scales[:, None])
     variance = np.mean(x**2)
     # TC98 eq 14 with the energy constant
     assert dj * dt / (c.c_energy * n) * energy == pytest.approx(variance, rel=1e-4)
-    # TC98's single constant c_delta is 0.8 % off here (Morlet: c_delta != c_energy)
-    assert abs(dj * dt / (c.c_delta * n) * energy / variance - 1) > 5e-3
+    # TC98's single constant c_delta is off by c_energy / c_delta - 1 (-1.6 %,
+    # -0.8 %, -0.4 % at omega0 = 6, 8, 12: for the Morlet the two differ)
+    assert c.c_energy / c.c_delta - 1 < -3e-3
+    assert dj * dt / (c.c_delta * n) * energy / variance - 1 == pytest.approx(c.c_energy / c.c_delta - 1, abs=1e-4)
     # TC98 eq 11: delta-function reconstruction with c_delta
     rec = dj * math.sqrt(dt) / (c.c_delta * c.psi0_0) * np.sum(r.coefs.real / np.sqrt(r.scales)[:, None], axis=0)
     assert np.sqrt(np.mean((rec - x) ** 2)) < 1e-4 * np.sqrt(variance)

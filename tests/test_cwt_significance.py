@@ -22,11 +22,14 @@ def ar1_noise(alpha, n=N, seed=0, sigma=1.0):
     return sps.lfilter([1.0], [1.0, -alpha], sigma * rng.standard_normal(n))
 
 
-@pytest.mark.parametrize("norm", C.NORMS)
-@pytest.mark.parametrize("alpha", [0.0, 0.8])
-def test_pointwise_false_positive_rate(alpha, norm):
+@pytest.mark.parametrize(
+    "alpha, norm, w0",
+    [(0.0, "torrence-compo", 8.0), (0.0, "l1", 8.0), (0.8, "torrence-compo", 8.0), (0.8, "l1", 8.0),
+     (0.8, "torrence-compo", 6.0), (0.0, "l1", 12.0)],
+)
+def test_pointwise_false_positive_rate(alpha, norm, w0):
     x = ar1_noise(alpha, seed=1 + int(alpha * 10))
-    r = C.cwt(x, FS, FREQS, norm=norm)
+    r = C.cwt(x, FS, FREQS, norm=norm, omega0=w0)
     sig = C.significance(r, x)  # AR(1) fitted to the signal
     assert sig.ar1 == pytest.approx(alpha, abs=0.01)
     assert sig.dof == 2.0 and sig.confidence == 0.95
@@ -37,9 +40,11 @@ def test_pointwise_false_positive_rate(alpha, norm):
     per_scale = [np.mean(sig.mask(r)[j][outside[j]]) for j in range(len(FREQS))]
     assert np.all(np.abs(np.array(per_scale) - 0.05) < 0.02)
     # the background power itself: mean |W|^2 over the record (a few hundred
-    # independent values at the lowest scale, thousands at the highest)
+    # independent values at the lowest scale, thousands at the highest; a
+    # wavelet lasts omega0 / 8 times longer than at 8, so fewer of them)
     ratio = np.array([np.mean(r.power[j][outside[j]]) for j in range(len(FREQS))]) / sig.expected
-    assert np.all(np.abs(ratio - 1) < 0.12) and abs(np.mean(ratio) - 1) < 0.03
+    spread = math.sqrt(w0 / 8.0)
+    assert np.all(np.abs(ratio - 1) < 0.12 * spread) and abs(np.mean(ratio) - 1) < 0.03 * spread
 
 
 def test_white_noise_expected_power_and_99_percent():
