@@ -815,7 +815,8 @@ def repeatability(
             rad = np.deg2rad(np.mod(events["crank_deg"].to_numpy(dtype=np.float64)[members], 720.0) / 2.0)
             z = np.mean(np.exp(1j * rad))
             mean = float(np.mod(np.rad2deg(np.angle(z)) * 2.0, 720.0))
-            spread = float(np.rad2deg(np.sqrt(max(-2.0 * np.log(max(abs(z), 1e-300)), 0.0))) * 2.0)
+            # abs: a single event has -2 log|z| = -0.0, whose root is -0.0
+            spread = float(np.rad2deg(np.sqrt(abs(-2.0 * np.log(min(max(abs(z), 1e-300), 1.0))))) * 2.0)
             cyc = events["cycle"].to_numpy()[members]
             present = {int(c) for c in cyc if not pd.isna(c) and int(c) in complete}
             labels = events["label"].to_numpy()[members]

@@ -22,6 +22,7 @@ __all__ = [
     "figure",
     "save",
     "cycle_marks",
+    "title_pad",
     "plot_trace",
     "plot_scalogram",
     "mark_events",
@@ -53,31 +54,68 @@ def save(fig: Any, path: str | os.PathLike[str], *, dpi: int = 110) -> Path:
     return path
 
 
+def _stagger(x: np.ndarray, min_gap: float) -> np.ndarray:
+    """Row of each label (0, 1, 2, ...) so that labels of one row lie at
+    least ``min_gap`` apart (``x`` in drawing order)."""
+    rows = np.zeros(x.size, dtype=np.int64)
+    last: list[float] = []
+    for i in np.argsort(x, kind="stable"):
+        for r, xr in enumerate(last):
+            if x[i] - xr >= min_gap:
+                rows[i] = r
+                last[r] = x[i]
+                break
+        else:
+            rows[i] = len(last)
+            last.append(x[i])
+    return rows
+
+
 def cycle_marks(
     ax: Any,
     crank_range: tuple[float, float],
     *,
     valves: Mapping[str, float] | None = None,
     label: bool = True,
-) -> None:
+) -> int:
     """Vertical marks at firing TDC (solid), gas-exchange TDC (dotted) and the
     valve events (dashed, named at the top) of every cycle in ``crank_range``
-    (unwrapped deg)."""
+    (unwrapped deg).  Names closer than 4 % of the range are stacked
+    (gas-exchange TDC, IVO and EVC lie within 40 deg).
+
+    Returns
+    -------
+    int
+        Rows of names drawn above the axes (0 without labels): a title
+        needs ``title_pad(rows)`` points of padding to clear them.
+    """
     a0, a1 = crank_range
     trans = ax.get_xaxis_transform()
+    marks: list[tuple[float, str, str]] = []
     for k in range(int(np.floor(a0 / 720.0)), int(np.floor(a1 / 720.0)) + 1):
         for off, style, name in ((0.0, "-", "TDC"), (360.0, ":", "TDC")):
             x = 720.0 * k + off
             if a0 <= x <= a1:
                 ax.axvline(x, color="k", lw=0.8, ls=style, alpha=0.6)
-                if label:
-                    ax.text(x, 1.0, name, transform=trans, ha="center", va="bottom", fontsize=7)
+                marks.append((x, name, "k"))
         for name, deg in (valves or {}).items():
             x = 720.0 * k + float(deg)
             if a0 <= x <= a1:
                 ax.axvline(x, color="tab:green", lw=0.8, ls="--", alpha=0.7)
-                if label:
-                    ax.text(x, 1.0, name, transform=trans, ha="center", va="bottom", fontsize=7, color="tab:green")
+                marks.append((x, name, "tab:green"))
+    if label and marks:
+        xs = np.array([m[0] for m in marks])
+        rows = _stagger(xs, 0.04 * max(a1 - a0, 1e-9))
+        for (x, name, colour), r in zip(marks, rows):
+            ax.annotate(name, (x, 1.0), xycoords=trans, xytext=(0, 1 + 8 * int(r)), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7, color=colour)
+        return int(rows.max()) + 1
+    return 0
+
+
+def title_pad(rows: int) -> float:
+    """Title padding (points) that clears ``rows`` rows of mark names."""
+    return 4.0 + 8.5 * rows
 
 
 def plot_trace(ax: Any, crank_deg: np.ndarray, y: np.ndarray, *, max_points: int = 20000, **kw: Any) -> Any:
@@ -179,18 +217,24 @@ def mark_events(
         trans = ax.transData
     ax.scatter(x, yy, transform=trans, c=colours, marker=marker, s=size, zorder=5, **edge)
     if labels is not None:
-        for xi, yi, lab in zip(x, yy, labels):
-            ax.annotate(str(lab), (xi, yi), xycoords=trans, xytext=(0, -9), textcoords="offset points",
-                        ha="center", va="top", fontsize=6)
+        # labels closer than 2.5 % of the axis are stacked downwards
+        lo, hi = ax.get_xlim()
+        rows = _stagger(x, 0.025 * abs(hi - lo)) if x.size else np.zeros(0, dtype=np.int64)
+        for xi, yi, lab, r in zip(x, yy, labels, rows):
+            ax.annotate(str(lab), (xi, yi), xycoords=trans, xytext=(0, -9 - 7 * int(r)), textcoords="offset points",
+                        ha="center", va="top", fontsize=6, color="w",
+                        bbox={"boxstyle": "round,pad=0.1", "fc": "0.15", "ec": "none", "alpha": 0.6})
 
 
 def plot_levels(ax: Any, x: np.ndarray, level_db: np.ndarray, *, average_db: float | None = None,
-                **kw: Any) -> Any:
-    """A level history (dB) with its energy average as a horizontal line."""
+                label_va: str = "center", **kw: Any) -> Any:
+    """A level history (dB) with its energy average as a horizontal line,
+    its value written at the right (``label_va`` "bottom"/"top" puts it
+    above/below the line, for two averages a few tenths of a dB apart)."""
     (line,) = ax.plot(x, level_db, lw=kw.pop("lw", 0.8), **kw)
     if average_db is not None and np.isfinite(average_db):
         ax.axhline(average_db, color=line.get_color(), ls="--", lw=0.8)
-        ax.text(1.0, average_db, f" {average_db:.1f} dB", transform=ax.get_yaxis_transform(), va="center",
+        ax.text(1.0, average_db, f" {average_db:.1f} dB", transform=ax.get_yaxis_transform(), va=label_va,
                 ha="left", fontsize=7, color=line.get_color())
     return line
 
@@ -207,15 +251,12 @@ def plot_event_raster(ax: Any, crank_deg: np.ndarray, cycle: np.ndarray, sides: 
         if np.any(sel):
             ax.scatter(a[sel], c[sel], s=14, c=SIDE_COLOURS[side], label=side or "no side", marker="o",
                        edgecolors="none")
-    for name, deg in (valves or {}).items():
-        ax.axvline(float(deg), color="tab:green", ls="--", lw=0.8)
-        ax.text(float(deg), 1.0, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=7,
-                color="tab:green")
-    for x in (0.0, 360.0, 720.0):
-        ax.axvline(x, color="k", lw=0.8, ls="-" if x != 360.0 else ":", alpha=0.6)
     ax.set_xlim(0.0, 720.0)
+    rows = cycle_marks(ax, (0.0, 720.0), valves=valves)
+    ax.set_title(" ", pad=title_pad(rows))
     ax.set_xticks(np.arange(0, 721, 90))
     ax.set_xlabel("crank angle in the cycle (deg, 0 = firing TDC)")
     ax.set_ylabel("cycle")
     if len(a):
-        ax.legend(loc="upper right", fontsize=7)
+        # outside the axes: events at 700-720 deg sit where a legend would
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7, borderaxespad=0.0)

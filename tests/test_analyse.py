@@ -3,8 +3,10 @@ its outputs, and bad input."""
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +39,7 @@ def matched(demo_out):
 def test_outputs_and_summary(demo_out):
     names = {p.name for p in demo_out.iterdir()}
     assert {"events.csv", "detections.csv", "clusters.csv", "cycles.csv", "levels.csv", "summary.json",
-            "traces.png", "scalogram_ts.png", "scalogram_ats.png", "levels.png", "events.png"} <= names
+            "traces.png", "scalogram_ts.png", "scalogram_ats.png", "levels.png", "events.png", "report.html"} <= names
     assert not any(n.startswith(".") for n in names)
     s = json.loads((demo_out / "summary.json").read_text())
     tdms = DEMO / "demo.tdms"
@@ -60,6 +62,20 @@ def test_outputs_and_summary(demo_out):
     d = s["settings"]["acoustic_delays_s"]
     assert d["mic_ts"] == pytest.approx(0.5 / 343, abs=0.15e-3)
     assert d["mic_ats"] == pytest.approx(0.6 / 343, abs=0.15e-3)
+    # report.html: the summary's numbers and every figure, embedded byte for byte
+    page = (demo_out / "report.html").read_text(encoding="utf-8")
+    assert "SYNTHETIC" in page and s["inputs"]["sha256"] in page and s["inputs"]["engine"] in page
+    cells = re.findall(r"<td[^>]*>(.*?)</td>", page)
+    assert str(s["events"]["total"]) in page
+    for side, n in s["events"]["per_side"].items():
+        assert ["side " + side, str(n)] == cells[cells.index("side " + side):cells.index("side " + side) + 2]
+    cl = pd.read_csv(demo_out / "clusters.csv")
+    assert f"{cl['mean_deg'].iloc[0]:.3g}" in cells
+    for name in s["figures"]:
+        m = re.search(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"[^>]*data-file="' + re.escape(name), page)
+        assert m and base64.b64decode(m.group(1)) == (demo_out / name).read_bytes(), name
+    for name, lv in s["levels"].items():
+        assert f"{lv['filtered_leq_db']:.2f}" in cells
     import matplotlib.image as mpimg
 
     for png in ("traces.png", "scalogram_ts.png", "levels.png", "events.png"):
@@ -195,3 +211,14 @@ def test_output_folder_must_not_hold_the_input(tmp_path, capsys):
     assert main(["analyse", str(csv), "--channels", str(cmap), "--out", str(tmp_path)]) == 2
     assert "holds the input" in capsys.readouterr().err
     assert csv.exists() and cmap.exists()
+
+
+def test_write_float_table_equals_pandas(tmp_path):
+    from slapsig.commands.analyse import write_float_table
+
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame(rng.normal(80, 20, (2500, 4)) * np.array([1, 1e-6, 1e6, 1]), columns=list("abcd"))
+    df.iloc[[3, 1200, 2499], [1, 0, 3]] = np.nan
+    write_float_table(df, tmp_path / "fast.csv", chunk=1000)
+    df.to_csv(tmp_path / "pandas.csv", index=False, float_format="%.6g")
+    assert (tmp_path / "fast.csv").read_text() == (tmp_path / "pandas.csv").read_text()

@@ -19,6 +19,7 @@ band-passed.  Writes into --out, atomically (nothing partial on failure):
   levels.csv      level histories against crank angle, raw and band-passed
   summary.json    inputs with sha256, settings, counts, levels, versions
   traces.png, scalogram_ts.png, scalogram_ats.png, levels.png, events.png
+  report.html     all of it on one self-contained page (figures embedded)
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["add_arguments", "run", "analyse", "level_table", "N_CYCLES_PLOTTED"]
+__all__ = ["add_arguments", "run", "analyse", "level_table", "write_float_table", "write_report", "N_CYCLES_PLOTTED"]
 
 #: Consecutive cycles drawn in the trace and scalogram figures (seed 004 Fig 15 shows three).
 N_CYCLES_PLOTTED = 3
@@ -125,6 +126,25 @@ def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: flo
     return tab.reset_index(drop=True), levels
 
 
+def write_float_table(df: pd.DataFrame, path: str | Path, fmt: str = "%.6g", chunk: int = 100_000) -> None:
+    """Write an all-number table as CSV (as ``df.to_csv(path, index=False,
+    float_format=fmt)`` writes it, NaN as empty), row by row with one
+    %-format: four times faster than pandas on the million-row level tables
+    of long records."""
+    a = df.to_numpy(dtype=np.float64)
+    line = ",".join([fmt] * a.shape[1])
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write(",".join(map(str, df.columns)) + "\n")
+        for i in range(0, a.shape[0], chunk):
+            part = a[i:i + chunk]
+            if np.isnan(part).any():
+                rows = [",".join("" if v != v else fmt % v for v in r) for r in part.tolist()]
+            else:
+                rows = [line % tuple(r) for r in part.tolist()]
+            if rows:
+                f.write("\n".join(rows) + "\n")
+
+
 def _cycles_table(ca: Any, result: Any) -> pd.DataFrame:
     cyc = ca.cycles.copy()
     counts = result.counts()
@@ -169,7 +189,9 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
         seg = c.crop(t0, t1)
         y = bandpass(c.data, c.fs, band[0], band[1])[seg.start - c.start:seg.stop - c.start]
         F.plot_trace(ax, ca.angle(seg.times()), y, color=F.SIDE_COLOURS.get(c.side or "", "k"))
-        F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
+        rows = F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
+        if rows:
+            ax.set_title(" ", pad=F.title_pad(rows))
         d = det[(det["channel"] == c.name) & (det["time_s"] >= t0) & (det["time_s"] < t1)]
         F.mark_events(ax, d["crank_deg"].to_numpy(float), sides=[c.side or ""] * len(d), size=18)
         ax.set_ylabel(f"{c.name}\n({c.unit})", fontsize=8)
@@ -190,9 +212,10 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
         fig, axes = F.figure(1, 1, row_height=3.6)
         ax = axes[0, 0]
         mesh = F.plot_scalogram(ax, sc, ca.angle, ref=reference_for(c.role), dynamic_range_db=30.0)
+        ax.set_xlim(*a_range)
         fig.colorbar(mesh, ax=ax, label="wavelet power (dB re " + ("20 uPa)" if c.role == "sound_pressure"
                                                                    else "1 um/s^2)"))
-        F.cycle_marks(ax, a_range, valves=result.valves)
+        rows = F.cycle_marks(ax, a_range, valves=result.valves)
         # events of this side at their onset on this channel: the delay of a
         # microphone shown where the sound arrives
         delay = result.acoustic_delays.get(c.name, 0.0)
@@ -204,8 +227,9 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
                       marker="x", size=16)
         ax.set_xlim(*a_range)
         ax.set_xlabel(F.CRANK_LABEL)
-        ax.set_title(f"{title}: CWT of {c.name} ({side}), omega0 = 8; events of the {side} (labelled with their "
-                     f"angle in the cycle) and others (x)", fontsize=9)
+        ax.set_title(f"{title}: CWT of {c.name} ({side}), omega0 = 8\n"
+                     f"triangles: events of the {side}, labelled with their angle in the cycle; x: other events",
+                     fontsize=9, pad=F.title_pad(rows))
         written.append(F.save(fig, folder / f"scalogram_{side.lower()}.png").name)
 
     # level histories, raw and band-passed, over the plotted cycles; the
@@ -216,10 +240,13 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
         fig, axes = F.figure(len(names), 1, row_height=2.2)
         for ax, name in zip(axes[:, 0], names):
             raw_avg, fil_avg = _averages(levels, name)
-            F.plot_levels(ax, win["crank_deg"], win[f"{name}_raw_db"], label="raw", color="0.5", average_db=raw_avg)
+            F.plot_levels(ax, win["crank_deg"], win[f"{name}_raw_db"], label="raw", color="0.5", average_db=raw_avg,
+                          label_va="bottom" if raw_avg >= fil_avg else "top")
             F.plot_levels(ax, win["crank_deg"], win[f"{name}_filtered_db"], label=f"{band[0]:g}-{band[1]:g} Hz",
-                          color="tab:purple", average_db=fil_avg)
-            F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
+                          color="tab:purple", average_db=fil_avg, label_va="top" if raw_avg >= fil_avg else "bottom")
+            rows = F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
+            if rows:
+                ax.set_title(" ", pad=F.title_pad(rows))
             ax.set_ylabel(f"{name}\n(dB)", fontsize=8)
             ax.set_xlim(*a_range)
             ax.legend(loc="lower right", fontsize=7)
@@ -234,7 +261,7 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
         F.plot_event_raster(axes[0, 0], ev["crank_deg"].to_numpy(float), ev["cycle"].to_numpy(float),
                             list(ev["side"]), valves=result.valves)
     axes[0, 0].set_title(f"{title}: events per cycle ({len(ev)} events, {result.n_cycles} complete cycles)",
-                         fontsize=9)
+                         fontsize=9, pad=F.title_pad(4))
     written.append(F.save(fig, folder / "events.png").name)
     return written
 
@@ -293,7 +320,9 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
         ep = engine_path(name)
         inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=_sha256(ep))
     title = f"{Path(path).name}" + (f", {spec.name}" if spec is not None else "") + f", {ca.mean_rpm:.0f} rpm"
-    if "SYNTHETIC" in " ".join(str(v) for v in rec.meta.extra.values()).upper() or "demo" in Path(path).parts:
+    synthetic = "SYNTHETIC" in " ".join(str(v) for v in rec.meta.extra.values()).upper() or \
+        "demo" in Path(path).parts
+    if synthetic:
         title += " (SYNTHETIC)"
     summary: dict[str, Any] = {
         "inputs": inputs,
@@ -324,6 +353,7 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
         "levels": levels,
         "versions": _versions(),
         "warnings": notes,
+        "synthetic": bool(synthetic),
     }
     file_inputs = [path] + ([channels] if channels is not None else [])
     with atomic_dir(out, inputs=tuple(file_inputs)) as tmp:
@@ -331,11 +361,92 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
         result.detections.to_csv(tmp / "detections.csv", index=False)
         result.clusters.to_csv(tmp / "clusters.csv", index=False)
         cycles.to_csv(tmp / "cycles.csv", index=False)
-        levels_tab.to_csv(tmp / "levels.csv", index=False, float_format="%.6g")
+        write_float_table(levels_tab, tmp / "levels.csv")
         summary["figures"] = write_figures(tmp, rec, ca, result, levels_tab, band, title)
         summary["tables"] = ["events.csv", "detections.csv", "clusters.csv", "cycles.csv", "levels.csv"]
+        summary["report"] = "report.html"
         write_json(tmp / "summary.json", summary)
+        write_report(tmp, summary, result, cycles, title)
     return summary
+
+
+def write_report(folder: Path, summary: dict[str, Any], result: Any, cycles: pd.DataFrame, title: str) -> Path:
+    """``report.html`` in ``folder``: the summary, tables and every figure
+    written there, in one self-contained page (:class:`slapsig.report.Report`)."""
+    from slapsig.report import Report
+
+    s = summary
+    rep = Report(f"slapsig analyse: {title}")
+    if s.get("synthetic"):
+        rep.add_note("SYNTHETIC data: this recording was generated (datasets/demo/make_demo.py), not measured. "
+                     "Its events are known exactly and listed in demo_events.csv.")
+    rep.add_heading("Input")
+    inp = s["inputs"]
+    rows = {"file": inp["file"], "sha256": inp["sha256"]}
+    for key in ("channel_map", "channel_map_sha256", "engine", "engine_file", "engine_sha256"):
+        if key in inp:
+            rows[key.replace("_", " ")] = inp[key]
+    r = s["recording"]
+    rows.update({"duration (s)": r["duration_s"], "nominal speed (rpm)": r["nominal_speed_rpm"],
+                 "torque (Nm)": r["torque_nm"]})
+    rep.add_table(rows)
+    rep.add_table(r["channels"], caption="channels", float_format="{:.6g}")
+    c = s["crank_angle"]
+    rep.add_heading("Speed and cycles")
+    rep.add_table({"crank angle from": c["method"], "complete cycles": c["n_cycles"], "mean speed (rpm)": c["mean_rpm"],
+                   "TDC offset (deg)": c["tdc_offset_deg"], "TDC uncertainty (deg)": c["tdc_uncertainty_deg"],
+                   "TDC from": c["tdc_source"]}, float_format="{:.5g}")
+    e = s["events"]
+    rep.add_heading("Events")
+    rep.add_text(f"{e['total']} events ({e['detections']} detections on single channels, of which "
+                 f"{e['microphone_only_detections']} heard only by microphones are not events) in "
+                 f"{c['n_cycles']} complete cycles, {e['mean_per_cycle'] or 0:.2f} per complete cycle.")
+    rep.add_table({**{f"side {k}": v for k, v in e["per_side"].items()},
+                   **{f"label {k}": v for k, v in e["per_label"].items()}}, caption="events per side and label")
+    if len(result.clusters):
+        rep.add_table(result.clusters, caption="per-cycle repeatability: events clustered by crank angle in the "
+                      "cycle (mean angle and spread in deg, fraction of complete cycles in which the cluster "
+                      "appears)", float_format="{:.3g}")
+    rep.add_table(cycles, caption="cycles (first 60; all in cycles.csv)", max_rows=60, float_format="{:.5g}")
+    rep.add_table(result.events[["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db",
+                                 "snr_db", "duration_ms", "label", "valve", "attribution"]],
+                  caption="events (first 40; all in events.csv)", max_rows=40, float_format="{:.5g}")
+    if s["levels"]:
+        rep.add_heading("Levels")
+        lv = [{"channel": k, "unit": v["unit"], "raw Leq": v["raw_leq_db"], "band-passed Leq": v["filtered_leq_db"],
+               "band-passed energy average": v["filtered_energy_average_db"],
+               "band-passed max": v["filtered_max_db"],
+               "band (Hz)": f"{v['band_hz'][0]:g}-{v['band_hz'][1]:g}"} for k, v in s["levels"].items()]
+        rep.add_table(lv, caption="levels of the whole record (dB); the band-passed energy average is seed 004's "
+                      "'average noise level' (106.04 dB measured at 3500 rpm, 40 Nm)", float_format="{:.2f}")
+    rep.add_heading("Figures")
+    captions = {
+        "traces.png": "Band-passed traces against crank angle, firing TDC (solid), gas-exchange TDC (dotted), "
+                      "valve timing (dashed) and each channel's detections.",
+        "scalogram_ts.png": "Thrust side: Morlet CWT (omega0 = 8) against crank angle with the events marked "
+                            "(as seed 004 Fig 15).",
+        "scalogram_ats.png": "Anti-thrust side: Morlet CWT (omega0 = 8) against crank angle with the events "
+                             "marked (as seed 004 Fig 15).",
+        "levels.png": "Level histories, raw and band-passed, with the energy averages of the whole record.",
+        "events.png": "Events by angle in the cycle and cycle: a repeating event is a column.",
+    }
+    for name in s["figures"]:
+        rep.add_figure(folder / name, caption=captions.get(name, name))
+    rep.add_heading("Settings")
+    st = s["settings"]
+    rep.add_table({"band (Hz)": st["band_hz"], "channels used": st["channels_used"],
+                   **{f"valve {k} (deg)": v for k, v in st["valves_deg"].items()},
+                   **{f"acoustic delay {k} (s)": v for k, v in st["acoustic_delays_s"].items()}},
+                  float_format="{:.5g}")
+    rep.add_table(st["detector"], caption="detector settings (slapsig.events.DetectSettings)", float_format="{:.5g}")
+    rep.add_heading("Versions")
+    rep.add_table(s["versions"])
+    if s["warnings"]:
+        rep.add_heading("Warnings")
+        for w in s["warnings"]:
+            rep.add_text(w)
+    rep.add_text(f"Tables: {', '.join(s['tables'])}, summary.json.", small=True)
+    return rep.save(folder / "report.html")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -358,5 +469,6 @@ def run(args: argparse.Namespace) -> int:
     for name, lv in s["levels"].items():
         print(f"{name}: {lv['raw_leq_db']:.1f} {lv['unit']} raw, {lv['filtered_leq_db']:.1f} band-passed "
               f"{lv['band_hz'][0]:g}-{lv['band_hz'][1]:g} Hz")
-    print(f"written to {Path(args.out).resolve()}: {', '.join(s['tables'] + s['figures'] + ['summary.json'])}")
+    print(f"written to {Path(args.out).resolve()}: "
+          f"{', '.join(s['tables'] + s['figures'] + ['summary.json', s['report']])}")
     return 0
