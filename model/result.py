@@ -44,7 +44,11 @@ class SimulationResult:
         Predicted events, :data:`model.events.EVENT_COLUMNS`.
     summary : dict
         Plain data (JSON-ready apart from numpy scalars): inputs, settings,
-        pressure used, peak forces, counts per cycle and method.
+        pressure used, peak forces, counts per cycle and method; transient
+        mode: the solver's diagnostics in ``summary["transient"]``, among
+        them ``["periodicity"]`` (cycles run, run-in, the mismatch of each
+        cycle against the one before, whether the motion repeated: see
+        :func:`model.transient.solve_transient`), and ``summary["acoustics"]``.
     spec : EngineSpec
         The spec after overrides.
     mode : str

@@ -1049,22 +1049,30 @@ def solve_transient(
     ``omega`` the mean crank angular speed: the velocity that crosses the
     clearance in one radian), the larger of the two compared with
     ``periodicity_tol``.  With ``run_in="periodic"`` (default) cycles are
-    integrated one after another until the last ``cycles`` of them each
-    match their predecessor; those are reported, relabelled to start at
-    ``start_deg`` and t = 0, and the ones before are the run-in.  Not
-    periodic within ``max_cycles`` cycles (run-in included; default
-    ``cycles + 8``): :class:`~model.errors.ModelError`.  With a trace of
+    integrated one after another until the last ``cycles`` of them repeat
+    each other: every one but the first matches the one before it (so the
+    last matches its predecessor and the first its successor; a single
+    reported cycle matches the run-in cycle before it).  Those are
+    reported, relabelled to start at ``start_deg`` and t = 0; the ones
+    before are the run-in.  Not periodic within ``max_cycles`` cycles
+    (run-in included, the pre-roll not; default ``cycles + 8``):
+    :class:`~model.errors.ModelError`.  With a trace of
     several pressure cycles (cycle-to-cycle variation is physical and never
     repeats) the run-in uses the trace's mean cycle until one cycle matches
     its predecessor, and the ``cycles`` reported cycles follow with the
     trace itself; their mismatches are recorded, not tested.  With
-    ``run_in=R`` (a whole number) exactly ``R`` run-in cycles precede the
-    reported ones and a reported cycle that does not match its
-    predecessor is a :class:`RuntimeWarning`, not an error; ``max_steps``
-    implies ``run_in=0``.
+    ``run_in=R`` (a whole number) exactly ``R`` run-in cycles (after the
+    pre-roll) precede the reported ones, and the same comparisons, failed,
+    are a :class:`RuntimeWarning` instead of an error; ``max_steps``
+    implies ``run_in=0`` and no pre-roll.  Measured noise floors and the
+    choice of the default tolerance: module docstring.
 
-    *Initial state.*  ``initial_state``: 4 numbers ``(e_t, e_b, e_t',
-    e_b')``, default ``(0, 0, 0, 0)`` (centred at rest), or a previous run
+    *Initial state.*  ``initial_state``: ``"rest"`` (default: centred at
+    rest ``pre_roll_deg`` = 360 deg before the first cycle, at gas-exchange
+    TDC, where the side force is small: measured, the CRF450R then reaches
+    its periodic motion by firing TDC and saves a cycle of run-in); 4
+    numbers ``(e_t, e_b, e_t', e_b')`` at ``start_deg`` (``(0, 0, 0, 0)``:
+    the centred start of seed 004); or a previous run
     (a :class:`TransientSolution`, a transient ``SimulationResult``, or
     their traces) ending at this run's start angle: it starts from that
     run's final state and its last cycle is the predecessor the first
@@ -1310,14 +1318,17 @@ def solve_transient(
         per_cycle.append({"cycle": i - n_run_in, "span_deg": span, "mismatch": None if m is None else max(m),
                           "position": None if m is None else m[0], "velocity": None if m is None else m[1]})
     last = history[-1][1]
+    # the comparisons periodicity rests on (indices into history)
     if max_steps is not None:
-        reached = None if last is None else max(last) <= tol
+        checked = [len(history) - 1]
     elif multi:
-        checked = history[n_run_in - 1][1] if n_run_in else None
-        reached = None if checked is None else max(checked) <= tol
+        checked = [n_run_in - 1] if n_run_in else []
     else:
-        ms = [m for _, m in history[-window:]]
-        reached = None if any(m is None for m in ms) else all(max(m) <= tol for m in ms)
+        checked = list(range(len(history) - min(window, len(report)), len(history)))
+    if not checked or any(history[i][1] is None for i in checked):
+        reached = None
+    else:
+        reached = all(max(history[i][1]) <= tol for i in checked)
     spans = sum(p["span_deg"] for p in per_cycle) / 720.0
     periodicity = {
         "tolerance": tol,
@@ -1361,11 +1372,13 @@ def solve_transient(
         "periodicity": periodicity,
     }
     if reached is False and not periodic:
+        worst = max(checked, key=lambda i: max(history[i][1]))
+        m = history[worst][1]
         warnings.warn(
-            f"transient EHL: the last cycle differs from the one before by {max(last):.3g} (positions "
-            f"{last[0]:.2g} of the clearance, velocities {last[1]:.2g} of clearance x crank speed) after "
-            f"{n_run_in} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = {tol:g}; "
-            "run more cycles or let the run-in find periodicity (run_in = 'periodic')",
+            f"transient EHL: cycle {worst - n_run_in} differs from the one before by {max(m):.3g} (positions "
+            f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
+            f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = "
+            f"{tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
             RuntimeWarning, stacklevel=2,
         )
     return TransientSolution(traces=traces, diagnostics=diag)

@@ -392,7 +392,8 @@ def mismatch_from_traces(tr, k, clearance, speed_rpm):
 @pytest.fixture(scope="module")
 def fixed_three():
     """Three cycles from the centred start, no run-in, an unreachable tolerance: a warning."""
-    with pytest.warns(RuntimeWarning, match=r"last cycle differs from the one before by .* periodicity_tol = 1e-09"):
+    with pytest.warns(RuntimeWarning, match=r"cycle 1 differs from the one before by [2-9]\.\d+ .* after 0 run-in "
+                                            r"cycles \(run_in = 0\), tolerance periodicity_tol = 1e-09"):
         return solve_transient(SPEC, 3500, PRESSURE, cycles=3, initial_state=CENTRED, run_in=0,
                                periodicity_tol=1e-9, **FAST)
 
