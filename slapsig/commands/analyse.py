@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import platform
 import sys
 import warnings
@@ -53,25 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
 
 
-def _sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
     import matplotlib
     import scipy
 
-    try:
-        own = version("slapsig")
-    except PackageNotFoundError:  # a source tree that is not installed
-        own = "unknown"
-    return {"slapsig": own, "numpy": np.__version__, "scipy": scipy.__version__, "pandas": pd.__version__,
+    from slapsig import __version__
+
+    return {"slapsig": __version__, "numpy": np.__version__, "scipy": scipy.__version__, "pandas": pd.__version__,
             "matplotlib": matplotlib.__version__, "python": platform.python_version()}
 
 
@@ -286,6 +273,7 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     from slapsig.errors import SignalError
     from slapsig.events import detect
     from slapsig.filters import check_band
+    from slapsig.io.raw import sha256_of
     from slapsig.output import atomic_dir, write_json
 
     band = (float(band[0]), float(band[1]))
@@ -313,12 +301,12 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     ev = result.events
     side_counts = {s: int((ev["side"] == s).sum()) for s in ("TS", "ATS")} if len(ev) else {"TS": 0, "ATS": 0}
     side_counts["none"] = int(len(ev) - side_counts["TS"] - side_counts["ATS"])
-    inputs: dict[str, Any] = {"file": str(Path(path).resolve()), "sha256": rec.meta.sha256 or _sha256(path)}
+    inputs: dict[str, Any] = {"file": str(Path(path).resolve()), "sha256": rec.meta.sha256 or sha256_of(Path(path))}
     if channels is not None:
-        inputs.update(channel_map=str(Path(channels).resolve()), channel_map_sha256=_sha256(channels))
+        inputs.update(channel_map=str(Path(channels).resolve()), channel_map_sha256=sha256_of(Path(channels)))
     if spec is not None:
         ep = engine_path(name)
-        inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=_sha256(ep))
+        inputs.update(engine=spec.name, engine_file=str(ep), engine_sha256=sha256_of(ep))
     title = f"{Path(path).name}" + (f", {spec.name}" if spec is not None else "") + f", {ca.mean_rpm:.0f} rpm"
     synthetic = "SYNTHETIC" in " ".join(str(v) for v in rec.meta.extra.values()).upper() or \
         "demo" in Path(path).parts

@@ -16,13 +16,13 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
 from slapsig.errors import FileFormatError, MissingDependencyError
+from slapsig.io.raw import sha256_of
 from slapsig.mobility.conversions import KINDS
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF
@@ -224,5 +224,4 @@ def load_hit_array(path: str | os.PathLike[str], *, response_role: str = "accele
         raise FileFormatError(f"response role {response_role!r}: expected 'acceleration' or 'velocity'")
     chans = (Channel.from_array(arr[1], fs, "force", role="force", t0=float(t[0]), source="row 1"),
              Channel.from_array(arr[2], fs, response_role, role=response_role, t0=float(t[0]), source="row 2"))
-    sha = hashlib.sha256(p.read_bytes()).hexdigest()
-    return Recording(chans, RecordingMeta(source_file=str(p), sha256=sha))
+    return Recording(chans, RecordingMeta(source_file=str(p), sha256=sha256_of(p)))
