@@ -438,14 +438,9 @@ def write_report(folder: Path, summary: dict[str, Any], result: Any, cycles: pd.
 
 
 def run(args: argparse.Namespace) -> int:
-    path, cmap = args.file, args.channels
-    if path is None:
-        from slapsig import datasets
+    from slapsig.datasets import recording_or_demo
 
-        demo = datasets.path("demo")
-        path = str(demo / "demo.tdms")
-        if cmap is None:
-            cmap = str(demo / "demo_channels.toml")
+    path, cmap = recording_or_demo(args.file, args.channels)
     s = analyse(path, cmap, args.out, engine=args.engine, band=tuple(args.band))
     if not args.quiet:
         for w in s["warnings"]:

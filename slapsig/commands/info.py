@@ -302,14 +302,9 @@ def _pct(x: float | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    path, cmap = args.file, args.channels
-    if path is None:
-        from slapsig import datasets
+    from slapsig.datasets import recording_or_demo
 
-        demo = datasets.path("demo")
-        path = str(demo / "demo.tdms")
-        if cmap is None:
-            cmap = str(demo / "demo_channels.toml")
+    path, cmap = recording_or_demo(args.file, args.channels)
     s = summarise(path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure)
     if args.json:
         from slapsig.output import to_jsonable
