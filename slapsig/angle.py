@@ -345,16 +345,18 @@ def _pick(rec: Recording, name: str | None, role: str) -> Channel | None:
     return found[0] if found else None
 
 
-def pressure_channel(rec: Recording, name: str | None = None) -> Channel:
-    """The cylinder-pressure channel (``name``, or the first of role ``cylinder_pressure``).
+def pressure_channel(rec: Recording, name: str | None = None, *, required: bool = True) -> Channel | None:
+    """The cylinder-pressure channel (``name``, or the first of role
+    ``cylinder_pressure``: the one :func:`crank_angle` uses); None when there
+    is none and it is not ``required``.
 
     Raises
     ------
     ChannelError
-        If there is none.
+        If there is none and it is ``required``, or ``name`` is not a channel.
     """
     ch = _pick(rec, name, "cylinder_pressure")
-    if ch is None:
+    if ch is None and required:
         raise ChannelError(
             f"no cylinder-pressure channel in {rec.meta.source_file or 'the recording'} (channels: "
             f"{', '.join(rec.names) or 'none'}); map one with role = \"cylinder_pressure\" in the channel map"
@@ -577,7 +579,7 @@ def crank_angle(
     """
     msgs: list[str] = []
     geometry = _resolve_geometry(rec, spec)
-    pch = _pick(rec, pressure, "cylinder_pressure")
+    pch = pressure_channel(rec, pressure, required=False)
     ech = _pick(rec, encoder, "encoder")
     ich = _pick(rec, index, "encoder_index")
     nominal = speed_rpm if speed_rpm is not None else rec.meta.speed_rpm

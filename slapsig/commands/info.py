@@ -66,7 +66,7 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
     ``figure``, :func:`write_figure` draws the crank angle and pressure there.
     """
     import slapsig
-    from slapsig.angle import crank_angle
+    from slapsig.angle import crank_angle, pressure_channel
     from slapsig.errors import ChannelError, SignalError
     from slapsig.io import quality
     from slapsig.pressure import cov
@@ -107,7 +107,7 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
             e = ca.encoder
             crank["encoder"] = {"pulses_per_rev": e.pulses_per_rev, "missing_teeth": e.missing_teeth,
                                 "reference": e.reference, "n_missing": e.n_missing, "n_extra": e.n_extra}
-        pch = next((c for c in rec if c.role == "cylinder_pressure"), None)
+        pch = pressure_channel(rec, required=False)
         if pch is not None and tab["peak_pressure_pa"].notna().any():
             pressure = {
                 "channel": pch.name,
@@ -151,7 +151,7 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from slapsig.angle import _resolve_geometry, to_angle_grid
+    from slapsig.angle import _resolve_geometry, pressure_channel, to_angle_grid
     from slapsig.errors import SlapsigError
     from slapsig.pressure import cylinder_volume_for
 
@@ -160,7 +160,7 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
         raise SlapsigError(f"--figure {out} is the recording itself; choose another file name")
     if ca is None:
         raise SlapsigError(f"no crank angle in {rec.meta.source_file}, so no figure for {out}; see the summary")
-    pch = next((c for c in rec if c.role == "cylinder_pressure"), None)
+    pch = pressure_channel(rec, required=False)
     geometry = _resolve_geometry(rec, engine)
     panels = 1 + (pch is not None) + (pch is not None and geometry is not None)
     fig, axes = plt.subplots(1, panels, figsize=(5.0 * panels, 4.0), squeeze=False)
