@@ -49,7 +49,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
 from model.spec import EngineSpec, Geometry
-from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, complete_cycles, cycle_table, to_angle_grid
+from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, channel_span, complete_cycles, cycle_table, to_angle_grid
 from slapsig.encoder import EncoderDecode, decode, tooth_kinematics
 from slapsig.errors import ChannelError, SignalError
 from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, PolytropicFit, fit_polytropic_for
@@ -418,10 +418,6 @@ def _check_length(span: tuple[float, float], rpm: float, what: str) -> None:
         )
 
 
-def _channel_span(ch: Channel) -> tuple[float, float]:
-    return ch.t0, ch.t0 + (ch.n - 1) / ch.fs
-
-
 def _normalise(ca: CrankAngle, t_origin: float | None = None) -> CrankAngle:
     """Shift by whole cycles so that the angle at ``t_origin`` (default the
     span's start) lies in [0, 720): cycle 0 is the one the recording starts
@@ -655,7 +651,7 @@ def crank_angle(
             tdc_offset = None
     elif pch is not None:
         method = "pressure"
-        span = _channel_span(pch)
+        span = channel_span(pch)
         if nominal is not None:
             _check_length(span, nominal, f"channel {pch.name!r} of {src}")
         t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
@@ -685,7 +681,8 @@ def crank_angle(
             )
         if not nominal > 0:
             raise SignalError(f"{src}: nominal speed {nominal!r} rpm must be positive")
-        span = (min(c.t0 for c in rec), max(c.t0 + (c.n - 1) / c.fs for c in rec)) if len(rec) else (0.0, 0.0)
+        spans = [channel_span(c) for c in rec]
+        span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0.0, 0.0)
         _check_length(span, nominal, src)
         ca = _from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
         source = "unknown"

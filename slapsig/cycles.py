@@ -35,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from model.spec import Geometry
     from slapsig.angle import CrankAngle
 
-__all__ = ["AngleGrid", "CYCLE_COLUMNS", "complete_cycles", "to_angle_grid", "cycle_table"]
+__all__ = ["AngleGrid", "CYCLE_COLUMNS", "channel_span", "complete_cycles", "to_angle_grid", "cycle_table"]
 
 #: Columns of the per-cycle table (stable; users script against them).
 CYCLE_COLUMNS = (
@@ -82,6 +82,11 @@ class AngleGrid:
     def mean(self) -> np.ndarray:
         """Cycle average (ensemble mean over the cycles) at each grid angle."""
         return self.values.mean(axis=0)
+
+
+def channel_span(channel: Channel) -> tuple[float, float]:
+    """Times of the first and the last sample of ``channel`` in s."""
+    return channel.t0, channel.t0 + (channel.n - 1) / channel.fs
 
 
 def complete_cycles(ca: CrankAngle, t_lo: float | None = None, t_hi: float | None = None) -> np.ndarray:
@@ -138,7 +143,7 @@ def to_angle_grid(
     n_ang = int(round(n_ang))
     grid = np.arange(n_ang) * step_deg
     if cycles is None:
-        cycles = complete_cycles(ca, channel.t0, channel.t0 + (channel.n - 1) / channel.fs)
+        cycles = complete_cycles(ca, *channel_span(channel))
     cycles = np.asarray(cycles, dtype=np.int64)
     if cycles.size == 0:
         raise SignalError(
@@ -222,7 +227,7 @@ def cycle_table(
     )
     if pressure is None or cyc.size == 0:
         return table
-    pc = complete_cycles(ca, pressure.t0, pressure.t0 + (pressure.n - 1) / pressure.fs)
+    pc = complete_cycles(ca, *channel_span(pressure))
     if pc.size == 0:
         return table
     rows = np.searchsorted(cyc, pc)
