@@ -73,6 +73,8 @@ __all__ = [
 #: (assumed: rod/crank ratio 3.5 and compression ratio 10, typical of SI
 #: engines; only the shape of V(theta) matters for the fit, not its scale).
 GENERIC_GEOMETRY = Geometry(bore=0.08, stroke=0.08, conrod_length=0.14, compression_ratio=10.0)
+_GENERIC_GEOMETRY_NOTE = ("no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
+                          "compression ratio 10); name the engine for a better estimate")
 
 #: Provisional angle of the folded pressure peak after TDC (a fired peak
 #: lies 5-20 deg after TDC); the fit then finds TDC within +-25 deg of it.
@@ -629,8 +631,7 @@ def crank_angle(
                             f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)")
         elif pch is not None:
             if geometry is None:
-                _warn(msgs, "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
-                            "compression ratio 10); name the engine for a better estimate")
+                _warn(msgs, _GENERIC_GEOMETRY_NOTE)
             try:
                 shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs)
                 unc = tdc_est.uncertainty_deg
@@ -656,8 +657,7 @@ def crank_angle(
             _check_length(span, nominal, f"channel {pch.name!r} of {src}")
         t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
         if geometry is None:
-            _warn(msgs, "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
-                        "compression ratio 10); name the engine for a better estimate")
+            _warn(msgs, _GENERIC_GEOMETRY_NOTE)
         prov = _from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
         _check_length(span, prov.mean_rpm, f"channel {pch.name!r} of {src}")
         try:
