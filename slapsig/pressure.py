@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from model import pressure as _model_pressure
+from model.quasistatic import gas_force as _model_gas_force
 from model.spec import Geometry
 from slapsig.errors import SignalError
 
@@ -184,8 +185,9 @@ def gas_force(pressure: np.ndarray, *, bore: float, crankcase_pressure: float = 
 
 
 def gas_force_for(geometry: Geometry, pressure: np.ndarray, crankcase_pressure: float = 101325.0) -> np.ndarray:
-    """:func:`gas_force` for a :class:`~model.spec.Geometry`."""
-    return gas_force(pressure, bore=geometry.bore, crankcase_pressure=crankcase_pressure)
+    """:func:`gas_force` for a :class:`~model.spec.Geometry` (the model's
+    :func:`model.quasistatic.gas_force`)."""
+    return _model_gas_force(pressure, geometry, crankcase_pressure)
 
 
 # ---------------------------------------------------------------------------
