@@ -83,6 +83,8 @@ __all__ = [
     "spl_at_distance",
     "combine_levels",
     "mean_square_pressure",
+    "spl_from_mean_square",
+    "sound_power",
     "predicted_signal",
 ]
 
@@ -218,6 +220,23 @@ def mean_square_pressure(spl_db):
     """Mean-square sound pressure ``p_ref^2 10^(SPL/10)``, Pa^2 (0 for NaN)."""
     s = np.asarray(spl_db, float)
     return np.where(np.isfinite(s), P_REF_PA**2 * 10.0 ** (np.nan_to_num(s, nan=0.0) / 10.0), 0.0)
+
+
+def spl_from_mean_square(mean_square):
+    """SPL ``10 log10(p^2 / p_ref^2)``, dB re 20 uPa, of a mean-square
+    pressure in Pa^2 (NaN where it is 0): the inverse of :func:`mean_square_pressure`."""
+    ms = np.asarray(mean_square, float)
+    out = np.full(ms.shape, np.nan)
+    np.log10(ms / P_REF_PA**2, out=out, where=ms > 0)
+    out = np.where(ms > 0, 10.0 * out, np.nan)
+    return out[()] if out.ndim == 0 else out
+
+
+def sound_power(lw_db):
+    """Sound power ``P_ref 10^(Lw/10)``, W (0 for NaN, no sound): the
+    inverse of :func:`sound_power_level` (seed 004 eq 15)."""
+    lw = np.asarray(lw_db, float)
+    return np.where(np.isfinite(lw), P_REF_W * 10.0 ** (np.nan_to_num(lw, nan=0.0) / 10.0), 0.0)
 
 
 def _unit_energy_response(fs: float, modes_hz, damping: float, duration: float) -> np.ndarray:

@@ -335,7 +335,11 @@ def acoustic_summary(traces: pd.DataFrame, skip_deg: float = _SKIP_DEG) -> dict[
     sources at one microphone (eq 17).  Unfiltered; the band-passed level
     of the predicted signal is added by ``slapsig simulate``.
     """
-    from model.acoustics import P_REF_PA, P_REF_W, mean_square_pressure
+    from model.acoustics import mean_square_pressure, sound_power, spl_from_mean_square
+
+    def level(mean_square: float) -> float | None:
+        db = float(spl_from_mean_square(mean_square))
+        return db if math.isfinite(db) else None
 
     th = traces["crank_deg"].to_numpy(float)
     keep = th >= th[0] + skip_deg
@@ -345,7 +349,7 @@ def acoustic_summary(traces: pd.DataFrame, skip_deg: float = _SKIP_DEG) -> dict[
     ms_total = np.zeros(int(keep.sum()))
     for key in ("ts", "ats"):
         lw = traces[f"lw_{key}_db"].to_numpy(float)[keep]
-        p_a = np.where(np.isfinite(lw), P_REF_W * 10.0 ** (np.nan_to_num(lw, nan=0.0) / 10.0), 0.0)
+        p_a = sound_power(lw)
         p_v = traces[f"impact_power_{key}_w"].to_numpy(float)[keep]
         ms = mean_square_pressure(traces[f"spl_{key}_db"].to_numpy(float)[keep])
         ms_total += ms
@@ -354,10 +358,9 @@ def acoustic_summary(traces: pd.DataFrame, skip_deg: float = _SKIP_DEG) -> dict[
             "impact_power_mean_w": float(p_v.mean()),
             "acoustic_power_mean_w": float(p_a.mean()),
             "attenuation_mean": float(p_a.mean() / p_v.mean()) if p_v.mean() > 0 else None,
-            "spl_energy_average_db": float(10.0 * np.log10(ms.mean() / P_REF_PA**2)) if ms.mean() > 0 else None,
+            "spl_energy_average_db": level(ms.mean()),
         }
-    m = float(ms_total.mean())
-    out["combined_spl_energy_average_db"] = float(10.0 * np.log10(m / P_REF_PA**2)) if m > 0 else None
+    out["combined_spl_energy_average_db"] = level(ms_total.mean())
     return out
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from model.acoustics import P_REF_PA
 from slapsig.errors import SignalError
 
 __all__ = [
@@ -30,8 +31,8 @@ __all__ = [
     "energy_average_db",
 ]
 
-#: Reference sound pressure in Pa (dB re 20 uPa).
-P_REF = 20e-6
+#: Reference sound pressure in Pa (dB re 20 uPa; the model's, one constant).
+P_REF = P_REF_PA
 
 #: Reference value of each channel role for levels in dB (ISO 1683).
 REFERENCES: dict[str, float] = {

@@ -61,6 +61,16 @@ def test_levels():
         ac.spl_at_distance(90.0, 0.0)
 
 
+def test_inverse_levels():
+    # 1 Pa^2 is 20 log10(1 / 20e-6) = 93.98 dB; 1 W is 120 dB re 1 pW
+    assert ac.spl_from_mean_square(1.0) == pytest.approx(93.9794, abs=1e-4)
+    assert ac.sound_power(120.0) == pytest.approx(1.0)
+    spl = np.array([40.0, 94.0, np.nan])
+    np.testing.assert_allclose(ac.spl_from_mean_square(ac.mean_square_pressure(spl)), spl, rtol=1e-12)
+    np.testing.assert_allclose(ac.sound_power_level(ac.sound_power(spl)), spl, rtol=1e-12)
+    assert ac.sound_power(np.nan) == 0.0 and np.isnan(ac.spl_from_mean_square(0.0))
+
+
 def test_predicted_signal_follows_the_envelope():
     fs = 50e3
     t = np.arange(int(2.5 * fs)) / fs

@@ -197,15 +197,16 @@ def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float
     """
     import numpy as np
 
-    from model.acoustics import P_REF_PA
     from slapsig.filters import bandpass
+    from slapsig.spl import level_db
 
     th = np.asarray(traces["crank_deg"], float)
     keep = th >= th[0] + skip_deg
     mic = np.asarray(traces["predicted_signal_ts"], float) + np.asarray(traces["predicted_signal_ats"], float)
-    ms = float(np.mean(bandpass(mic, fs, band[0], band[1])[keep] ** 2))
+    with np.errstate(divide="ignore"):
+        db = level_db(bandpass(mic, fs, band[0], band[1])[keep])
     return {"band_hz": [float(band[0]), float(band[1])],
-            "filtered_spl_energy_average_db": float(10.0 * np.log10(ms / P_REF_PA**2)) if ms > 0 else None}
+            "filtered_spl_energy_average_db": db if np.isfinite(db) else None}
 
 
 def periodicity_line(per: dict[str, Any]) -> str:
