@@ -239,37 +239,30 @@ def generate(seed: int = SEED) -> Demo:
     other = {"TS": "ATS", "ATS": "TS"}
     k_first = int(np.floor(theta[0] / 720.0))
     k_last = int(np.floor(theta[-1] / 720.0))
+    # slaps on their side, reaching the other later and weaker; valve closures alike on both sides
+    sources = [(ang, f, amp, side, "slap", "") for ang, side, f, amp in SLAPS]
+    sources += [(ang, f, amp, "", "valve-coincident", name) for ang, name, f, amp in VALVE_EVENTS]
     for k in range(k_first, k_last + 1):
-        for ang, side, f, amp in SLAPS:
+        for ang, f, amp, side, label, name in sources:
             th_e = 720.0 * k + ang + ANGLE_JITTER_DEG * rs.standard_normal()
             a = amp * (1.0 + AMP_JITTER * rs.uniform(-1, 1))
             if not (theta[0] <= th_e and th_e + 12 * TAU_S * RPM * 6 <= theta[-1]):
                 continue
             t_e = float(np.interp(th_e, theta, t))
-            for s, tt, aa in ((side, t_e, a), (other[side], t_e + CROSS_DELAY_S, a * CROSS_RATIO)):
+            if side:
+                arrivals = ((side, t_e, a), (other[side], t_e + CROSS_DELAY_S, a * CROSS_RATIO))
+            else:
+                arrivals = (("TS", t_e, a), ("ATS", t_e, a))
+            for s, tt, aa in arrivals:
                 sl, b = _burst(t, tt, f, aa)
                 acc[s][sl] += b
                 slap_only[s][sl] += b
-            rows.append(dict(cycle=k, time_s=t_e, crank_deg=th_e, channel=f"acc_{side.lower()}", side=side,
+            rows.append(dict(cycle=k, time_s=t_e, crank_deg=th_e, channel=f"acc_{(side or 'TS').lower()}", side=side,
                              peak_freq_hz=f, power_db=20 * np.log10(a / 1e-6),
                              snr_db=20 * np.log10(a / (np.sqrt(2) * band_noise)),
-                             duration_ms=TAU_S * np.log(10.0) * 1e3, label="slap", amplitude_m_s2=a,
-                             other_side_delay_ms=CROSS_DELAY_S * 1e3, other_side_ratio=CROSS_RATIO, source=""))
-        for ang, name, f, amp in VALVE_EVENTS:
-            th_e = 720.0 * k + ang + ANGLE_JITTER_DEG * rs.standard_normal()
-            a = amp * (1.0 + AMP_JITTER * rs.uniform(-1, 1))
-            if not (theta[0] <= th_e and th_e + 12 * TAU_S * RPM * 6 <= theta[-1]):
-                continue
-            t_e = float(np.interp(th_e, theta, t))
-            for s in ("TS", "ATS"):
-                sl, b = _burst(t, t_e, f, a)
-                acc[s][sl] += b
-                slap_only[s][sl] += b
-            rows.append(dict(cycle=k, time_s=t_e, crank_deg=th_e, channel="acc_ts", side="",
-                             peak_freq_hz=f, power_db=20 * np.log10(a / 1e-6),
-                             snr_db=20 * np.log10(a / (np.sqrt(2) * band_noise)),
-                             duration_ms=TAU_S * np.log(10.0) * 1e3, label="valve-coincident", amplitude_m_s2=a,
-                             other_side_delay_ms=0.0, other_side_ratio=1.0, source=name))
+                             duration_ms=TAU_S * np.log(10.0) * 1e3, label=label, amplitude_m_s2=a,
+                             other_side_delay_ms=CROSS_DELAY_S * 1e3 if side else 0.0,
+                             other_side_ratio=CROSS_RATIO if side else 1.0, source=name))
 
     # combustion noise: band-limited noise shaped by the pressure-rise rate
     sos = butter(4, [800.0, 6000.0], btype="bandpass", fs=FS, output="sos")
