@@ -73,6 +73,7 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
     simulate command uses."""
     import pandas as pd
 
+    from model.acoustics import sound_power_level
     from model.simulate import acoustic_summary
     from slapsig.commands.simulate import filtered_levels
 
@@ -103,7 +104,7 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
         "lw_max_db": {k: ac[k]["lw_max_db"] for k in ("ts", "ats")},
         # the impact power's own level: what seed 004 Fig 12 (up to ~140 dB) resembles (model.acoustics)
         "impact_power_max_w": {k: float(v.max()) for k, v in p_v.items()},
-        "impact_power_level_max_db": {k: float(10 * np.log10(v.max() / 1e-12)) for k, v in p_v.items()},
+        "impact_power_level_max_db": {k: float(sound_power_level(v.max())) for k, v in p_v.items()},
         "attenuation_mean": {k: ac[k]["attenuation_mean"] for k in ("ts", "ats")},
         "spl_energy_average_db": ac["combined_spl_energy_average_db"],
         "filtered_spl_energy_average_db": ac["filtered_spl_energy_average_db"],
@@ -119,17 +120,16 @@ def figure(spec, results, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from model.kinematics import slider_crank
-    from model.quasistatic import quasi_static
+    from model.simulate import quasi_static_traces
 
     fig, axes = plt.subplots(5, len(results), figsize=(7 * len(results), 14), sharex="col", squeeze=False)
     for col, (rpm, torque, pressure, sol) in enumerate(results):
         tr = sol.traces
         th = tr["crank_deg"]
-        qs = quasi_static(spec, slider_crank(spec.geometry, th, rpm), pressure.at(th))
+        qs = quasi_static_traces(spec, pressure, rpm, th)
         ax = axes[:, col]
         ax[0].plot(th, tr["side_force_n"] / 1e3, label="transient (film forces)")
-        ax[0].plot(th, qs.side_force / 1e3, "k--", lw=0.8, label="quasi-static")
+        ax[0].plot(th, qs["side_force_qs_n"] / 1e3, "k--", lw=0.8, label="quasi-static")
         ax[0].set_ylabel("side force on liner, kN (+ TS)")
         ax[0].set_title(f"CRF450R {rpm:g} rpm / {torque:g} N m (synthetic pressure)")
         ax[1].plot(th, tr["e_t_m"] * 1e6, label="e_t")
