@@ -362,9 +362,16 @@ def bandpass_recording(
     ------
     SignalError
         Naming the channel whose sample rate cannot carry the band (checked
-        for all channels before any is filtered).
+        for all channels before any is filtered), or when no channel has one
+        of ``roles`` (nothing would be filtered).
     """
     chosen = [c for c in rec if c.role in set(roles)]
+    if not chosen:
+        have = ", ".join(f"{c.name} ({c.role})" for c in rec) or "none"
+        raise SignalError(
+            f"no channel with role {' or '.join(roles)} to band-pass; channels: {have}; "
+            "give roles=... or assign roles in the channel map"
+        )
     for c in chosen:
         check_band(c.fs, low, high, what=f"channel {c.name!r}")
     out = [bandpass_channel(c, low, high, order=order, block=block) for c in chosen]

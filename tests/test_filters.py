@@ -218,3 +218,8 @@ def test_bandpass_recording_filters_selected_roles_only():
     slow_mic = Channel.from_array(np.zeros(2000), 6000.0, "mic_ats", role="sound_pressure", side="ATS")
     with pytest.raises(SignalError, match="channel 'mic_ats'"):
         bandpass_recording(Recording((acc, slow_mic)))
+    with pytest.raises(SignalError, match="no channel with role acceleration or sound_pressure.*pressure"):
+        bandpass_recording(Recording((p,)))
+    only_p = bandpass_recording(rec, roles=("cylinder_pressure",), low=100.0, high=2000.0)
+    np.testing.assert_allclose(only_p["pressure"].data, bandpass(p.data, 5000.0, 100.0, 2000.0), atol=1e-12)
+    assert only_p["acc_ts"] is acc
