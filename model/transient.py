@@ -123,7 +123,7 @@ from model.errors import ModelError, ModelInputError
 from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.lubricant import Rheology, _rho, rheology
 from model.quasistatic import quasi_static
-from model.reynolds import _jfo_psor, _linear_sor, _psor, optimal_omega, solve_reference
+from model.reynolds import _check_cavitation, _jfo_psor, _linear_sor, _psor, optimal_omega, solve_reference
 from model.spec import EngineSpec
 
 __all__ = [
@@ -495,11 +495,7 @@ class SkirtFilm:
 
     def __init__(self, pads, rheo: Rheology, *, omega=None, p_cav=0.0, reynolds_tol=1e-5,
                  sensitivity_tol=1e-3, max_sweeps=4000, refresh=4, backend="numba", cavitation="reynolds"):
-        if cavitation not in ("reynolds", "jfo"):
-            raise ModelInputError(f"cavitation = {cavitation!r}: expected 'reynolds' or 'jfo'")
-        if cavitation == "jfo" and p_cav != 0.0:
-            raise ModelInputError(f"cavitation 'jfo' ruptures at ambient pressure: p_cav must be 0, not {p_cav!r}")
-        self.jfo = cavitation == "jfo"
+        self.jfo = _check_cavitation(cavitation, None, None, None, p_cav)  # the Reynolds solvers' own check
         self.pads = pads
         self.rheo = rheo
         self.rt = rheo.as_tuple()
