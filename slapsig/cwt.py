@@ -489,6 +489,9 @@ def band_power(
     voices_per_octave : float
         Scale spacing (8 per octave sums the smooth Morlet integrand to
         ~1e-9); ignored when ``freqs`` gives the labels directly.
+    freqs : array_like, optional
+        The scales' labels in Hz, always Fourier frequencies (the
+        Torrence-Compo convention; ``fmin``/``fmax`` are then ignored).
     dtype : {numpy.float32, numpy.float64}
         Output precision (complex64 / complex128 transform).
     block, workers
