@@ -11,13 +11,13 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from slapsig.errors import SlapsigError
 
-__all__ = ["atomic_dir", "write_json", "to_jsonable"]
+__all__ = ["atomic_dir", "dump_json", "write_json", "to_jsonable"]
 
 
 @contextlib.contextmanager
@@ -78,8 +78,13 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def dump_json(obj: Any, stream: IO[str]) -> None:
+    """Write ``obj`` to ``stream`` as indented JSON (NaN/inf become null) and a newline."""
+    json.dump(to_jsonable(obj), stream, indent=2, allow_nan=False)
+    stream.write("\n")
+
+
 def write_json(path: str | os.PathLike[str], obj: Any) -> None:
-    """Write ``obj`` as indented JSON (NaN/inf become null)."""
+    """Write ``obj`` as indented JSON (NaN/inf become null) into the file ``path``."""
     with open(path, "w", encoding="utf-8") as f:
-        json.dump(to_jsonable(obj), f, indent=2, allow_nan=False)
-        f.write("\n")
+        dump_json(obj, f)

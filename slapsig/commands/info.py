@@ -18,7 +18,6 @@ against crank angle, log p - log V of the mean cycle).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from typing import Any
@@ -307,10 +306,9 @@ def run(args: argparse.Namespace) -> int:
     path, cmap = recording_or_demo(args.file, args.channels)
     s = summarise(path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure)
     if args.json:
-        from slapsig.output import to_jsonable
+        from slapsig.output import dump_json
 
-        json.dump(to_jsonable(s), sys.stdout, indent=2, allow_nan=False)
-        sys.stdout.write("\n")
+        dump_json(s, sys.stdout)
     else:
         if args.quiet:
             s = dict(s, warnings=[])
