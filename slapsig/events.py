@@ -369,7 +369,7 @@ def peak_frequencies(
     if centres.size == 0:
         return np.empty(0)
     f = _cwt.frequencies(band[0], band[1], voices_per_octave=voices_per_octave)
-    D = max(1, min(_cwt.max_decimation(fs, f, omega0=omega0), 16))
+    D = _decimation(fs, f, omega0)
     half = int(math.ceil(3.0 * float(np.max(_cwt.scales_for(f, omega0))) * fs / D)) * D
     seg = 2 * half + D
     offs = np.arange(-half, half + D)
@@ -397,11 +397,16 @@ def peak_frequencies(
     return out
 
 
+def _decimation(fs: float, freqs: np.ndarray, omega0: float) -> int:
+    """The largest exact decimation of a CWT at ``freqs`` (:func:`slapsig.cwt.max_decimation`), at most 16."""
+    return max(1, min(_cwt.max_decimation(fs, freqs, omega0=omega0), 16))
+
+
 def _choose_decimation(fs: float, settings: DetectSettings) -> int:
     if settings.decimate is not None:
         return int(settings.decimate)
     f = _cwt.frequencies(settings.band[0], settings.band[1], voices_per_octave=settings.voices_per_octave)
-    return max(1, min(_cwt.max_decimation(fs, f, omega0=settings.omega0), 16))
+    return _decimation(fs, f, settings.omega0)
 
 
 def detect_array(
