@@ -204,14 +204,32 @@ def integrate(
     else:
         atol_v = atol
 
-    def contact_terms(y, b, xb, vy, vb, vxb, states):
+    # the pieces below work on scalars (the solver's RHS and events) and on
+    # arrays (sampling the pieces on the output grid) alike
+    def gap(q, p):
+        """Displacement and velocity of contact point ``p`` (0 top, 1 bottom) relative to the liner."""
+        return q[0] + lev[p] * q[1] - q[2], q[3] + lev[p] * q[4] - q[5]
+
+    def stop_force(st, u, du):
+        """Compressive force of the stop on side ``st`` (+1 TS, -1 ATS; seed 002 eq 2's K_cp, C_cp);
+        negative once it would pull."""
+        return kc * (st * u - cl) + cc * st * du
+
+    def accelerations(f_t, m_s, q, ny, nb):
+        """y'', beta'', x_b'' from the forcing, the state and the contact force and moment (module notes)."""
+        y, b, xb, vy, vb, vxb = q
+        fs = -s.k_p * (y - xb) - s.c_p * (vy - vxb)  # skirt coupling K_p, C_p (seed 001 eq 7)
+        qy = f_t + fs + ny
+        qb = m_s - s.k_t * b - s.c_t * vb + nb
+        qx = -fs - ny - s.k_b * xb - s.c_b * vxb
+        return inv00 * qy + inv01 * qb, inv01 * qy + inv11 * qb, qx / s.m_b
+
+    def contact_terms(q, states):
         ny = nb = 0.0
         for p in (0, 1):
             st = states[p]
             if st:
-                u = y + lev[p] * b - xb
-                du = vy + lev[p] * vb - vxb
-                f = kc * (st * u - cl) + cc * st * du
+                f = stop_force(st, *gap(q, p))
                 if f > 0.0:
                     n = -st * f
                     ny += n
@@ -220,20 +238,14 @@ def integrate(
 
     def make_rhs(states):
         def rhs(t, q):
-            y, b, xb, vy, vb, vxb = q
+            q = q.tolist()  # Python floats: cheaper arithmetic than numpy scalars in this hot callback
             f_t, m_s = fm(t)
-            fs = -s.k_p * (y - xb) - s.c_p * (vy - vxb)
-            ny, nb = contact_terms(y, b, xb, vy, vb, vxb, states)
-            qy = f_t + fs + ny
-            qb = m_s - s.k_t * b - s.c_t * vb + nb
-            qx = -fs - ny - s.k_b * xb - s.c_b * vxb
-            return (vy, vb, vxb, inv00 * qy + inv01 * qb, inv01 * qy + inv11 * qb, qx / s.m_b)
+            return (q[3], q[4], q[5], *accelerations(f_t, m_s, q, *contact_terms(q, states)))
         return rhs
 
     def onset_event(p, side):
         def g(t, q):
-            u = q[0] + lev[p] * q[1] - q[2]
-            du = q[3] + lev[p] * q[4] - q[5]
+            u, du = gap(q, p)
             d = side * u - cl
             return min(d, d + (cc / kc) * side * du)
         g.terminal = True
@@ -242,9 +254,7 @@ def integrate(
 
     def release_event(p, side):
         def g(t, q):
-            u = q[0] + lev[p] * q[1] - q[2]
-            du = q[3] + lev[p] * q[4] - q[5]
-            return kc * (side * u - cl) + cc * side * du
+            return stop_force(side, *gap(q, p))
         g.terminal = True
         g.direction = -1.0
         return g
@@ -252,7 +262,7 @@ def integrate(
     q = np.zeros(6) if y0 is None else np.asarray(y0, dtype=float).copy()
     states = [0, 0]
     for p in (0, 1):
-        u = q[0] + lev[p] * q[1] - q[2]
+        u, _ = gap(q, p)
         if abs(u) > cl:
             states[p] = 1 if u > 0 else -1
     t0, t_end = float(t_grid[0]), float(t_grid[-1])
@@ -278,10 +288,7 @@ def integrate(
         segments.append((t0, t1, tuple(states), sol.sol))
         # peak contact forces of open contacts over this piece (solver steps)
         for p, rec in open_contact.items():
-            st = states[p]
-            u = sol.y[0] + lev[p] * sol.y[1] - sol.y[2]
-            du = sol.y[3] + lev[p] * sol.y[4] - sol.y[5]
-            f = kc * (st * u - cl) + cc * st * du
+            f = stop_force(states[p], *gap(sol.y, p))
             rec["peak_force_n"] = max(rec["peak_force_n"], float(np.max(f)))
         if sol.status != 1:
             break
@@ -291,7 +298,7 @@ def integrate(
         q = np.array(sol.y_events[i][0], dtype=float)
 
         def switch(kind: str, p: int, side: int) -> None:
-            du = q[3] + lev[p] * q[4] - q[5]
+            _, du = gap(q, p)
             if kind == "on":
                 states[p] = side
                 open_contact[p] = {"time_s": te, "side": "TS" if side > 0 else "ATS",
@@ -313,8 +320,7 @@ def integrate(
         for p2 in (0, 1):
             if p2 == p:
                 continue
-            u = q[0] + lev[p2] * q[1] - q[2]
-            du = q[3] + lev[p2] * q[4] - q[5]
+            u, du = gap(q, p2)
             if states[p2] == 0:
                 for side2 in (1, -1):
                     d = side2 * u - cl
@@ -323,7 +329,7 @@ def integrate(
                         break
             else:
                 st = states[p2]
-                if kc * (st * u - cl) + cc * st * du <= tol_d * kc and st * du < 0:
+                if stop_force(st, u, du) <= tol_d * kc and st * du < 0:
                     switch("off", p2, st)
         t0 = te
         n_events += 1
@@ -352,25 +358,16 @@ def integrate(
         idx = np.flatnonzero(which == j)
         _, _, st, dense = segments[j]
         Y = dense(t_grid[idx])
-        y, b, xb, vy, vb, vxb = Y
-        fs = -s.k_p * (y - xb) - s.c_p * (vy - vxb)
         ny = np.zeros(idx.size)
         nb = np.zeros(idx.size)
         for p in (0, 1):
             if st[p]:
-                u = y + lev[p] * b - xb
-                du = vy + lev[p] * vb - vxb
-                f = np.maximum(kc * (st[p] * u - cl) + cc * st[p] * du, 0.0)
+                f = np.maximum(stop_force(st[p], *gap(Y, p)), 0.0)
                 ny += -st[p] * f
                 nb += lev[p] * (-st[p] * f)
                 contact[idx, 0 if st[p] > 0 else 1] += f
-        qy = f_all[idx] + fs + ny
-        qb = m_all[idx] - s.k_t * b - s.c_t * vb + nb
-        qx = -fs - ny - s.k_b * xb - s.c_b * vxb
         state[idx] = Y.T
-        acc[idx, 0] = inv00 * qy + inv01 * qb
-        acc[idx, 1] = inv01 * qy + inv11 * qb
-        acc[idx, 2] = qx / s.m_b
+        acc[idx] = np.column_stack(accelerations(f_all[idx], m_all[idx], Y, ny, nb))
     return state, acc, contact, impacts
 
 
