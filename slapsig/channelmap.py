@@ -68,7 +68,6 @@ _CHANNEL_KEYS = (
     "offset", "unit", "full_scale", "pulses_per_rev", "missing_teeth", "tdc_offset_deg",
 )
 _ENCODER_KEYS = ("pulses_per_rev", "missing_teeth", "tdc_offset_deg")
-_ELECTRICAL_SI = ("V", "C")
 _EXAMPLE = (
     '[channels.acc_ts] source = "<file channel>", role = "acceleration", side = "TS", '
     'sensitivity = 10.2, sensitivity_unit = "mV/(m/s^2)"'
