@@ -23,6 +23,8 @@ __all__ = [
     "save",
     "cycle_marks",
     "title_pad",
+    "MAX_POINTS",
+    "envelope",
     "plot_trace",
     "plot_scalogram",
     "mark_events",
@@ -35,6 +37,9 @@ SIDE_COLOURS: Mapping[str, str] = {"TS": "tab:red", "ATS": "tab:blue", "": "0.35
 
 #: Axis label of crank angle (DESIGN.md convention).
 CRANK_LABEL = "crank angle (deg, 0 = firing TDC)"
+
+#: Most points a long trace is drawn with (:func:`envelope`).
+MAX_POINTS = 20000
 
 
 def figure(nrows: int = 1, ncols: int = 1, *, width: float = 11.0, row_height: float = 2.6,
@@ -118,21 +123,31 @@ def title_pad(rows: int) -> float:
     return 4.0 + 8.5 * rows
 
 
-def plot_trace(ax: Any, crank_deg: np.ndarray, y: np.ndarray, *, max_points: int = 20000, **kw: Any) -> Any:
-    """Plot ``y`` against crank angle; long traces are reduced to a min/max
-    envelope of ``max_points`` points so that every peak stays visible."""
-    x = np.asarray(crank_deg, dtype=np.float64)
+def envelope(x: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """At most about ``max_points`` points of ``y`` against ``x`` that keep
+    every peak: the minimum and the maximum of each block of samples, in
+    their order and at their own ``x`` (plain decimation would drop the
+    peaks of short pulses and ringing); the last, incomplete block sample
+    by sample."""
+    x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    if y.size > max_points:
-        n = max_points // 2
-        edges = np.linspace(0, y.size, n + 1).astype(np.int64)
-        lo = np.minimum.reduceat(y, edges[:-1])
-        hi = np.maximum.reduceat(y, edges[:-1])
-        xc = x[(edges[:-1] + edges[1:]) // 2]
-        x = np.repeat(xc, 2)
-        y = np.column_stack([lo, hi]).ravel()
+    block = y.size // (max_points // 2)
+    if block < 2:
+        return x, y
+    n = (y.size // block) * block
+    yb = y[:n].reshape(-1, block)
+    xb = x[:n].reshape(-1, block)
+    lo, hi = np.argmin(yb, axis=1), np.argmax(yb, axis=1)
+    idx = np.column_stack([np.minimum(lo, hi), np.maximum(lo, hi)])
+    rows = np.arange(yb.shape[0])[:, None]
+    return np.concatenate([xb[rows, idx].ravel(), x[n:]]), np.concatenate([yb[rows, idx].ravel(), y[n:]])
+
+
+def plot_trace(ax: Any, crank_deg: np.ndarray, y: np.ndarray, *, max_points: int = MAX_POINTS, **kw: Any) -> Any:
+    """Plot ``y`` against crank angle; long traces are drawn as their
+    :func:`envelope` so that every peak stays visible."""
     kw.setdefault("lw", 0.5)
-    (line,) = ax.plot(x, y, **kw)
+    (line,) = ax.plot(*envelope(crank_deg, y, max_points), **kw)
     return line
 
 

@@ -291,7 +291,8 @@ def test_cli_csv_free_mass_in_one_record(tmp_path, capsys):
 def test_time_record_figure_keeps_every_peak():
     """Long records are drawn as a min/max envelope: the spike of a 0.3 ms hit in
     a 2-million-sample record survives, which every-n-th-sample decimation loses."""
-    from slapsig.mobility.plots import _MAX_POINTS, _envelope
+    from slapsig.figures import MAX_POINTS as _MAX_POINTS
+    from slapsig.figures import envelope as _envelope
 
     rng = np.random.default_rng(0)
     x = rng.standard_normal(2_000_003)

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from slapsig.figures import envelope, save
 from slapsig.mobility.fit import FitResult
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF
@@ -25,14 +26,9 @@ from slapsig.mobility.windows import exponential_window, force_window
 
 __all__ = ["plot_frf", "plot_modes", "plot_coherence", "plot_residuals", "plot_time_records"]
 
-_MAX_POINTS = 20000
 _KIND_UNITS = {"mass": "kg", "spring": "N/m", "damper": "N s/m"}
 #: How the measured kind became the plotted mobility (in the frequency domain).
 _CONVERTED = {"accelerance": ", accelerance / s", "mobility": "", "receptance": ", receptance x s"}
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
-    fig.savefig(path, dpi=110)
 
 
 def _shade(ax, band_hz):
@@ -91,7 +87,7 @@ def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[
     axp.grid(True, which="both", alpha=0.3)
     ax.set_title(title or (frf.label or "mobility"))
     fig.tight_layout()
-    _save(fig, path)
+    save(fig, path)
 
 
 def plot_modes(frf: FRF, modes, *, path: str | os.PathLike[str]) -> None:
@@ -118,7 +114,7 @@ def plot_modes(frf: FRF, modes, *, path: str | os.PathLike[str]) -> None:
     axes[0].legend(fontsize=7)
     fig.suptitle("modes fitted one by one (single mode + residual terms), |Y| [m/(N s)] against Hz", fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save(fig, path)
 
 
 def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[float, float] | None = None) -> None:
@@ -145,7 +141,7 @@ def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[flo
     for a in (ax, axe):
         a.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save(fig, path)
 
 
 def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], chosen: str | None = None,
@@ -185,26 +181,7 @@ def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], c
     if lines:
         fig.text(0.01, 0.005, "\n".join(lines), fontsize=7, color="C3", va="bottom")
     fig.tight_layout(rect=(0, 0.04 * len(lines) / nrow, 1, 1))
-    _save(fig, path)
-
-
-def _envelope(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """At most ~_MAX_POINTS points that keep every peak: the minimum and the
-    maximum of each block of samples (plain decimation would drop the peaks
-    of short pulses and ringing)."""
-    block = x.size // (_MAX_POINTS // 2)
-    if block < 2:
-        return t, x
-    n = (x.size // block) * block
-    xb = x[:n].reshape(-1, block)
-    tb = t[:n].reshape(-1, block)
-    lo, hi = np.argmin(xb, axis=1), np.argmax(xb, axis=1)
-    first = np.minimum(lo, hi)[:, None]
-    second = np.maximum(lo, hi)[:, None]
-    idx = np.concatenate([first, second], axis=1)
-    rows = np.arange(xb.shape[0])[:, None]
-    # the last, incomplete block is drawn sample by sample
-    return np.concatenate([tb[rows, idx].ravel(), t[n:]]), np.concatenate([xb[rows, idx].ravel(), x[n:]])
+    save(fig, path)
 
 
 _RESPONSE_UNITS = {"accelerance": "m/s^2", "mobility": "m/s", "receptance": "m"}
@@ -226,8 +203,8 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
     offset = 0.0
     for r, (fr, xr) in enumerate(zip(force, response)):
         t = offset + np.arange(fr.size) / fs
-        ax_f.plot(*_envelope(t, fr), color="k", lw=0.6)
-        ax_x.plot(*_envelope(t, xr), color="C0", lw=0.6)
+        ax_f.plot(*envelope(t, fr), color="k", lw=0.6)
+        ax_x.plot(*envelope(t, xr), color="C0", lw=0.6)
         for det in measured.detections:
             for hit in det.hits:
                 if hit.record != r:
@@ -260,7 +237,7 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
         ax_zf.set_ylabel("force [N]")
         ax_zf.legend(fontsize=7)
         ew = exponential_window(L, fs, decay_rate=measured.decay_rate, origin=measured.pretrigger_samples)
-        ax_zx.plot(*_envelope(t, xr), color="C0", lw=0.6, label=f"hit {hit.number} response")
+        ax_zx.plot(*envelope(t, xr), color="C0", lw=0.6, label=f"hit {hit.number} response")
         label = (f"exponential window, decay {measured.decay_rate:.3g} 1/s (scaled)" if measured.decay_rate
                  else "no exponential window (response decays within the record)")
         ax_zx.plot(t, ew * np.max(np.abs(xr)), color="C1", lw=1, label=label)
@@ -270,4 +247,4 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
     for a in (ax_f, ax_x, ax_zf, ax_zx):
         a.grid(True, alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save(fig, path)
