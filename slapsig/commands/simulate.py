@@ -84,33 +84,30 @@ def parse_sets(items: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
 
 def write_figures(result, folder: Path) -> list[str]:
     """Figures against crank angle of what the mode computed; returns the file names."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from slapsig import figures as F
 
     tr = result.traces
     th = tr["crank_deg"].to_numpy()
     written: list[str] = []
     title = f"{result.spec.name}, {result.summary['speed_rpm']:g} rpm, {result.mode}"
 
+    def new() -> tuple:
+        fig, axes = F.figure(1, 1, width=10.0, row_height=4.0)
+        return fig, axes[0, 0]
+
     def finish(fig, ax, name: str, ylabel: str) -> None:
-        ax.set_xlabel("crank angle (deg, 0 = firing TDC)")
+        ax.set_xlabel(F.CRANK_LABEL)
         ax.set_ylabel(ylabel)
         ax.set_title(title)
-        # firing TDCs within the run (a transient run ends a hair past its last one)
-        for k in range(int(np.ceil(th[0] / 720.0 - 1e-6)), int(np.floor(th[-1] / 720.0 + 1e-6)) + 1):
-            ax.axvline(720.0 * k, color="0.8", lw=0.8, zorder=0)
+        F.cycle_marks(ax, (th[0], th[-1]), label=False)  # firing (solid) and gas-exchange (dotted) TDCs
         ax.set_xlim(th[0], th[-1])
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(folder / name, dpi=120)
-        plt.close(fig)
-        written.append(name)
+        written.append(F.save(fig, folder / name, dpi=120).name)
 
-    fig, ax = plt.subplots(figsize=(10, 4))
+    fig, ax = new()
     ax.plot(th, tr["side_force_qs_n"] / 1e3, label="quasi-static (+ towards TS)")
     if "side_force_n" in tr:
         ax.plot(th, tr["side_force_n"] / 1e3, label="transient", lw=0.9)
@@ -124,7 +121,7 @@ def write_figures(result, folder: Path) -> list[str]:
     finish(fig, ax, "side_force.png", "side force (kN)")
 
     if "e_t_m" in tr:
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["e_t_m"] * 1e6, label="e_t (skirt top)")
         ax.plot(th, tr["e_b_m"] * 1e6, label="e_b (skirt bottom)")
         c = result.spec.piston.clearance * 1e6
@@ -132,13 +129,13 @@ def write_figures(result, folder: Path) -> list[str]:
         ax.axhline(-c, color="k", ls="--", lw=0.8)
         finish(fig, ax, "eccentricity.png", "eccentricity (um, + towards TS)")
     if "e_t_dot_m_s" in tr and result.mode == "transient":  # seed 004 Fig 10
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["e_t_dot_m_s"], label="de_t/dt (skirt top)")
         ax.plot(th, tr["e_b_dot_m_s"], label="de_b/dt (skirt bottom)", alpha=0.8)
         ax.axhline(0.0, color="k", lw=0.6)
         finish(fig, ax, "eccentricity_velocity.png", "eccentricity velocity (m/s, + towards TS)")
     if "h_min_ts_m" in tr:
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["h_min_ts_m"] * 1e6, label="TS")
         ax.plot(th, tr["h_min_ats_m"] * 1e6, label="ATS")
         mins = ev[ev["method"] == "minimum film thickness"]
@@ -150,14 +147,14 @@ def write_figures(result, folder: Path) -> list[str]:
                         label=f"{side} film minima (events)")
         finish(fig, ax, "film_thickness.png", "minimum film thickness (um)")
     if "lw_ts_db" in tr:
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["lw_ts_db"], label="TS")
         ax.plot(th, tr["lw_ats_db"], label="ATS", alpha=0.8)
         finish(fig, ax, "sound_power.png", "sound power level (dB re 1e-12 W)")
     if "spl_ts_db" in tr:  # seed 004 Figs 13-14: SPL at the microphone, both sources combined (eq 17)
         from model.acoustics import combine_levels
 
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["spl_ts_db"], lw=0.8, label="TS source")
         ax.plot(th, tr["spl_ats_db"], lw=0.8, label="ATS source", alpha=0.8)
         ax.plot(th, combine_levels(tr["spl_ts_db"].to_numpy(), tr["spl_ats_db"].to_numpy()), "k", lw=0.6,
@@ -169,7 +166,7 @@ def write_figures(result, folder: Path) -> list[str]:
         d = result.spec.structure.microphone_distance
         finish(fig, ax, "spl.png", f"SPL at {d:g} m (dB re 20 uPa)")
     if "block_accel_ts_m_s2" in tr:
-        fig, ax = plt.subplots(figsize=(10, 4))
+        fig, ax = new()
         ax.plot(th, tr["block_accel_ts_m_s2"], lw=0.7, label="TS accelerometer")
         imp = result.events[result.events["method"] == "impact"]
         if len(imp):
