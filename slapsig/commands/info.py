@@ -145,11 +145,7 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
     import os
     from pathlib import Path
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from slapsig import figures as F
     from slapsig.angle import _resolve_geometry, pressure_channel, to_angle_grid
     from slapsig.errors import SlapsigError
     from slapsig.pressure import cylinder_volume_for
@@ -162,7 +158,7 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
     pch = pressure_channel(rec, required=False)
     geometry = _resolve_geometry(rec, engine)
     panels = 1 + (pch is not None) + (pch is not None and geometry is not None)
-    fig, axes = plt.subplots(1, panels, figsize=(5.0 * panels, 4.0), squeeze=False)
+    fig, axes = F.figure(1, panels, width=5.0 * panels, row_height=4.0, sharex=False)
     ax = axes[0, 0]
     t = np.linspace(ca.span[0], ca.span[1], 4000)
     ax.plot(t, ca.speed_rpm(t), lw=0.8, label=f"instantaneous ({ca.method})")
@@ -176,7 +172,7 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
         ax = axes[0, 1]
         ax.plot(g.crank_deg, g.values.T / 1e5, color="0.7", lw=0.5)
         ax.plot(g.crank_deg, g.mean() / 1e5, color="k", lw=1.2, label=f"mean of {g.cycles.size} cycles")
-        ax.set_xlabel("crank angle (deg, 0 = firing TDC)" if ca.tdc_source != "unknown" else "crank angle (deg, TDC unknown)")
+        ax.set_xlabel(F.CRANK_LABEL if ca.tdc_source != "unknown" else "crank angle (deg, TDC unknown)")
         ax.set_ylabel(f"{pch.name} (bar)")
         ax.set_xlim(0, 720)
         ax.legend(fontsize=8)
@@ -190,13 +186,11 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
             ax.set_ylabel("pressure (bar)")
             ax.set_title("log p - log V, mean cycle", fontsize=9)
     fig.suptitle(f"{Path(rec.meta.source_file).name}: {ca.n_cycles} cycles, TDC {ca.tdc_source}", fontsize=10)
-    fig.tight_layout()
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.png")
     try:
-        fig.savefig(tmp, dpi=110)
+        F.save(fig, tmp)
         os.replace(tmp, out)
     finally:
-        plt.close(fig)
         if tmp.exists():
             tmp.unlink()
 
