@@ -159,7 +159,7 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
     """The analysis figures (module notes); returns the file names."""
     from slapsig import figures as F
     from slapsig.cwt import scalogram
-    from slapsig.filters import bandpass
+    from slapsig.filters import bandpass, design_bandpass
     from slapsig.spl import reference_for
 
     written: list[str] = []
@@ -174,7 +174,11 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
     fig, axes = F.figure(len(chans), 1, row_height=1.9)
     for ax, c in zip(axes[:, 0], chans):
         seg = c.crop(t0, t1)
-        y = bandpass(c.data, c.fs, band[0], band[1])[seg.start - c.start:seg.stop - c.start]
+        # only the plotted cycles, with the filter's overlap of real data on both sides, are filtered:
+        # that equals the whole record filtered (slapsig.filters, module notes) at a fraction of the work
+        margin = design_bandpass(c.fs, band[0], band[1]).overlap / c.fs
+        wide = c.crop(t0 - margin, t1 + margin)
+        y = bandpass(wide.data, c.fs, band[0], band[1])[seg.start - wide.start:seg.stop - wide.start]
         F.plot_trace(ax, ca.angle(seg.times()), y, color=F.SIDE_COLOURS.get(c.side or "", "k"))
         rows = F.cycle_marks(ax, a_range, valves=result.valves, label=ax is axes[0, 0])
         if rows:
