@@ -1,4 +1,5 @@
-"""Locate the bundled data (``datasets/``) after any kind of install.
+"""Locate the bundled data (``datasets/``) after any kind of install, and
+read the TOML files that data (and users' own) come in.
 
 A wheel carries the folder as ``model/_datasets`` (hatchling force-include);
 a source checkout or an editable install finds it beside the packages.
@@ -6,11 +7,13 @@ a source checkout or an editable install finds it beside the packages.
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
+from typing import Any
 
 from model.errors import SlapsigError
 
-__all__ = ["datasets_root", "path"]
+__all__ = ["datasets_root", "path", "read_toml"]
 
 _HERE = Path(__file__).resolve().parent
 
@@ -41,3 +44,24 @@ def path(name: str = "") -> Path:
         have = sorted(q.name for q in root.iterdir() if not q.name.startswith((".", "_")))
         raise SlapsigError(f"no bundled dataset {name!r} in {root}; available: {', '.join(have)}")
     return p
+
+
+def read_toml(file: Path, error: type[Exception], what: str) -> dict[str, Any]:
+    """The content of the TOML file ``file``.
+
+    Raises
+    ------
+    error
+        One line starting with ``what`` (e.g. ``"channel map run.toml"``)
+        when the file cannot be read, is not UTF-8 text or not TOML.
+    """
+    try:
+        text = Path(file).read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} is not UTF-8 text ({exc}); save it as UTF-8 TOML") from None
+    except OSError as exc:
+        raise error(f"{what}: cannot be read ({exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what}: TOML syntax error: {exc}; see https://toml.io") from None

@@ -54,12 +54,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from model.data import path as data_path
+from model.data import read_toml
 from model.errors import SpecError
 
 __all__ = [
@@ -400,9 +401,7 @@ _VALVE_WINDOWS = {
 
 
 def _engines_dir() -> Path:
-    from model.data import path
-
-    return path("engines")
+    return data_path("engines")
 
 
 def list_engines() -> list[str]:
@@ -463,13 +462,7 @@ def load_engine(
     """
     path = engine_path(name_or_path)
     where = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{where}: TOML syntax error: {exc}; fix the file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{where}: cannot read the engine spec ({exc})") from None
-    values, prov, name, desc = _parse_file(raw, where)
+    values, prov, name, desc = _parse_file(read_toml(path, SpecError, where), where)
     if overrides:
         _apply(values, prov, overrides)
     return _build(values, prov, name or path.stem, desc, where)

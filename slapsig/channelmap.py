@@ -38,13 +38,13 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
 from slapsig.errors import ChannelError, ChannelMapError
 from slapsig.guess import SIDED_ROLES, guess_role
@@ -145,15 +145,7 @@ def load_channel_map(path: str | os.PathLike[str]) -> ChannelMap:
     p = Path(path)
     if not p.is_file():
         raise ChannelMapError(f"channel map {p} does not exist; check the path given with channels=/--channels")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise ChannelMapError(f"channel map {p} is not UTF-8 text ({e}); save it as UTF-8 TOML") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ChannelMapError(f"channel map {p}: TOML syntax error: {e}; see https://toml.io") from None
-    return channel_map_from_dict(data, origin=str(p))
+    return channel_map_from_dict(read_toml(p, ChannelMapError, f"channel map {p}"), origin=str(p))
 
 
 def as_channel_map(channels: str | os.PathLike[str] | ChannelMap | Mapping[str, Any] | None) -> ChannelMap | None:
