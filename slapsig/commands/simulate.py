@@ -200,8 +200,10 @@ def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float
     th = np.asarray(traces["crank_deg"], float)
     keep = th >= th[0] + skip_deg
     mic = np.asarray(traces["predicted_signal_ts"], float) + np.asarray(traces["predicted_signal_ats"], float)
-    with np.errstate(divide="ignore"):
-        db = level_db(bandpass(mic, fs, band[0], band[1])[keep])
+    db = -np.inf
+    if keep.any():  # else a run shorter than skip_deg: no level
+        with np.errstate(divide="ignore"):
+            db = level_db(bandpass(mic, fs, band[0], band[1])[keep])
     return {"band_hz": [float(band[0]), float(band[1])],
             "filtered_spl_energy_average_db": db if np.isfinite(db) else None}
 
