@@ -120,6 +120,21 @@ def quasi_static_traces(
     })
 
 
+def _pre_rolled(spec: EngineSpec, pressure: PressureTrace, speed_rpm: float, crank_deg: np.ndarray, step: float,
+                t_first: float) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Quasi-static traces on ``crank_deg`` (the first at time ``t_first``)
+    and on a pre-roll of ``_PRE_ROLL_DEG`` before them, in steps of ``step``:
+    the pre-roll from the end of the previous cycle lets the event methods
+    see the reversal at firing TDC of the first cycle."""
+    th = np.asarray(crank_deg, dtype=float)
+    n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
+    th_all = np.concatenate([th[0] + (np.arange(n_pre) - n_pre) * step, th])
+    qs_all = quasi_static_traces(spec, pressure, speed_rpm, th_all)
+    qs_all["time_s"] = qs_all["time_s"] - qs_all["time_s"].iloc[n_pre] + t_first
+    pre = qs_all.iloc[:n_pre].drop(columns=["tilt_moment_nm", "speed_rpm"])
+    return qs_all.iloc[n_pre:].reset_index(drop=True), pre
+
+
 _NUMERIC_SETTINGS = ("step_deg", "peak_pressure", "imep", "cov_imep", "rtol", "max_step", "hysteresis_frac",
                      "prominence_frac", "skip_deg")
 
@@ -236,12 +251,7 @@ def simulate(
             raise ModelInputError("model.transient.solve_transient returned no crank_deg/time_s columns")
         th = traces["crank_deg"].to_numpy(float)
         step = float(np.median(np.diff(th))) if th.size > 1 else 0.25
-        n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
-        th_all = np.concatenate([th[0] + (np.arange(n_pre) - n_pre) * step, th])
-        qs_all = quasi_static_traces(spec, trace, speed, th_all)
-        qs = qs_all.iloc[n_pre:].reset_index(drop=True)
-        pre = qs_all.iloc[:n_pre].drop(columns=["tilt_moment_nm", "speed_rpm"])
-        pre["time_s"] = pre["time_s"] - qs_all["time_s"].iloc[n_pre] + float(traces["time_s"].iloc[0])
+        qs, pre = _pre_rolled(spec, trace, speed, th, step, float(traces["time_s"].iloc[0]))
         traces["cycle"] = qs["cycle"].to_numpy()
         for col in ("pressure_pa", "gas_force_n", "side_force_qs_n"):
             if col not in traces.columns:
@@ -251,14 +261,7 @@ def simulate(
         n_per = 720.0 / step
         if not (step > 0 and abs(n_per - round(n_per)) < 1e-9):
             raise ModelInputError(f"step_deg = {step!r}: 720 must be a whole multiple of the step")
-        # a short pre-roll from the end of the previous cycle lets the event
-        # methods see the reversal at firing TDC of the first cycle
-        n_pre = int(math.ceil(_PRE_ROLL_DEG / step))
-        th_all = (np.arange(int(round(n_per)) * cycles + n_pre) - n_pre) * step
-        qs_all = quasi_static_traces(spec, trace, speed, th_all)
-        qs_all["time_s"] -= qs_all["time_s"].iloc[n_pre]
-        pre = qs_all.iloc[:n_pre].drop(columns=["tilt_moment_nm", "speed_rpm"])
-        qs = qs_all.iloc[n_pre:].reset_index(drop=True)
+        qs, pre = _pre_rolled(spec, trace, speed, np.arange(int(round(n_per)) * cycles) * step, step, 0.0)
         th = qs["crank_deg"].to_numpy()
         traces = qs.drop(columns=["tilt_moment_nm", "speed_rpm"])
         if mode == "lumped":
