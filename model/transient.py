@@ -1210,6 +1210,10 @@ def solve_transient(
             bar.set_postfix_str(f"mismatch {max(m):.2g}")
         return rec
 
+    def trace_cycle(k: int) -> _Forcing:
+        """Reported cycle ``k`` with the pressure trace's own cycle (cycle-to-cycle variation)."""
+        return _forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k, start_deg + 720.0 * (k + 1), n_cycle)
+
     def full() -> int:
         return sum(r.complete for r, _ in history)
 
@@ -1236,8 +1240,7 @@ def solve_transient(
             remaining = int(max_steps)
             k = 0
             while remaining > 0 and k < n_report:
-                f = f_run_in if not multi else _forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k,
-                                                        start_deg + 720.0 * (k + 1), n_cycle)
+                f = f_run_in if not multi else trace_cycle(k)
                 run_cycle(f, min(remaining, n_cycle))
                 remaining -= n_cycle
                 k += 1
@@ -1261,8 +1264,7 @@ def solve_transient(
                     if periodic and full() >= max_cycles - n_report:
                         raise not_periodic()
                     run_cycle(f_run_in)
-                report = [run_cycle(_forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k,
-                                             start_deg + 720.0 * (k + 1), n_cycle)) for k in range(n_report)]
+                report = [run_cycle(trace_cycle(k)) for k in range(n_report)]
     finally:
         if bar is not None:
             bar.close()
