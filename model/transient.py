@@ -773,6 +773,7 @@ def _forcing(spec, mech, pressure, speed_rpm: float, theta0: float, theta1: floa
     kin = slider_crank(spec.geometry, theta, n_rpm, alpha)
     qs = quasi_static(spec, kin, pressure.at(theta))
     ext = mech.external(qs.side_force, qs.gas_force, kin.a, 0.0, 0.0)  # tilt term: external_stiffness
+    # entrainment speed U_av: half the sliding velocity, the liner's -v in the piston frame (seed 004 eq 3)
     return _Forcing(t=t, theta=theta, accel=kin.a, gas=qs.gas_force, ext=ext, u_mean=-0.5 * kin.v, dt=dt)
 
 
