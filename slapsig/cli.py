@@ -16,6 +16,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from slapsig import __version__
 from slapsig.errors import ModelError, SlapsigError
 
 __all__ = ["main", "build_parser"]
@@ -32,21 +33,12 @@ EXIT_BAD_INPUT = 2
 EXIT_MODEL = 3
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("slapsig")
-    except PackageNotFoundError:  # running from a source tree
-        return "unknown"
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="slapsig",
         description="Piston-slap analysis of engine test-cell recordings, checked against a tribodynamic model.",
     )
-    parser.add_argument("--version", action="version", version=f"slapsig {_version()}")
+    parser.add_argument("--version", action="version", version=f"slapsig {__version__}")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show tracebacks instead of one error line")
     common.add_argument("--no-progress", action="store_true", help="do not show progress bars")
