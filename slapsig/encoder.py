@@ -5,12 +5,15 @@ with their tooth positions counted from a reference mark (an index channel
 or the gap of a missing-tooth wheel such as 60-2).  :func:`tooth_kinematics`
 gives the crank speed and angular acceleration at every tooth position.
 
-How it works (all steps vectorised; memory a few bytes per sample):
+How it works (all steps vectorised; a channel is read block by block, so
+memory is bounded by a block and the edges whatever the record's length):
 
 1. Levels.  The low and high levels are robust estimates: the 0.1/99.9 %
    percentiles give a first mid level, then the median of the samples below
    and above it are the two levels (insensitive to noise spikes and to the
-   duty cycle, so narrow index pulses work too).
+   duty cycle, so narrow index pulses work too).  They are exact order
+   statistics found block-wise (:func:`order_statistics`), equal to numpy's
+   ``percentile`` and ``median`` of the whole record.
 2. Threshold with hysteresis (a Schmitt trigger): the state turns high when
    a sample exceeds ``mid + h (high - low) / 2`` and low when it falls below
    ``mid - h (high - low) / 2``; noise that chatters around one threshold
@@ -33,6 +36,7 @@ How it works (all steps vectorised; memory a few bytes per sample):
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +53,8 @@ __all__ = [
     "EncoderDecode",
     "ToothKinematics",
     "threshold_edges",
+    "order_statistics",
+    "BLOCK",
     "decode",
     "tooth_kinematics",
 ]
@@ -195,23 +201,132 @@ class ToothKinematics:
 # ---------------------------------------------------------------------------
 # edges
 # ---------------------------------------------------------------------------
+#: Samples read at a time by the crank-angle passes over a channel (encoder,
+#: index, pressure): 2 MB per float64 array, the fastest of 2^16-2^20 measured
+#: on a 60 s recording (larger blocks only cost memory).
+BLOCK = 1 << 18
+
+_Reader = Callable[[int, int], np.ndarray]
+#: Bins of the histograms that narrow an order statistic down, and the most
+#: samples kept to select it exactly.
+_BINS = 4096
+_KEEP = 1 << 16
+
+
+def _signal_reader(x: Channel | np.ndarray, name: str) -> tuple[_Reader, int]:
+    """``read(start, stop) -> float64 samples`` and the length of a channel or array."""
+    if isinstance(x, Channel):
+        return x.read, x.n
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim != 1:
+        raise EncoderError(f"channel {name!r}: expected 1-D samples, got shape {arr.shape}")
+    return (lambda a, b: arr[a:b]), int(arr.size)
+
+
+def _blocks(read: _Reader, n: int, block: int) -> Iterator[tuple[int, np.ndarray]]:
+    for s in range(0, n, block):
+        yield s, read(s, min(n, s + block))
+
+
+def order_statistics(read: _Reader, n: int, ranks: Sequence[int], *, lo: float, hi: float,
+                     block: int = BLOCK) -> dict[int, float]:
+    """Exact order statistics ``np.sort(x)[k]`` for ``k`` in ``ranks`` of ``n``
+    finite samples within ``[lo, hi]``, read block by block.
+
+    Each rank's value is narrowed down to one histogram bin per pass over
+    the samples (4096 bins each time) until its bin holds few samples (at
+    most 65536) or few distinct values; those are kept, with their counts,
+    and the rank selected among them.  Memory is a block plus the kept
+    samples; a few passes suffice (one for smooth data of any length).
+    """
+    result: dict[int, float] = {}
+    # pending ranks by the closed interval that holds them and its expected sample count
+    todo: dict[tuple[float, float, int], list[int]] = {(float(lo), float(hi), n): sorted({int(k) for k in ranks})}
+    while todo:
+        ivs = list(todo)
+        # keep the samples of an interval that holds few, or few distinct values
+        keep = [c <= _KEEP or b - a <= _BINS * np.spacing(max(abs(a), abs(b))) for a, b, c in ivs]
+        below = np.zeros(len(ivs), dtype=np.int64)
+        hist = [np.zeros(_BINS, dtype=np.int64) for _ in ivs]
+        kept: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in ivs]
+        for _, x in _blocks(read, n, block):
+            for i, (a, b, _c) in enumerate(ivs):
+                below[i] += np.count_nonzero(x < a)
+                inside = x[(x >= a) & (x <= b)]
+                if keep[i]:
+                    kept[i].append(np.unique(inside, return_counts=True))
+                else:
+                    hist[i] += np.histogram(inside, bins=_BINS, range=(a, b))[0]
+        new: dict[tuple[float, float, int], list[int]] = {}
+        for i, (a, b, _c) in enumerate(ivs):
+            if keep[i]:
+                vals, inv = np.unique(np.concatenate([v for v, _ in kept[i]] or [np.empty(0)]), return_inverse=True)
+                counts = np.bincount(inv, weights=np.concatenate([c for _, c in kept[i]] or [np.empty(0)]),
+                                     minlength=vals.size)
+                cum = np.cumsum(counts)
+                for k in todo[ivs[i]]:
+                    result[k] = float(vals[np.searchsorted(cum, k - below[i], side="right")])
+                continue
+            cum = np.cumsum(hist[i])
+            edges = np.linspace(a, b, _BINS + 1)
+            for k in todo[ivs[i]]:
+                j = int(np.searchsorted(cum, k - below[i], side="right"))
+                # and one bin either side, so that the value stays inside whatever rounding put it on an edge
+                j0, j1 = max(j - 1, 0), min(j + 1, _BINS - 1)
+                new.setdefault((float(edges[j0]), float(edges[j1 + 1]), int(hist[i][j0:j1 + 1].sum())), []).append(k)
+        todo = new
+    return result
+
+
+def _levels(read: _Reader, n: int, lo: float, hi: float, block: int, name: str) -> tuple[float, float]:
+    """The (low, high) levels of a pulse train (module notes, step 1): exactly the
+    medians of the samples below and above the mid level of ``np.percentile(x, [0.1, 99.9])``."""
+    q = np.true_divide(np.array([0.1, 99.9]), 100)
+    v = (n - 1) * q  # numpy's "linear" percentile between neighbouring order statistics
+    prev = np.floor(v).astype(np.int64)
+    nxt = np.minimum(prev + 1, n - 1)
+    st = order_statistics(read, n, [*prev, *nxt], lo=lo, hi=hi, block=block)
+    pct = []
+    for k0, k1, g in zip(prev, nxt, v - prev, strict=True):
+        a, b = st[int(k0)], st[int(k1)]
+        d = b - a
+        pct.append(b - d * (1 - g) if g >= 0.5 else a + d * g)  # numpy's lerp
+    mid0 = 0.5 * (pct[0] + pct[1])
+    m = sum(int(np.count_nonzero(x < mid0)) for _, x in _blocks(read, n, block)) if pct[1] > pct[0] else 0
+    if m == 0 or m == n:
+        raise EncoderError(f"channel {name!r}: the samples are flat (no pulses); check the channel map source")
+    # the samples below mid0 are ranks 0 .. m-1, those above m .. n-1
+    ranks = {(m - 1) // 2, m // 2, m + (n - m - 1) // 2, m + (n - m) // 2}
+    st = order_statistics(read, n, sorted(ranks), lo=lo, hi=hi, block=block)
+
+    def median(first: int, count: int) -> float:
+        h = first + count // 2
+        return st[h] if count % 2 else (st[h - 1] + st[h]) / 2.0
+
+    return median(0, m), median(m, n - m)
+
+
 def threshold_edges(
-    x: np.ndarray,
-    fs: float,
+    x: Channel | np.ndarray,
+    fs: float | None = None,
     *,
-    t0: float = 0.0,
+    t0: float | None = None,
     hysteresis: float = 0.2,
     edge: str = "rising",
-    name: str = "encoder",
+    name: str | None = None,
+    block: int = BLOCK,
 ) -> Edges:
     """Find the edges of a two-level pulse train with a hysteresis threshold.
 
+    A channel is read block by block (``block`` samples at a time, memory
+    bounded whatever its length); the result does not depend on ``block``.
+
     Parameters
     ----------
-    x : ndarray
-        Samples (any unit).
+    x : Channel or ndarray
+        Samples (any unit); a channel brings its rate, start time and name.
     fs : float
-        Sample rate in Hz.
+        Sample rate in Hz (arrays only).
     t0 : float
         Time of the first sample in s.
     hysteresis : float
@@ -221,6 +336,8 @@ def threshold_edges(
         Which edges to report.
     name : str
         Channel name for messages.
+    block : int
+        Samples read at a time.
 
     Returns
     -------
@@ -231,48 +348,72 @@ def threshold_edges(
     EncoderError
         If the samples show no two distinct levels.
     """
+    if isinstance(x, Channel):
+        fs = x.fs if fs is None else fs
+        t0 = x.t0 if t0 is None else t0
+        name = name or x.name
+    name = name or "encoder"
+    t0 = 0.0 if t0 is None else float(t0)
     if edge not in ("rising", "falling"):
         raise EncoderError(f"channel {name!r}: edge {edge!r} unknown; expected 'rising' or 'falling'")
     if not 0.0 < hysteresis < 1.0:
         raise EncoderError(f"channel {name!r}: hysteresis {hysteresis!r} must lie between 0 and 1")
-    x = np.asarray(x, dtype=np.float64)
-    if x.size < 3 or not np.all(np.isfinite(x[[0, -1]])) or not np.isfinite(x).all():
-        raise EncoderError(f"channel {name!r}: {x.size} samples, or non-finite ones; cannot find pulses")
-    if edge == "falling":
-        x = -x
-    p_lo, p_hi = np.percentile(x, [0.1, 99.9])
-    mid0 = 0.5 * (p_lo + p_hi)
-    lower, upper = x[x < mid0], x[x >= mid0]
-    if p_hi - p_lo <= 0 or lower.size == 0 or upper.size == 0:
-        raise EncoderError(f"channel {name!r}: the samples are flat (no pulses); check the channel map source")
-    low, high = float(np.median(lower)), float(np.median(upper))
-    del lower, upper
+    if fs is None or not fs > 0:
+        raise ChannelError(f"channel {name!r}: sample rate {fs!r} Hz; give a positive fs")
+    block = max(int(block), 2)
+    src, n = _signal_reader(x, name)
+    read: _Reader = (lambda a, b: -src(a, b)) if edge == "falling" else src
+    vmin, vmax, finite = np.inf, -np.inf, True
+    for _, blk in _blocks(read, n, block):
+        finite = finite and bool(np.isfinite(blk).all())
+        if finite and blk.size:
+            vmin, vmax = min(vmin, float(blk.min())), max(vmax, float(blk.max()))
+    if n < 3 or not finite:
+        raise EncoderError(f"channel {name!r}: {n} samples, or non-finite ones; cannot find pulses")
+    low, high = _levels(read, n, vmin, vmax, block, name)
     mid = 0.5 * (low + high)
     half = 0.5 * hysteresis * (high - low)
     th_lo, th_hi = mid - half, mid + half
-    above = x > th_hi
-    below = x < th_lo
-    up = np.flatnonzero(~above[:-1] & above[1:]) + 1
-    dn = np.flatnonzero(~below[:-1] & below[1:]) + 1
-    # the state at sample 0 is a pseudo event; between the thresholds it is
-    # unknown and taken as high, so that the first edge follows a real low
-    idx = np.concatenate(([0], up, dn))
-    kind = np.concatenate(([0 if below[0] else 1], np.ones(up.size, np.int8), np.zeros(dn.size, np.int8)))
-    order = np.argsort(idx, kind="stable")
-    idx, kind = idx[order], kind[order]
-    keep = np.concatenate(([True], kind[1:] != kind[:-1]))  # Schmitt trigger: first of each run
-    idx, kind = idx[keep], kind[keep]
-    rising = idx[(kind == 1) & (idx > 0)]
-    # last upward crossing of the mid level before each edge (it exists: the
-    # state was low, below th_lo < mid, before it)
-    cm = np.flatnonzero((x[:-1] <= mid) & (x[1:] > mid))
-    j = cm[np.searchsorted(cm, rising - 1, side="right") - 1]
-    frac = (mid - x[j]) / (x[j + 1] - x[j])
-    times = t0 + (j + frac) / fs
+    times = []
+    state = -1  # Schmitt-trigger state after the last event (1 high, 0 low)
+    cross_j = np.empty(0, dtype=np.int64)  # last upward crossing of the mid level so far: its sample ...
+    cross_pos = np.empty(0)  # ... and its sub-sample position
+    prev = np.empty(0)
+    for s, blk in _blocks(read, n, block):
+        xx = np.concatenate((prev, blk))  # one sample of overlap: transitions at the block start count
+        base = s - prev.size
+        above = xx > th_hi
+        below = xx < th_lo
+        if state < 0:
+            # the state at sample 0 is a pseudo event; between the thresholds it is
+            # unknown and taken as high, so that the first edge follows a real low
+            state = 0 if below[0] else 1
+        up = np.flatnonzero(~above[:-1] & above[1:]) + 1 + base
+        dn = np.flatnonzero(~below[:-1] & below[1:]) + 1 + base
+        idx = np.concatenate((up, dn))
+        kind = np.concatenate((np.ones(up.size, np.int8), np.zeros(dn.size, np.int8)))
+        order = np.argsort(idx, kind="stable")
+        idx, kind = idx[order], kind[order]
+        keep = kind != np.concatenate(([state], kind[:-1]))  # Schmitt trigger: first of each run
+        idx, kind = idx[keep], kind[keep]
+        if kind.size:
+            state = int(kind[-1])
+        rising = idx[kind == 1]
+        # last upward crossing of the mid level before each edge (it exists: the
+        # state was low, below th_lo < mid, before it)
+        cm = np.flatnonzero((xx[:-1] <= mid) & (xx[1:] > mid))
+        frac = (mid - xx[cm]) / (xx[cm + 1] - xx[cm])
+        cross_j = np.concatenate((cross_j, cm + base))
+        cross_pos = np.concatenate((cross_pos, (cm + base) + frac))
+        if rising.size:
+            times.append(t0 + cross_pos[np.searchsorted(cross_j, rising - 1, side="right") - 1] / fs)
+        cross_j, cross_pos = cross_j[-1:], cross_pos[-1:]
+        prev = blk[-1:]
     sign = -1.0 if edge == "falling" else 1.0
     lo_hi = sorted((sign * low, sign * high))
     ths = sorted((sign * th_lo, sign * th_hi))
-    return Edges(times, lo_hi[0], lo_hi[1], (ths[0], ths[1]))
+    out = np.concatenate(times) if times else np.empty(0)
+    return Edges(out, lo_hi[0], lo_hi[1], (ths[0], ths[1]))
 
 
 # ---------------------------------------------------------------------------
@@ -344,6 +485,7 @@ def decode(
     edge: str = "rising",
     max_repair_fraction: float = 0.01,
     name: str | None = None,
+    block: int = BLOCK,
 ) -> EncoderDecode:
     """Decode an encoder pulse train into tooth edges counted from a reference.
 
@@ -374,6 +516,9 @@ def decode(
         repaired (with a warning); more is refused.
     name : str, optional
         Name for messages.
+    block : int
+        Samples of a channel read at a time (:func:`threshold_edges`; memory
+        stays bounded, the result does not depend on it).
 
     Returns
     -------
@@ -395,7 +540,7 @@ def decode(
         if info.encoder is not None:
             pulses_per_rev = info.encoder.pulses_per_rev if pulses_per_rev is None else pulses_per_rev
             missing_teeth = info.encoder.missing_teeth if missing_teeth is None else missing_teeth
-        x = encoder.data
+        x: Channel | np.ndarray = encoder  # read block by block
     else:
         x = np.asarray(encoder, dtype=np.float64)
     name = name or "encoder"
@@ -415,7 +560,7 @@ def decode(
             "pulses_per_rev >= 1 and 0 <= missing_teeth < pulses_per_rev/2"
         )
 
-    raw = threshold_edges(x, fs, t0=t0, hysteresis=hysteresis, edge=edge, name=name).times
+    raw = threshold_edges(x, fs, t0=t0, hysteresis=hysteresis, edge=edge, name=name, block=block).times
     if raw.size < 8:
         raise EncoderError(
             f"channel {name!r}: only {raw.size} pulses found; an encoder needs many (check the channel and its levels)"
@@ -474,11 +619,11 @@ def decode(
         reference = "gap"
     elif index is not None:
         if isinstance(index, Channel):
-            ix, ifs, it0, iname = index.data, index.fs, index.t0, index.name
+            ix, ifs, it0, iname = index, index.fs, index.t0, index.name
         else:
             ix, ifs = np.asarray(index, dtype=np.float64), fs if index_fs is None else index_fs
             it0, iname = (t0 if index_t0 is None else index_t0), "index"
-        ti = threshold_edges(ix, ifs, t0=it0, hysteresis=hysteresis, edge="rising", name=iname).times
+        ti = threshold_edges(ix, ifs, t0=it0, hysteresis=hysteresis, edge="rising", name=iname, block=block).times
         ti = ti[(ti >= e[0]) & (ti <= e[-1])]
         if ti.size == 0:
             raise EncoderError(

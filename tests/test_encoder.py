@@ -187,3 +187,40 @@ def test_long_train_is_vectorised():
     t = np.arange(0.0, 2.5e6) / FS
     dec = decode(encoder_signal(STEADY, t, 60, missing_teeth=2), FS, 60, missing_teeth=2)
     assert dec.edge_times.size == pytest.approx(STEADY.theta(t[-1]) / 6.0 * 58 / 60, abs=60)
+
+
+def test_order_statistics_exact_block_wise():
+    from slapsig.encoder import order_statistics
+
+    rng = np.random.default_rng(7)
+    cases = [
+        rng.normal(size=200_000),  # more samples than are kept: narrowed by histograms
+        np.where(rng.random(150_000) < 0.3, 5.0, 0.0),  # two values only, many duplicates
+        np.round(rng.normal(size=120_000), 2),  # quantised
+        np.concatenate([np.full(100_000, 1.0), 1.0 + np.spacing(1.0) * np.arange(1, 4)]),  # ulp-close values
+        rng.normal(size=17),
+    ]
+    for x in cases:
+        ranks = [0, 1, x.size // 3, x.size // 2, x.size - 2, x.size - 1]
+        got = order_statistics(lambda a, b, x=x: x[a:b], x.size, ranks, lo=x.min(), hi=x.max(), block=7919)
+        srt = np.sort(x)
+        assert [got[k] for k in ranks] == [srt[k] for k in ranks]
+
+
+def test_levels_and_edges_block_wise_equal_numpy_one_shot():
+    x = encoder_signal(FLUCT, T, 60) + np.random.default_rng(3).normal(0.0, 0.05, T.size)
+    # the levels are numpy's medians below and above the mid level of the 0.1/99.9 % percentiles
+    p = np.percentile(x, [0.1, 99.9])
+    mid0 = 0.5 * (p[0] + p[1])
+    ch = Channel.from_array(x, FS, "enc", role="encoder")
+    one = threshold_edges(x, FS, block=x.size)
+    assert (one.low, one.high) == (np.median(x[x < mid0]), np.median(x[x >= mid0]))
+    for block in (2, 1001, 65536):
+        e = threshold_edges(ch, block=block)  # a channel read block by block
+        np.testing.assert_array_equal(e.times, one.times)
+        assert (e.low, e.high, e.thresholds) == (one.low, one.high, one.thresholds)
+    # falling edges are the rising edges of the negated train, levels and thresholds mirrored
+    fall = threshold_edges(ch, edge="falling", block=1001)
+    neg = threshold_edges(-x, FS)
+    np.testing.assert_array_equal(fall.times, neg.times)
+    assert (fall.low, fall.high) == (-neg.high, -neg.low)
