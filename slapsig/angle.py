@@ -50,7 +50,7 @@ from scipy.signal import find_peaks
 
 from model.spec import EngineSpec, Geometry
 from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, channel_span, complete_cycles, cycle_table, to_angle_grid
-from slapsig.encoder import EncoderDecode, decode, tooth_kinematics
+from slapsig.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
 from slapsig.errors import ChannelError, SignalError
 from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, PolytropicFit, fit_polytropic_for
 from slapsig.recording import Channel, Recording
@@ -79,6 +79,21 @@ _GENERIC_GEOMETRY_NOTE = ("no engine spec: firing TDC estimated with an assumed 
 #: Provisional angle of the folded pressure peak after TDC (a fired peak
 #: lies 5-20 deg after TDC); the fit then finds TDC within +-25 deg of it.
 _PEAK_AFTER_TDC_DEG = 8.0
+
+#: Values evaluated at a time by the interpolants (their temporaries stay small).
+_CHUNK = 1 << 16
+
+
+def _chunked(f, x: np.ndarray | float) -> np.ndarray:
+    """``f(x)`` evaluated ``_CHUNK`` values at a time (elementwise, so equal to one call)."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.size <= _CHUNK:
+        return f(x)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    for a in range(0, flat.size, _CHUNK):
+        out[a:a + _CHUNK] = f(flat[a:a + _CHUNK])
+    return out.reshape(x.shape)
 
 
 @dataclass(frozen=True)
@@ -178,7 +193,9 @@ class CrankAngle:
 
     def angle(self, t: np.ndarray | float) -> np.ndarray:
         """Unwrapped crank angle in degrees at times ``t`` (s); 0 = firing TDC."""
-        t = np.asarray(t, dtype=np.float64)
+        return _chunked(self._angle, t)
+
+    def _angle(self, t: np.ndarray) -> np.ndarray:
         t0, t1 = self.knot_time_s[0], self.knot_time_s[-1]
         w0, w1 = self._end_rates
         out = self._fwd(np.clip(t, t0, t1))
@@ -187,7 +204,9 @@ class CrankAngle:
 
     def time(self, deg: np.ndarray | float) -> np.ndarray:
         """Time in s at which the crank reaches the (unwrapped) angles ``deg``."""
-        a = np.asarray(deg, dtype=np.float64)
+        return _chunked(self._time, deg)
+
+    def _time(self, a: np.ndarray) -> np.ndarray:
         a0, a1 = self.knot_deg[0], self.knot_deg[-1]
         w0, w1 = self._end_rates
         out = self._inv(np.clip(a, a0, a1))
@@ -206,9 +225,16 @@ class CrankAngle:
         """Crank angular acceleration d omega/dt in rad/s^2 at times ``t``."""
         return np.interp(np.asarray(t, dtype=np.float64), self.speed_time_s, self.accel_knots_rad_s2)
 
-    def channel_angle(self, channel: Channel) -> np.ndarray:
-        """Crank angle of every sample of ``channel``."""
-        return self.angle(channel.times())
+    def channel_angle(self, channel: Channel, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Crank angle of samples ``[start, stop)`` of ``channel`` (default all),
+        from their times without holding the times of all of them."""
+        stop = channel.n if stop is None else min(stop, channel.n)
+        start = max(0, min(start, stop))
+        out = np.empty(stop - start)
+        for a in range(start, stop, _CHUNK):
+            b = min(stop, a + _CHUNK)
+            out[a - start:b - start] = self._angle(channel.times(a, b))
+        return out
 
     def cycle_of(self, t: np.ndarray | float) -> np.ndarray:
         """Cycle number (``floor(angle / 720)``) at times ``t``."""
@@ -429,25 +455,33 @@ def _normalise(ca: CrankAngle, t_origin: float | None = None) -> CrankAngle:
     return ca.shifted(-720.0 * k) if k else ca
 
 
-def _firing_revolution(ca: CrankAngle, pch: Channel) -> int:
-    """0 if ``ca``'s TDCs at multiples of 720 fire, 1 if those 360 deg later do."""
-    phase = np.mod(ca.channel_angle(pch), 720.0)
-    p = pch.data
-    near0 = (phase < 40.0) | (phase > 680.0)
-    near360 = np.abs(phase - 360.0) < 40.0
-    if not near0.any() or not near360.any():
+def _firing_revolution(ca: CrankAngle, pch: Channel, block: int) -> int:
+    """0 if ``ca``'s TDCs at multiples of 720 fire, 1 if those 360 deg later do
+    (the mean pressure within 40 deg of each; the channel read block by block)."""
+    sums = np.zeros(2)
+    counts = np.zeros(2, dtype=np.int64)
+    for start, p in pch.iter_blocks(block):
+        phase = np.mod(ca.channel_angle(pch, start, start + p.size), 720.0)
+        for k, near in enumerate(((phase < 40.0) | (phase > 680.0), np.abs(phase - 360.0) < 40.0)):
+            sums[k] += p[near].sum()
+            counts[k] += np.count_nonzero(near)
+    if not counts.all():
         raise SignalError(f"channel {pch.name!r} is too short to tell which revolution fires")
-    return 0 if p[near0].mean() >= p[near360].mean() else 1
+    return 0 if sums[0] / counts[0] >= sums[1] / counts[1] else 1
 
 
 def _tdc_from_pressure(
-    prov: CrankAngle, pch: Channel, geometry: Geometry, step_deg: float, msgs: list[str]
+    prov: CrankAngle, pch: Channel, geometry: Geometry, step_deg: float, msgs: list[str], block: int
 ) -> tuple[float, TdcEstimate]:
     """Angle to add to ``prov`` (any origin) so that firing TDC is at multiples of 720."""
-    phase = np.mod(prov.channel_angle(pch), 720.0)
-    bins = np.minimum((phase / 2.0).astype(np.int64), 359)
-    sums = np.bincount(bins, weights=pch.data, minlength=360)
-    counts = np.bincount(bins, minlength=360)
+    # the pressure folded onto 2-deg bins of the cycle, block by block
+    sums = np.zeros(360)
+    counts = np.zeros(360, dtype=np.int64)
+    for start, p in pch.iter_blocks(block):
+        phase = np.mod(prov.channel_angle(pch, start, start + p.size), 720.0)
+        bins = np.minimum((phase / 2.0).astype(np.int64), 359)
+        sums += np.bincount(bins, weights=p, minlength=360)
+        counts += np.bincount(bins, minlength=360)
     folded = np.where(counts > 0, sums / np.maximum(counts, 1), -np.inf)
     peak = 2.0 * np.argmax(folded) + 1.0
     first = _normalise(prov.shifted(_PEAK_AFTER_TDC_DEG - peak))
@@ -532,6 +566,7 @@ def crank_angle(
     max_repair_fraction: float = 0.01,
     step_deg: float = 0.5,
     smooth_angle: bool = True,
+    block: int = BLOCK,
 ) -> CrankAngle:
     """Crank angle, speed, firing TDC and cycles of a recording.
 
@@ -560,6 +595,11 @@ def crank_angle(
         See :func:`slapsig.encoder.decode`.
     step_deg : float
         Crank-angle grid step for TDC estimation and IMEP.
+    block : int
+        Samples read at a time: the encoder, index and pressure channels are
+        processed block by block, so that memory is bounded by the edges, the
+        cycles and a block, not by the record's length (with an encoder; the
+        pressure-only fallback reads the pressure channel whole).
 
     Returns
     -------
@@ -595,7 +635,7 @@ def crank_angle(
         method = "encoder"
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            dec = decode(ech, index=ich, max_repair_fraction=max_repair_fraction)
+            dec = decode(ech, index=ich, max_repair_fraction=max_repair_fraction, block=block)
         for w in caught:
             _warn(msgs, str(w.message))
         kin = tooth_kinematics(dec, window_deg=window_deg, accel_window_deg=accel_window_deg)
@@ -622,7 +662,7 @@ def crank_angle(
             source = "given"
             if pch is not None:
                 try:
-                    shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch)
+                    shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch, block)
                     firing_known = True
                 except SignalError as exc:
                     _warn(msgs, f"which revolution fires is unknown ({exc})")
@@ -633,7 +673,7 @@ def crank_angle(
             if geometry is None:
                 _warn(msgs, _GENERIC_GEOMETRY_NOTE)
             try:
-                shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs)
+                shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs, block)
                 unc = tdc_est.uncertainty_deg
                 source = "pressure"
                 firing_known = True
@@ -690,7 +730,7 @@ def crank_angle(
         _warn(msgs, f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
                     "(angle 0 is the first sample, not firing TDC)")
 
-    table = cycle_table(ca, pch, geometry, step_deg=step_deg)
+    table = cycle_table(ca, pch, geometry, step_deg=step_deg, block=block)
     if table.empty:
         raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
     return CrankAngle(

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from slapsig.encoder import BLOCK
 from slapsig.errors import SignalError
 from slapsig.recording import Channel
 
@@ -111,6 +112,7 @@ def to_angle_grid(
     *,
     method: str = "auto",
     cycles: np.ndarray | None = None,
+    block: int = BLOCK,
 ) -> AngleGrid:
     """Resample a channel onto ``720 k + j * step_deg`` for each complete cycle ``k``.
 
@@ -125,6 +127,10 @@ def to_angle_grid(
         See the module docstring.
     cycles : ndarray of int, optional
         Cycles to resample (default: all complete ones the channel covers).
+    block : int
+        About this many samples are read and resampled at a time (memory is
+        the grid plus a block; the result does not depend on it but through
+        the round-off of the ``"mean"`` integrals).
 
     Returns
     -------
@@ -135,13 +141,9 @@ def to_angle_grid(
     SignalError
         For a bad step or method, or when the channel covers no complete cycle.
     """
-    n_ang = 720.0 / step_deg if step_deg > 0 else 0.0
-    if not (step_deg > 0 and abs(n_ang - round(n_ang)) < 1e-9):
-        raise SignalError(f"crank-angle step {step_deg!r} deg: expected a positive divisor of 720")
+    grid = _angle_grid(step_deg)
     if method not in ("auto", "interp", "mean"):
         raise SignalError(f"resampling method {method!r} unknown; expected 'auto', 'interp' or 'mean'")
-    n_ang = int(round(n_ang))
-    grid = np.arange(n_ang) * step_deg
     if cycles is None:
         cycles = complete_cycles(ca, *channel_span(channel))
     cycles = np.asarray(cycles, dtype=np.int64)
@@ -150,28 +152,76 @@ def to_angle_grid(
             f"channel {channel.name!r} ({channel.t0:.6g}-{channel.t_end:.6g} s) covers no complete engine cycle; "
             "record at least one full cycle (720 deg)"
         )
-    x = channel.data
-    angles = 720.0 * cycles[:, None] + grid[None, :]
-    t_grid = ca.time(angles.ravel())
-    if method == "auto":
-        rpm_max = float(np.max(ca.speed_rpm(t_grid)))
-        samples_per_step = channel.fs * step_deg / (6.0 * rpm_max)
-        method = "mean" if samples_per_step >= 2.0 else "interp"
-    interp = _interp_at_times(x, channel, t_grid).reshape(angles.shape)
-    if method == "interp":
-        values = interp
-    else:
-        # only the samples of the requested cycles (plus a step) are looked at
-        t_lo, t_hi = ca.time(np.array([720.0 * cycles[0] - step_deg, 720.0 * (cycles[-1] + 1) + step_deg]))
-        i0 = max(int(np.floor((t_lo - channel.t0) * channel.fs)), 0)
-        i1 = min(int(np.ceil((t_hi - channel.t0) * channel.fs)) + 1, channel.n)
-        seg = x[i0:i1]
-        th = ca.angle(channel.t0 + np.arange(i0, i1) / channel.fs)
-        half = 0.5 * step_deg
-        lo = _integral_at(th, seg, angles.ravel() - half)
-        hi = _integral_at(th, seg, angles.ravel() + half)
-        values = ((hi - lo) / step_deg).reshape(angles.shape)
+    method = _resolve_method(channel, ca, cycles, grid, method)
+    # cycles in groups of about a block of samples: memory is the grid plus a block
+    values = np.empty((cycles.size, grid.size))
+    group = _cycles_per_block(channel, ca, block)
+    for g in range(0, cycles.size, group):
+        values[g:g + group] = _grid_values(channel, ca, cycles[g:g + group], grid, step_deg, method)
     return AngleGrid(grid, values, cycles, channel.name, channel.unit, method)
+
+
+def _angle_grid(step_deg: float) -> np.ndarray:
+    n_ang = 720.0 / step_deg if step_deg > 0 else 0.0
+    if not (step_deg > 0 and abs(n_ang - round(n_ang)) < 1e-9):
+        raise SignalError(f"crank-angle step {step_deg!r} deg: expected a positive divisor of 720")
+    return np.arange(int(round(n_ang))) * step_deg
+
+
+def _cycles_per_block(channel: Channel, ca: CrankAngle, block: int) -> int:
+    """Cycles that hold about ``block`` samples of ``channel`` at the mean speed."""
+    return max(1, int(block // max(channel.fs * 120.0 / max(ca.mean_rpm, 1e-9), 1.0)))
+
+
+def _resolve_method(channel: Channel, ca: CrankAngle, cycles: np.ndarray, grid: np.ndarray, method: str) -> str:
+    """``"auto"`` made ``"mean"`` or ``"interp"`` (module notes) for the grid of ``cycles``:
+    ``"mean"`` when a step holds at least two samples at the highest speed at a grid angle."""
+    if method != "auto":
+        return method
+    step = grid[1] - grid[0] if grid.size > 1 else 720.0
+
+    def too_fast(rpm: np.ndarray) -> bool:
+        return bool(channel.fs * step / (6.0 * np.max(rpm)) < 2.0)
+
+    # The speed is interpolated linearly between its knots, so no grid angle is
+    # faster than the fastest knot within the grid's span (or its ends); only
+    # when that one is too fast are grid angles looked at: those next to it, then all.
+    t_lo, t_hi = ca.time(np.array([720.0 * cycles[0] + grid[0], 720.0 * cycles[-1] + grid[-1]]))
+    kt = ca.speed_time_s
+    cand_t = np.concatenate(([t_lo, t_hi], kt[(kt > t_lo) & (kt < t_hi)]))
+    cand = ca.speed_rpm(cand_t)
+    if not too_fast(cand * (1.0 + 1e-9)):  # (the margin covers the interpolation's round-off)
+        return "mean"
+    a_star = float(ca.angle(cand_t[int(np.argmax(cand))]))
+    c_star = np.floor(a_star / 720.0)
+    j = np.floor((a_star - 720.0 * c_star) / step).astype(np.int64) + np.arange(-1, 3)
+    c = c_star + np.floor_divide(j, grid.size)
+    j = np.mod(j, grid.size)
+    ok = np.isin(c, cycles)
+    if ok.any() and too_fast(ca.speed_rpm(ca.time(720.0 * c[ok] + grid[j[ok]]))):
+        return "interp"
+    for a in range(0, cycles.size, 64):
+        if too_fast(ca.speed_rpm(ca.time((720.0 * cycles[a:a + 64, None] + grid[None, :]).ravel()))):
+            return "interp"
+    return "mean"
+
+
+def _grid_values(channel: Channel, ca: CrankAngle, cycles: np.ndarray, grid: np.ndarray, step_deg: float,
+                 method: str) -> np.ndarray:
+    """Rows of :func:`to_angle_grid` for ``cycles``, reading only their samples."""
+    angles = 720.0 * cycles[:, None] + grid[None, :]
+    if method == "interp":
+        return _interp_at_times(channel, ca.time(angles.ravel())).reshape(angles.shape)
+    # the samples of these cycles plus a step
+    t_lo, t_hi = ca.time(np.array([720.0 * cycles[0] - step_deg, 720.0 * (cycles[-1] + 1) + step_deg]))
+    i0 = max(int(np.floor((t_lo - channel.t0) * channel.fs)), 0)
+    i1 = min(int(np.ceil((t_hi - channel.t0) * channel.fs)) + 1, channel.n)
+    seg = channel.read(i0, i1)
+    th = ca.channel_angle(channel, i0, i1)
+    half = 0.5 * step_deg
+    lo = _integral_at(th, seg, angles.ravel() - half)
+    hi = _integral_at(th, seg, angles.ravel() + half)
+    return ((hi - lo) / step_deg).reshape(angles.shape)
 
 
 def _integral_at(th: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -183,13 +233,17 @@ def _integral_at(th: np.ndarray, x: np.ndarray, a: np.ndarray) -> np.ndarray:
     return cum[i] + x[i] * u + 0.5 * (x[i + 1] - x[i]) / d * u * u
 
 
-def _interp_at_times(x: np.ndarray, channel: Channel, t: np.ndarray) -> np.ndarray:
+def _interp_at_times(channel: Channel, t: np.ndarray) -> np.ndarray:
+    """The channel linearly interpolated at times ``t``, reading only the samples around them."""
     u = (np.asarray(t, dtype=np.float64) - channel.t0) * channel.fs
-    i = np.clip(np.floor(u).astype(np.int64), 0, max(x.size - 2, 0))
+    n = channel.n
+    if n < 2:
+        return np.full(u.shape, channel.read(0, 1)[0] if n else np.nan)
+    i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
     w = np.clip(u - i, 0.0, 1.0)
-    if x.size < 2:
-        return np.full(u.shape, x[0] if x.size else np.nan)
-    return x[i] * (1.0 - w) + x[i + 1] * w
+    a = int(i.min()) if i.size else 0
+    x = channel.read(a, (int(i.max()) if i.size else a) + 2)
+    return x[i - a] * (1.0 - w) + x[i - a + 1] * w
 
 
 def cycle_table(
@@ -198,13 +252,16 @@ def cycle_table(
     geometry: Geometry | None = None,
     *,
     step_deg: float = 0.5,
+    block: int = BLOCK,
 ) -> pd.DataFrame:
     """The per-cycle table (columns :data:`CYCLE_COLUMNS`) of the complete cycles.
 
     Peak pressure and its angle come from the samples themselves; IMEP
     (gross and net, :func:`slapsig.pressure.imep`) from the pressure on a
     ``step_deg`` grid.  Pressure columns are NaN without a pressure channel
-    (or outside its span), IMEP without a geometry.
+    (or outside its span), IMEP without a geometry.  The pressure is read
+    and resampled cycles at a time (about ``block`` samples), so memory
+    does not grow with the record.
     """
     from slapsig.pressure import geometry_kwargs, imep
 
@@ -231,16 +288,29 @@ def cycle_table(
     if pc.size == 0:
         return table
     rows = np.searchsorted(cyc, pc)
-    x = pressure.data
+    n = pressure.n
     i0 = np.ceil((t_start[rows] - pressure.t0) * pressure.fs - 1e-9).astype(np.int64)
     i1 = np.ceil((t_end[rows] - pressure.t0) * pressure.fs - 1e-9).astype(np.int64)
-    i0, i1 = np.clip(i0, 0, x.size - 1), np.clip(i1, 1, x.size)
-    peak_i = np.array([a + int(np.argmax(x[a:b])) for a, b in zip(i0, i1, strict=True)])
-    table.loc[rows, "peak_pressure_pa"] = x[peak_i]
+    i0, i1 = np.clip(i0, 0, n - 1), np.clip(i1, 1, n)
+    # cycles in groups of about a block of samples, each group read once
+    group = _cycles_per_block(pressure, ca, block)
+    peak_i = np.empty(pc.size, dtype=np.int64)
+    peak_p = np.empty(pc.size)
+    for g in range(0, pc.size, group):
+        a, b = int(i0[g:g + group].min()), int(i1[g:g + group].max())
+        x = pressure.read(a, b)
+        for k in range(g, min(g + group, pc.size)):
+            peak_i[k] = i0[k] + int(np.argmax(x[i0[k] - a:i1[k] - a]))
+            peak_p[k] = x[peak_i[k] - a]
+    table.loc[rows, "peak_pressure_pa"] = peak_p
     table.loc[rows, "peak_pressure_deg"] = ca.angle(pressure.t0 + peak_i / pressure.fs) - 720.0 * pc
     if geometry is not None:
-        g = to_angle_grid(pressure, ca, step_deg, cycles=pc)
-        res = imep(g.crank_deg, g.values, **geometry_kwargs(geometry))
-        table.loc[rows, "imep_gross_pa"] = res.gross_pa
-        table.loc[rows, "imep_net_pa"] = res.net_pa
+        # IMEP group by group on the grid of one method for all cycles
+        kw = geometry_kwargs(geometry)
+        method = _resolve_method(pressure, ca, pc, _angle_grid(step_deg), "auto")
+        for g in range(0, pc.size, group):
+            grid = to_angle_grid(pressure, ca, step_deg, cycles=pc[g:g + group], method=method, block=block)
+            res = imep(grid.crank_deg, grid.values, **kw)
+            table.loc[rows[g:g + group], "imep_gross_pa"] = res.gross_pa
+            table.loc[rows[g:g + group], "imep_net_pa"] = res.net_pa
     return table

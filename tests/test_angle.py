@@ -253,3 +253,36 @@ def test_unusable_pressure_leaves_the_encoder_angle_with_tdc_unknown():
     assert ca.method == "encoder" and ca.tdc_source == "unknown" and ca.n_cycles > 5
     t = np.linspace(ca.span[0], ca.span[1], 1000)
     assert np.abs(np.diff(ca.angle(t) - crank(t))).max() < 0.05  # the angle is right up to its origin
+
+
+@pytest.mark.parametrize("offset", [TRUE_OFFSET, None], ids=["offset given", "TDC from pressure"])
+def test_block_wise_equals_one_shot(offset):
+    # the encoder, index and pressure read 997 samples at a time (blocks that split
+    # pulses and cycles anywhere) against all of them at once
+    rec, _ = engine_recording(FLUCT, pressure=TRACE, pressure_noise_pa=2e3, tdc_offset_deg=offset)
+    one = crank_angle(rec, spec=SPEC, block=10**9)
+    blk = crank_angle(rec, spec=SPEC, block=997)
+    assert one.tdc_source == ("given" if offset is not None else "pressure")
+    np.testing.assert_array_equal(blk.encoder.edge_times, one.encoder.edge_times)
+    for ch in rec:
+        np.testing.assert_allclose(blk.channel_angle(ch), one.channel_angle(ch), rtol=0, atol=1e-9)
+    t = np.linspace(one.span[0], one.span[1], 5001)
+    np.testing.assert_allclose(blk.speed_rpm(t), one.speed_rpm(t), rtol=1e-12)
+    assert blk.tdc_offset_deg == pytest.approx(one.tdc_offset_deg, abs=1e-9)
+    assert list(blk.cycles.columns) == list(one.cycles.columns)
+    np.testing.assert_allclose(blk.cycles.to_numpy(float), one.cycles.to_numpy(float), rtol=1e-9)
+    # resampling by the box-car mean, cycle by cycle, equals that of all samples at once
+    ch = rec["pressure"]
+    g1 = to_angle_grid(ch, one, 2.0, block=10**9)
+    g2 = to_angle_grid(ch, one, 2.0, block=997)
+    assert g1.method == g2.method == "mean"
+    np.testing.assert_allclose(g2.values, g1.values, rtol=1e-9)
+
+
+def test_channel_angle_of_a_part_equals_the_angle_of_its_times():
+    rec, _ = engine_recording(FLUCT, pressure=TRACE, tdc_offset_deg=TRUE_OFFSET, duration_s=3.0)
+    ca = crank_angle(rec, spec=SPEC)
+    ch = rec["pressure"]  # 153600 samples: more than one chunk of the evaluation
+    np.testing.assert_array_equal(ca.channel_angle(ch), ca.angle(ch.times()))
+    np.testing.assert_array_equal(ca.channel_angle(ch, 70000, 140001), ca.angle(ch.times(70000, 140001)))
+    assert ca.channel_angle(ch, 5, 5).size == 0
