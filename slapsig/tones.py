@@ -73,7 +73,7 @@ def remove_tones(
     threshold_db: float = 10.0,
     neighbourhood_hz: float = 300.0,
     max_median_frames: int = 2000,
-    chunk_frames: int = 512,
+    chunk_frames: int = 128,
 ) -> ToneRemoval:
     """Remove the stationary tones of a record (module notes).
 
@@ -119,24 +119,33 @@ def remove_tones(
     hop = frame // 2
     # periodic Hann: its square root, squared, sums to one at 50 % overlap
     win = np.sqrt(0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(frame) / frame))
-    xp = np.concatenate([np.zeros(hop), x, np.zeros(frame)])
+    # frames start every hop from -hop (zeros outside the record), so that
     # every sample of the record lies in exactly two frames
-    starts = np.arange(0, xp.size - frame + 1, hop, dtype=np.int64)
+    starts = np.arange(0, n + hop + 1, hop, dtype=np.int64) - hop
     nbins = frame // 2 + 1
     freqs = np.arange(nbins) * fs / frame
     empty = ToneRemoval(x.copy(), np.empty(0), np.empty(0), frame, np.zeros(nbins, dtype=bool))
     if starts.size < 3:
         return empty
 
-    def spectra(s: np.ndarray) -> np.ndarray:
+    def frames(s: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Sample indices of frames starting at ``s`` and where they lie in the record (None: all)."""
         idx = s[:, None] + np.arange(frame)[None, :]
-        return np.fft.rfft(xp[idx] * win, axis=1)
+        inside = None if idx[0, 0] >= 0 and idx[-1, -1] < n else (idx >= 0) & (idx < n)
+        return idx, inside
+
+    def spectra(s: np.ndarray) -> np.ndarray:
+        idx, inside = frames(s)
+        seg = x[idx] if inside is None else np.where(inside, x[np.clip(idx, 0, n - 1)], 0.0)
+        return np.fft.rfft(seg * win, axis=1)
 
     # median power of every bin over (a stride of) the frames
     pick = starts[:: max(1, starts.size // max_median_frames)]
-    med = np.empty(nbins)
-    parts = [np.abs(spectra(pick[a:a + chunk_frames])) ** 2 for a in range(0, pick.size, chunk_frames)]
-    med[:] = np.median(np.concatenate(parts, axis=0), axis=0)
+    power = np.empty((pick.size, nbins))
+    for a in range(0, pick.size, chunk_frames):
+        power[a:a + chunk_frames] = np.abs(spectra(pick[a:a + chunk_frames])) ** 2
+    med = np.median(power, axis=0, overwrite_input=True)
+    del power
     k = max(3, int(round(neighbourhood_hz * frame / fs)) | 1)
     level = ndimage.median_filter(med, size=k, mode="nearest")
     level = np.maximum(level, np.finfo(np.float64).tiny)
@@ -155,16 +164,20 @@ def remove_tones(
     line_freqs = np.asarray(ndimage.sum(w * freqs, lab, idx) / ndimage.sum(w, lab, idx))
     line_db = 10.0 * np.log10(np.asarray(ndimage.maximum(med / level, lab, idx)))
     cols = np.flatnonzero(mask)
-    out = np.zeros(xp.size)
+    out = np.zeros(n)
     for a in range(0, starts.size, chunk_frames):
         s = starts[a:a + chunk_frames]
         spec = spectra(s)
         spec[:, cols] = 0.0
         y = np.fft.irfft(spec, n=frame, axis=1) * win
         # overlap-add: frames at a 50 % hop, so odd and even frames do not overlap among themselves
+        # (the parts of the first and last frames outside the record are dropped)
         for par in (0, 1):
             ss = s[par::2]
             if ss.size:
-                idx = ss[:, None] + np.arange(frame)[None, :]
-                out[idx.ravel()] += y[par::2].ravel()
-    return ToneRemoval(out[hop:hop + n], line_freqs, line_db, frame, mask)
+                idx, inside = frames(ss)
+                if inside is None:
+                    out[idx.ravel()] += y[par::2].ravel()
+                else:
+                    out[idx[inside]] += y[par::2][inside]
+    return ToneRemoval(out, line_freqs, line_db, frame, mask)
