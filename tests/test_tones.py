@@ -88,3 +88,26 @@ def test_bad_input():
         remove_tones(np.zeros((3, 3)), FS)
     with pytest.raises(SignalError, match="must be positive"):
         remove_tones(np.zeros(100), -1.0)
+
+
+def _overlap_add_reference(x, mask, frame):
+    """The notch of each frame in a plain loop over zero-padded frames."""
+    hop = frame // 2
+    win = np.sqrt(0.5 - 0.5 * np.cos(2 * np.pi * np.arange(frame) / frame))
+    xp = np.concatenate([np.zeros(hop), x, np.zeros(frame)])
+    out = np.zeros(xp.size)
+    for s in range(0, xp.size - frame + 1, hop):
+        spec = np.fft.rfft(xp[s:s + frame] * win)
+        spec[mask] = 0.0
+        out[s:s + frame] += np.fft.irfft(spec, n=frame) * win
+    return out[hop:hop + x.size]
+
+
+@pytest.mark.parametrize("chunk_frames", [3, 128])
+def test_notch_equals_a_plain_frame_loop_whatever_the_chunks(chunk_frames):
+    n = 30011  # not a whole number of hops: the last frames run past the record
+    t = np.arange(n) / FS
+    x = _noise(n, seed=5) + 4.0 * np.sin(2 * np.pi * 1250.0 * t)
+    r = remove_tones(x, FS, band=(450, 3500), chunk_frames=chunk_frames)
+    assert r.line_freqs.size == 1
+    np.testing.assert_allclose(r.signal, _overlap_add_reference(x, r.mask, r.frame), rtol=0, atol=1e-12)
