@@ -41,6 +41,8 @@ __all__ = [
     "Background",
     "Picks",
     "running_quantile",
+    "CyclePhases",
+    "cycle_phases",
     "cycle_floor",
     "background",
     "trigger_onset",
@@ -193,6 +195,54 @@ def running_quantile(
     return np.interp(np.arange(n), centres, smooth)
 
 
+@dataclass(frozen=True, eq=False)
+class CyclePhases:
+    """Samples of the complete cycles ordered by their angle in the cycle.
+
+    What :func:`cycle_floor` needs of the crank angle and the mask alone,
+    made once (:func:`cycle_phases`) for every characteristic function on
+    the same samples.
+
+    Attributes
+    ----------
+    crank_deg : ndarray
+        The unwrapped crank angle of every sample.
+    mask : ndarray of bool or None
+        Samples left out.
+    n_cycles : int
+        Complete cycles.
+    index : ndarray of int
+        Indices of the samples of the complete cycles not masked, in order
+        of their angle in the cycle.
+    phase : ndarray
+        Their angles in the cycle, sorted, thrice (-720, +0, +720 deg) so
+        that windows wrap around the cycle.
+    """
+
+    crank_deg: np.ndarray
+    mask: np.ndarray | None
+    n_cycles: int
+    index: np.ndarray
+    phase: np.ndarray
+
+
+def cycle_phases(crank_deg: np.ndarray, mask: np.ndarray | None = None) -> CyclePhases:
+    """The :class:`CyclePhases` of samples at unwrapped crank angles ``crank_deg``
+    (0 = firing TDC), leaving out those where ``mask`` is True."""
+    a = np.asarray(crank_deg, dtype=np.float64)
+    cyc = np.floor(a / 720.0).astype(np.int64)
+    first = cyc[0] + (1 if a[0] > 720.0 * cyc[0] + 1e-9 else 0)
+    last = cyc[-1] - 1  # the cycle holding the last sample is not complete
+    sel = (cyc >= first) & (cyc <= last)
+    if mask is not None:
+        sel &= ~np.asarray(mask, dtype=bool)
+    idx = np.flatnonzero(sel)
+    ph = np.mod(a[idx], 720.0)
+    order = np.argsort(ph, kind="stable")
+    ps = ph[order]
+    return CyclePhases(crank_deg, mask, int(last - first + 1), idx[order], np.concatenate([ps - 720.0, ps, ps + 720.0]))
+
+
 def cycle_floor(
     cf: np.ndarray,
     crank_deg: np.ndarray,
@@ -203,6 +253,7 @@ def cycle_floor(
     quantile: float = 0.2,
     min_cycles: int = 3,
     iterations: int = 2,
+    phases: CyclePhases | None = None,
 ) -> CycleFloor | None:
     """The per-crank-angle floor of ``cf`` that repeats every cycle.
 
@@ -236,6 +287,9 @@ def cycle_floor(
     iterations : int
         Passes; each takes the quantile of ``cf`` over the floor of the pass
         before, which removes the bias of a window on a slope of the floor.
+    phases : CyclePhases, optional
+        ``cycle_phases(crank_deg, mask)`` made once for several functions on
+        the same samples (the sort by angle is most of the work).
 
     Returns
     -------
@@ -245,27 +299,22 @@ def cycle_floor(
     a = np.asarray(crank_deg, dtype=np.float64)
     if a.shape != cf.shape:
         raise SignalError(f"crank angle has {a.shape} samples, cf {cf.shape}; give one angle per sample")
+    if phases is None:
+        phases = cycle_phases(a, mask)
+    elif phases.crank_deg is not crank_deg or phases.mask is not mask:
+        raise SignalError("phases were made for another crank angle or mask; make them with cycle_phases(crank_deg, mask)")
     nbins = max(1, int(round(720.0 / bin_deg)))
     width = 720.0 / nbins
-    cyc = np.floor(a / 720.0).astype(np.int64)
-    first = cyc[0] + (1 if a[0] > 720.0 * cyc[0] + 1e-9 else 0)
-    last = cyc[-1] - 1  # the cycle holding the last sample is not complete
-    if last - first + 1 < min_cycles:
+    if phases.n_cycles < min_cycles:
         return None
-    sel = (cyc >= first) & (cyc <= last)
-    if mask is not None:
-        sel &= ~np.asarray(mask, dtype=bool)
-    ph = np.mod(a[sel], 720.0)
-    order = np.argsort(ph, kind="stable")
-    ps = ph[order]
-    vs = cf[sel][order]
+    ps2 = phases.phase
+    ps = ps2[ps2.size // 3: 2 * (ps2.size // 3)]
+    vs = cf[phases.index]
     centres = (np.arange(nbins) + 0.5) * width
     half = min(window_deg, 720.0) / 2.0
-    # windows as index ranges of the phase-sorted samples, thrice over for the wrap
-    ps2 = np.concatenate([ps - 720.0, ps, ps + 720.0])
     lo = np.searchsorted(ps2, centres - half, side="left")
     hi = np.searchsorted(ps2, centres + half, side="left")
-    min_n = 3 * (last - first + 1)
+    min_n = 3 * phases.n_cycles
     level = np.ones(nbins)
     for _ in range(max(1, iterations)):
         # each pass takes the quantile of cf over the previous pass's floor,
@@ -293,7 +342,7 @@ def cycle_floor(
         level = floor_q
     norm = np.median(floor_q)
     floor = floor_q / norm if norm > 0 else np.ones(nbins)
-    return CycleFloor(centres, floor, floor_q, int(last - first + 1), float(window_deg))
+    return CycleFloor(centres, floor, floor_q, int(phases.n_cycles), float(window_deg))
 
 
 def background(
@@ -307,6 +356,7 @@ def background(
     floor_bin_deg: float | None = None,
     floor_window_s: float = 4e-3,
     min_cycles: int = 3,
+    phases: CyclePhases | None = None,
 ) -> Background:
     """Robust background of a characteristic function.
 
@@ -340,6 +390,9 @@ def background(
         mean speed): wider than an event's band power.
     min_cycles : int
         Fewest complete cycles for a cycle floor.
+    phases : CyclePhases, optional
+        ``cycle_phases(crank_deg, mask)``, made once for several functions
+        on the same samples (:func:`cycle_floor`).
     """
     cf = _as_cf(cf)
     if not fs > 0:
@@ -352,7 +405,7 @@ def background(
         if deg_per_s > 0:
             bin_deg = floor_bin_deg or max(1.0, 2.0 * deg_per_s / fs)
             floor = cycle_floor(cf, a, mask=mask, bin_deg=bin_deg, window_deg=floor_window_s * deg_per_s,
-                                quantile=quantile, min_cycles=min_cycles)
+                                quantile=quantile, min_cycles=min_cycles, phases=phases)
             if floor is not None:
                 shape = np.maximum(floor.at(a), 1e-12)
     window = max(3, int(round(window_s * fs)))

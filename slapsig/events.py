@@ -381,8 +381,15 @@ def peak_frequencies(
         valid = (idx >= 0) & (idx < x.size)
         segs = np.where(valid, x[np.clip(idx, 0, x.size - 1)], 0.0).ravel()
         res = _cwt.cwt(segs, fs, f, omega0=omega0, decimate=D, output="power")
-        pw = np.asarray(res.power, dtype=np.float64)[:, : c.size * (seg // D)].reshape(f.size, c.size, seg // D)
-        p = pw[:, :, half // D] - np.median(pw, axis=2)
+        pw = res.power[:, : c.size * (seg // D)].reshape(f.size, c.size, seg // D)
+        # the median over the segment (np.median's value: the middle one of an odd count), sorted in the
+        # transform's float32, which float64 holds exactly (a third of the time of np.median in float64)
+        srt = np.sort(pw, axis=2)
+        k = pw.shape[2] // 2
+        med = srt[:, :, k].astype(np.float64)
+        if pw.shape[2] % 2 == 0:
+            med = (srt[:, :, k - 1].astype(np.float64) + med) / 2.0
+        p = pw[:, :, half // D].astype(np.float64) - med
         p = np.maximum(p, 1e-300)
         j = np.argmax(p, axis=0)
         lp = np.log(np.maximum(p, 1e-300))
@@ -478,14 +485,16 @@ def detect_array(
         # whitened band power: each sub-band over its own background, averaged,
         # so that a stationary tone (constant power in its sub-band) does not
         # drown events in the others
-        bgs = [_det.background(c, fcf, crank_deg=crank, mask=mask, **bg_kw) for c in cfs]
+        # the samples sorted by angle in the cycle once, for every per-angle floor of this pass
+        phases = _det.cycle_phases(crank, mask) if crank is not None else None
+        bgs = [_det.background(c, fcf, crank_deg=crank, mask=mask, phases=phases, **bg_kw) for c in cfs]
         cfw = np.mean([c / g.level for c, g in zip(cfs, bgs)], axis=0)
         bgw = _det.background(cfw, fcf, mask=mask, **bg_kw)
         ratio = 10.0 * np.log10(np.maximum(cfw, tiny) / bgw.level)
         picks = _det.pick_events(ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db,
                                  min_separation=min_sep)
         if split:
-            bsh = _det.background(cf_sharp, fcf, crank_deg=crank, mask=mask, **bg_kw)
+            bsh = _det.background(cf_sharp, fcf, crank_deg=crank, mask=mask, phases=phases, **bg_kw)
             sharp = 10.0 * np.log10(np.maximum(cf_sharp, tiny) / bsh.level)
             picks = _det.split_picks(picks, ratio, sharp, on_db=st.on_db, sharp_on_db=st.split_on_db,
                                      prominence_db=st.split_prominence_db,

@@ -170,6 +170,23 @@ def test_cycle_floor_follows_stroke_scale_floor_not_repeating_events():
     assert np.median(at_100) > 5 * np.median(cf[(ph > 150) & (ph < 250)])
 
 
+def test_cycle_phases_made_once_give_the_same_floors():
+    rng = np.random.default_rng(8)
+    fs_cf = 5000.0
+    ang = 21000.0 * np.arange(int(0.5 * fs_cf)) / fs_cf + 37.0
+    mask = rng.random(ang.size) < 0.1
+    phases = d.cycle_phases(ang, mask)
+    assert phases.n_cycles == 13 and phases.index.size == phases.phase.size // 3
+    assert np.all(np.diff(phases.phase) >= 0) and not mask[phases.index].any()
+    for cf in (rng.exponential(1.0, ang.size), rng.exponential(3.0, ang.size) * (1 + np.sin(np.radians(ang)))):
+        own = d.background(cf, fs_cf, crank_deg=ang, mask=mask)
+        shared = d.background(cf, fs_cf, crank_deg=ang, mask=mask, phases=phases)
+        np.testing.assert_array_equal(shared.level, own.level)
+        np.testing.assert_array_equal(shared.cycle_floor.level, own.cycle_floor.level)
+    with pytest.raises(SignalError, match="another crank angle or mask"):
+        d.cycle_floor(cf, ang, mask=None, phases=phases)
+
+
 def test_masked_running_mean_matches_direct():
     rng = np.random.default_rng(7)
     x = rng.normal(size=500)
