@@ -13,6 +13,7 @@ velocity 1 nm/s, force 1 uN.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,8 @@ __all__ = [
     "LevelHistory",
     "level_db",
     "spl_history",
+    "AngleWindows",
+    "angle_windows",
     "spl_history_angle",
     "energy_average_db",
 ]
@@ -115,8 +118,10 @@ def _db(mean_square: np.ndarray, ref: float) -> np.ndarray:
         return 10.0 * np.log10(mean_square / ref**2)
 
 
-def _window_sums(x2: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
-    """Sums ``x2[i0:i1]`` for many windows in O(N + windows).
+def _window_sums(x2: Callable[[int, int], np.ndarray], n: int, i0: np.ndarray, i1: np.ndarray,
+                 group: int = 64) -> np.ndarray:
+    """Sums ``x2[i0:i1]`` for many windows in O(N + windows), of ``n`` values
+    read ``group`` blocks at a time as ``x2(start, stop)``.
 
     A single running sum would carry an absolute rounding error of about
     ``eps * sum(x2)`` into every window, so that a quiet window after a loud
@@ -124,13 +129,8 @@ def _window_sums(x2: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
     every ``B`` samples (``B`` at least the longest window): a window spans at
     most two blocks, and its error is ``eps`` times the energy of those two.
     """
-    n = x2.size
     b = max(4096, int(np.max(i1 - i0, initial=1)))
-    nb = -(-n // b)
-    local = np.zeros((nb, b + 1))
-    padded = np.zeros(nb * b)
-    padded[:n] = x2
-    np.cumsum(padded.reshape(nb, b), axis=1, out=local[:, 1:])
+    nb = max(-(-n // b), 1)
 
     def locate(i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         blk = np.minimum(i // b, nb - 1)
@@ -138,16 +138,30 @@ def _window_sums(x2: np.ndarray, i0: np.ndarray, i1: np.ndarray) -> np.ndarray:
 
     b0, j0 = locate(i0)
     b1, j1 = locate(i1)
-    total = local[:, b]
-    # b1 - b0 is 0 or 1 because windows are no longer than a block
-    return local[b1, j1] - local[b0, j0] + np.where(b1 > b0, total[b0], 0.0)
+    out = np.empty(i0.size)
+    # windows by the block they start in; b1 - b0 is 0 or 1 (no window is longer than a block)
+    order = np.argsort(b0, kind="stable")
+    starts = np.searchsorted(b0[order], np.arange(0, nb + group, group))
+    for g, k0 in enumerate(range(0, nb, group)):
+        w = order[starts[g]:starts[g + 1]]
+        if w.size == 0:
+            continue
+        k1 = min(nb, k0 + group + 1)  # and the block after, where windows end that start in the last
+        local = np.zeros((k1 - k0, b + 1))
+        part = np.zeros((k1 - k0) * b)
+        seg = x2(k0 * b, min(n, k1 * b))
+        part[:seg.size] = seg
+        np.cumsum(part.reshape(k1 - k0, b), axis=1, out=local[:, 1:])
+        r0, r1 = b0[w] - k0, b1[w] - k0
+        out[w] = local[r1, j1[w]] - local[r0, j0[w]] + np.where(b1[w] > b0[w], local[r0, b], 0.0)
+    return out
 
 
 def _window_levels(x: np.ndarray, i0: np.ndarray, i1: np.ndarray, ref: float) -> tuple[np.ndarray, np.ndarray]:
     """Levels of windows ``x[i0:i1]`` (see :func:`_window_sums`)."""
     n = (i1 - i0).astype(np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ms = np.maximum(_window_sums(x * x, i0, i1), 0.0) / n
+        ms = np.maximum(_window_sums(lambda a, b: x[a:b] * x[a:b], x.size, i0, i1), 0.0) / n
     return _db(ms, ref), n
 
 
@@ -207,9 +221,112 @@ def spl_history(
     return LevelHistory(lev, times, None, n, w / fs, "time", ref)
 
 
+@dataclass(frozen=True)
+class AngleWindows:
+    """Windows in crank angle over the samples of one channel (:func:`angle_windows`).
+
+    Attributes
+    ----------
+    centres : ndarray
+        Window centres in deg (unwrapped).
+    i0, i1 : ndarray of int
+        Each window holds samples ``[i0, i1)``.
+    window_deg : float
+        Window length in deg.
+    n : int
+        Samples of the channel.
+    """
+
+    centres: np.ndarray
+    i0: np.ndarray
+    i1: np.ndarray
+    window_deg: float
+    n: int
+
+
+def angle_windows(
+    crank_deg: np.ndarray | Callable[[int, int], np.ndarray],
+    n: int | None = None,
+    *,
+    window_deg: float = 10.0,
+    hop_deg: float | None = None,
+    block: int = 1 << 18,
+) -> AngleWindows:
+    """Windows of ``window_deg`` centred on multiples of ``hop_deg`` that lie
+    wholly inside the record, each holding the samples with
+    ``centre - w/2 <= angle < centre + w/2`` (windows without samples dropped).
+
+    Parameters
+    ----------
+    crank_deg : ndarray or callable
+        Unwrapped crank angle of every sample (deg, non-decreasing), e.g.
+        ``CrankAngle.angle(channel.times())``; or a function giving the
+        angles of samples ``[start, stop)``, e.g.
+        ``functools.partial(ca.channel_angle, channel)``, called ``block``
+        samples at a time so that no angle array of every sample is held
+        (the windows are the same).
+    n : int
+        Number of samples (for a function; default the array's length).
+    window_deg : float
+        Window length in crank degrees.
+    hop_deg : float, optional
+        Step between window centres in deg; default a quarter window.
+    block : int
+        Samples whose angles are looked at at a time.
+    """
+    if callable(crank_deg):
+        if n is None:
+            raise SignalError("give the number of samples n with a crank-angle function")
+        angle_of = crank_deg
+    else:
+        a = np.asarray(crank_deg, dtype=np.float64)
+        if a.ndim != 1 or (n is not None and a.size != n):
+            raise SignalError(f"crank angle has {a.shape} samples, signal ({n},); give one angle per sample")
+        n = a.size
+
+        def angle_of(p: int, q: int) -> np.ndarray:
+            return a[p:q]
+
+    if not window_deg > 0:
+        raise SignalError(f"level window {window_deg!r} deg must be positive")
+    if n < 1:
+        raise SignalError("no samples to put into level windows")
+    hop = window_deg / 4 if hop_deg is None else float(hop_deg)
+    half = window_deg / 2.0
+    a_first, a_last = float(angle_of(0, 1)[0]), float(angle_of(n - 1, n)[0])
+    first = np.ceil((a_first + half) / hop) * hop
+    last = a_last - half
+    centres = np.arange(first, last + 1e-9 * hop, hop) if last >= first else np.empty(0)
+    # the first sample at or after each window's end (searchsorted on all the angles), block by
+    # block: a value after the previous block's last angle and up to this block's is found in this block
+    ends = (centres - half, centres + half)
+    found = [np.full(centres.size, n, dtype=np.int64) for _ in ends]
+    block = max(int(block), 1)
+    prev = -np.inf
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        ab = np.asarray(angle_of(start, stop), dtype=np.float64)
+        if ab.shape != (stop - start,):
+            raise SignalError(f"crank angle gives {ab.size} angles for samples {start}-{stop}; give one per sample")
+        if ab[0] < prev or np.any(np.diff(ab) < 0):
+            raise SignalError("crank angle must be non-decreasing (unwrapped); pass CrankAngle.angle(t)")
+        for v, out in zip(ends, found, strict=True):
+            k0, k1 = np.searchsorted(v, [prev, ab[-1]], side="right")
+            out[k0:k1] = start + np.searchsorted(ab, v[k0:k1], side="left")
+        prev = ab[-1]
+    i0, i1 = found
+    if last < first:
+        raise SignalError(
+            f"level window of {window_deg:g} deg is longer than the record's {a_last - a_first:.1f} deg; "
+            "use a shorter window"
+        )
+    keep = i1 > i0
+    return AngleWindows(centres[keep], i0[keep], i1[keep], float(window_deg), int(n))
+
+
 def spl_history_angle(
     x: np.ndarray,
-    crank_deg: np.ndarray,
+    crank_deg: np.ndarray | Callable[[int, int], np.ndarray] | AngleWindows,
     *,
     window_deg: float = 10.0,
     hop_deg: float | None = None,
@@ -223,9 +340,12 @@ def spl_history_angle(
     ----------
     x : ndarray
         Samples in SI units.
-    crank_deg : ndarray
+    crank_deg : ndarray, callable or AngleWindows
         Unwrapped crank angle of every sample (deg, non-decreasing), e.g.
-        ``CrankAngle.angle(channel.times())``.
+        ``CrankAngle.angle(channel.times())``, or a function of ``(start,
+        stop)`` giving them (see :func:`angle_windows`); or the windows
+        themselves, made once by :func:`angle_windows` for several signals
+        on the same samples (``window_deg`` and ``hop_deg`` are then theirs).
     window_deg : float
         Window length in crank degrees; a window holds the samples with
         ``centre - w/2 <= angle < centre + w/2``.
@@ -244,30 +364,15 @@ def spl_history_angle(
     """
     x = _check_signal(x)
     ref = _check_ref(ref)
-    a = np.asarray(crank_deg, dtype=np.float64)
-    if a.shape != x.shape:
-        raise SignalError(f"crank angle has {a.shape} samples, signal {x.shape}; give one angle per sample")
-    if not window_deg > 0:
-        raise SignalError(f"level window {window_deg!r} deg must be positive")
-    if np.any(np.diff(a) < 0):
-        raise SignalError("crank angle must be non-decreasing (unwrapped); pass CrankAngle.angle(t)")
-    hop = window_deg / 4 if hop_deg is None else float(hop_deg)
-    half = window_deg / 2.0
-    first = np.ceil((a[0] + half) / hop) * hop
-    last = a[-1] - half
-    if last < first:
-        raise SignalError(
-            f"level window of {window_deg:g} deg is longer than the record's {a[-1] - a[0]:.1f} deg; "
-            "use a shorter window"
-        )
-    centres = np.arange(first, last + 1e-9 * hop, hop)
-    i0 = np.searchsorted(a, centres - half, side="left")
-    i1 = np.searchsorted(a, centres + half, side="left")
-    keep = i1 > i0
-    centres, i0, i1 = centres[keep], i0[keep], i1[keep]
-    lev, n = _window_levels(x, i0, i1, ref)
-    times = t0 + (i0 + i1 - 1) / 2.0 / fs if fs else np.full(centres.shape, np.nan)
-    return LevelHistory(lev, times, centres, n, float(window_deg), "crank_deg", ref)
+    if isinstance(crank_deg, AngleWindows):
+        win = crank_deg
+        if win.n != x.size:
+            raise SignalError(f"level windows are over {win.n} samples, the signal has {x.size}")
+    else:
+        win = angle_windows(crank_deg, x.size, window_deg=window_deg, hop_deg=hop_deg)
+    lev, cnt = _window_levels(x, win.i0, win.i1, ref)
+    times = t0 + (win.i0 + win.i1 - 1) / 2.0 / fs if fs else np.full(win.centres.shape, np.nan)
+    return LevelHistory(lev, times, win.centres, cnt, win.window_deg, "crank_deg", ref)
 
 
 def energy_average_db(levels_db: np.ndarray, weights: np.ndarray | None = None) -> float:

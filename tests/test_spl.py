@@ -8,6 +8,7 @@ import pytest
 from slapsig.errors import SignalError
 from slapsig.spl import (
     P_REF,
+    angle_windows,
     energy_average_db,
     level_db,
     reference_for,
@@ -118,3 +119,30 @@ def test_bad_input():
     with pytest.raises(SignalError, match="cylinder_pressure"):
         reference_for("cylinder_pressure")
     assert reference_for("acceleration") == 1e-6
+
+
+def test_angle_windows_block_wise_equal_one_shot_and_direct_sums():
+    # angles given by a function read 1000 samples at a time, against the whole array at once
+    rng = np.random.default_rng(9)
+    n = 120_000
+    t = np.arange(n) / FS
+    ang = 250.0 + 21000.0 * t + 40.0 * np.sin(2 * np.pi * 29.0 * t)  # 3500 rpm with a fluctuation
+    x = rng.normal(0, 1, n) * np.exp(3 * np.sin(t * 40))  # levels over a 50 dB range
+    one = angle_windows(ang, window_deg=10.0, hop_deg=2.0)
+    blk = angle_windows(lambda a, b: ang[a:b], n, window_deg=10.0, hop_deg=2.0, block=1000)
+    for name in ("centres", "i0", "i1"):
+        np.testing.assert_array_equal(getattr(blk, name), getattr(one, name))
+    # each window holds the samples with centre - w/2 <= angle < centre + w/2
+    k = np.arange(0, one.centres.size, 97)
+    np.testing.assert_array_equal(one.i0[k], [np.count_nonzero(ang < c - 5.0) for c in one.centres[k]])
+    np.testing.assert_array_equal(one.i1[k], [np.count_nonzero(ang < c + 5.0) for c in one.centres[k]])
+    # the same windows reused: the history equals the one from the angles, and direct mean squares
+    h = spl_history_angle(x, blk, ref=1.0, fs=FS)
+    h0 = spl_history_angle(x, ang, window_deg=10.0, hop_deg=2.0, ref=1.0, fs=FS)
+    np.testing.assert_array_equal(h.level_db, h0.level_db)
+    direct = [10 * np.log10(np.mean(x[a:b] ** 2)) for a, b in zip(one.i0, one.i1)]
+    np.testing.assert_allclose(h.level_db, direct, rtol=0, atol=1e-6)  # running sums restart every block
+    with pytest.raises(SignalError, match="non-decreasing"):
+        angle_windows(lambda a, b: -ang[a:b], n, window_deg=10.0, block=1000)
+    with pytest.raises(SignalError, match="level windows are over"):
+        spl_history_angle(x[:-1], blk)
