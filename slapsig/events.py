@@ -52,6 +52,7 @@ __all__ = [
     "DETECTION_COLUMNS",
     "CLUSTER_COLUMNS",
     "DetectSettings",
+    "StepBar",
     "ChannelDetections",
     "EventsResult",
     "onset_filter",
@@ -209,6 +210,12 @@ class DetectSettings:
     cluster_gap_deg: float = 15.0
     peak_voices_per_octave: float = 12.0
 
+    @property
+    def progress_steps(self) -> int:
+        """Steps :func:`detect_array` reports per channel (its ``on_step`` calls):
+        tones, band power, envelope, each pass, onsets, peak frequencies, noise."""
+        return 6 + max(int(self.passes), 1)
+
     def __post_init__(self) -> None:
         lo, hi = self.band
         if not (0 < lo < hi):
@@ -312,6 +319,22 @@ class EventsResult:
         tab = tab[["TS", "ATS", "none"]]
         tab["total"] = tab.sum(axis=1)
         return tab.reset_index()
+
+
+class StepBar:
+    """A progress bar (:func:`slapsig.progress.progress`, so off where
+    progress bars are off) of ``total`` steps, advanced by calling it once per
+    step done; :meth:`close` ends it."""
+
+    def __init__(self, total: int, desc: str) -> None:
+        self._steps = progress(range(int(total)), total=int(total), desc=desc, unit="step")
+        next(self._steps, None)  # the bar shows 0 done; each call moves it on by one
+
+    def __call__(self) -> None:
+        next(self._steps, None)
+
+    def close(self) -> None:
+        self._steps.close()
 
 
 # ---------------------------------------------------------------- channel
@@ -425,6 +448,7 @@ def detect_array(
     ref: float = 1.0,
     settings: DetectSettings | None = None,
     name: str = "signal",
+    on_step: Callable[[], None] | None = None,
 ) -> ChannelDetections:
     """Detect events on one signal.
 
@@ -445,18 +469,31 @@ def detect_array(
     settings : DetectSettings, optional
     name : str
         For error messages.
+    on_step : callable, optional
+        Called after each of the ``settings.progress_steps`` steps (for a
+        progress bar that advances within a long channel, :class:`StepBar`).
 
     Returns
     -------
     ChannelDetections
     """
     st = settings or DetectSettings()
+    done = 0
+
+    def step(upto: int | None = None) -> None:
+        nonlocal done
+        for _ in range(done, st.progress_steps if upto is None else min(upto, st.progress_steps)):
+            done += 1
+            if on_step is not None:
+                on_step()
+
     lo, hi = st.band
     check_band(fs, lo, hi, what=name)
     x = np.asarray(x, dtype=np.float64)
     if st.remove_tones:
         x = remove_tones(x, fs, band=(0.5 * lo, min(2.0 * hi, 0.5 * fs)), frame_s=st.tone_frame_s,
                          threshold_db=st.tone_threshold_db).signal
+    step(1)
     D = _choose_decimation(fs, st)
     # band power in n_bands contiguous sub-bands of one log-spaced scale grid:
     # their sum is the band power of the whole band
@@ -465,6 +502,7 @@ def detect_array(
     cfs = [np.maximum(np.asarray(_cwt.band_power(x, fs, freqs=g, omega0=st.omega0, decimate=D),
                                  dtype=np.float64), 0.0) for g in groups]  # float32 round-off: tiny negatives
     cf = np.sum(cfs, axis=0)
+    step(2)
     fcf = fs / D
     tcf = t0 + np.arange(cf.size) / fcf
     a_cf = angle(tcf) if angle is not None else None
@@ -480,6 +518,8 @@ def detect_array(
     if split:
         yb = bandpass(x, fs, lo, hi)
         cf_sharp = _det.envelope_power(yb, fs, smooth_s=st.split_smooth_s, decimate=D)[: cf.size]
+        del yb
+    step(3)
 
     def run(crank: np.ndarray | None, mask: np.ndarray | None):
         # whitened band power: each sub-band over its own background, averaged,
@@ -505,11 +545,14 @@ def detect_array(
     # windows keeps most events out), pass 2 with per-angle floors of
     # the band power outside pass 1's events (module notes of slapsig.detect)
     bgs, cfw, bgw, picks = run(a_cf, None)
+    step(4)
     pad = int(round(st.mask_pad_s * fcf))
-    for _ in range(st.passes - 1):
+    for k in range(st.passes - 1):
         bgs, cfw, bgw, picks = run(a_cf, _windows_mask(cf.size, picks, pad))
+        step(5 + k)
     n = len(picks)
     if n == 0:
+        step()
         return ChannelDetections(_empty_detections(), cf, cfw, bgw, fcf, t0)
     # AIC on the full-resolution waveform, from a little noise before the
     # trigger window to just after the band-power maximum, but never more
@@ -518,6 +561,7 @@ def detect_array(
     peak_full = picks.peak * D
     f_peak = peak_frequencies(x, fs, peak_full, band=st.band, omega0=st.omega0,
                               voices_per_octave=st.peak_voices_per_octave)
+    step(st.progress_steps - 2)
     # the band power of an event at f peaks within about one wavelet scale
     # (0.8 ms at 1.6 kHz, 2 ms at 600 Hz for omega0 = 8) after its onset
     scale = np.asarray(_cwt.scales_for(f_peak, st.omega0), dtype=np.float64)
@@ -535,6 +579,8 @@ def detect_array(
     hi_i = np.minimum(peak_full + max(D, int(round(st.aic_post_s * fs))), (peak_full + nxt) // 2 + D)
     hi_i = np.minimum(hi_i, x.size)
     onset = _det.refine_onsets(y, lo_i, np.maximum(hi_i, lo_i + 5))
+    del y
+    step(st.progress_steps - 1)
     # band-power noise around each event, every triggered sample masked out,
     # each sub-band following its own per-angle floor
     mask = _windows_mask(cf.size, picks)
@@ -566,6 +612,7 @@ def detect_array(
     else:
         table["crank_deg"] = np.nan
         table["cycle"] = pd.array([pd.NA] * n, dtype="Int64")
+    step()
     return ChannelDetections(table, cf, cfw, bgw, fcf, t0)
 
 
@@ -589,22 +636,25 @@ def detect_channel(
     *,
     angle: Callable[[np.ndarray], np.ndarray] | None = None,
     settings: DetectSettings | None = None,
+    on_step: Callable[[], None] | None = None,
 ) -> ChannelDetections:
     """:func:`detect_array` on a channel (``power_db`` re the ISO 1683
-    reference of its role, e.g. 20 uPa for sound pressure)."""
+    reference of its role, e.g. 20 uPa for sound pressure).  The samples are
+    read for this call only (not kept in the channel), so that a recording's
+    channels do not all stay in memory."""
     try:
         ref = reference_for(channel.role)
     except SignalError:
         ref = 1.0
     if channel.n < 16:
         raise ChannelError(f"channel {channel.name!r}: {channel.n} samples are too few to detect events")
-    x = channel.data
+    x = channel.read()
     if not np.all(np.isfinite(x)):
         raise ChannelError(
             f"channel {channel.name!r}: NaN or inf samples; read with nonfinite='interpolate' or crop them out"
         )
     det = detect_array(x, channel.fs, t0=channel.t0, angle=angle, ref=ref, settings=settings,
-                       name=f"channel {channel.name!r}")
+                       name=f"channel {channel.name!r}", on_step=on_step)
     tab = det.table.copy()
     tab.insert(0, "channel", channel.name)
     tab.insert(1, "role", channel.role)
@@ -880,6 +930,7 @@ def detect(
     band: tuple[float, float] = (450.0, 3500.0),
     channels: Sequence[str] | None = None,
     settings: DetectSettings | None = None,
+    on_step: Callable[[], None] | None = None,
     **overrides: Any,
 ) -> EventsResult:
     """Detect, attribute, label and cluster the slap events of a recording.
@@ -898,6 +949,10 @@ def detect(
     channels : sequence of str, optional
         Channels to use; default every accelerometer and microphone.
     settings : DetectSettings, optional
+    on_step : callable, optional
+        Called after each step of each channel (``settings.progress_steps``
+        per channel), for a caller's progress bar; without it a bar of its
+        own (:class:`StepBar`, "events") advances within each channel.
     **overrides
         Fields of :class:`DetectSettings` to change.
 
@@ -916,10 +971,15 @@ def detect(
         mic_d = float(getattr(getattr(spec, "structure", None), "microphone_distance", 1.0) or 1.0)
     per: dict[str, ChannelDetections] = {}
     tables = []
-    for c in progress(chans, total=len(chans), desc="events"):
-        det = detect_channel(c, angle=angle, settings=st)
-        per[c.name] = det
-        tables.append(det.table)
+    bar = StepBar(len(chans) * st.progress_steps, "events") if on_step is None else None
+    try:
+        for c in chans:
+            det = detect_channel(c, angle=angle, settings=st, on_step=on_step or bar)
+            per[c.name] = det
+            tables.append(det.table)
+    finally:
+        if bar is not None:
+            bar.close()
     dets = pd.concat([t for t in tables if not t.empty], ignore_index=True) if any(
         not t.empty for t in tables) else pd.concat(tables, ignore_index=True)
     if dets.empty:

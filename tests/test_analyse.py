@@ -4,8 +4,11 @@ its outputs, and bad input."""
 from __future__ import annotations
 
 import base64
+import contextlib
 import hashlib
+import io
 import json
+import os
 import re
 from pathlib import Path
 
@@ -21,10 +24,27 @@ DEMO = datasets.path("demo")
 
 
 @pytest.fixture(scope="module")
-def demo_out(tmp_path_factory) -> Path:
+def demo_run(tmp_path_factory) -> tuple[Path, str]:
+    """The demo analysed with progress bars forced on by the environment but
+    turned off by --no-progress; its output folder and what it wrote to stderr."""
     out = tmp_path_factory.mktemp("analyse") / "demo"
-    assert main(["analyse", "--out", str(out), "--no-progress"]) == 0
-    return out
+    err = io.StringIO()
+    before = os.environ.get("SLAPSIG_PROGRESS")
+    os.environ["SLAPSIG_PROGRESS"] = "1"
+    try:
+        with contextlib.redirect_stderr(err):
+            assert main(["analyse", "--out", str(out), "--no-progress"]) == 0
+    finally:
+        if before is None:
+            del os.environ["SLAPSIG_PROGRESS"]
+        else:
+            os.environ["SLAPSIG_PROGRESS"] = before
+    return out, err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def demo_out(demo_run) -> Path:
+    return demo_run[0]
 
 
 @pytest.fixture(scope="module")
@@ -213,6 +233,25 @@ def test_output_folder_must_not_hold_the_input(tmp_path, capsys):
     assert csv.exists() and cmap.exists()
 
 
+def test_no_progress_turns_the_bar_off(demo_run):
+    err = demo_run[1]
+    assert "analyse:" not in err and "events:" not in err and "%|" not in err
+
+
+def test_progress_bar_forced_on_advances_within_the_channels(tmp_path, capsys, monkeypatch):
+    from slapsig.events import DetectSettings
+
+    monkeypatch.setenv("SLAPSIG_PROGRESS", "1")  # stderr is no terminal here: forced on
+    assert main(["analyse", "--out", str(tmp_path / "on")]) == 0
+    err = capsys.readouterr().err
+    # one bar: the crank angle, every step of the detection on the 4 event channels, the levels
+    # of the 2 microphones, the outputs
+    total = 1 + 4 * DetectSettings().progress_steps + 2 + 1
+    done = [int(k) for k in re.findall(r"analyse: +\d+%\|[^|]*\| *(\d+)/" + str(total) + r"\b", err)]
+    assert done and done[0] == 0 and max(done) > 1  # shown at the start, then moved on
+    assert (tmp_path / "on" / "events.csv").exists()
+
+
 def test_write_float_table_equals_pandas(tmp_path):
     from slapsig.commands.analyse import write_float_table
 
@@ -222,3 +261,8 @@ def test_write_float_table_equals_pandas(tmp_path):
     write_float_table(df, tmp_path / "fast.csv", chunk=1000)
     df.to_csv(tmp_path / "pandas.csv", index=False, float_format="%.6g")
     assert (tmp_path / "fast.csv").read_text() == (tmp_path / "pandas.csv").read_text()
+    # chunks without NaN (one format string per chunk) and a last partial chunk
+    whole = df.fillna(0.5)
+    write_float_table(whole, tmp_path / "fast2.csv", chunk=999)
+    whole.to_csv(tmp_path / "pandas2.csv", index=False, float_format="%.6g")
+    assert (tmp_path / "fast2.csv").read_text() == (tmp_path / "pandas2.csv").read_text()

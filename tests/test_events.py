@@ -3,6 +3,8 @@ attribution, labels, repeatability and peak frequencies (slapsig.events)."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -185,6 +187,65 @@ def test_cycle_phases_made_once_give_the_same_floors():
         np.testing.assert_array_equal(shared.cycle_floor.level, own.cycle_floor.level)
     with pytest.raises(SignalError, match="another crank angle or mask"):
         d.cycle_floor(cf, ang, mask=None, phases=phases)
+
+
+def _two_channel_recording(seconds=0.3, seed=12):
+    rng = np.random.default_rng(seed)
+    n = int(seconds * FS)
+    t = np.arange(n) / FS
+    chans = []
+    for k, side in enumerate(("TS", "ATS")):
+        x = rng.normal(0, 0.2, n)
+        for t_on in (0.05 + 0.1 * k, 0.2):
+            m = t >= t_on
+            x[m] += 10.0 * np.exp(-(t[m] - t_on) / 0.5e-3) * np.sin(2 * np.pi * 1500.0 * (t[m] - t_on))
+        chans.append(Channel.from_array(x, FS, f"acc_{side.lower()}", role="acceleration", side=side))
+    return Recording(tuple(chans))
+
+
+def test_detect_reports_its_steps_within_each_channel(monkeypatch):
+    import slapsig.events as ev
+
+    calls = []
+    real = ev.detect_channel
+
+    def traced(c, **kw):
+        calls.append(f"start {c.name}")
+        return real(c, **kw)
+
+    monkeypatch.setattr(ev, "detect_channel", traced)
+    res = detect(_two_channel_recording(), None, on_step=lambda: calls.append("step"))
+    n = DetectSettings().progress_steps
+    assert calls == ["start acc_ts"] + ["step"] * n + ["start acc_ats"] + ["step"] * n
+    assert len(res.events) >= 2  # the steps were those of a real detection
+    # with fewer passes, fewer steps; a channel without events still reports all of them
+    calls.clear()
+    quiet = Recording((Channel.from_array(np.random.default_rng(1).normal(0, 1, int(0.3 * FS)), FS, "acc",
+                                          role="acceleration", side="TS"),))
+    detect(quiet, None, passes=1, on_step=lambda: calls.append("step"), on_db=60.0, off_db=50.0)
+    assert calls == ["start acc"] + ["step"] * DetectSettings(passes=1).progress_steps
+
+
+def test_detect_bar_on_stderr_only_where_progress_is_on(monkeypatch, capsys):
+    from slapsig import progress as P
+
+    rec = _two_channel_recording()
+    total = 2 * DetectSettings().progress_steps
+    try:
+        P.set_enabled(None)  # automatic: the environment decides (a CLI run may have left it off)
+        monkeypatch.setenv("SLAPSIG_PROGRESS", "1")
+        detect(rec, None)
+        err = capsys.readouterr().err
+        assert re.search(r"events: +0%\|[^|]*\| *0/" + str(total) + r"\b", err)
+        monkeypatch.setenv("SLAPSIG_PROGRESS", "0")
+        detect(rec, None)
+        assert capsys.readouterr().err == ""
+        monkeypatch.setenv("SLAPSIG_PROGRESS", "1")
+        P.set_enabled(False)  # what --no-progress does
+        detect(rec, None)
+        assert capsys.readouterr().err == ""
+    finally:
+        P.set_enabled(None)
 
 
 def test_masked_running_mean_matches_direct():

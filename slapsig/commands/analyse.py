@@ -63,7 +63,7 @@ def _versions() -> dict[str, str]:
 
 
 def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: float = 10.0,
-                hop_deg: float = 2.0) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
+                hop_deg: float = 2.0, on_step: Any = None) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
     """Level histories against crank angle of the microphones (dB re 20 uPa),
     or of the accelerometers when there are none (dB re 1 um/s^2), raw and
     band-passed, and their energy averages (seed 004 section 8's "average
@@ -78,15 +78,19 @@ def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: flo
     levels : dict
         Per channel: role, reference, window_deg, raw/filtered equivalent
         level of the whole record and energy average of the history (dB).
+
+    ``on_step()`` is called after each channel (a caller's progress bar);
+    without it a bar of its own ("levels") counts the channels.
     """
+    from slapsig.events import StepBar
     from slapsig.filters import bandpass
-    from slapsig.progress import progress
     from slapsig.spl import angle_windows, level_db, reference_for, spl_history_angle
 
-    chans = [c for c in rec if c.role == "sound_pressure"] or [c for c in rec if c.role == "acceleration"]
+    chans = _level_channels(rec)
     levels: dict[str, dict[str, Any]] = {}
     cols: dict[str, pd.Series] = {}
-    for c in progress(chans, total=len(chans), desc="levels"):
+    bar = StepBar(len(chans), "levels") if on_step is None else None
+    for c in chans:
         ref = reference_for(c.role)
         x = c.read()
         y = bandpass(x, c.fs, band[0], band[1])
@@ -105,6 +109,9 @@ def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: flo
             "raw_energy_average_db": raw.energy_average_db(), "filtered_energy_average_db": fil.energy_average_db(),
             "filtered_max_db": float(np.max(fil.level_db)), "band_hz": [float(band[0]), float(band[1])],
         }
+        (on_step or bar)()
+    if bar is not None:
+        bar.close()
     if not cols:
         return pd.DataFrame(columns=["crank_deg", "time_s"]), levels
     keys = [v.index for v in cols.values()]
@@ -116,6 +123,11 @@ def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: flo
     time = tab.pop("time_s")
     tab.insert(1, "time_s", time)
     return tab.reset_index(drop=True), levels
+
+
+def _level_channels(rec: Any) -> list[Any]:
+    """The channels :func:`level_table` makes histories of: the microphones, else the accelerometers."""
+    return [c for c in rec if c.role == "sound_pressure"] or [c for c in rec if c.role == "acceleration"]
 
 
 def write_float_table(df: pd.DataFrame, path: str | Path, fmt: str = "%.6g", chunk: int = 100_000) -> None:
@@ -277,13 +289,11 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     Returns the summary (also written as ``summary.json``).
     """
     import slapsig
-    from model.spec import engine_path, load_engine
+    from model.spec import load_engine
     from slapsig.angle import crank_angle
     from slapsig.errors import SignalError
-    from slapsig.events import detect
+    from slapsig.events import DetectSettings, StepBar, detect
     from slapsig.filters import check_band
-    from slapsig.io.raw import sha256_of
-    from slapsig.output import atomic_dir, write_json
 
     band = (float(band[0]), float(band[1]))
     notes: list[str] = []
@@ -298,14 +308,35 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     spec = load_engine(name) if name else None
     if spec is None:
         notes.append("no engine given (--engine, or engine in the map's [recording]): no valve labels")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        ca = crank_angle(rec, spec=spec)
-    notes += [str(w.message) for w in caught] + [w for w in ca.warnings if w not in notes]
-    if ca.n_cycles == 0:
-        raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
-    result = detect(rec, ca, spec=spec, band=band)
-    levels_tab, levels = level_table(rec, ca, band)
+    # one progress bar: the crank angle, every step of the detection on each channel (so that it moves
+    # within long channels), the levels of each channel, the tables, figures and report
+    settings = DetectSettings(band=band)
+    bar = StepBar(1 + len(event_chans) * settings.progress_steps + len(_level_channels(rec)) + 1, "analyse")
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ca = crank_angle(rec, spec=spec)
+        notes += [str(w.message) for w in caught] + [w for w in ca.warnings if w not in notes]
+        if ca.n_cycles == 0:
+            raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
+        bar()
+        result = detect(rec, ca, spec=spec, band=band, settings=settings, on_step=bar)
+        levels_tab, levels = level_table(rec, ca, band, on_step=bar)
+        summary = _write(path, channels, out, rec, ca, spec, name, band, result, levels_tab, levels, notes)
+        bar()
+    finally:
+        bar.close()
+    return summary
+
+
+def _write(path: str, channels: str | None, out: str | Path, rec: Any, ca: Any, spec: Any, name: str | None,
+           band: tuple[float, float], result: Any, levels_tab: pd.DataFrame, levels: dict[str, Any],
+           notes: list[str]) -> dict[str, Any]:
+    """The tables, figures, summary and report of :func:`analyse`, written atomically into ``out``."""
+    from model.spec import engine_path
+    from slapsig.io.raw import sha256_of
+    from slapsig.output import atomic_dir, write_json
+
     cycles = _cycles_table(ca, result)
     ev = result.events
     side_counts = {s: int((ev["side"] == s).sum()) for s in ("TS", "ATS")} if len(ev) else {"TS": 0, "ATS": 0}
