@@ -508,7 +508,7 @@ def envelope_power(
         env[a:b] = (z.real**2 + z.imag**2)[a - lo:b - lo]
     if smooth_s > 0:
         env = ndimage.gaussian_filter1d(env, smooth_s * fs, mode="nearest")
-    return env[:: max(1, int(decimate))]
+    return env[:: max(1, int(decimate))].copy()  # not a view that keeps every sample
 
 
 def split_picks(
@@ -611,7 +611,7 @@ def aic_onset(x: np.ndarray, start: int = 0, stop: int | None = None) -> int:
     return int(start + np.argmin(aic(seg)))
 
 
-def refine_onsets(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, chunk: int = 4096) -> np.ndarray:
+def refine_onsets(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, chunk: int = 1024) -> np.ndarray:
     """AIC onsets of many events on one full-resolution waveform.
 
     Parameters

@@ -548,7 +548,9 @@ def detect_array(
     step(4)
     pad = int(round(st.mask_pad_s * fcf))
     for k in range(st.passes - 1):
-        bgs, cfw, bgw, picks = run(a_cf, _windows_mask(cf.size, picks, pad))
+        mask = _windows_mask(cf.size, picks, pad)
+        del bgs, cfw, bgw  # the pass before is not needed any more (memory)
+        bgs, cfw, bgw, picks = run(a_cf, mask)
         step(5 + k)
     n = len(picks)
     if n == 0:
