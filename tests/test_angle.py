@@ -286,3 +286,23 @@ def test_channel_angle_of_a_part_equals_the_angle_of_its_times():
     np.testing.assert_array_equal(ca.channel_angle(ch), ca.angle(ch.times()))
     np.testing.assert_array_equal(ca.channel_angle(ch, 70000, 140001), ca.angle(ch.times(70000, 140001)))
     assert ca.channel_angle(ch, 5, 5).size == 0
+
+
+def test_auto_method_equals_the_rule_on_every_grid_angle():
+    # "mean" where a step holds two samples at the fastest grid angle: decided from the speed knots
+    # where they settle it, else from the grid angles; checked against all grid angles for rates
+    # that put the limit below, inside and above the fluctuating speed's range
+    rec, _ = engine_recording(FLUCT, pressure=TRACE, tdc_offset_deg=TRUE_OFFSET)
+    ca = crank_angle(rec, spec=SPEC)
+    step = 1.0
+    cyc = ca.cycles["cycle"].to_numpy()
+    t_grid = ca.time((720.0 * cyc[:, None] + np.arange(720) * step).ravel())
+    rpm = ca.speed_rpm(t_grid)
+    rates = 12.0 * np.concatenate([np.linspace(rpm.min() - 200, rpm.max() + 200, 25), [rpm.max()]]) / step
+    seen = set()
+    for fs in rates:
+        ch = Channel.from_array(np.zeros(int(0.4 * fs)), fs, "x")
+        expected = "mean" if fs * step / (6.0 * rpm.max()) >= 2.0 else "interp"
+        assert to_angle_grid(ch, ca, step, cycles=cyc).method == expected, fs
+        seen.add(expected)
+    assert seen == {"mean", "interp"}
