@@ -495,7 +495,7 @@ def _tdc_from_pressure(
 
 def _pressure_peaks(pch: Channel, nominal_rpm: float | None, msgs: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """Times of the firing peaks and their cycle numbers (gaps of misfires counted)."""
-    x = pch.data
+    x = pch.read()  # whole, but not kept in the channel
     fs = pch.fs
     if nominal_rpm is None:
         period = _period_from_autocorrelation(x, fs, pch.name)
