@@ -216,7 +216,9 @@ def run(
 
     pool = _pool(T) if T > 1 else None
     X = spectrum(starts[0])
-    for i, a in enumerate(progress(starts, total=len(starts), desc=desc)):
+    # delay: the many short transforms inside a longer job (e.g. per-event peak
+    # frequencies under analyse's bar) draw no bar of their own
+    for i, a in enumerate(progress(starts, total=len(starts), desc=desc, delay=0.5)):
         if pool is None:
             work(0, X, a)
             X_next = spectrum(starts[i + 1]) if i + 1 < len(starts) else None
