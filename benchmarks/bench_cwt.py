@@ -88,7 +88,7 @@ def _runner(case: str, n: int):
     """Return (call(x) -> (power-like array (n_freqs, n_times), freqs, dt_out), input)."""
     x64 = make_signal(n)
     if case.startswith("slapsig"):
-        from slapsig import cwt as C
+        from slapsig.signal import wavelets as C
 
         x = x64.astype(np.float32)
         freqs = C.frequencies(FMIN, FMAX, n=NF)

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.pressure import imep_from_torque, synthetic_pressure
+from model.cylinder_pressure import imep_from_torque, synthetic_pressure
 from model.spec import load_engine
 from model.transient import solve_transient
 
@@ -74,7 +74,7 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
     import pandas as pd
 
     from model.acoustics import sound_power_level
-    from model.simulate import acoustic_summary
+    from model.simulation import acoustic_summary
     from slapsig.commands.simulate import filtered_levels
 
     tr = sol.traces
@@ -120,7 +120,7 @@ def figure(spec, results, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from model.simulate import quasi_static_traces
+    from model.simulation import quasi_static_traces
 
     fig, axes = plt.subplots(5, len(results), figsize=(7 * len(results), 14), sharex="col", squeeze=False)
     for col, (rpm, torque, pressure, sol) in enumerate(results):

@@ -7,7 +7,7 @@ from typing import Any
 
 import pandas as pd
 
-from model.pressure import PressureTrace
+from model.cylinder_pressure import PressureTrace
 from model.spec import EngineSpec
 
 __all__ = ["SimulationResult", "TRACE_COLUMNS", "MODES"]
@@ -33,7 +33,7 @@ TRACE_COLUMNS = (
 
 @dataclass
 class SimulationResult:
-    """Output of :func:`model.simulate.simulate`.
+    """Output of :func:`model.simulation.simulate`.
 
     Attributes
     ----------
@@ -41,7 +41,7 @@ class SimulationResult:
         One row per time step / crank angle; columns of :data:`TRACE_COLUMNS`
         (``crank_deg`` unwrapped, 0 = firing TDC; ``cycle`` = floor(crank_deg / 720)).
     events : DataFrame
-        Predicted events, :data:`model.events.EVENT_COLUMNS`.
+        Predicted events, :data:`model.slap_events.EVENT_COLUMNS`.
     summary : dict
         Plain data (JSON-ready apart from numpy scalars): inputs, settings,
         pressure used, peak forces, counts per cycle and method; transient

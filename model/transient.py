@@ -1022,7 +1022,7 @@ def solve_transient(
     spec : EngineSpec
     speed_rpm : float
         Crank speed (used when the pressure trace carries no speed).
-    pressure : model.pressure.PressureTrace
+    pressure : model.cylinder_pressure.PressureTrace
         Absolute cylinder pressure; reported cycle k uses its cycle k
         modulo its number of cycles (run-in cycles: their mean, see below).
     dt : float

@@ -15,7 +15,7 @@ from typing import Any
 
 from slapsig import datasets
 from slapsig.errors import SlapsigError
-from slapsig.recording import Channel, ChannelInfo, Recording
+from slapsig.io.recording import Channel, ChannelInfo, Recording
 
 __all__ = ["read", "Recording", "Channel", "ChannelInfo", "SlapsigError", "datasets", "__version__"]
 

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Iterable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["progress", "set_enabled", "enabled"]
+__all__ = ["progress", "StepBar", "set_enabled", "enabled"]
 
 T = TypeVar("T")
 _enabled: bool | None = None
@@ -41,3 +41,19 @@ def progress(iterable: Iterable[T], total: int | None = None, desc: str = "", **
     from tqdm.auto import tqdm
 
     yield from tqdm(iterable, total=total, desc=desc, leave=False, file=sys.stderr, **kw)
+
+
+class StepBar:
+    """A progress bar (:func:`progress`, so off where
+    progress bars are off) of ``total`` steps, advanced by calling it once per
+    step done; :meth:`close` ends it."""
+
+    def __init__(self, total: int, desc: str) -> None:
+        self._steps = progress(range(int(total)), total=int(total), desc=desc, unit="step")
+        next(self._steps, None)  # the bar shows 0 done; each call moves it on by one
+
+    def __call__(self) -> None:
+        next(self._steps, None)
+
+    def close(self) -> None:
+        self._steps.close()

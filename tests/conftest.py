@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+
 def _find_real() -> Path:
     """The shared real-file folder: $SLAPSIG_REAL_DATA, else ../shared/real
     beside the checkout, else /work/shared/real."""

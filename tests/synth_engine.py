@@ -206,11 +206,11 @@ def engine_recording(
     angle is ``motion.theta(t) - tdc_shaft_deg`` plus the whole cycles that
     put the first sample's angle in [0, 720) (slapsig's numbering: cycle 0
     is the one the recording starts in).  ``pressure`` is a
-    ``model.pressure.PressureTrace`` (or None for no pressure channel).
+    ``model.cylinder_pressure.PressureTrace`` (or None for no pressure channel).
     Returns ``(recording, crank(t) function)``.
     """
     from slapsig import Channel, Recording
-    from slapsig.recording import EncoderInfo, RecordingMeta
+    from slapsig.io.recording import EncoderInfo, RecordingMeta
 
     t = np.arange(0.0, duration_s, 1.0 / fs)
     chans = []

@@ -106,7 +106,7 @@ def test_outputs_and_summary(demo_out):
 @pytest.mark.slow
 def test_levels_equal_independent_computation(demo_out):
     import slapsig
-    from slapsig.filters import bandpass
+    from slapsig.signal.filters import bandpass
 
     s = json.loads((demo_out / "summary.json").read_text())
     rec = slapsig.read(DEMO / "demo.tdms", DEMO / "demo_channels.toml")
@@ -161,7 +161,7 @@ def test_events_against_demo_ground_truth(matched):
     slap = m & (truth["label"] == "slap").to_numpy()
     assert np.mean(ev["side"].to_numpy()[which[slap]] == truth["side"].to_numpy()[slap]) >= 0.9
     assert np.all(ev["label"].to_numpy()[which[slap]] == "slap")
-    # cycles numbered as slapsig.angle numbers them: cycle k spans [720 k, 720 (k + 1)) deg, and
+    # cycles numbered as slapsig.crank.angle numbers them: cycle k spans [720 k, 720 (k + 1)) deg, and
     # cycle 0 is the incomplete one the record starts in (at 250 deg), as in the ground truth
     assert truth["cycle"].min() == 0 and ev["cycle"].min() == 0
     assert np.mean(ev["cycle"].to_numpy()[which[m]] == truth["cycle"].to_numpy()[m]) >= 0.99

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from synth_engine import Motion, engine_recording
 
-from model.pressure import imep as model_imep
-from model.pressure import synthetic_pressure
+from model.cylinder_pressure import imep as model_imep
+from model.cylinder_pressure import synthetic_pressure
 from model.spec import load_engine
 from slapsig import Channel, Recording
-from slapsig.angle import crank_angle, pressure_channel, pressure_cycles, pressure_trace, to_angle_grid
-from slapsig.cycles import CYCLE_COLUMNS
+from slapsig.crank.angle import crank_angle, pressure_channel, pressure_cycles, pressure_trace, to_angle_grid
+from slapsig.crank.cycles import CYCLE_COLUMNS
 from slapsig.errors import ChannelError, SignalError
 
 SPEC = load_engine("honda-crf450r")
@@ -221,7 +221,7 @@ def test_tdc_estimate_independent_of_the_provisional_angle(offset):
     # the pressure handed over with firing TDC at `offset` on its angle axis (the provisional TDC, 0, is off by
     # -offset): the windows end 5 deg before EVO and 35 deg before TDC, so one start from 0 fell into a false
     # minimum (exponent at its bound) for offsets of -12 and -20 deg
-    from slapsig.angle import estimate_tdc
+    from slapsig.crank.angle import estimate_tdc
 
     step = TRACE.crank_deg[1] - TRACE.crank_deg[0]
     shifted = np.roll(TRACE.pressure, int(round(offset / step)), axis=1)
@@ -244,7 +244,7 @@ def test_missing_channels():
 
 
 def test_unusable_pressure_leaves_the_encoder_angle_with_tdc_unknown():
-    from model.pressure import PressureTrace
+    from model.cylinder_pressure import PressureTrace
 
     flat = PressureTrace(np.arange(0.0, 720.0, 1.0), np.full(720, 1e5), source="flat")  # no compression at all
     rec, crank = engine_recording(STEADY, pressure=flat)

@@ -5,9 +5,9 @@ import pytest
 from io_helpers import write_tdms, write_toml
 
 import slapsig
-from slapsig.channelmap import channel_map_from_dict, load_channel_map
 from slapsig.errors import ChannelError, ChannelMapError, SlapsigError
-from slapsig.guess import guess_role, name_tokens
+from slapsig.io.channelmap import channel_map_from_dict, load_channel_map
+from slapsig.io.guess import guess_role, name_tokens
 
 MAP = """
 [recording]

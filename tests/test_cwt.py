@@ -10,9 +10,9 @@ import pytest
 import scipy.integrate as sint
 import scipy.optimize as sopt
 
-from slapsig import cwt as C
 from slapsig.errors import SignalError
-from slapsig.recording import Calibration, Channel, ChannelInfo
+from slapsig.io.recording import Calibration, Channel, ChannelInfo
+from slapsig.signal import wavelets as C
 
 FS = 51200.0
 W0 = 8.0

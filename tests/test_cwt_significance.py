@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.signal as sps
 
-from slapsig import cwt as C
 from slapsig.errors import SignalError
+from slapsig.signal import wavelets as C
 
 FS = 8000.0  # short scales in samples: many independent points per record
 N = 1 << 16

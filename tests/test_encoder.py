@@ -8,9 +8,9 @@ import pytest
 from synth_engine import Motion, encoder_signal, index_signal
 
 from slapsig import Channel
-from slapsig.encoder import decode, threshold_edges, tooth_kinematics
+from slapsig.crank.encoder import decode, threshold_edges, tooth_kinematics
 from slapsig.errors import ChannelError, EncoderError
-from slapsig.recording import EncoderInfo
+from slapsig.io.recording import EncoderInfo
 
 FS = 51200.0
 T = np.arange(0.0, 0.25, 1.0 / FS)
@@ -190,7 +190,7 @@ def test_long_train_is_vectorised():
 
 
 def test_order_statistics_exact_block_wise():
-    from slapsig.encoder import order_statistics
+    from slapsig.crank.encoder import order_statistics
 
     rng = np.random.default_rng(7)
     cases = [

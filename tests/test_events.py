@@ -1,4 +1,4 @@
-"""The detector's layers (slapsig.detect) against direct computations, and
+"""The detector's layers (slapsig.events.layers) against direct computations, and
 attribution, labels, repeatability and peak frequencies (slapsig.events)."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slapsig import detect as d
 from slapsig.errors import ChannelError, SignalError
 from slapsig.events import (
     DetectSettings,
@@ -22,7 +21,8 @@ from slapsig.events import (
     repeatability,
     valve_labels,
 )
-from slapsig.recording import Channel, Recording
+from slapsig.events import layers as d
+from slapsig.io.recording import Channel, Recording
 
 FS = 51200.0
 
@@ -116,7 +116,7 @@ def test_onset_filter_has_no_precursor():
     y2 = onset_filter(x + 1e-3 * rng.normal(size=x.size), FS)
     assert abs(d.aic_onset(y2, 2048, 4400) - k0) <= 2
     # the zero-phase band-pass leaks a visible precursor
-    from slapsig.filters import bandpass
+    from slapsig.signal.filters import bandpass
     z = bandpass(x, FS)
     assert np.max(np.abs(z[: k0 - int(0.3e-3 * FS)])) > 1e-2 * np.max(np.abs(z))
 
@@ -204,7 +204,7 @@ def _two_channel_recording(seconds=0.3, seed=12):
 
 
 def test_detect_reports_its_steps_within_each_channel(monkeypatch):
-    import slapsig.events as ev
+    import slapsig.events.detector as ev
 
     calls = []
     real = ev.detect_channel
@@ -435,7 +435,7 @@ def test_envelope_power_of_a_tone_and_blocks_join():
     # the squared envelope of A sin is A^2, without the 2 f ripple of y^2
     np.testing.assert_allclose(e[5000:-5000], 9.0, rtol=1e-3)
     rng = np.random.default_rng(12)
-    from slapsig.filters import bandpass
+    from slapsig.signal.filters import bandpass
     z = bandpass(rng.normal(size=100000), FS)
     one = d.envelope_power(z, FS, smooth_s=0, block=1 << 20)
     blocks = d.envelope_power(z, FS, smooth_s=0, block=1 << 13, pad=4096)

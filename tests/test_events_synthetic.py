@@ -17,7 +17,7 @@ four-stroke at a fluctuating speed, with
 
 SNR of an event: the maximum of its noise-free CWT band power over the mean
 band power of the background at its time (noise, tones and combustion noise),
-both from :func:`slapsig.cwt.band_power` (450-3500 Hz, omega0 = 8).  This is
+both from :func:`slapsig.signal.wavelets.band_power` (450-3500 Hz, omega0 = 8).  This is
 the SNR of the detector's characteristic function; because the band power
 spreads a short burst over the wavelet's duration (about 2.5 ms at 1 kHz),
 the instantaneous peak-power ratio of a burst is higher, by 0-8 dB for the
@@ -32,8 +32,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from slapsig.cwt import band_power
-from slapsig.recording import Channel, Recording, RecordingMeta
+from slapsig.io.recording import Channel, Recording, RecordingMeta
+from slapsig.signal.wavelets import band_power
 
 #: Crank angles of the events in each cycle (deg, 0 = firing TDC) and their sides.
 EVENT_ANGLES = (15.0, 170.0, 345.0, 400.0, 530.0, 690.0)
@@ -44,7 +44,7 @@ CROSS_DELAY = 0.15e-3  # and this much later
 
 class KnownAngle:
     """Crank angle known analytically: ``angle(t)`` and a ``cycles`` table,
-    the part of :class:`slapsig.angle.CrankAngle` the detector uses."""
+    the part of :class:`slapsig.crank.angle.CrankAngle` the detector uses."""
 
     def __init__(self, t: np.ndarray, deg: np.ndarray):
         self._t = np.asarray(t, dtype=np.float64)

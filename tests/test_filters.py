@@ -10,8 +10,8 @@ import pytest
 import scipy.signal as sps
 
 from slapsig.errors import SignalError
-from slapsig.filters import bandpass, bandpass_channel, bandpass_recording, design_bandpass
-from slapsig.recording import Calibration, Channel, ChannelInfo, Recording
+from slapsig.io.recording import Calibration, Channel, ChannelInfo, Recording
+from slapsig.signal.filters import bandpass, bandpass_channel, bandpass_recording, design_bandpass
 
 FS = 51200.0
 

@@ -46,8 +46,8 @@ def test_info_demo_json_keys_and_values(capsys, demo_truth):
     assert ca["n_cycles"] == int(np.floor(truth[-1] / 720.0)) - int(np.ceil(truth[0] / 720.0))
     t = rec["pressure"].times()
     assert ca["speed_rpm"] == pytest.approx((truth[-1] - truth[0]) / (t[-1] - t[0]) / 6.0, rel=2e-3)
-    # IMEP independently: pressure resampled on the TRUE angle, integrated by model.pressure
-    from model.pressure import imep
+    # IMEP independently: pressure resampled on the TRUE angle, integrated by model.cylinder_pressure
+    from model.cylinder_pressure import imep
     from model.spec import load_engine
 
     grid = np.arange(0.0, 720.0, 0.5)

@@ -4,7 +4,7 @@ import pytest
 from slapsig import Channel
 from slapsig.io import quality
 from slapsig.io.raw import RangedSource
-from slapsig.recording import ArraySource, Calibration, ChannelInfo
+from slapsig.io.recording import ArraySource, Calibration, ChannelInfo
 
 
 def _reference_clipped(x, lo, hi, rng=None):

@@ -10,7 +10,7 @@ from scipy.linalg import eigh
 
 from model.errors import ModelInputError
 from model.lumped import LumpedSystem, integrate, restitution_linear, run_lumped
-from model.simulate import simulate
+from model.simulation import simulate
 from model.spec import load_engine
 
 

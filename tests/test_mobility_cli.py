@@ -6,15 +6,14 @@ import warnings
 
 import numpy as np
 import pytest
-from nptdms import ChannelObject, TdmsWriter
-
 from conftest import real_file
+from nptdms import ChannelObject, TdmsWriter
+from test_mobility_models import TRUTH
+
 from slapsig.cli import main
 from slapsig.mobility import MODELS, Frequency, MobilityFitWarning
 from slapsig.mobility.hammer import ImpactTestWarning
-from slapsig.mobility.simulate import simulate_hammer_test
-
-from test_mobility_models import TRUTH
+from slapsig.mobility.synthetic import simulate_hammer_test
 
 FS = 25600.0
 MAP = """
@@ -230,7 +229,7 @@ def test_cli_real_uff_text_needs_frequency_step(tmp_path, capsys):
 
 
 def test_cli_shaker_segments(tmp_path, capsys):
-    from slapsig.mobility.simulate import simulate_response
+    from slapsig.mobility.synthetic import simulate_response
 
     rng = np.random.default_rng(4)
     n = 2**19
@@ -291,8 +290,8 @@ def test_cli_csv_free_mass_in_one_record(tmp_path, capsys):
 def test_time_record_figure_keeps_every_peak():
     """Long records are drawn as a min/max envelope: the spike of a 0.3 ms hit in
     a 2-million-sample record survives, which every-n-th-sample decimation loses."""
-    from slapsig.figures import MAX_POINTS as _MAX_POINTS
-    from slapsig.figures import envelope as _envelope
+    from slapsig.report.figures import MAX_POINTS as _MAX_POINTS
+    from slapsig.report.figures import envelope as _envelope
 
     rng = np.random.default_rng(0)
     x = rng.standard_normal(2_000_003)

@@ -6,11 +6,10 @@ import warnings
 
 import numpy as np
 import pytest
+from test_mobility_models import TRUTH
 
 from slapsig.errors import FitError
 from slapsig.mobility import FRF, MODELS, Frequency, MobilityFitWarning, fit_model, fit_modes, select_model
-
-from test_mobility_models import TRUTH
 
 FREQ = Frequency.from_hz(np.geomspace(5, 2000, 400))
 #: dense enough to resolve every resonance of TRUTH (>= 20 points in each half-power band)
@@ -192,9 +191,9 @@ def test_lumped_overrides_for_the_model():
 
 def test_block_fit_drives_the_lumped_simulation():
     """A block impact test (mass on a spring-damper to the ground, as the lumped
-    model's block) fitted with sdof and passed to model.simulate as overrides:
+    model's block) fitted with sdof and passed to model.simulation as overrides:
     the simulated block then rings at the fitted block's natural frequency."""
-    from model.simulate import simulate
+    from model.simulation import simulate
 
     block = dict(m=16.0, k=1.0e9, c=2 * 0.05 * np.sqrt(16.0 * 1.0e9))  # 1258 Hz, zeta 5 %
     fit = fit_model(noisy("sdof", params=block, seed=6, freq=Frequency.from_hz(np.geomspace(50, 5000, 800))), "sdof",

@@ -5,16 +5,14 @@ import re
 
 import numpy as np
 import pytest
+from test_mobility_models import TRUTH
 
 from slapsig.errors import ChannelError, SignalError
-from slapsig.mobility import (MODELS, Frequency, detect_hits, estimate, fit_model, hammer_frf, measure_frf,
-                              welch_frf)
+from slapsig.io.recording import Channel, Recording
+from slapsig.mobility import MODELS, Frequency, detect_hits, estimate, fit_model, hammer_frf, measure_frf, welch_frf
 from slapsig.mobility.hammer import ImpactTestWarning
-from slapsig.mobility.simulate import simulate_hammer_test, simulate_response
+from slapsig.mobility.synthetic import simulate_hammer_test, simulate_response
 from slapsig.mobility.windows import exponential_window_damping
-from slapsig.recording import Channel, Recording
-
-from test_mobility_models import TRUTH
 
 FS = 25600.0
 KIND = {"velocity": "mobility", "acceleration": "accelerance", "displacement": "receptance"}
@@ -68,7 +66,7 @@ def test_simulation_is_exact():
 
 
 def _pulse_train(times, peaks, n=int(3.2 * FS)):
-    from slapsig.mobility.simulate import half_sine_pulses
+    from slapsig.mobility.synthetic import half_sine_pulses
 
     return half_sine_pulses(n, FS, times_s=times, width_s=0.3e-3, peaks_n=peaks)
 

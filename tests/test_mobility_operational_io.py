@@ -4,12 +4,11 @@ import sys
 
 import numpy as np
 import pytest
+from test_mobility_models import TRUTH
 
 from slapsig.errors import FileFormatError, MissingDependencyError, SignalError
 from slapsig.mobility import MODELS, Frequency, fit_model, operational_mobility
 from slapsig.mobility.io import is_frf_file, load_hit_array, read_frf_file
-
-from test_mobility_models import TRUTH
 
 RPM = 3000.0
 FS = 25600.0
@@ -73,7 +72,7 @@ def test_operational_mobility_over_the_models_side_force():
     """The side force the model predicts (CRF450R, quasi-static, 3000 rpm) as
     the input: a block velocity made of the series mobility times that force
     at each order comes back as the mobility, at the orders only."""
-    from model.simulate import simulate
+    from model.simulation import simulate
     from slapsig.mobility.operational import order_coefficients
 
     sim = simulate("honda-crf450r", RPM, cycles=1)

@@ -5,8 +5,8 @@ import functools
 
 import numpy as np
 import pytest
-
 from conftest import real_file
+
 from slapsig.errors import FileFormatError
 from slapsig.mobility import FRF, fit_model, fit_modes, measure_frf
 from slapsig.mobility.io import is_frf_file, load_hit_array, read_frf_file

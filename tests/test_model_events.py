@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from model.errors import ModelInputError
-from model.events import EVENT_COLUMNS, local_extrema, predict_events, sign_changes
+from model.slap_events import EVENT_COLUMNS, local_extrema, predict_events, sign_changes
 
 
 def _traces(th):

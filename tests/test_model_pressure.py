@@ -4,9 +4,7 @@ scaling, first-law consistency, periodic lookup and the CSV loader."""
 import numpy as np
 import pytest
 
-from model.errors import ModelInputError
-from model.kinematics import slider_crank
-from model.pressure import (
+from model.cylinder_pressure import (
     PressureTrace,
     cylinder_volume,
     friction_mep,
@@ -15,6 +13,8 @@ from model.pressure import (
     load_pressure,
     synthetic_pressure,
 )
+from model.errors import ModelInputError
+from model.kinematics import slider_crank
 from model.spec import load_engine
 
 

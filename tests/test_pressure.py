@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from synth_engine import GEOMETRY, fired_pressure, slider_volume
 
-from slapsig import pressure as P
+from slapsig.crank import indicating as P
 from slapsig.errors import SignalError
 
 KW = P.geometry_kwargs(GEOMETRY)

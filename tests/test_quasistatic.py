@@ -4,10 +4,10 @@ and the CRF450R verification case of seed 004 section 8.1 / Fig 8."""
 import numpy as np
 import pytest
 
-from model.events import sign_changes
+from model.cylinder_pressure import synthetic_pressure
 from model.kinematics import slider_crank
-from model.pressure import synthetic_pressure
 from model.quasistatic import gas_force, quasi_static
+from model.slap_events import sign_changes
 from model.spec import apply_overrides, load_engine
 
 

@@ -3,7 +3,7 @@ import pytest
 
 from slapsig import Channel, Recording
 from slapsig.errors import ChannelError, SignalError
-from slapsig.recording import ArraySource, Calibration, ChannelInfo
+from slapsig.io.recording import ArraySource, Calibration, ChannelInfo
 
 
 def _rec():

@@ -9,10 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from model.cylinder_pressure import PressureTrace, synthetic_pressure
 from model.errors import ModelInputError, SpecError
 from model.kinematics import crank_time
-from model.pressure import PressureTrace, synthetic_pressure
-from model.simulate import simulate
+from model.simulation import simulate
 from model.spec import load_engine
 
 
@@ -211,7 +211,7 @@ def test_model_never_imports_slapsig():
     import model
 
     mods = sorted(f"model.{m.name}" for m in pkgutil.iter_modules(model.__path__))
-    assert {"model.simulate", "model.transient", "model.reynolds", "model.acoustics"} <= set(mods)
+    assert {"model.simulation", "model.transient", "model.reynolds", "model.acoustics"} <= set(mods)
     code = ("import importlib, sys\n"
             f"for m in {mods!r}: importlib.import_module(m)\n"
             "bad = sorted(m for m in sys.modules if m == 'slapsig' or m.startswith('slapsig.'))\n"

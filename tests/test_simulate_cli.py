@@ -98,7 +98,7 @@ def test_transient_writes_its_figures_levels_and_a_progress_bar(tmp_path, capsys
     assert {"impedance_ts_n_s_m", "attenuation_ts", "spl_ats_db", "predicted_signal_ts"} <= set(tr.columns)
     # the filtered level recomputed from traces.csv: both sources at one microphone, band-passed at the
     # output rate, energy average after the start-up
-    from slapsig.filters import bandpass
+    from slapsig.signal.filters import bandpass
 
     fs = 1.0 / np.median(np.diff(tr["time_s"]))
     assert fs == pytest.approx(s["transient"]["output_sample_rate_hz"], rel=1e-6)

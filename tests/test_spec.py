@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
+from model.data import path as dataset_path
 from model.errors import SpecError
 from model.spec import apply_overrides, list_engines, load_engine, parse_override
-from model.data import path as dataset_path
 
 BUNDLED = ["honda-crf450r", "ricardo-hydra", "hartz-243", "gupta-table-4-2"]
 HONDA = dataset_path("engines/honda-crf450r.toml")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from slapsig.errors import SignalError
-from slapsig.spl import (
+from slapsig.signal.levels import (
     P_REF,
     angle_windows,
     energy_average_db,

@@ -1,4 +1,4 @@
-"""Removal of stationary tones (slapsig.tones) against known signals."""
+"""Removal of stationary tones (slapsig.signal.tones) against known signals."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from slapsig.errors import SignalError
-from slapsig.filters import bandpass
-from slapsig.tones import remove_tones
+from slapsig.signal.filters import bandpass
+from slapsig.signal.tones import remove_tones
 
 FS = 51200.0
 

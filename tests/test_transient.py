@@ -9,9 +9,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from model.cylinder_pressure import imep_from_torque, synthetic_pressure
 from model.errors import ModelError, ModelInputError
 from model.lubricant import Rheology
-from model.pressure import imep_from_torque, synthetic_pressure
 from model.reynolds import solve
 from model.spec import load_engine
 from model.transient import (
@@ -295,7 +295,7 @@ def test_measured_speed_trace_sets_the_crank_angle():
     """With a speed per angle the crank angle follows d(theta)/dt = 6 n(theta)."""
     from scipy.integrate import solve_ivp
 
-    from model.pressure import PressureTrace
+    from model.cylinder_pressure import PressureTrace
 
     th = PRESSURE.crank_deg
     const = PressureTrace(th, PRESSURE.pressure, np.full(PRESSURE.pressure.shape, 3500.0))

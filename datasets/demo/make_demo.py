@@ -25,7 +25,7 @@ What is in the signals (crank angle 0 = firing TDC, cycle [0, 720)):
   here (motored polytropic compression plus Wiebe heat release, blow-down
   after EVO; cycle-to-cycle variation of the heat released), recorded
   through a 16 pC/bar transducer and a 2 mV/pC charge amplifier with a
-  +0.150 V output offset.  ``model.pressure.synthetic_pressure`` was not
+  +0.150 V output offset.  ``model.cylinder_pressure.synthetic_pressure`` was not
   committed when this was written, and the demo must not drift when the
   model changes, so the trace is made here;
 - ``Block/Accel TS`` / ``Block/Accel ATS`` (10.2 / 9.95 mV/(m/s^2)): piston

@@ -82,9 +82,9 @@ def level_table(rec: Any, ca: Any, band: tuple[float, float], *, window_deg: flo
     ``on_step()`` is called after each channel (a caller's progress bar);
     without it a bar of its own ("levels") counts the channels.
     """
-    from slapsig.events import StepBar
-    from slapsig.filters import bandpass
-    from slapsig.spl import angle_windows, level_db, reference_for, spl_history_angle
+    from slapsig.progress import StepBar
+    from slapsig.signal.filters import bandpass
+    from slapsig.signal.levels import angle_windows, level_db, reference_for, spl_history_angle
 
     chans = _level_channels(rec)
     levels: dict[str, dict[str, Any]] = {}
@@ -174,10 +174,10 @@ def _plot_window(ca: Any) -> tuple[float, float]:
 def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataFrame, band: tuple[float, float],
                   title: str) -> list[str]:
     """The analysis figures (module notes); returns the file names."""
-    from slapsig import figures as F
-    from slapsig.cwt import scalogram
-    from slapsig.filters import bandpass, design_bandpass
-    from slapsig.spl import reference_for
+    from slapsig.report import figures as F
+    from slapsig.signal.filters import bandpass, design_bandpass
+    from slapsig.signal.levels import reference_for
+    from slapsig.signal.wavelets import scalogram
 
     written: list[str] = []
     t0, t1 = _plot_window(ca)
@@ -192,7 +192,7 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
     for ax, c in zip(axes[:, 0], chans):
         seg = c.crop(t0, t1)
         # only the plotted cycles, with the filter's overlap of real data on both sides, are filtered:
-        # that equals the whole record filtered (slapsig.filters, module notes) at a fraction of the work
+        # that equals the whole record filtered (slapsig.signal.filters, module notes) at a fraction of the work
         margin = design_bandpass(c.fs, band[0], band[1]).overlap / c.fs
         wide = c.crop(t0 - margin, t1 + margin)
         y = bandpass(wide.data, c.fs, band[0], band[1])[seg.start - wide.start:seg.stop - wide.start]
@@ -276,7 +276,7 @@ def write_figures(folder: Path, rec: Any, ca: Any, result: Any, levels: pd.DataF
 
 def _averages(levels: pd.DataFrame, name: str) -> tuple[float, float]:
     """Energy averages of a channel's raw and filtered columns in a level table."""
-    from slapsig.spl import energy_average_db
+    from slapsig.signal.levels import energy_average_db
 
     return (energy_average_db(levels[f"{name}_raw_db"].to_numpy()),
             energy_average_db(levels[f"{name}_filtered_db"].to_numpy()))
@@ -290,10 +290,11 @@ def analyse(path: str, channels: str | None, out: str | Path, *, engine: str | N
     """
     import slapsig
     from model.spec import load_engine
-    from slapsig.angle import crank_angle
+    from slapsig.crank.angle import crank_angle
     from slapsig.errors import SignalError
-    from slapsig.events import DetectSettings, StepBar, detect
-    from slapsig.filters import check_band
+    from slapsig.events import DetectSettings, detect
+    from slapsig.progress import StepBar
+    from slapsig.signal.filters import check_band
 
     band = (float(band[0]), float(band[1]))
     notes: list[str] = []

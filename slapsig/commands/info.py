@@ -65,10 +65,10 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
     ``figure``, :func:`write_figure` draws the crank angle and pressure there.
     """
     import slapsig
-    from slapsig.angle import crank_angle, pressure_channel
+    from slapsig.crank.angle import crank_angle, pressure_channel
+    from slapsig.crank.indicating import cov
     from slapsig.errors import ChannelError, SignalError
     from slapsig.io import quality
-    from slapsig.pressure import cov
 
     notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
@@ -145,10 +145,10 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
     import os
     from pathlib import Path
 
-    from slapsig import figures as F
-    from slapsig.angle import _resolve_geometry, pressure_channel, to_angle_grid
+    from slapsig.crank.angle import _resolve_geometry, pressure_channel, to_angle_grid
+    from slapsig.crank.indicating import cylinder_volume_for
     from slapsig.errors import SlapsigError
-    from slapsig.pressure import cylinder_volume_for
+    from slapsig.report import figures as F
 
     out = Path(path).resolve()
     if out == Path(rec.meta.source_file).resolve():

@@ -86,7 +86,7 @@ def write_figures(result, folder: Path) -> list[str]:
     """Figures against crank angle of what the mode computed; returns the file names."""
     import numpy as np
 
-    from slapsig import figures as F
+    from slapsig.report import figures as F
 
     tr = result.traces
     th = tr["crank_deg"].to_numpy()
@@ -194,8 +194,8 @@ def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float
     """
     import numpy as np
 
-    from slapsig.filters import bandpass
-    from slapsig.spl import level_db
+    from slapsig.signal.filters import bandpass
+    from slapsig.signal.levels import level_db
 
     th = np.asarray(traces["crank_deg"], float)
     keep = th >= th[0] + skip_deg
@@ -244,7 +244,7 @@ def _read_traces(path: Path):
 
 
 def run(args: argparse.Namespace) -> int:
-    from model.simulate import simulate
+    from model.simulation import simulate
     from model.spec import engine_path
     from slapsig.output import atomic_dir, write_json
     from slapsig.progress import enabled as progress_enabled

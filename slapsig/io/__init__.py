@@ -3,7 +3,7 @@
 ``slapsig.read(path, channels=None)`` picks the reader from the file
 extension (one module per format), applies the channel map (or guesses
 roles), checks for NaN/inf samples and returns a calibrated
-:class:`~slapsig.recording.Recording`:
+:class:`~slapsig.io.recording.Recording`:
 
 =================  =====================================  ============
 extension          reader                                 needs
@@ -28,10 +28,10 @@ from slapsig.errors import FileFormatError
 from slapsig.io.nonfinite import handle_nonfinite
 from slapsig.io.quality import ChannelQuality, quality
 from slapsig.io.raw import RangedSource, RawChannel, RawFile, check_file, sha256_of
-from slapsig.recording import Channel, Recording, RecordingMeta
+from slapsig.io.recording import Channel, Recording, RecordingMeta
 
-if TYPE_CHECKING:  # slapsig.channelmap imports slapsig.io.raw: import it where used
-    from slapsig.channelmap import ChannelMap
+if TYPE_CHECKING:  # slapsig.io.channelmap imports slapsig.io.raw: import it where used
+    from slapsig.io.channelmap import ChannelMap
 
 __all__ = ["read", "read_raw", "quality", "ChannelQuality", "RawChannel", "RawFile", "READERS"]
 
@@ -92,7 +92,7 @@ def read(
     path : path-like
         A TDMS, CSV/TSV, WAV, MDF or UFF file.
     channels : path, ChannelMap or dict, optional
-        Channel map (TOML path, :class:`~slapsig.channelmap.ChannelMap`, or
+        Channel map (TOML path, :class:`~slapsig.io.channelmap.ChannelMap`, or
         the TOML content as a dict).  Without one, roles and sides are
         guessed from channel names and units, with a warning for each guess.
     nonfinite : {"raise", "interpolate", "keep"}
@@ -115,7 +115,7 @@ def read(
     ------
     FileFormatError, ChannelMapError, ChannelError, MissingDependencyError
     """
-    from slapsig.channelmap import as_channel_map, build_channels
+    from slapsig.io.channelmap import as_channel_map, build_channels
 
     cmap = as_channel_map(channels)
     raw = read_raw(path, cmap, **options)

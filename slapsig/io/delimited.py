@@ -299,7 +299,7 @@ def read_delimited(
         if j == t_idx:
             continue
         arr.setflags(write=False)
-        from slapsig.recording import ArraySource
+        from slapsig.io.recording import ArraySource
 
         nm = names[j] if names[j].strip() else str(j + 1)
         aliases = tuple(a for a in {str(j + 1), (layout.raw_header or [""] * n_cols)[j]} if a and a != nm)

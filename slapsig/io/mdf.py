@@ -30,7 +30,7 @@ import numpy as np
 
 from slapsig.errors import FileFormatError, MissingDependencyError
 from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, plain_properties, rate_from_times
-from slapsig.recording import ArraySource
+from slapsig.io.recording import ArraySource
 
 __all__ = ["read_mdf", "MdfSource"]
 

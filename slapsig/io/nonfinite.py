@@ -7,7 +7,7 @@ import numpy as np
 from slapsig.errors import ChannelError
 from slapsig.io import raw as _raw
 from slapsig.io.raw import PatchedSource
-from slapsig.recording import Channel
+from slapsig.io.recording import Channel
 
 __all__ = ["handle_nonfinite", "NONFINITE_MODES"]
 

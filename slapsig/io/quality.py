@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slapsig.io import raw as _raw
-from slapsig.recording import Channel
+from slapsig.io.recording import Channel
 
 __all__ = ["ChannelQuality", "quality", "MIN_RUN"]
 

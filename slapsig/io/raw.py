@@ -1,10 +1,10 @@
 """What a format reader hands to :func:`slapsig.read`: uncalibrated channels.
 
 A reader returns a :class:`RawFile`: its :class:`RawChannel` objects (samples
-behind a :class:`~slapsig.recording.DataSource`, the file's unit string, the
+behind a :class:`~slapsig.io.recording.DataSource`, the file's unit string, the
 sample rate and start time) and the file's properties.  The channel map
-(:mod:`slapsig.channelmap`) turns them into calibrated
-:class:`~slapsig.recording.Channel` objects.
+(:mod:`slapsig.io.channelmap`) turns them into calibrated
+:class:`~slapsig.io.recording.Channel` objects.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from slapsig.errors import FileFormatError
-from slapsig.recording import DataSource
+from slapsig.io.recording import DataSource
 
 __all__ = [
     "RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file",

@@ -37,7 +37,7 @@ import numpy as np
 
 from slapsig.errors import FileFormatError
 from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, nice_rate, plain_properties
-from slapsig.recording import ArraySource
+from slapsig.io.recording import ArraySource
 
 __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
 

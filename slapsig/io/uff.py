@@ -20,7 +20,7 @@ import numpy as np
 from model.units import UnitError, parse_unit
 from slapsig.errors import FileFormatError, MissingDependencyError
 from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, rate_from_times
-from slapsig.recording import ArraySource
+from slapsig.io.recording import ArraySource
 
 __all__ = ["read_uff"]
 

@@ -19,8 +19,17 @@ in silico), ``io`` (FRF files, hit arrays), ``plots``.
 
 from slapsig.mobility.asymptote import AsymptoteEstimate, asymptote_bias, asymptote_method
 from slapsig.mobility.conversions import convert, kind_for_response
-from slapsig.mobility.fit import (FitResult, MobilityFitWarning, ModelSelection, ModeFit, ParameterEstimate,
-                                  bootstrap_hits, fit_model, fit_modes, select_model)
+from slapsig.mobility.fit import (
+                                  FitResult,
+                                  MobilityFitWarning,
+                                  ModeFit,
+                                  ModelSelection,
+                                  ParameterEstimate,
+                                  bootstrap_hits,
+                                  fit_model,
+                                  fit_modes,
+                                  select_model,
+)
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF, AverageSpectra, estimate, welch_frf
 from slapsig.mobility.hammer import ImpactTestWarning, MeasuredFRF, hammer_frf, measure_frf

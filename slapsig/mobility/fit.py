@@ -220,7 +220,7 @@ class FitResult:
 
     def lumped_overrides(self, part: str) -> dict[str, float]:
         """Engine-spec overrides ``lumped.<part>_mass``, ``_stiffness``,
-        ``_damping`` for :func:`model.simulate.simulate` (``mode="lumped"``);
+        ``_damping`` for :func:`model.simulation.simulate` (``mode="lumped"``);
         ``part`` is "skirt" or "block".
 
         From the ``sdof`` model (m, k, c), the lumped model's own structure:

@@ -23,10 +23,10 @@ import numpy as np
 
 from slapsig.errors import FileFormatError, MissingDependencyError
 from slapsig.io.raw import sha256_of
+from slapsig.io.recording import Channel, Recording, RecordingMeta
 from slapsig.mobility.conversions import KINDS
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF
-from slapsig.recording import Channel, Recording, RecordingMeta
 
 __all__ = ["read_frf_file", "is_frf_file", "load_hit_array", "UFF_KINDS"]
 

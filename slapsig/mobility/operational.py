@@ -105,7 +105,7 @@ def operational_mobility(response: np.ndarray, *, crank_deg: np.ndarray,
         "acceleration"``) samples.
     crank_deg : ndarray
         Unwrapped crank angle of each sample, 0 = firing TDC (from
-        ``slapsig.angle``); only complete 720 deg cycles are used.
+        ``slapsig.crank.angle``); only complete 720 deg cycles are used.
     side_force : callable or ndarray
         The model's side force in N: a function of crank angle in [0, 720)
         deg, or values at ``side_force_crank_deg`` covering one cycle.

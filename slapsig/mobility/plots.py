@@ -17,12 +17,12 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from slapsig.figures import envelope, save
 from slapsig.mobility.fit import FitResult
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF
 from slapsig.mobility.hammer import MeasuredFRF
 from slapsig.mobility.windows import exponential_window, force_window
+from slapsig.report.figures import envelope, save
 
 __all__ = ["plot_frf", "plot_modes", "plot_coherence", "plot_residuals", "plot_time_records"]
 

@@ -160,7 +160,7 @@ def plot_scalogram(
     ref: float = 1.0,
     cmap: str = "viridis",
 ) -> Any:
-    """Draw a pooled scalogram (:class:`slapsig.cwt.Scalogram`) in dB.
+    """Draw a pooled scalogram (:class:`slapsig.signal.wavelets.Scalogram`) in dB.
 
     Parameters
     ----------

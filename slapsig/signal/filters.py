@@ -47,7 +47,7 @@ import numpy as np
 import scipy.signal as sps
 
 from slapsig.errors import SignalError
-from slapsig.recording import Channel, Recording
+from slapsig.io.recording import Channel, Recording
 
 __all__ = [
     "DEFAULT_BAND",

@@ -2,7 +2,7 @@
 
 ``psi0_hat(u) = pi^(-1/4) H(u) exp(-(u - omega0)^2 / 2)`` in the frequency
 domain (Torrence & Compo 1998, TC98, Table 1), its DFT-normalised filters
-for the two normalisations of :mod:`slapsig.cwt`, the frequency labels that
+for the two normalisations of :mod:`slapsig.signal.wavelets`, the frequency labels that
 belong to each, and the constants (Fourier factor, reconstruction and
 energy constants, decorrelation factors) computed numerically for any
 omega0.
@@ -23,6 +23,7 @@ from slapsig.errors import SignalError
 
 __all__ = [
     "NORMS",
+    "band_weights",
     "MorletConstants",
     "morlet_constants",
     "frequencies",
@@ -37,7 +38,7 @@ __all__ = [
     "check_omega0",
 ]
 
-#: Normalisations and their frequency labels (:mod:`slapsig.cwt`).
+#: Normalisations and their frequency labels (:mod:`slapsig.signal.wavelets`).
 NORMS: tuple[str, ...] = ("torrence-compo", "l1")
 
 #: Relative level below which the wavelet is not computed, per output dtype.
@@ -246,3 +247,16 @@ def resolve_frequencies(
             f"a band up to {np.nanmax(np.abs(f)):g} Hz needs fs > {2 * np.nanmax(np.abs(f)):g} Hz"
         )
     return f
+
+def band_weights(scales: np.ndarray, fs: float, omega0: float) -> np.ndarray:
+    """Weights ``c_j`` with band power ``sum_j c_j |W_j|^2`` for
+    Torrence-Compo ``W``: ``dj dt / (C s_j)`` (TC98 eq 24) with the energy
+    constant ``C`` and ``dj`` the local log2 spacing of the scales."""
+    if scales.size == 1:
+        dj = np.ones(1)
+    else:
+        ls = np.log2(scales)
+        order = np.argsort(ls)
+        dj = np.empty_like(ls)
+        dj[order] = np.abs(np.gradient(ls[order]))
+    return dj / (fs * morlet_constants(omega0).c_energy * scales)

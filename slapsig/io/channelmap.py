@@ -29,7 +29,7 @@ V or C); without one, a stored unit of the role's SI dimension (``g``,
 ``bar``, ``mm/s``) is converted to SI.  Role ``other`` keeps the stored unit.
 
 Without a map, :func:`build_channels` guesses roles and sides
-(:mod:`slapsig.guess`), says so in ``ChannelInfo.guessed`` and a warning, and
+(:mod:`slapsig.io.guess`), says so in ``ChannelInfo.guessed`` and a warning, and
 refuses ambiguous guesses with a message that shows how to write the map.
 """
 
@@ -47,9 +47,9 @@ from typing import Any
 from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
 from slapsig.errors import ChannelError, ChannelMapError
-from slapsig.guess import SIDED_ROLES, guess_role
+from slapsig.io.guess import SIDED_ROLES, guess_role
 from slapsig.io.raw import RawChannel, RawFile
-from slapsig.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
+from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
 
 __all__ = [
     "ChannelSpec",

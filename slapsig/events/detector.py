@@ -2,8 +2,8 @@
 valve labels and per-cycle repeatability.
 
 Per channel (:func:`detect_array`, :func:`detect_channel`) stationary tones
-are first removed (:func:`slapsig.tones.remove_tones`), then the layers of
-:mod:`slapsig.detect` run on the CWT band power (:func:`slapsig.cwt.band_power`,
+are first removed (:func:`slapsig.signal.tones.remove_tones`), then the layers of
+:mod:`slapsig.events.layers` run on the CWT band power (:func:`slapsig.signal.wavelets.band_power`,
 decimated exactly): robust background, hysteresis triggers, picks split
 where the band-passed envelope shows two events the band power merged, AIC
 onsets on the full-resolution waveform, SNR against the noise around each
@@ -38,21 +38,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from slapsig import cwt as _cwt
-from slapsig import detect as _det
 from slapsig.errors import ChannelError, SignalError
-from slapsig.filters import bandpass, check_band
-from slapsig.progress import progress
-from slapsig.recording import Channel, Recording
-from slapsig.spl import reference_for
-from slapsig.tones import remove_tones
+from slapsig.events import layers as _det
+from slapsig.io.recording import Channel, Recording
+from slapsig.progress import StepBar
+from slapsig.signal import wavelets as _cwt
+from slapsig.signal.filters import bandpass, check_band
+from slapsig.signal.levels import reference_for
+from slapsig.signal.tones import remove_tones
 
 __all__ = [
     "EVENT_COLUMNS",
     "DETECTION_COLUMNS",
     "CLUSTER_COLUMNS",
     "DetectSettings",
-    "StepBar",
     "ChannelDetections",
     "EventsResult",
     "onset_filter",
@@ -104,12 +103,12 @@ class DetectSettings:
     remove_tones, tone_threshold_db, tone_frame_s
         Remove stationary tones (spectral lines standing ``tone_threshold_db``
         above their neighbourhood, in frames of ``tone_frame_s``) from each
-        channel before anything else (:func:`slapsig.tones.remove_tones`):
+        channel before anything else (:func:`slapsig.signal.tones.remove_tones`):
         a tone masks weak events near its frequency and misleads the AIC
         onset picker.
     decimate : int or None
         Decimation of the band power; default the largest exact one
-        (:func:`slapsig.cwt.max_decimation`), at most 16.
+        (:func:`slapsig.signal.wavelets.max_decimation`), at most 16.
     on_db, off_db : float
         Hysteresis thresholds on ``band power / background`` (the background
         tracks the 20 % quantile, 1.7-1.9 dB below the mean of noise; white
@@ -121,7 +120,7 @@ class DetectSettings:
         Hilbert envelope of the band-passed channel, smoothed over
         ``split_smooth_s``, shows maxima at least ``split_separation_s``
         apart, each ``split_on_db`` over its background and standing out by
-        ``split_prominence_db`` (:func:`slapsig.detect.split_picks`).  The
+        ``split_prominence_db`` (:func:`slapsig.events.layers.split_picks`).  The
         envelope's background tracks its 20 % quantile, 6.5 dB below the
         mean of noise, so 16 dB is about 10 dB above the noise.
     min_separation_s : float
@@ -321,22 +320,6 @@ class EventsResult:
         return tab.reset_index()
 
 
-class StepBar:
-    """A progress bar (:func:`slapsig.progress.progress`, so off where
-    progress bars are off) of ``total`` steps, advanced by calling it once per
-    step done; :meth:`close` ends it."""
-
-    def __init__(self, total: int, desc: str) -> None:
-        self._steps = progress(range(int(total)), total=int(total), desc=desc, unit="step")
-        next(self._steps, None)  # the bar shows 0 done; each call moves it on by one
-
-    def __call__(self) -> None:
-        next(self._steps, None)
-
-    def close(self) -> None:
-        self._steps.close()
-
-
 # ---------------------------------------------------------------- channel
 def onset_filter(x: np.ndarray, fs: float, low: float = 450.0, high: float = 3500.0) -> np.ndarray:
     """The waveform the AIC picker reads: causal, so nothing precedes an onset.
@@ -428,7 +411,7 @@ def peak_frequencies(
 
 
 def _decimation(fs: float, freqs: np.ndarray, omega0: float) -> int:
-    """The largest exact decimation of a CWT at ``freqs`` (:func:`slapsig.cwt.max_decimation`), at most 16."""
+    """The largest exact decimation of a CWT at ``freqs`` (:func:`slapsig.signal.wavelets.max_decimation`), at most 16."""
     return max(1, min(_cwt.max_decimation(fs, freqs, omega0=omega0), 16))
 
 
@@ -543,7 +526,7 @@ def detect_array(
 
     # pass 1 with per-angle floors from all samples (a low quantile over wide
     # windows keeps most events out), pass 2 with per-angle floors of
-    # the band power outside pass 1's events (module notes of slapsig.detect)
+    # the band power outside pass 1's events (module notes of slapsig.events.layers)
     bgs, cfw, bgw, picks = run(a_cf, None)
     step(4)
     pad = int(round(st.mask_pad_s * fcf))
@@ -941,7 +924,7 @@ def detect(
     ----------
     rec : Recording
     ca : CrankAngle, optional
-        Crank angle (:func:`slapsig.angle.crank_angle`); anything with
+        Crank angle (:func:`slapsig.crank.angle.crank_angle`); anything with
         ``angle(t)`` and a ``cycles`` table works.  Without it, events get
         times only (no angle, cycle, valve labels or clusters).
     spec : EngineSpec, optional

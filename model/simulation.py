@@ -2,10 +2,10 @@
 optional pressure trace in, a :class:`~model.result.SimulationResult` out.
 
 Pressure used, in order: the ``pressure`` argument (a
-:class:`~model.pressure.PressureTrace` or a CSV path for
-:func:`~model.pressure.load_pressure`); else a synthetic trace scaled to
+:class:`~model.cylinder_pressure.PressureTrace` or a CSV path for
+:func:`~model.cylinder_pressure.load_pressure`); else a synthetic trace scaled to
 ``settings["peak_pressure"]`` or ``settings["imep"]``; else to the net IMEP
-that ``torque_nm`` implies (:func:`~model.pressure.imep_from_torque`); else
+that ``torque_nm`` implies (:func:`~model.cylinder_pressure.imep_from_torque`); else
 to the spec's ``operating.peak_pressure``; else to the spec's torque.
 A trace with several cycles is used cycle by cycle (cycle k of the run uses
 trace cycle k modulo its count), so cycle-to-cycle variation carries into
@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from model.cylinder_pressure import PressureTrace, imep, imep_from_torque, load_pressure, synthetic_pressure
 from model.errors import ModelInputError
-from model.events import predict_events
 from model.kinematics import angular_acceleration, crank_time, slider_crank
-from model.pressure import PressureTrace, imep, imep_from_torque, load_pressure, synthetic_pressure
 from model.quasistatic import quasi_static
 from model.result import MODES, SimulationResult
+from model.slap_events import predict_events
 from model.spec import EngineSpec, apply_overrides, load_engine
 
 __all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SETTINGS"]

@@ -21,26 +21,20 @@ import numpy as np
 import scipy.stats as sstats
 
 from slapsig.errors import SignalError
-from slapsig.wavelets.morlet import check_omega0, gain, half_width, morlet_constants, resolve_frequencies, scales_for
+from slapsig.signal.wavelets.morlet import (
+    band_weights,
+    check_omega0,
+    gain,
+    half_width,
+    resolve_frequencies,
+    scales_for,
+)
 
 if TYPE_CHECKING:
-    from slapsig.cwt import CWTResult
+    from slapsig.signal.wavelets.transform import CWTResult
 
-__all__ = ["Significance", "BandSignificance", "fit_ar1", "significance", "band_significance", "band_weights"]
+__all__ = ["Significance", "BandSignificance", "fit_ar1", "significance", "band_significance"]
 
-
-def band_weights(scales: np.ndarray, fs: float, omega0: float) -> np.ndarray:
-    """Weights ``c_j`` with band power ``sum_j c_j |W_j|^2`` for
-    Torrence-Compo ``W``: ``dj dt / (C s_j)`` (TC98 eq 24) with the energy
-    constant ``C`` and ``dj`` the local log2 spacing of the scales."""
-    if scales.size == 1:
-        dj = np.ones(1)
-    else:
-        ls = np.log2(scales)
-        order = np.argsort(ls)
-        dj = np.empty_like(ls)
-        dj[order] = np.abs(np.gradient(ls[order]))
-    return dj / (fs * morlet_constants(omega0).c_energy * scales)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Cylinder pressure: volume, pegging, gas force, IMEP and its COV.
+"""Indicating analysis of the cylinder pressure: volume, pegging, gas force,
+IMEP and its COV, and firing TDC from a polytropic fit (:func:`estimate_tdc`).
 
 Plain functions on arrays with the cranktrain geometry as keyword arguments
 (``bore, stroke, conrod_length, compression_ratio, pin_offset,
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from model import pressure as _model_pressure
+from model import cylinder_pressure as _model_pressure
 from model.quasistatic import gas_force as _model_gas_force
 from model.spec import Geometry
 from slapsig.errors import SignalError
@@ -51,6 +52,8 @@ __all__ = [
     "fit_polytropic",
     "fit_polytropic_for",
     "geometry_kwargs",
+    "TdcEstimate",
+    "estimate_tdc",
 ]
 
 #: Default windows (crank deg) of the polytropic fits: compression after
@@ -164,7 +167,7 @@ def cylinder_volume(
 
     ``x`` is the piston displacement from its top position, ``A`` the bore
     area and ``V_c = V_d / (CR - 1)`` the clearance volume (the model's
-    :func:`model.pressure.cylinder_volume`, the one implementation).
+    :func:`model.cylinder_pressure.cylinder_volume`, the one implementation).
     """
     g = _geometry(bore, stroke, conrod_length, compression_ratio, pin_offset, crank_offset)
     return _model_pressure.cylinder_volume(g, crank_deg)
@@ -219,7 +222,7 @@ def imep(
 ) -> Imep:
     """Gross and net IMEP from ``W = integral of p dV`` divided by the swept volume.
 
-    The integration is the model's (:func:`model.pressure.imep`, the one
+    The integration is the model's (:func:`model.cylinder_pressure.imep`, the one
     implementation): the trapezoid rule in V (exact for a constant p, so a
     pegging offset cancels over a closed path), error of order (step)^2.
 
@@ -227,7 +230,7 @@ def imep(
     ----------
     crank_deg : ndarray, shape (n_angles,)
         Uniform crank angles over [0, 720) (e.g. from
-        :func:`slapsig.angle.to_angle_grid`).
+        :func:`slapsig.crank.angle.to_angle_grid`).
     pressure : ndarray, shape (n_angles,) or (n_cycles, n_angles)
         Pressure in Pa.
 
@@ -471,3 +474,138 @@ def fit_polytropic(
 def fit_polytropic_for(geometry: Geometry, crank_deg: np.ndarray, pressure: np.ndarray, **kw) -> PolytropicFit:
     """:func:`fit_polytropic` for a :class:`~model.spec.Geometry`."""
     return fit_polytropic(crank_deg, pressure, **geometry_kwargs(geometry), **kw)
+
+
+@dataclass(frozen=True)
+class TdcEstimate:
+    """Firing TDC estimated from the cylinder pressure.
+
+    Attributes
+    ----------
+    shift_deg : float
+        Position of firing TDC on the crank-angle axis the pressure was
+        given on (the estimate).
+    uncertainty_deg : float
+        About 95 % uncertainty (2 standard errors).
+    per_cycle_deg : ndarray
+        Estimates of the cycles fitted one by one (for the scatter).
+    used : ndarray of bool
+        Which of those entered the scatter (outliers are left out).
+    exponents : tuple of float
+        Mean fitted polytropic exponents per window.
+    windows : tuple
+        The crank-angle windows of the fit (relative to the estimated TDC).
+    method : str
+        Description for reports.
+    """
+
+    shift_deg: float
+    uncertainty_deg: float
+    per_cycle_deg: np.ndarray
+    used: np.ndarray
+    exponents: tuple[float, ...]
+    windows: tuple[tuple[float, float], ...]
+    method: str = "polytropic fit of compression and expansion with the TDC shift free"
+
+
+def estimate_tdc(
+    crank_deg: np.ndarray,
+    pressure: np.ndarray,
+    geometry: Geometry,
+    *,
+    windows: tuple[tuple[float, float], ...] = (COMPRESSION_WINDOW, EXPANSION_WINDOW),
+    iterations: int = 4,
+    max_scatter_cycles: int = 30,
+    starts_deg: tuple[float, ...] = (0.0, -8.0, 8.0, -16.0, 16.0),
+) -> TdcEstimate:
+    """Estimate firing TDC on a crank-angle grid from cycles of pressure.
+
+    The estimate is the fit of the ensemble-mean cycle (its windows re-centred
+    on the estimate until it moves less than 0.01 deg).  The windows end a
+    few degrees before exhaust-valve opening and combustion, so a provisional
+    TDC that is several degrees off puts blow-down or heat release into them
+    and the fit into a false minimum: the fit therefore starts from
+    provisional shifts across ``starts_deg`` and keeps the one whose
+    re-centred windows are the most polytropic (smallest residual).  Up to
+    ``max_scatter_cycles`` cycles, spread evenly, are fitted one by one for
+    the scatter.  The uncertainty is twice the larger of the standard error
+    ``std(per-cycle) / sqrt(n_cycles)`` and the mean fit's curvature error.
+
+    Parameters
+    ----------
+    crank_deg : ndarray, shape (n_angles,)
+        Provisional crank angles within [0, 720) (TDC within +-25 deg of 0).
+    pressure : ndarray, shape (n_cycles, n_angles) or (n_angles,)
+        Cylinder pressure (pegging not needed: the fit has an offset).
+    geometry : Geometry
+    windows : tuple
+        Compression and expansion windows relative to TDC.
+    iterations : int
+        Re-centre the windows on the estimate this many times at most.
+    max_scatter_cycles : int
+        Cycles fitted one by one.
+    starts_deg : tuple of float
+        Provisional TDC shifts the fit starts from.
+
+    Returns
+    -------
+    TdcEstimate
+
+    Raises
+    ------
+    SignalError
+        If the fit runs to its bounds (no compression/expansion found).
+    """
+    p = np.atleast_2d(np.asarray(pressure, dtype=np.float64))
+    mean = p.mean(axis=0)
+
+    def converge(s: float) -> tuple[float, tuple[tuple[float, float], ...], PolytropicFit, tuple]:
+        """Fit from provisional shift ``s``, re-centring the windows on the estimate."""
+        start = (s, [1.3] * len(windows))
+        for _ in range(max(iterations, 1)):
+            win = tuple((a + s, b + s) for a, b in windows)
+            fit = fit_polytropic_for(geometry, crank_deg, mean, windows=win, fit_tdc=True, start=start)
+            new = float(fit.tdc_shift_deg)
+            start = (new, np.ravel(fit.n))
+            done = abs(new - s) < 0.01
+            s = new
+            if done:
+                break
+        return s, win, fit, start
+
+    s, win, fit, start = min((converge(float(s0)) for s0 in starts_deg), key=lambda r: float(r[2].rms_pa))
+    comp = (crank_deg >= win[0][0]) & (crank_deg <= win[0][1])
+    rise = float(mean[comp][-1] - mean[comp][0]) if comp.sum() >= 2 else 0.0
+    if not rise > 10.0 * float(fit.rms_pa):
+        raise SignalError(
+            f"firing TDC could not be estimated: the pressure rises by {rise:.4g} Pa over the compression window "
+            f"{win[0][0]:.0f}-{win[0][1]:.0f} deg, no clear compression against the fit residual "
+            f"{float(fit.rms_pa):.3g} Pa; give tdc_offset_deg in the channel map"
+        )
+    exps = np.ravel(fit.n)
+    if np.any((exps < 1.01) | (exps > 1.79)):
+        raise SignalError(
+            f"firing TDC could not be estimated: polytropic exponents {', '.join(f'{v:.3f}' for v in exps)} at the "
+            "fit's bounds (1.0-1.8), not a compression and expansion; give tdc_offset_deg in the channel map"
+        )
+    if abs(s) > 24.0:
+        raise SignalError(
+            f"firing TDC could not be estimated from the pressure: the polytropic fit ran to its bound ({s:+.1f} deg); "
+            "is the channel a cylinder pressure of a 4-stroke engine? give tdc_offset_deg in the channel map"
+        )
+    n = p.shape[0]
+    pick = np.unique(np.linspace(0, n - 1, min(n, max_scatter_cycles)).round().astype(np.int64))
+    per = fit_polytropic_for(geometry, crank_deg, p[pick], windows=win, fit_tdc=True, start=start).tdc_shift_deg
+    med = float(np.median(per))
+    mad = 1.4826 * float(np.median(np.abs(per - med)))
+    used = np.abs(per - med) <= max(5.0 * mad, 0.5)
+    scatter = float(np.std(per[used], ddof=1) / np.sqrt(n)) if used.sum() >= 3 else 0.0
+    curv = float(fit.tdc_shift_sd_deg)
+    return TdcEstimate(
+        shift_deg=s,
+        uncertainty_deg=2.0 * max(curv, scatter),
+        per_cycle_deg=per,
+        used=used,
+        exponents=tuple(float(v) for v in np.ravel(fit.n)),
+        windows=tuple(windows),
+    )

@@ -11,7 +11,7 @@ import numpy as np
 from slapsig.errors import SignalError
 
 if TYPE_CHECKING:
-    from slapsig.cwt import Scalogram
+    from slapsig.signal.wavelets.transform import Scalogram
 
 __all__ = ["plot_scalogram"]
 
@@ -28,12 +28,12 @@ def plot_scalogram(
     cmap: str = "viridis",
     unit: str = "",
 ) -> Any:
-    """Draw a :class:`~slapsig.cwt.Scalogram` as a time-frequency image.
+    """Draw a :class:`~slapsig.signal.wavelets.Scalogram` as a time-frequency image.
 
     Parameters
     ----------
     sc : Scalogram
-        Pooled power (:func:`slapsig.cwt.scalogram` or ``CWTResult.pooled``).
+        Pooled power (:func:`slapsig.signal.wavelets.scalogram` or ``CWTResult.pooled``).
     ax : matplotlib Axes, optional
         Where to draw (default: a new figure's axes).
     x_edges : array_like, optional

@@ -10,7 +10,7 @@ results are then the first ``H / D`` samples of each inverse FFT.
 Exact decimation: ``W`` at every ``D``-th sample is ``W_{Dq} = (1/L) sum_k
 Y_k exp(2 pi i k q / (L/D))``, i.e. the spectrum ``Y = X G`` folded modulo
 ``M = L/D`` and one inverse FFT of length ``M`` (any ``D``).  Only the bins
-where the wavelet exceeds :data:`~slapsig.wavelets.morlet.TOL` are computed.
+where the wavelet exceeds :data:`~slapsig.signal.wavelets.morlet.TOL` are computed.
 Batches of scales go through one ``scipy.fft.ifft`` call (pocketfft
 vectorises across lines) and are shared among threads.
 """
@@ -29,7 +29,7 @@ import numpy as np
 import scipy.fft as sfft
 
 from slapsig.progress import progress
-from slapsig.wavelets.morlet import TOL, gain, half_width
+from slapsig.signal.wavelets.morlet import TOL, gain, half_width
 
 __all__ = ["Plan", "make_plan", "run", "store_width", "workers_or_default", "Reader", "Sink"]
 

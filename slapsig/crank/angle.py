@@ -8,10 +8,10 @@ and the per-cycle table.  The angle of the recording's first sample lies in
 in, and only complete cycles enter the table.  It uses, in this order:
 
 ``"encoder"``
-    A shaft encoder (:func:`slapsig.encoder.decode`): angle by a cubic
+    A shaft encoder (:func:`slapsig.crank.encoder.decode`): angle by a cubic
     spline of the shaft angle through the tooth edge times, speed and
     acceleration from smoothed tooth intervals
-    (:func:`slapsig.encoder.tooth_kinematics`).  The reference mark (index
+    (:func:`slapsig.crank.encoder.tooth_kinematics`).  The reference mark (index
     pulse or missing-tooth gap) lies ``tdc_offset_deg`` after firing TDC
     (channel map or argument); which of the two revolutions fires is found
     from the cylinder pressure.  Without an offset firing TDC is estimated
@@ -25,7 +25,7 @@ in, and only complete cycles enter the table.  It uses, in this order:
     ``speed_rpm`` argument) from the first sample; TDC unknown (warned).
 
 Firing TDC from pressure: the polytropic fit of
-:func:`slapsig.pressure.fit_polytropic` over a compression window (before
+:func:`slapsig.crank.indicating.fit_polytropic` over a compression window (before
 ignition) and an expansion window (after combustion) with the TDC shift as
 a free parameter.  Not the pressure peak, which lies after TDC in a fired
 engine and moves with combustion.  The estimate is the fit of the
@@ -38,22 +38,19 @@ include.
 
 from __future__ import annotations
 
-import functools
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
 from model.spec import EngineSpec, Geometry
-from slapsig.cycles import CYCLE_COLUMNS, AngleGrid, channel_span, complete_cycles, cycle_table, to_angle_grid
-from slapsig.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
+from slapsig.crank.cycles import AngleGrid, channel_span, complete_cycles, cycle_table, to_angle_grid
+from slapsig.crank.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
+from slapsig.crank.indicating import TdcEstimate, estimate_tdc
+from slapsig.crank.timing import CrankAngle, from_knots, normalised
 from slapsig.errors import ChannelError, SignalError
-from slapsig.pressure import COMPRESSION_WINDOW, EXPANSION_WINDOW, PolytropicFit, fit_polytropic_for
-from slapsig.recording import Channel, Recording
+from slapsig.io.recording import Channel, Recording
 
 __all__ = [
     "CrankAngle",
@@ -80,289 +77,9 @@ _GENERIC_GEOMETRY_NOTE = ("no engine spec: firing TDC estimated with an assumed 
 #: lies 5-20 deg after TDC); the fit then finds TDC within +-25 deg of it.
 _PEAK_AFTER_TDC_DEG = 8.0
 
-#: Values evaluated at a time by the interpolants (their temporaries stay small).
-_CHUNK = 1 << 16
-
-
-def _chunked(f, x: np.ndarray | float) -> np.ndarray:
-    """``f(x)`` evaluated ``_CHUNK`` values at a time (elementwise, so equal to one call)."""
-    x = np.asarray(x, dtype=np.float64)
-    if x.size <= _CHUNK:
-        return f(x)
-    flat = x.ravel()
-    out = np.empty(flat.size)
-    for a in range(0, flat.size, _CHUNK):
-        out[a:a + _CHUNK] = f(flat[a:a + _CHUNK])
-    return out.reshape(x.shape)
-
-
-@dataclass(frozen=True)
-class TdcEstimate:
-    """Firing TDC estimated from the cylinder pressure.
-
-    Attributes
-    ----------
-    shift_deg : float
-        Position of firing TDC on the crank-angle axis the pressure was
-        given on (the estimate).
-    uncertainty_deg : float
-        About 95 % uncertainty (2 standard errors).
-    per_cycle_deg : ndarray
-        Estimates of the cycles fitted one by one (for the scatter).
-    used : ndarray of bool
-        Which of those entered the scatter (outliers are left out).
-    exponents : tuple of float
-        Mean fitted polytropic exponents per window.
-    windows : tuple
-        The crank-angle windows of the fit (relative to the estimated TDC).
-    method : str
-        Description for reports.
-    """
-
-    shift_deg: float
-    uncertainty_deg: float
-    per_cycle_deg: np.ndarray
-    used: np.ndarray
-    exponents: tuple[float, ...]
-    windows: tuple[tuple[float, float], ...]
-    method: str = "polytropic fit of compression and expansion with the TDC shift free"
-
-
-@dataclass(frozen=True, eq=False)
-class CrankAngle:
-    """Crank angle as a function of time (see the module docstring).
-
-    Attributes
-    ----------
-    method : str
-        ``"encoder"``, ``"pressure"`` or ``"nominal"``.
-    knot_time_s, knot_deg : ndarray
-        Times and crank angles the angle is interpolated through (tooth
-        edges, per-cycle TDC times, or the two ends).
-    speed_time_s, speed_knots_rad_s, accel_knots_rad_s2 : ndarray
-        Speed and angular acceleration at these times (interpolated linearly).
-    span : tuple of float
-        Times in s within which the angle is measured (extrapolated linearly
-        with the end speed outside).
-    tdc_offset_deg : float or None
-        Crank angle of the encoder's reference mark after firing TDC, in
-        [0, 360) (None without a reference or when TDC is unknown).
-    tdc_uncertainty_deg : float or None
-        About 95 % uncertainty of firing TDC (0 when given, None when unknown).
-    tdc_source : str
-        ``"given"``, ``"pressure"`` or ``"unknown"``.
-    firing_known : bool
-        Whether the firing revolution (not just the reference) is known.
-    cycles : DataFrame
-        The per-cycle table (:data:`slapsig.cycles.CYCLE_COLUMNS`).
-    warnings : tuple of str
-        Everything assumed or repaired on the way.
-    encoder : EncoderDecode or None
-    tdc : TdcEstimate or None
-    """
-
-    method: str
-    knot_time_s: np.ndarray
-    knot_deg: np.ndarray
-    speed_time_s: np.ndarray
-    speed_knots_rad_s: np.ndarray
-    accel_knots_rad_s2: np.ndarray
-    span: tuple[float, float]
-    tdc_offset_deg: float | None = None
-    tdc_uncertainty_deg: float | None = None
-    tdc_source: str = "unknown"
-    firing_known: bool = False
-    cycles: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=list(CYCLE_COLUMNS)))
-    warnings: tuple[str, ...] = ()
-    encoder: EncoderDecode | None = None
-    tdc: TdcEstimate | None = None
-
-    # -- interpolants ---------------------------------------------------
-    @functools.cached_property
-    def _fwd(self) -> CubicSpline:
-        return CubicSpline(self.knot_time_s, self.knot_deg)
-
-    @functools.cached_property
-    def _inv(self) -> CubicSpline:
-        return CubicSpline(self.knot_deg, self.knot_time_s)
-
-    @functools.cached_property
-    def _end_rates(self) -> tuple[float, float]:
-        d = self._fwd.derivative()
-        return float(d(self.knot_time_s[0])), float(d(self.knot_time_s[-1]))
-
-    def angle(self, t: np.ndarray | float) -> np.ndarray:
-        """Unwrapped crank angle in degrees at times ``t`` (s); 0 = firing TDC."""
-        return _chunked(self._angle, t)
-
-    def _angle(self, t: np.ndarray) -> np.ndarray:
-        t0, t1 = self.knot_time_s[0], self.knot_time_s[-1]
-        w0, w1 = self._end_rates
-        out = self._fwd(np.clip(t, t0, t1))
-        out = out + np.where(t < t0, (t - t0) * w0, 0.0) + np.where(t > t1, (t - t1) * w1, 0.0)
-        return out
-
-    def time(self, deg: np.ndarray | float) -> np.ndarray:
-        """Time in s at which the crank reaches the (unwrapped) angles ``deg``."""
-        return _chunked(self._time, deg)
-
-    def _time(self, a: np.ndarray) -> np.ndarray:
-        a0, a1 = self.knot_deg[0], self.knot_deg[-1]
-        w0, w1 = self._end_rates
-        out = self._inv(np.clip(a, a0, a1))
-        out = out + np.where(a < a0, (a - a0) / w0, 0.0) + np.where(a > a1, (a - a1) / w1, 0.0)
-        return out
-
-    def speed_rad_s(self, t: np.ndarray | float) -> np.ndarray:
-        """Crank speed in rad/s at times ``t``."""
-        return np.interp(np.asarray(t, dtype=np.float64), self.speed_time_s, self.speed_knots_rad_s)
-
-    def speed_rpm(self, t: np.ndarray | float) -> np.ndarray:
-        """Crank speed in rpm at times ``t``."""
-        return self.speed_rad_s(t) * (60.0 / (2.0 * np.pi))
-
-    def accel_rad_s2(self, t: np.ndarray | float) -> np.ndarray:
-        """Crank angular acceleration d omega/dt in rad/s^2 at times ``t``."""
-        return np.interp(np.asarray(t, dtype=np.float64), self.speed_time_s, self.accel_knots_rad_s2)
-
-    def channel_angle(self, channel: Channel, start: int = 0, stop: int | None = None) -> np.ndarray:
-        """Crank angle of samples ``[start, stop)`` of ``channel`` (default all),
-        from their times without holding the times of all of them."""
-        stop = channel.n if stop is None else min(stop, channel.n)
-        start = max(0, min(start, stop))
-        out = np.empty(stop - start)
-        for a in range(start, stop, _CHUNK):
-            b = min(stop, a + _CHUNK)
-            out[a - start:b - start] = self._angle(channel.times(a, b))
-        return out
-
-    def cycle_of(self, t: np.ndarray | float) -> np.ndarray:
-        """Cycle number (``floor(angle / 720)``) at times ``t``."""
-        return np.floor(self.angle(t) / 720.0).astype(np.int64)
-
-    @property
-    def n_cycles(self) -> int:
-        """Number of complete cycles."""
-        return int(len(self.cycles))
-
-    @property
-    def mean_rpm(self) -> float:
-        """Mean speed over the span in rpm."""
-        a = self.angle(np.array(self.span))
-        return float((a[1] - a[0]) / (self.span[1] - self.span[0]) / 6.0)
-
-    def shifted(self, deg: float) -> CrankAngle:
-        """The same motion with ``deg`` added to every angle (no table)."""
-        return CrankAngle(self.method, self.knot_time_s, self.knot_deg + deg, self.speed_time_s,
-                          self.speed_knots_rad_s, self.accel_knots_rad_s2, self.span, encoder=self.encoder)
-
-
 # ---------------------------------------------------------------------------
 # TDC from pressure
 # ---------------------------------------------------------------------------
-def estimate_tdc(
-    crank_deg: np.ndarray,
-    pressure: np.ndarray,
-    geometry: Geometry,
-    *,
-    windows: tuple[tuple[float, float], ...] = (COMPRESSION_WINDOW, EXPANSION_WINDOW),
-    iterations: int = 4,
-    max_scatter_cycles: int = 30,
-    starts_deg: tuple[float, ...] = (0.0, -8.0, 8.0, -16.0, 16.0),
-) -> TdcEstimate:
-    """Estimate firing TDC on a crank-angle grid from cycles of pressure.
-
-    The estimate is the fit of the ensemble-mean cycle (its windows re-centred
-    on the estimate until it moves less than 0.01 deg).  The windows end a
-    few degrees before exhaust-valve opening and combustion, so a provisional
-    TDC that is several degrees off puts blow-down or heat release into them
-    and the fit into a false minimum: the fit therefore starts from
-    provisional shifts across ``starts_deg`` and keeps the one whose
-    re-centred windows are the most polytropic (smallest residual).  Up to
-    ``max_scatter_cycles`` cycles, spread evenly, are fitted one by one for
-    the scatter.  The uncertainty is twice the larger of the standard error
-    ``std(per-cycle) / sqrt(n_cycles)`` and the mean fit's curvature error.
-
-    Parameters
-    ----------
-    crank_deg : ndarray, shape (n_angles,)
-        Provisional crank angles within [0, 720) (TDC within +-25 deg of 0).
-    pressure : ndarray, shape (n_cycles, n_angles) or (n_angles,)
-        Cylinder pressure (pegging not needed: the fit has an offset).
-    geometry : Geometry
-    windows : tuple
-        Compression and expansion windows relative to TDC.
-    iterations : int
-        Re-centre the windows on the estimate this many times at most.
-    max_scatter_cycles : int
-        Cycles fitted one by one.
-    starts_deg : tuple of float
-        Provisional TDC shifts the fit starts from.
-
-    Returns
-    -------
-    TdcEstimate
-
-    Raises
-    ------
-    SignalError
-        If the fit runs to its bounds (no compression/expansion found).
-    """
-    p = np.atleast_2d(np.asarray(pressure, dtype=np.float64))
-    mean = p.mean(axis=0)
-
-    def converge(s: float) -> tuple[float, tuple[tuple[float, float], ...], PolytropicFit, tuple]:
-        """Fit from provisional shift ``s``, re-centring the windows on the estimate."""
-        start = (s, [1.3] * len(windows))
-        for _ in range(max(iterations, 1)):
-            win = tuple((a + s, b + s) for a, b in windows)
-            fit = fit_polytropic_for(geometry, crank_deg, mean, windows=win, fit_tdc=True, start=start)
-            new = float(fit.tdc_shift_deg)
-            start = (new, np.ravel(fit.n))
-            done = abs(new - s) < 0.01
-            s = new
-            if done:
-                break
-        return s, win, fit, start
-
-    s, win, fit, start = min((converge(float(s0)) for s0 in starts_deg), key=lambda r: float(r[2].rms_pa))
-    comp = (crank_deg >= win[0][0]) & (crank_deg <= win[0][1])
-    rise = float(mean[comp][-1] - mean[comp][0]) if comp.sum() >= 2 else 0.0
-    if not rise > 10.0 * float(fit.rms_pa):
-        raise SignalError(
-            f"firing TDC could not be estimated: the pressure rises by {rise:.4g} Pa over the compression window "
-            f"{win[0][0]:.0f}-{win[0][1]:.0f} deg, no clear compression against the fit residual "
-            f"{float(fit.rms_pa):.3g} Pa; give tdc_offset_deg in the channel map"
-        )
-    exps = np.ravel(fit.n)
-    if np.any((exps < 1.01) | (exps > 1.79)):
-        raise SignalError(
-            f"firing TDC could not be estimated: polytropic exponents {', '.join(f'{v:.3f}' for v in exps)} at the "
-            "fit's bounds (1.0-1.8), not a compression and expansion; give tdc_offset_deg in the channel map"
-        )
-    if abs(s) > 24.0:
-        raise SignalError(
-            f"firing TDC could not be estimated from the pressure: the polytropic fit ran to its bound ({s:+.1f} deg); "
-            "is the channel a cylinder pressure of a 4-stroke engine? give tdc_offset_deg in the channel map"
-        )
-    n = p.shape[0]
-    pick = np.unique(np.linspace(0, n - 1, min(n, max_scatter_cycles)).round().astype(np.int64))
-    per = fit_polytropic_for(geometry, crank_deg, p[pick], windows=win, fit_tdc=True, start=start).tdc_shift_deg
-    med = float(np.median(per))
-    mad = 1.4826 * float(np.median(np.abs(per - med)))
-    used = np.abs(per - med) <= max(5.0 * mad, 0.5)
-    scatter = float(np.std(per[used], ddof=1) / np.sqrt(n)) if used.sum() >= 3 else 0.0
-    curv = float(fit.tdc_shift_sd_deg)
-    return TdcEstimate(
-        shift_deg=s,
-        uncertainty_deg=2.0 * max(curv, scatter),
-        per_cycle_deg=per,
-        used=used,
-        exponents=tuple(float(v) for v in np.ravel(fit.n)),
-        windows=tuple(windows),
-    )
-
-
 # ---------------------------------------------------------------------------
 # crank angle of a recording
 # ---------------------------------------------------------------------------
@@ -400,12 +117,12 @@ def pressure_cycles(rec: Recording, ca: CrankAngle, *, pressure: str | None = No
 
 
 def pressure_trace(rec: Recording, ca: CrankAngle, *, pressure: str | None = None, step_deg: float = 0.5):
-    """The measured cycles as a :class:`model.pressure.PressureTrace` for the model:
+    """The measured cycles as a :class:`model.cylinder_pressure.PressureTrace` for the model:
     pressure per cycle and angle, with the measured speed at each.
 
     The pressure must be absolute (pegged): the model refuses values <= 0.
     """
-    from model.pressure import PressureTrace
+    from model.cylinder_pressure import PressureTrace
 
     grid = pressure_cycles(rec, ca, pressure=pressure, step_deg=step_deg)
     t = ca.time(720.0 * grid.cycles[:, None] + grid.crank_deg[None, :])
@@ -446,15 +163,6 @@ def _check_length(span: tuple[float, float], rpm: float, what: str) -> None:
         )
 
 
-def _normalise(ca: CrankAngle, t_origin: float | None = None) -> CrankAngle:
-    """Shift by whole cycles so that the angle at ``t_origin`` (default the
-    span's start) lies in [0, 720): cycle 0 is the one the recording starts
-    in, usually incomplete, and the first complete cycle is 0 or 1."""
-    a0 = float(ca.angle(ca.span[0] if t_origin is None else t_origin))
-    k = np.floor(a0 / 720.0)
-    return ca.shifted(-720.0 * k) if k else ca
-
-
 def _firing_revolution(ca: CrankAngle, pch: Channel, block: int) -> int:
     """0 if ``ca``'s TDCs at multiples of 720 fire, 1 if those 360 deg later do
     (the mean pressure within 40 deg of each; the channel read block by block)."""
@@ -484,7 +192,7 @@ def _tdc_from_pressure(
         counts += np.bincount(bins, minlength=360)
     folded = np.where(counts > 0, sums / np.maximum(counts, 1), -np.inf)
     peak = 2.0 * np.argmax(folded) + 1.0
-    first = _normalise(prov.shifted(_PEAK_AFTER_TDC_DEG - peak))
+    first = normalised(prov.shifted(_PEAK_AFTER_TDC_DEG - peak))
     try:
         grid = to_angle_grid(pch, first, step_deg)
     except SignalError as exc:
@@ -592,7 +300,7 @@ def crank_angle(
         +-1/2 sample of sharp TTL edges) rather than through the raw edges
         (exact where the edges are exact, but carries their noise).
     max_repair_fraction : float
-        See :func:`slapsig.encoder.decode`.
+        See :func:`slapsig.crank.encoder.decode`.
     step_deg : float
         Crank-angle grid step for TDC estimation and IMEP.
     block : int
@@ -686,7 +394,7 @@ def crank_angle(
             _warn(msgs, "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
                         "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)")
                         + ", not firing TDC")
-        ca = _normalise(shaft.shifted(shift), t_origin)
+        ca = normalised(shaft.shifted(shift), t_origin)
         tdc_offset = float(np.mod(shift, 360.0)) if source != "unknown" and dec.reference != "none" else None
         if source == "pressure" and dec.reference == "none":
             tdc_offset = None
@@ -698,14 +406,14 @@ def crank_angle(
         t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
         if geometry is None:
             _warn(msgs, _GENERIC_GEOMETRY_NOTE)
-        prov = _from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
+        prov = from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
         _check_length(span, prov.mean_rpm, f"channel {pch.name!r} of {src}")
         try:
             grid = to_angle_grid(pch, prov, step_deg)
         except SignalError as exc:
             raise SignalError(f"cannot estimate firing TDC: {exc}") from None
         tdc_est = estimate_tdc(grid.crank_deg, grid.values, tdc_fit_geometry)
-        ca = _normalise(prov.shifted(-tdc_est.shift_deg), t_origin)
+        ca = normalised(prov.shifted(-tdc_est.shift_deg), t_origin)
         unc = tdc_est.uncertainty_deg
         source = "pressure"
         firing_known = True
@@ -724,7 +432,7 @@ def crank_angle(
         spans = [channel_span(c) for c in rec]
         span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0.0, 0.0)
         _check_length(span, nominal, src)
-        ca = _from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
+        ca = from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
         source = "unknown"
         tdc_offset = None
         _warn(msgs, f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
@@ -750,12 +458,3 @@ def crank_angle(
         encoder=dec,
         tdc=tdc_est,
     )
-
-
-def _from_knots(method: str, t: np.ndarray, deg: np.ndarray, span: tuple[float, float]) -> CrankAngle:
-    """A CrankAngle through (t, deg) knots, speed and acceleration from the spline's derivatives."""
-    spl = CubicSpline(t, deg)
-    w = np.radians(spl.derivative()(t))
-    a = np.radians(spl.derivative(2)(t)) if t.size > 2 else np.zeros_like(t)
-    return CrankAngle(method, np.asarray(t, float), np.asarray(deg, float), np.asarray(t, float), w, a, span)
-

@@ -16,7 +16,7 @@ Resampling (:func:`to_angle_grid`) has two methods:
 
 ``"auto"`` takes ``"mean"`` when a grid step holds at least two samples at
 the highest speed, else ``"interp"``.  For band-limited analysis of fast
-signals (accelerations, sound) band-pass them first (``slapsig.filters``)
+signals (accelerations, sound) band-pass them first (``slapsig.signal.filters``)
 and resample their envelope or power rather than the raw signal.
 """
 
@@ -28,27 +28,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from slapsig.encoder import BLOCK
+from slapsig.crank.encoder import BLOCK
+from slapsig.crank.timing import CYCLE_COLUMNS, CrankAngle
 from slapsig.errors import SignalError
-from slapsig.recording import Channel
+from slapsig.io.recording import Channel
 
 if TYPE_CHECKING:  # pragma: no cover
     from model.spec import Geometry
-    from slapsig.angle import CrankAngle
 
 __all__ = ["AngleGrid", "CYCLE_COLUMNS", "channel_span", "complete_cycles", "to_angle_grid", "cycle_table"]
 
-#: Columns of the per-cycle table (stable; users script against them).
-CYCLE_COLUMNS = (
-    "cycle",
-    "t_start_s",
-    "t_end_s",
-    "mean_rpm",
-    "peak_pressure_pa",
-    "peak_pressure_deg",
-    "imep_gross_pa",
-    "imep_net_pa",
-)
 
 
 @dataclass(frozen=True)
@@ -120,7 +109,7 @@ def to_angle_grid(
     ----------
     channel : Channel
     ca : CrankAngle
-        From :func:`slapsig.angle.crank_angle`.
+        From :func:`slapsig.crank.angle.crank_angle`.
     step_deg : float
         Grid step in degrees; 720 must be a whole multiple of it.
     method : {"auto", "interp", "mean"}
@@ -257,13 +246,13 @@ def cycle_table(
     """The per-cycle table (columns :data:`CYCLE_COLUMNS`) of the complete cycles.
 
     Peak pressure and its angle come from the samples themselves; IMEP
-    (gross and net, :func:`slapsig.pressure.imep`) from the pressure on a
+    (gross and net, :func:`slapsig.crank.indicating.imep`) from the pressure on a
     ``step_deg`` grid.  Pressure columns are NaN without a pressure channel
     (or outside its span), IMEP without a geometry.  The pressure is read
     and resampled cycles at a time (about ``block`` samples), so memory
     does not grow with the record.
     """
-    from slapsig.pressure import geometry_kwargs, imep
+    from slapsig.crank.indicating import geometry_kwargs, imep
 
     cyc = complete_cycles(ca)
     t_start = ca.time(720.0 * cyc)

@@ -4,7 +4,7 @@ The detector is built from small layers that each take and return arrays,
 so that each can be tested and replaced on its own:
 
 1. a *characteristic function* ``cf``: the scale-averaged CWT band power of
-   a channel (:func:`slapsig.cwt.band_power`), usually decimated;
+   a channel (:func:`slapsig.signal.wavelets.band_power`), usually decimated;
 2. a *robust background* (:func:`background`): the band power that is
    always there, which must not trigger.  Stationary tones and broadband
    noise are followed by a running low quantile over time; the floor that

@@ -38,7 +38,7 @@ level (3e-9 of the largest coefficient at omega0 = 6), not to 1e-14.
 Speed and memory
 ----------------
 The record is transformed in blocks (overlap-save with zero padding at the
-record's ends, :mod:`slapsig.wavelets.engine`): memory is the output plus a
+record's ends, :mod:`slapsig.signal.wavelets.engine`): memory is the output plus a
 few block-sized buffers, and block-wise results equal the one-shot
 transform to ``tol``.  ``decimate=D`` returns every ``D``-th sample exactly,
 at ``1/D`` of the cost (the spectrum is folded modulo ``L/D`` before a
@@ -53,7 +53,7 @@ Cone of influence and significance
 The cone of influence is where the distance to either end of the record is
 less than the e-folding time ``sqrt(2) s`` (TC98 section 3g).
 :func:`significance` and :func:`band_significance` test power against an
-AR(1) background (:mod:`slapsig.wavelets.significance`).  All constants
+AR(1) background (:mod:`slapsig.signal.wavelets.significance`).  All constants
 (:class:`MorletConstants`) are computed numerically for the omega0 given.
 """
 
@@ -69,16 +69,14 @@ import numpy as np
 import scipy.fft as sfft
 
 from slapsig.errors import SignalError
-from slapsig.filters import checked_reader
-from slapsig.recording import Channel
-from slapsig.wavelets.engine import Reader, make_plan, run, store_width, workers_or_default
-from slapsig.wavelets.morlet import (
-    NORMS,
+from slapsig.io.recording import Channel
+from slapsig.signal.filters import checked_reader
+from slapsig.signal.wavelets.engine import Reader, make_plan, run, store_width, workers_or_default
+from slapsig.signal.wavelets.morlet import (
     TOL,
-    MorletConstants,
+    band_weights,
     check_norm,
     check_omega0,
-    frequencies,
     frequencies_for,
     half_width,
     max_decimation,
@@ -86,40 +84,9 @@ from slapsig.wavelets.morlet import (
     resolve_frequencies,
     scales_for,
 )
-from slapsig.wavelets.plot import plot_scalogram
-from slapsig.wavelets.significance import (
-    BandSignificance,
-    Significance,
-    band_significance,
-    band_weights,
-    fit_ar1,
-    significance,
-)
 
-__all__ = [
-    "NORMS",
-    "MorletConstants",
-    "morlet_constants",
-    "frequencies",
-    "scales_for",
-    "frequencies_for",
-    "max_decimation",
-    "CWTResult",
-    "Scalogram",
-    "cwt",
-    "cwt_channel",
-    "band_power",
-    "band_power_channel",
-    "band_weights",
-    "scalogram",
-    "scalogram_channel",
-    "plot_scalogram",
-    "Significance",
-    "BandSignificance",
-    "fit_ar1",
-    "significance",
-    "band_significance",
-]
+__all__ = ["CWTResult", "Scalogram", "cwt", "cwt_channel", "band_power", "band_power_channel",
+           "scalogram", "scalogram_channel"]
 
 
 # ------------------------------------------------------------------ results

@@ -45,7 +45,7 @@ from scipy.ndimage import median_filter
 from scipy.signal import savgol_coeffs, savgol_filter
 
 from slapsig.errors import ChannelError, EncoderError
-from slapsig.recording import Channel
+from slapsig.io.recording import Channel
 
 __all__ = [
     "Edges",
@@ -492,7 +492,7 @@ def decode(
     Parameters
     ----------
     encoder : Channel or ndarray
-        The pulse train.  A :class:`~slapsig.recording.Channel` brings its
+        The pulse train.  A :class:`~slapsig.io.recording.Channel` brings its
         sample rate, start time and (``info.encoder``) the wheel.
     fs : float, optional
         Sample rate in Hz (arrays only).
