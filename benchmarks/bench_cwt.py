@@ -93,21 +93,26 @@ def _runner(case: str, n: int):
         x = x64.astype(np.float32)
         freqs = C.frequencies(FMIN, FMAX, n=NF)
         if case == "slapsig-full":
+
             def call(x):
                 r = C.cwt(x, FS, freqs, omega0=OMEGA0)
                 return r.coefs, r.freqs, 1 / FS
         elif case == "slapsig-dec8":
+
             def call(x):
                 r = C.cwt(x, FS, freqs, omega0=OMEGA0, decimate=8)
                 return r.coefs, r.freqs, 8 / FS
         elif case == "slapsig-dec8-power":
+
             def call(x):
                 r = C.cwt(x, FS, freqs, omega0=OMEGA0, decimate=8, output="power")
                 return r.power_values, r.freqs, 8 / FS
         else:
+
             def call(x):
                 bp = C.band_power(x, FS, FMIN, FMAX, omega0=OMEGA0)
                 return bp[None, :], np.array([np.nan]), 1 / FS
+
         return call, x
     if case.startswith("fcwt"):
         import fcwt
@@ -187,8 +192,16 @@ def child(case: str, n: int) -> dict:
         del r
     times = times or [first]
     res = {
-        "case": case, "n": n, "time_s": statistics.median(times), "times": times, "first_s": first, "peak_mb": peak,
-        "out_mb": out_bytes / 2**20, "t_max": t_max, "f_max": f_max, "wrap": wrap,
+        "case": case,
+        "n": n,
+        "time_s": statistics.median(times),
+        "times": times,
+        "first_s": first,
+        "peak_mb": peak,
+        "out_mb": out_bytes / 2**20,
+        "t_max": t_max,
+        "f_max": f_max,
+        "wrap": wrap,
     }
     if n == 1 << 16:
         # a burst 2 ms before the end: does anything appear at t = 0?
@@ -235,9 +248,9 @@ def _fcwt_ref(results: list[dict]) -> dict[int, dict]:
     """The faster fCWT variant (passive or spinning OpenMP waits) per size."""
     ref: dict[int, dict] = {}
     for r in results:
-        if r["case"].startswith("fcwt") and "skip" not in r:
-            if r["n"] not in ref or r["time_s"] < ref[r["n"]]["time_s"]:
-                ref[r["n"]] = r
+        usable = r["case"].startswith("fcwt") and "skip" not in r
+        if usable and (r["n"] not in ref or r["time_s"] < ref[r["n"]]["time_s"]):
+            ref[r["n"]] = r
     return ref
 
 
@@ -285,25 +298,33 @@ def targets(results: list[dict]) -> str:
     n20 = 1 << 20
     if ("slapsig-full", n20) in get and n20 in ref:
         a, b = get[("slapsig-full", n20)], ref[n20]
-        out.append(f"full-resolution complex64 at 2^20: {a['time_s']:.3f} s vs {b['case']} {b['time_s']:.3f} s "
-                   f"({b['time_s'] / a['time_s']:.2f}x faster; target >= 1), peak {a['peak_mb']:.0f} MB = "
-                   f"{a['peak_mb'] / a['out_mb']:.3f} x output (target <= 1.2)")
+        out.append(
+            f"full-resolution complex64 at 2^20: {a['time_s']:.3f} s vs {b['case']} {b['time_s']:.3f} s "
+            f"({b['time_s'] / a['time_s']:.2f}x faster; target >= 1), peak {a['peak_mb']:.0f} MB = "
+            f"{a['peak_mb'] / a['out_mb']:.3f} x output (target <= 1.2)"
+        )
     if ("slapsig-dec8", n20) in get and n20 in ref:
         a, b = get[("slapsig-dec8", n20)], ref[n20]
-        out.append(f"decimated (D=8) block-wise at 2^20: {a['time_s']:.3f} s, {b['time_s'] / a['time_s']:.1f}x "
-                   f"faster than {b['case']} (target >= 10)")
+        out.append(
+            f"decimated (D=8) block-wise at 2^20: {a['time_s']:.3f} s, {b['time_s'] / a['time_s']:.1f}x "
+            f"faster than {b['case']} (target >= 10)"
+        )
     for case in ("slapsig-dec8-power", "slapsig-bandpower", "slapsig-dec8"):
         if (case, 10_000_000) in get:
             a = get[(case, 10_000_000)]
-            out.append(f"{case} at N = 1e7: {a['time_s']:.3f} s, peak {a['peak_mb']:.0f} MB "
-                       f"(target < 1.5 s and < 512 MB; output {a['out_mb']:.0f} MB)")
+            out.append(
+                f"{case} at N = 1e7: {a['time_s']:.3f} s, peak {a['peak_mb']:.0f} MB "
+                f"(target < 1.5 s and < 512 MB; output {a['out_mb']:.0f} MB)"
+            )
     return "\n".join(out)
 
 
 def report(results: list[dict], sizes: list[int], header: str) -> bool:
-    print(f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
-          f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call "
-          f"(output included); ratios against the faster fCWT variant\n{header}\n")
+    print(
+        f"Morlet CWT, fs = {FS:g} Hz, {NF} frequencies {FMIN:g}-{FMAX:g} Hz, omega0 = {OMEGA0:g}, "
+        f"{os.cpu_count()} CPUs; time = median wall time of one call, MB = peak RSS rise of one call "
+        f"(output included); ratios against the faster fCWT variant\n{header}\n"
+    )
     print(table(results, sizes))
     text, ok = agreement(results)
     print("\nBurst maximum (1000 Hz burst at 70 % of the record):")
@@ -324,10 +345,16 @@ def main() -> int:
     ap.add_argument("--sizes", nargs="+", type=float, default=list(SIZES))
     ap.add_argument("--cases", nargs="+", default=list(CASES))
     ap.add_argument("--timeout", type=float, default=600.0)
-    ap.add_argument("--rounds", type=int, default=2,
-                    help="fresh processes per case (cases under 10 s only); the lowest median is kept")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=2,
+        help="fresh processes per case (cases under 10 s only); the lowest median is kept",
+    )
     ap.add_argument("--json", help="also write the raw results here")
-    ap.add_argument("--report", nargs="+", metavar="JSON", help="print the tables of saved runs (merged: lowest time per case)")
+    ap.add_argument(
+        "--report", nargs="+", metavar="JSON", help="print the tables of saved runs (merged: lowest time per case)"
+    )
     args = ap.parse_args()
     if args.child:
         print(json.dumps(child(args.child[0], int(args.child[1]))), flush=True)
@@ -344,8 +371,10 @@ def main() -> int:
         for run in runs:
             for r in run["results"]:
                 k = (r["case"], r["n"])
-                if k not in merged or ("skip" in merged[k] and "skip" not in r) or (
-                    "skip" not in r and r["time_s"] < merged[k]["time_s"]
+                if (
+                    k not in merged
+                    or ("skip" in merged[k] and "skip" not in r)
+                    or ("skip" not in r and r["time_s"] < merged[k]["time_s"])
                 ):
                     merged[k] = r
         sizes = sorted({n for run in runs for n in run["sizes"]})
@@ -369,12 +398,15 @@ def main() -> int:
                 print(f"round {rnd + 1} {_size_name(n):>6} {case:<20} {msg}", file=sys.stderr, flush=True)
     results = list(best.values())
     load1 = os.getloadavg()[0]
-    header = (f"(1-minute load average {load0:.2f} before, {load1:.2f} after; each time is the lowest, over up "
-              f"to {args.rounds} fresh processes, of the median of its timed calls)")
+    header = (
+        f"(1-minute load average {load0:.2f} before, {load1:.2f} after; each time is the lowest, over up "
+        f"to {args.rounds} fresh processes, of the median of its timed calls)"
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"header": header, "sizes": sizes, "results": results}, fh, indent=1)
     return 0 if report(results, sizes, header) else 1
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -58,12 +58,21 @@ def reference_rate(spec, rpm, pressure, numba_sol, grid, n_steps=24, n_warm=4, a
     for deg in at_deg:
         i = int(np.argmin(np.abs(tr["crank_deg"] - deg)))
         state = (tr["e_t_m"][i], tr["e_b_m"][i], tr["e_t_dot_m_s"][i], tr["e_b_dot_m_s"][i])
-        kw = dict(dt=5e-6, cycles=1, grid=grid, backend="reference", start_deg=float(tr["crank_deg"][i]),
-                  initial_state=state, out_deg=1.0)
+        kw = dict(
+            dt=5e-6,
+            cycles=1,
+            grid=grid,
+            backend="reference",
+            start_deg=float(tr["crank_deg"][i]),
+            initial_state=state,
+            out_deg=1.0,
+        )
         short, t_short, _ = timed_run(spec, rpm, pressure, max_steps=n_warm, **kw)
         long, t_long, _ = timed_run(spec, rpm, pressure, max_steps=n_warm + n_steps, **kw)
         per_step.append((t_long - t_short) / n_steps)
-        per_solve.append((t_long - t_short) / (long.diagnostics["reynolds_solves"] - short.diagnostics["reynolds_solves"]))
+        per_solve.append(
+            (t_long - t_short) / (long.diagnostics["reynolds_solves"] - short.diagnostics["reynolds_solves"])
+        )
     return float(np.mean(per_step)), float(np.mean(per_solve))
 
 
@@ -97,7 +106,10 @@ def summarise(spec, rpm, sol, skip_deg=20.0):
         "e_t_um": [float(tr["e_t_m"][keep].min() * 1e6), float(tr["e_t_m"][keep].max() * 1e6)],
         "e_b_um": [float(tr["e_b_m"][keep].min() * 1e6), float(tr["e_b_m"][keep].max() * 1e6)],
         "e_dot_max_m_s": float(max(np.abs(tr["e_t_dot_m_s"][keep]).max(), np.abs(tr["e_b_dot_m_s"][keep]).max())),
-        "h_min_um": {"ts": float(tr["h_min_ts_m"][keep].min() * 1e6), "ats": float(tr["h_min_ats_m"][keep].min() * 1e6)},
+        "h_min_um": {
+            "ts": float(tr["h_min_ts_m"][keep].min() * 1e6),
+            "ats": float(tr["h_min_ats_m"][keep].min() * 1e6),
+        },
         "side_force_kn": [float(tr["side_force_n"].min() / 1e3), float(tr["side_force_n"].max() / 1e3)],
         "reversals_per_cycle": int(np.count_nonzero(np.diff(np.sign(f[big])) != 0)),
         "energy_per_cycle_j": cycle_energy,
@@ -175,7 +187,7 @@ def main(argv=None) -> int:
     ref_total = ref_step * d["steps"]
     speed = {
         "case": f"CRF450R 3500 rpm 40 N m, {cycles} cycles reported, dt 5 us, grid {grid[0]}x{grid[1]} per pad "
-                "(TS+ATS)",
+        "(TS+ATS)",
         "cycles_run": d["periodicity"]["cycles_run"],
         "run_in_cycles": d["periodicity"]["run_in_cycles"],
         "mismatch_per_cycle": [c["mismatch"] for c in d["periodicity"]["per_cycle"]],
@@ -196,16 +208,24 @@ def main(argv=None) -> int:
         "ratio_reference_over_numba_per_solve": ref_solve / (wall / d["reynolds_solves"]),
     }
     print("\n## Speed")
-    print(f"{speed['case']}: {d['steps']} steps, {speed['cycles_run']:.3g} cycles run ({speed['run_in_cycles']:.3g} "
-          f"run-in), mismatch per cycle "
-          f"{', '.join('-' if m is None else f'{m:.2g}' for m in speed['mismatch_per_cycle'])}")
-    print(f"  numba:     {wall:7.2f} s wall, {cpu:7.2f} s CPU, {speed['reynolds_solves_per_s']:8.0f} Reynolds solves/s "
-          f"({speed['sor_sweeps_per_solve']:.1f} sweeps/solve, {speed['newton_iterations_per_step']:.2f} Newton it/step)")
-    print(f"  reference: {ref_step * 1e3:7.2f} ms/step ({ref_solve * 1e3:.2f} ms/solve) measured on "
-          f"{3 * args.ref_steps} steps at 3 crank angles -> {ref_total:8.0f} s extrapolated to the run")
-    print(f"  ratio reference/numba: {speed['ratio_reference_over_numba_run']:.0f}x per run, "
-          f"{speed['ratio_reference_over_numba_per_solve']:.0f}x per solve; target <= 60 s: "
-          f"{'met' if wall <= 60 else 'MISSED'}")
+    print(
+        f"{speed['case']}: {d['steps']} steps, {speed['cycles_run']:.3g} cycles run ({speed['run_in_cycles']:.3g} "
+        f"run-in), mismatch per cycle "
+        f"{', '.join('-' if m is None else f'{m:.2g}' for m in speed['mismatch_per_cycle'])}"
+    )
+    print(
+        f"  numba:     {wall:7.2f} s wall, {cpu:7.2f} s CPU, {speed['reynolds_solves_per_s']:8.0f} Reynolds solves/s "
+        f"({speed['sor_sweeps_per_solve']:.1f} sweeps/solve, {speed['newton_iterations_per_step']:.2f} Newton it/step)"
+    )
+    print(
+        f"  reference: {ref_step * 1e3:7.2f} ms/step ({ref_solve * 1e3:.2f} ms/solve) measured on "
+        f"{3 * args.ref_steps} steps at 3 crank angles -> {ref_total:8.0f} s extrapolated to the run"
+    )
+    print(
+        f"  ratio reference/numba: {speed['ratio_reference_over_numba_run']:.0f}x per run, "
+        f"{speed['ratio_reference_over_numba_per_solve']:.0f}x per solve; target <= 60 s: "
+        f"{'met' if wall <= 60 else 'MISSED'}"
+    )
 
     results = [(3500.0, 40.0, p3500, sol)]
     if not args.quick:
@@ -215,8 +235,10 @@ def main(argv=None) -> int:
     # the mass-conserving cavitation variant of the nominal case
     sol_jfo, wall_jfo, _ = timed_run(spec, 3500.0, p3500, dt=5e-6, cycles=cycles, grid=grid, cavitation="jfo")
     speed["jfo_wall_s"] = wall_jfo
-    print(f"  JFO (mass-conserving) variant: {wall_jfo:7.2f} s wall, "
-          f"{sol_jfo.diagnostics['reynolds_solves'] / wall_jfo:8.0f} solves/s")
+    print(
+        f"  JFO (mass-conserving) variant: {wall_jfo:7.2f} s wall, "
+        f"{sol_jfo.diagnostics['reynolds_solves'] / wall_jfo:8.0f} solves/s"
+    )
     print("\n## Validation against seed 004 section 8 (synthetic pressure, assumed spec values)")
     val = []
     for rpm, torque, pressure, s in results + [(3500.0, 40.0, p3500, sol_jfo)]:
@@ -225,17 +247,24 @@ def main(argv=None) -> int:
         v["torque_nm"] = torque
         v["peak_pressure_bar"] = float(pressure.pressure.max() / 1e5)
         val.append(v)
-        print(f"{rpm:g} rpm / {torque:g} N m, {v['cavitation']} cavitation (peak {v['peak_pressure_bar']:.1f} bar): e_t {v['e_t_um'][0]:.1f}..{v['e_t_um'][1]:.1f} um, "
-              f"e_b {v['e_b_um'][0]:.1f}..{v['e_b_um'][1]:.1f} um, h_min TS {v['h_min_um']['ts']:.2f} / ATS "
-              f"{v['h_min_um']['ats']:.2f} um, side force {v['side_force_kn'][0]:.2f}..{v['side_force_kn'][1]:.2f} kN, "
-              f"{v['reversals_per_cycle']} side-force reversals per cycle")
-        print(f"    energy/cycle TS {v['energy_per_cycle_j']['ts']:.3g} J, ATS {v['energy_per_cycle_j']['ats']:.3g} J; "
-              f"|de/dt| max {v['e_dot_max_m_s']:.3f} m/s; impact power max TS {v['impact_power_max_w']['ts']:.3g} W "
-              f"({v['impact_power_level_max_db']['ts']:.1f} dB re 1 pW), mean attenuation TS "
-              f"{v['attenuation_mean']['ts']:.2g}")
-        print(f"    Lw max TS {v['lw_max_db']['ts']:.1f}, ATS {v['lw_max_db']['ats']:.1f} dB; SPL energy average "
-              f"{v['spl_energy_average_db']:.1f} dB, filtered {v['filtered_spl_energy_average_db']:.1f} dB "
-              f"(paper {v['paper_filtered_spl_db']} dB; model.acoustics explains the gap)")
+        print(
+            f"{rpm:g} rpm / {torque:g} N m, {v['cavitation']} cavitation (peak {v['peak_pressure_bar']:.1f} bar): "
+            f"e_t {v['e_t_um'][0]:.1f}..{v['e_t_um'][1]:.1f} um, "
+            f"e_b {v['e_b_um'][0]:.1f}..{v['e_b_um'][1]:.1f} um, h_min TS {v['h_min_um']['ts']:.2f} / ATS "
+            f"{v['h_min_um']['ats']:.2f} um, side force {v['side_force_kn'][0]:.2f}..{v['side_force_kn'][1]:.2f} kN, "
+            f"{v['reversals_per_cycle']} side-force reversals per cycle"
+        )
+        print(
+            f"    energy/cycle TS {v['energy_per_cycle_j']['ts']:.3g} J, ATS {v['energy_per_cycle_j']['ats']:.3g} J; "
+            f"|de/dt| max {v['e_dot_max_m_s']:.3f} m/s; impact power max TS {v['impact_power_max_w']['ts']:.3g} W "
+            f"({v['impact_power_level_max_db']['ts']:.1f} dB re 1 pW), mean attenuation TS "
+            f"{v['attenuation_mean']['ts']:.2g}"
+        )
+        print(
+            f"    Lw max TS {v['lw_max_db']['ts']:.1f}, ATS {v['lw_max_db']['ats']:.1f} dB; SPL energy average "
+            f"{v['spl_energy_average_db']:.1f} dB, filtered {v['filtered_spl_energy_average_db']:.1f} dB "
+            f"(paper {v['paper_filtered_spl_db']} dB; model.acoustics explains the gap)"
+        )
     figure(spec, results, out / "transient_crf450r.png")
     (out / "bench_transient.json").write_text(json.dumps({"speed": speed, "validation": val}, indent=2))
     print(f"\nwrote {out / 'transient_crf450r.png'} and {out / 'bench_transient.json'}")

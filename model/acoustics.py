@@ -144,8 +144,11 @@ def _structure_ratio(structure) -> float:
     for name in ("liner_density", "liner_thickness", "block_density", "block_thickness"):
         if not getattr(s, name) > 0:
             raise ModelInputError(f"structure.{name} = {getattr(s, name)!r}: expected > 0 for eqs 12-13 of seed 004")
-    return s.radiation_efficiency * s.air_density * s.air_sound_speed * (
-        s.liner_density * s.liner_thickness / (s.block_density * s.block_thickness)
+    return (
+        s.radiation_efficiency
+        * s.air_density
+        * s.air_sound_speed
+        * (s.liner_density * s.liner_thickness / (s.block_density * s.block_thickness))
     )
 
 
@@ -200,9 +203,7 @@ def spl_at_distance(lw, distance: float, field_factor: float = 2.0):
     ``Lw + 10 log10(s0 / (4 pi R_b^2))``; ``s0 = 1`` free field, 2
     hemispherical (the paper's choice)."""
     if not (distance > 0 and field_factor > 0):
-        raise ModelInputError(
-            f"distance {distance!r} m and field factor {field_factor!r}: expected both > 0"
-        )
+        raise ModelInputError(f"distance {distance!r} m and field factor {field_factor!r}: expected both > 0")
     return np.asarray(lw, float) + 10.0 * np.log10(field_factor / (4.0 * np.pi * distance**2))
 
 

@@ -112,13 +112,13 @@ class PressureTrace:
     def step_deg(self) -> float:
         return float(self.crank_deg[1] - self.crank_deg[0])
 
-    def cycle(self, k: int) -> "PressureTrace":
+    def cycle(self, k: int) -> PressureTrace:
         """Cycle ``k`` (modulo the number of cycles) as a one-cycle trace."""
         k = k % self.n_cycles
         sp = None if self.speed_rpm is None else self.speed_rpm[k]
         return PressureTrace(self.crank_deg, self.pressure[k], sp, f"{self.source} cycle {k}")
 
-    def mean(self) -> "PressureTrace":
+    def mean(self) -> PressureTrace:
         """Ensemble average over the cycles."""
         sp = None if self.speed_rpm is None else self.speed_rpm.mean(axis=0)
         return PressureTrace(self.crank_deg, self.pressure.mean(axis=0), sp, f"{self.source} (mean)")

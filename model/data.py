@@ -24,8 +24,7 @@ def datasets_root() -> Path:
         if candidate.is_dir():
             return candidate
     raise SlapsigError(
-        f"bundled datasets not found beside {_HERE}: reinstall slapsig "
-        "(pip install .) so that the wheel carries them"
+        f"bundled datasets not found beside {_HERE}: reinstall slapsig (pip install .) so that the wheel carries them"
     )
 
 

@@ -88,9 +88,7 @@ def slider_crank(
     alpha = np.asarray(accel_rad_s2, dtype=float)
     r, l, e = geometry.crank_radius, geometry.conrod_length, geometry.offset
     if not l > r + abs(e):
-        raise ModelInputError(
-            f"conrod length {l:g} m must exceed crank radius {r:g} m + |offset| {abs(e):g} m"
-        )
+        raise ModelInputError(f"conrod length {l:g} m must exceed crank radius {r:g} m + |offset| {abs(e):g} m")
     s, c = np.sin(th), np.cos(th)
     sphi = (r * s + e) / l  # DESIGN errata: slider-crank geometry with offsets
     cphi = np.sqrt(1.0 - sphi**2)

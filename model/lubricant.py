@@ -58,15 +58,12 @@ def _check(lub: Lubricant, temperature: float) -> None:
     for name, t in (("temperature", temperature), ("lubricant.t0", lub.t0)):
         if not (np.all(np.asarray(t) > _ROELANDS_T)):
             raise ModelInputError(
-                f"{name} = {t!r} K: Roelands' law needs temperatures above {_ROELANDS_T} K "
-                "(give kelvin, not degC)"
+                f"{name} = {t!r} K: Roelands' law needs temperatures above {_ROELANDS_T} K (give kelvin, not degC)"
             )
 
 
 def _temperature_factor(temperature, lub: Lubricant):
-    return ((np.asarray(temperature, dtype=float) - _ROELANDS_T) / (lub.t0 - _ROELANDS_T)) ** (
-        -lub.roelands_s0
-    )
+    return ((np.asarray(temperature, dtype=float) - _ROELANDS_T) / (lub.t0 - _ROELANDS_T)) ** (-lub.roelands_s0)
 
 
 def roelands_viscosity(p, temperature, lub: Lubricant):
@@ -174,9 +171,7 @@ class Rheology:
         return (self.eta_t, self.k, self.z, self.p_r, self.rho0, self.a, self.b)
 
 
-def rheology(
-    lub: Lubricant, temperature: float, *, piezoviscous: bool = True, compressible: bool = True
-) -> Rheology:
+def rheology(lub: Lubricant, temperature: float, *, piezoviscous: bool = True, compressible: bool = True) -> Rheology:
     """Reduce a :class:`~model.spec.Lubricant` at a film temperature to a
     :class:`Rheology` (Roelands and Dowson-Higginson, or either switched off).
     """

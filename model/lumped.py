@@ -85,7 +85,7 @@ class LumpedSystem:
     length: float
 
     @classmethod
-    def from_spec(cls, spec: EngineSpec, lumped: Lumped | Mapping[str, float] | None = None) -> "LumpedSystem":
+    def from_spec(cls, spec: EngineSpec, lumped: Lumped | Mapping[str, float] | None = None) -> LumpedSystem:
         """Build from the spec's [piston] and [lumped] tables; ``lumped``
         replaces the latter (a :class:`~model.spec.Lumped`, e.g. from
         mobility identification, or a mapping of some of its fields)."""
@@ -95,7 +95,9 @@ class LumpedSystem:
         elif isinstance(lumped, Mapping):
             unknown = set(lumped) - set(asdict(lp))
             if unknown:
-                raise ModelInputError(f"lumped override: unknown field(s) {sorted(unknown)}; expected {sorted(asdict(lp))}")
+                raise ModelInputError(
+                    f"lumped override: unknown field(s) {sorted(unknown)}; expected {sorted(asdict(lp))}"
+                )
             lp = replace(lp, **{k: float(v) for k, v in lumped.items()})
         elif lumped is not None:
             raise ModelInputError(f"lumped = {type(lumped).__name__}: expected a model.spec.Lumped or a mapping")
@@ -106,11 +108,21 @@ class LumpedSystem:
         pis = spec.piston
         h = pis.pin_from_skirt_top - pis.cog_from_skirt_top
         sysm = cls(
-            m_p=lp.skirt_mass, m_c=pis.mass * h, i_p=pis.inertia + pis.mass * h * h,
-            m_b=lp.block_mass, k_b=lp.block_stiffness, c_b=lp.block_damping,
-            k_p=lp.skirt_stiffness, c_p=lp.skirt_damping, k_t=lp.tilt_stiffness, c_t=lp.tilt_damping,
-            k_c=lp.contact_stiffness, c_c=lp.contact_damping, clearance=pis.clearance,
-            a=pis.pin_from_skirt_top, length=pis.skirt_length,
+            m_p=lp.skirt_mass,
+            m_c=pis.mass * h,
+            i_p=pis.inertia + pis.mass * h * h,
+            m_b=lp.block_mass,
+            k_b=lp.block_stiffness,
+            c_b=lp.block_damping,
+            k_p=lp.skirt_stiffness,
+            c_p=lp.skirt_damping,
+            k_t=lp.tilt_stiffness,
+            c_t=lp.tilt_damping,
+            k_c=lp.contact_stiffness,
+            c_c=lp.contact_damping,
+            clearance=pis.clearance,
+            a=pis.pin_from_skirt_top,
+            length=pis.skirt_length,
         )
         if sysm.m_p * sysm.i_p - sysm.m_c**2 <= 0:
             raise ModelInputError(
@@ -130,8 +142,17 @@ class LumpedResult:
     state: np.ndarray  # (n, 6): y, beta, x_b and their rates
 
 
-_IMPACT_COLUMNS = ["cycle", "time_s", "crank_deg", "side", "location", "impact_velocity_m_s",
-                   "duration_s", "peak_force_n", "restitution"]
+_IMPACT_COLUMNS = [
+    "cycle",
+    "time_s",
+    "crank_deg",
+    "side",
+    "location",
+    "impact_velocity_m_s",
+    "duration_s",
+    "peak_force_n",
+    "restitution",
+]
 # plus "primary": the first contact after crossing the clearance (the slap)
 
 
@@ -153,8 +174,10 @@ def _forcing(t_grid: np.ndarray, force: np.ndarray, moment: np.ndarray):
             w = s - i
             return (f_list[i] + w * (f_list[i + 1] - f_list[i]), m_list[i] + w * (m_list[i + 1] - m_list[i]))
     else:
+
         def fm(t: float) -> tuple[float, float]:
             return float(np.interp(t, t_grid, force)), float(np.interp(t, t_grid, moment))
+
     return fm
 
 
@@ -241,6 +264,7 @@ def integrate(
             q = q.tolist()  # Python floats: cheaper arithmetic than numpy scalars in this hot callback
             f_t, m_s = fm(t)
             return (q[3], q[4], q[5], *accelerations(f_t, m_s, q, *contact_terms(q, states)))
+
         return rhs
 
     def onset_event(p, side):
@@ -248,6 +272,7 @@ def integrate(
             u, du = gap(q, p)
             d = side * u - cl
             return min(d, d + (cc / kc) * side * du)
+
         g.terminal = True
         g.direction = 1.0
         return g
@@ -255,6 +280,7 @@ def integrate(
     def release_event(p, side):
         def g(t, q):
             return stop_force(side, *gap(q, p))
+
         g.terminal = True
         g.direction = -1.0
         return g
@@ -280,8 +306,17 @@ def integrate(
             else:
                 evs.append(release_event(p, states[p]))
                 tags.append(("off", p, states[p]))
-        sol = solve_ivp(make_rhs(tuple(states)), (t0, t_end), q, method=method, rtol=rtol, atol=atol_v,
-                        max_step=max_step, events=evs, dense_output=True)
+        sol = solve_ivp(
+            make_rhs(tuple(states)),
+            (t0, t_end),
+            q,
+            method=method,
+            rtol=rtol,
+            atol=atol_v,
+            max_step=max_step,
+            events=evs,
+            dense_output=True,
+        )
         if sol.status < 0:
             raise ModelError(f"lumped model: solve_ivp failed at t = {sol.t[-1]:.6g} s ({sol.message})")
         t1 = float(sol.t[-1])
@@ -297,13 +332,17 @@ def integrate(
         kind, p, side = tags[i]
         q = np.array(sol.y_events[i][0], dtype=float)
 
-        def switch(kind: str, p: int, side: int) -> None:
+        def switch(kind: str, p: int, side: int, q: np.ndarray = q, te: float = te) -> None:
             _, du = gap(q, p)
             if kind == "on":
                 states[p] = side
-                open_contact[p] = {"time_s": te, "side": "TS" if side > 0 else "ATS",
-                                   "location": "top" if p == 0 else "bottom",
-                                   "impact_velocity_m_s": float(side * du), "peak_force_n": 0.0}
+                open_contact[p] = {
+                    "time_s": te,
+                    "side": "TS" if side > 0 else "ATS",
+                    "location": "top" if p == 0 else "bottom",
+                    "impact_velocity_m_s": float(side * du),
+                    "peak_force_n": 0.0,
+                }
             else:
                 states[p] = 0
                 rec = open_contact.pop(p, None)
@@ -340,7 +379,7 @@ def integrate(
             )
         if t0 >= t_end:
             break
-    for p, rec in open_contact.items():  # contacts still closed at the end
+    for rec in open_contact.values():  # contacts still closed at the end
         rec["duration_s"] = t_end - rec["time_s"]
         rec["restitution"] = float("nan")
         impacts.append(rec)
@@ -407,9 +446,15 @@ def run_lumped(
     system = LumpedSystem.from_spec(spec, lumped)
     t = np.asarray(time_s, dtype=float)
     th = np.asarray(crank_deg, dtype=float)
-    state, acc, contact, impacts = integrate(system, t, np.asarray(side_force, float),
-                                             None if tilt_moment is None else np.asarray(tilt_moment, float),
-                                             rtol=rtol, max_step=max_step, method=method)
+    state, acc, contact, impacts = integrate(
+        system,
+        t,
+        np.asarray(side_force, float),
+        None if tilt_moment is None else np.asarray(tilt_moment, float),
+        rtol=rtol,
+        max_step=max_step,
+        method=method,
+    )
     y, b, xb, vy, vb, vxb = state.T
     a, length = system.a, system.length
     traces = {
@@ -429,8 +474,9 @@ def run_lumped(
         imp.insert(0, "crank_deg", ang)
         imp.insert(0, "cycle", np.floor(ang / 720.0).astype(int))
     else:
-        imp = pd.DataFrame({c: pd.Series(dtype=object if c in ("side", "location") else float)
-                            for c in _IMPACT_COLUMNS})
+        imp = pd.DataFrame(
+            {c: pd.Series(dtype=object if c in ("side", "location") else float) for c in _IMPACT_COLUMNS}
+        )
     imp = imp[_IMPACT_COLUMNS]
     # a slap is the first contact after the piston crossed the clearance;
     # rebounds and rocking on the same wall follow it

@@ -238,8 +238,31 @@ def _assemble(p, h, ht, rh, c0, dx, dy, u_mean, eta_t, k, z, p_r, rho0, a, b, fr
 
 
 @njit(cache=True, error_model="numpy")
-def _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, dx, dy, u_mean,
-          eta_t, k, z, p_r, rho0, a, b, frac):
+def _psor(
+    p,
+    coef,
+    free,
+    omega,
+    p_cav,
+    tol,
+    max_sweeps,
+    refresh,
+    h,
+    ht,
+    rh,
+    c0,
+    dx,
+    dy,
+    u_mean,
+    eta_t,
+    k,
+    z,
+    p_r,
+    rho0,
+    a,
+    b,
+    frac,
+):
     """Projected SOR sweeps in place; returns (sweeps, change, converged).
 
     With pressure-dependent laws the coefficients are re-evaluated every
@@ -258,8 +281,13 @@ def _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, 
                 if not free[i, j]:
                     continue
                 pij = p[i, j]
-                pgs = (coef[0, i, j] * p[i + 1, j] + coef[1, i, j] * p[i - 1, j]
-                       + coef[2, i, j] * p[i, j + 1] + coef[3, i, j] * p[i, j - 1] + coef[5, i, j])
+                pgs = (
+                    coef[0, i, j] * p[i + 1, j]
+                    + coef[1, i, j] * p[i - 1, j]
+                    + coef[2, i, j] * p[i, j + 1]
+                    + coef[3, i, j] * p[i, j - 1]
+                    + coef[5, i, j]
+                )
                 pn = pij + omega * (pgs - pij)
                 if pn < p_cav:
                     pn = p_cav
@@ -302,8 +330,13 @@ def _linear_sor(x, coef, active, rhs, omega, tol, max_sweeps):
                 if not active[i, j]:
                     continue
                 xij = x[i, j]
-                xg = (coef[0, i, j] * x[i + 1, j] + coef[1, i, j] * x[i - 1, j]
-                      + coef[2, i, j] * x[i, j + 1] + coef[3, i, j] * x[i, j - 1] + rhs[i, j] * coef[4, i, j])
+                xg = (
+                    coef[0, i, j] * x[i + 1, j]
+                    + coef[1, i, j] * x[i - 1, j]
+                    + coef[2, i, j] * x[i, j + 1]
+                    + coef[3, i, j] * x[i, j - 1]
+                    + rhs[i, j] * coef[4, i, j]
+                )
                 xn = xij + omega * (xg - xij)
                 dsum += abs(xn - xij)
                 xsum += abs(xn)
@@ -314,8 +347,30 @@ def _linear_sor(x, coef, active, rhs, omega, tol, max_sweeps):
 
 
 @njit(cache=True, error_model="numpy")
-def _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, hist, c0, dx, dy, u_mean,
-              eta_t, k, z, p_r, rho0, a, b, frac):
+def _jfo_psor(
+    p,
+    theta,
+    coef,
+    free,
+    omega,
+    tol,
+    max_sweeps,
+    refresh,
+    h,
+    hist,
+    c0,
+    dx,
+    dy,
+    u_mean,
+    eta_t,
+    k,
+    z,
+    p_r,
+    rho0,
+    a,
+    b,
+    frac,
+):
     """Mass-conserving (JFO) p-theta Gauss-Seidel in place (Ausas, Jai and
     Buscaglia 2009); returns (sweeps, change, converged).
 
@@ -355,8 +410,12 @@ def _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, hist, c0
                     continue
                 inv = coef[4, i, j]
                 ap = 1.0 / inv
-                s = ap * (coef[0, i, j] * p[i + 1, j] + coef[1, i, j] * p[i - 1, j]
-                          + coef[2, i, j] * p[i, j + 1] + coef[3, i, j] * p[i, j - 1])
+                s = ap * (
+                    coef[0, i, j] * p[i + 1, j]
+                    + coef[1, i, j] * p[i - 1, j]
+                    + coef[2, i, j] * p[i, j + 1]
+                    + coef[3, i, j] * p[i, j - 1]
+                )
                 pu = p[iu, j]
                 cu = _rho(pu, rho0, a, b) * theta[iu, j] * h[iu, j]
                 base = s + ku * cu - 12.0 * hist[i, j]
@@ -401,7 +460,9 @@ def _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, hist, c0
 
 def _check_cavitation(cavitation, h_t, density_rate, levelset, p_cav) -> bool:
     if cavitation not in ("reynolds", "jfo"):
-        raise ModelInputError(f"cavitation = {cavitation!r}: expected 'reynolds' (Swift-Stieber) or 'jfo' (mass conserving)")
+        raise ModelInputError(
+            f"cavitation = {cavitation!r}: expected 'reynolds' (Swift-Stieber) or 'jfo' (mass conserving)"
+        )
     if cavitation == "jfo":
         if h_t is not None or density_rate is not None:
             raise ModelInputError("cavitation 'jfo' takes its time dependence as content_rate, not h_t/density_rate")
@@ -509,16 +570,53 @@ def solve(
     if jfo:
         theta, c0, hist = _jfo_inputs(h.shape, theta0, content_rate, free)
         sweeps, change, ok = _jfo_psor(
-            p, theta, coef, free, float(omega), float(tol), int(max_sweeps), int(refresh), h, hist, c0,
-            float(dx), float(dy), float(u_mean), *rheology.as_tuple(), frac,
+            p,
+            theta,
+            coef,
+            free,
+            float(omega),
+            float(tol),
+            int(max_sweeps),
+            int(refresh),
+            h,
+            hist,
+            c0,
+            float(dx),
+            float(dy),
+            float(u_mean),
+            *rheology.as_tuple(),
+            frac,
         )
-        return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=int(sweeps), change=float(change),
-                              converged=bool(ok), theta=theta)
+        return ReynoldsResult(
+            p=p,
+            load=float(p.sum() * dx * dy),
+            sweeps=int(sweeps),
+            change=float(change),
+            converged=bool(ok),
+            theta=theta,
+        )
     sweeps, change, ok = _psor(
-        p, coef, free, float(omega), float(p_cav), float(tol), int(max_sweeps), int(refresh),
-        h, ht, rh, c0, float(dx), float(dy), float(u_mean), *rheology.as_tuple(), frac,
+        p,
+        coef,
+        free,
+        float(omega),
+        float(p_cav),
+        float(tol),
+        int(max_sweeps),
+        int(refresh),
+        h,
+        ht,
+        rh,
+        c0,
+        float(dx),
+        float(dy),
+        float(u_mean),
+        *rheology.as_tuple(),
+        frac,
     )
-    return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=int(sweeps), change=float(change), converged=bool(ok))
+    return ReynoldsResult(
+        p=p, load=float(p.sum() * dx * dy), sweeps=int(sweeps), change=float(change), converged=bool(ok)
+    )
 
 
 # --------------------------------------------------------------------------- reference
@@ -532,10 +630,14 @@ def _assemble_reference(p, h, ht, rh, c0, dx, dy, u_mean, rheo: Rheology, free, 
     g = rho * h**3 / eta
     rhoh = rho * h
     c = (slice(1, -1), slice(1, -1))
-    nbr = {"e": (slice(2, None), slice(1, -1)), "w": (slice(None, -2), slice(1, -1)),
-           "n": (slice(1, -1), slice(2, None)), "s": (slice(1, -1), slice(None, -2))}
+    nbr = {
+        "e": (slice(2, None), slice(1, -1)),
+        "w": (slice(None, -2), slice(1, -1)),
+        "n": (slice(1, -1), slice(2, None)),
+        "s": (slice(1, -1), slice(None, -2)),
+    }
     fe, fw, fn, fs = (frac[k][c] for k in range(4))
-    gface = {key: g[c] + 0.5 * f * (g[nbr[key]] - g[c]) for key, f in zip("ewns", (fe, fw, fn, fs))}
+    gface = {key: g[c] + 0.5 * f * (g[nbr[key]] - g[c]) for key, f in zip("ewns", (fe, fw, fn, fs), strict=True)}
     mx = 0.5 * (fe + fw) * dx
     my = 0.5 * (fn + fs) * dy
     a = {
@@ -596,7 +698,7 @@ def solve_reference(
     it = 0
     converged = False
     variable = rheology.k != 0.0 or rheology.a != 0.0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported after the loop
         a, ap, b = _assemble_reference(p, h, ht, rh, c0, dx, dy, u_mean, rheology, free, frac)
         ap_f, b_f = ap[inner], b[inner]
         rows, cols, vals = [np.arange(n)], [np.arange(n)], [ap_f]
@@ -651,7 +753,7 @@ def _jfo_reference(p, theta, h, hist, c0, dx, dy, u_mean, rheo: Rheology, free, 
     zero = np.zeros(h.shape)
     change, it, converged = np.inf, 0, False
     variable = rheo.k != 0.0 or rheo.a != 0.0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported after the loop
         a, ap, _ = _assemble_reference(p, h, zero, zero, 0.0, dx, dy, 0.0, rheo, free, frac)
         inner = free[1:-1, 1:-1]
         a = {key: v[inner] for key, v in a.items()}
@@ -670,7 +772,7 @@ def _jfo_reference(p, theta, h, hist, c0, dx, dy, u_mean, rheo: Rheology, free, 
             rhs += np.where(full, kk * lin0[free], 0.0)
             for key, (di, dj) in {"e": (1, 0), "w": (-1, 0), "n": (0, 1), "s": (0, -1)}.items():
                 nb = idx[ii + di, jj + dj]
-                ok = (nb >= 0)
+                ok = nb >= 0
                 okf = ok.copy()
                 okf[ok] = full[nb[ok]]  # a cavitated neighbour has p = 0
                 rows.append(np.arange(n)[okf])
@@ -705,5 +807,6 @@ def _jfo_reference(p, theta, h, hist, c0, dx, dy, u_mean, rheo: Rheology, free, 
         if not variable or change <= tol:
             converged = True
             break
-    return ReynoldsResult(p=p, load=float(p.sum() * dx * dy), sweeps=it, change=float(change),
-                          converged=converged, theta=theta)
+    return ReynoldsResult(
+        p=p, load=float(p.sum() * dx * dy), sweeps=it, change=float(change), converged=converged, theta=theta
+    )

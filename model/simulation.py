@@ -37,7 +37,9 @@ __all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SETTINGS"]
 #: Settings of the quasi-static and lumped modes and of the result (the
 #: transient mode passes the others to ``model.transient.solve_transient``).
 SETTINGS = {
-    "step_deg": "output crank-angle step of the quasi-static and lumped modes, deg (default 0.25; 720 must be a multiple)",
+    "step_deg": (
+        "output crank-angle step of the quasi-static and lumped modes, deg (default 0.25; 720 must be a multiple)"
+    ),
     "peak_pressure": "synthetic pressure: absolute peak, Pa",
     "imep": "synthetic pressure: net IMEP, Pa",
     "cov_imep": "synthetic pressure: cycle-to-cycle COV of the heat release (default 0)",
@@ -48,7 +50,7 @@ SETTINGS = {
     "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
     "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
     "skip_deg": "transient mode: start-up left out of the model's events and acoustic averages, deg "
-                "(default 0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
+    "(default 0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
 }
 _SKIP_DEG = 20.0
 _PRE_ROLL_DEG = 30.0
@@ -60,7 +62,9 @@ def _spec(engine: str | Path | EngineSpec, overrides: Mapping[str, Any] | None) 
     return load_engine(engine, overrides)
 
 
-def _pressure(spec: EngineSpec, pressure, speed_rpm: float, torque_nm, settings, cycles: int) -> tuple[PressureTrace, str]:
+def _pressure(
+    spec: EngineSpec, pressure, speed_rpm: float, torque_nm, settings, cycles: int
+) -> tuple[PressureTrace, str]:
     if pressure is not None:
         if isinstance(pressure, PressureTrace):
             return pressure, pressure.source or "given PressureTrace"
@@ -108,20 +112,23 @@ def quasi_static_traces(
     p = pressure.at(th)
     kin = slider_crank(spec.geometry, th, speed, alpha)
     qs = quasi_static(spec, kin, p)
-    return pd.DataFrame({
-        "time_s": t,
-        "crank_deg": th,
-        "cycle": np.floor(th / 720.0).astype(int),
-        "pressure_pa": p,
-        "gas_force_n": qs.gas_force,
-        "side_force_qs_n": qs.side_force,
-        "tilt_moment_nm": qs.tilt_moment,
-        "speed_rpm": speed,
-    })
+    return pd.DataFrame(
+        {
+            "time_s": t,
+            "crank_deg": th,
+            "cycle": np.floor(th / 720.0).astype(int),
+            "pressure_pa": p,
+            "gas_force_n": qs.gas_force,
+            "side_force_qs_n": qs.side_force,
+            "tilt_moment_nm": qs.tilt_moment,
+            "speed_rpm": speed,
+        }
+    )
 
 
-def _pre_rolled(spec: EngineSpec, pressure: PressureTrace, speed_rpm: float, crank_deg: np.ndarray, step: float,
-                t_first: float) -> tuple[pd.DataFrame, pd.DataFrame]:
+def _pre_rolled(
+    spec: EngineSpec, pressure: PressureTrace, speed_rpm: float, crank_deg: np.ndarray, step: float, t_first: float
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Quasi-static traces on ``crank_deg`` (the first at time ``t_first``)
     and on a pre-roll of ``_PRE_ROLL_DEG`` before them, in steps of ``step``:
     the pre-roll from the end of the previous cycle lets the event methods
@@ -135,15 +142,27 @@ def _pre_rolled(spec: EngineSpec, pressure: PressureTrace, speed_rpm: float, cra
     return qs_all.iloc[n_pre:].reset_index(drop=True), pre
 
 
-_NUMERIC_SETTINGS = ("step_deg", "peak_pressure", "imep", "cov_imep", "rtol", "max_step", "hysteresis_frac",
-                     "prominence_frac", "skip_deg")
+_NUMERIC_SETTINGS = (
+    "step_deg",
+    "peak_pressure",
+    "imep",
+    "cov_imep",
+    "rtol",
+    "max_step",
+    "hysteresis_frac",
+    "prominence_frac",
+    "skip_deg",
+)
 
 
 def _check_settings(mode: str, settings: Mapping[str, Any]) -> None:
     for key in _NUMERIC_SETTINGS:
         v = settings.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
-                              or not math.isfinite(float(v))):
+        if v is not None and (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float, np.integer, np.floating))
+            or not math.isfinite(float(v))
+        ):
             raise ModelInputError(f"setting {key} = {v!r}: expected a number ({SETTINGS[key]})")
     seed = settings.get("seed")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
@@ -290,16 +309,19 @@ def simulate(
         # start-up are artefacts of that start (the quasi-static ones are not)
         th0 = float(traces["crank_deg"].iloc[0])
         start_up = (events["crank_deg"] + 720.0 * events["cycle"] < th0 + skip_deg) & (
-            events["channel"] != "side_force_qs_n")
+            events["channel"] != "side_force_qs_n"
+        )
         events = events[~start_up].reset_index(drop=True)
-    summary = _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts,
-                       settings, overrides, lumped_info)
+    summary = _summary(
+        spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings, overrides, lumped_info
+    )
     if transient_info is not None:
         summary["transient"] = _plain(transient_info)
         if {"lw_ts_db", "lw_ats_db"} <= set(traces.columns):
             summary["acoustics"] = acoustic_summary(traces, skip_deg)
-    return SimulationResult(traces=traces, events=events, summary=summary, spec=spec, mode=mode,
-                            impacts=impacts, pressure=trace)
+    return SimulationResult(
+        traces=traces, events=events, summary=summary, spec=spec, mode=mode, impacts=impacts, pressure=trace
+    )
 
 
 def _setting_text(value: Any) -> Any:
@@ -374,8 +396,9 @@ def _mean_speed(traces: pd.DataFrame, speed: float) -> float:
     return float((th[-1] - th[0]) / (t[-1] - t[0]) / 6.0)
 
 
-def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings,
-             overrides, lumped_info) -> dict[str, Any]:
+def _summary(
+    spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings, overrides, lumped_info
+) -> dict[str, Any]:
     g = spec.geometry
     imeps = np.atleast_1d(imep(trace.crank_deg, trace.pressure, g, "net"))
     per_cycle = []
@@ -387,8 +410,9 @@ def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, even
             "side_force_qs_max_ts_n": max(0.0, float(rows["side_force_qs_n"].max())) if len(rows) else None,
             "side_force_qs_max_ats_n": max(0.0, float(-rows["side_force_qs_n"].min())) if len(rows) else None,
             "events": {m: int((ev["method"] == m).sum()) for m in sorted(set(events["method"]))},
-            "force_reversals_qs": int(((ev["method"] == "lateral-force reversal")
-                                       & (ev["channel"] == "side_force_qs_n")).sum()),
+            "force_reversals_qs": int(
+                ((ev["method"] == "lateral-force reversal") & (ev["channel"] == "side_force_qs_n")).sum()
+            ),
         }
         if impacts is not None:
             imp = impacts[impacts["cycle"] == k]
@@ -415,7 +439,9 @@ def _summary(spec, mode, speed, torque_nm, cycles, trace, p_source, traces, even
             "imep_net_pa": [float(v) for v in imeps],
             "has_speed_trace": trace.speed_rpm is not None,
         },
-        "overrides": {str(k): (v if isinstance(v, (int, float, str)) else repr(v)) for k, v in (overrides or {}).items()},
+        "overrides": {
+            str(k): (v if isinstance(v, (int, float, str)) else repr(v)) for k, v in (overrides or {}).items()
+        },
         "settings": plain_settings,
         "sign_convention": "lateral quantities positive towards the thrust side (TS); see model.spec",
         "events_by_method": {m: int((events["method"] == m).sum()) for m in sorted(set(events["method"]))},

@@ -71,8 +71,12 @@ METHODS = (
 
 def empty_events() -> pd.DataFrame:
     """An events table with the columns and no rows."""
-    return pd.DataFrame({c: pd.Series(dtype=float if c not in ("channel", "side", "label", "method") else object)
-                         for c in EVENT_COLUMNS})
+    return pd.DataFrame(
+        {
+            c: pd.Series(dtype=float if c not in ("channel", "side", "label", "method") else object)
+            for c in EVENT_COLUMNS
+        }
+    )
 
 
 def sign_changes(x, *, hysteresis: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -105,8 +109,8 @@ def sign_changes(x, *, hysteresis: float = 0.0) -> tuple[np.ndarray, np.ndarray]
     ch = np.flatnonzero(s[1:] != s[:-1]) + 1
     pos = np.empty(ch.size)
     for n, c in enumerate(ch):
-        j = idx[c]          # first sample on the new side
-        i0 = idx[c - 1]     # last sample on the old side
+        j = idx[c]  # first sample on the new side
+        i0 = idx[c - 1]  # last sample on the old side
         sgn = s[c]
         seg = x[i0 : j + 1] * sgn
         # last sample (from i0) not strictly on the new side; crossing after it
@@ -154,19 +158,21 @@ def _rows(traces: pd.DataFrame, pos: np.ndarray, channel: str, sides, method: st
     cyc = np.floor((th + _BOUNDARY_TOL_DEG) / 720.0).astype(int)
     rows = []
     for k in range(pos.size):
-        rows.append({
-            "cycle": int(cyc[k]),
-            "time_s": float(t[k]),
-            "crank_deg": max(float(th[k] - 720.0 * cyc[k]), 0.0),
-            "channel": channel,
-            "side": sides[k] if not isinstance(sides, str) else sides,
-            "peak_freq_hz": np.nan,
-            "power_db": np.nan,
-            "snr_db": np.nan,
-            "duration_ms": np.nan,
-            "label": "slap",
-            "method": method,
-        })
+        rows.append(
+            {
+                "cycle": int(cyc[k]),
+                "time_s": float(t[k]),
+                "crank_deg": max(float(th[k] - 720.0 * cyc[k]), 0.0),
+                "channel": channel,
+                "side": sides[k] if not isinstance(sides, str) else sides,
+                "peak_freq_hz": np.nan,
+                "power_db": np.nan,
+                "snr_db": np.nan,
+                "duration_ms": np.nan,
+                "label": "slap",
+                "method": method,
+            }
+        )
     return rows
 
 
@@ -234,18 +240,20 @@ def predict_events(
     if impacts is not None and len(impacts):
         if "primary" in impacts.columns:
             impacts = impacts[impacts["primary"].astype(bool)]
-        imp = pd.DataFrame({
-            "cycle": impacts["cycle"].astype(int),
-            "time_s": impacts["time_s"].astype(float),
-            "crank_deg": impacts["crank_deg"].astype(float) - 720.0 * impacts["cycle"].astype(int),
-            "channel": "lumped",
-            "side": impacts["side"].astype(str),
-            "peak_freq_hz": np.nan,
-            "power_db": np.nan,
-            "snr_db": np.nan,
-            "duration_ms": impacts["duration_s"].astype(float) * 1e3,
-            "label": "slap",
-            "method": METHODS[4],
-        })
+        imp = pd.DataFrame(
+            {
+                "cycle": impacts["cycle"].astype(int),
+                "time_s": impacts["time_s"].astype(float),
+                "crank_deg": impacts["crank_deg"].astype(float) - 720.0 * impacts["cycle"].astype(int),
+                "channel": "lumped",
+                "side": impacts["side"].astype(str),
+                "peak_freq_hz": np.nan,
+                "power_db": np.nan,
+                "snr_db": np.nan,
+                "duration_ms": impacts["duration_s"].astype(float) * 1e3,
+                "label": "slap",
+                "method": METHODS[4],
+            }
+        )
         ev = pd.concat([ev, imp], ignore_index=True) if len(ev) else imp
     return ev.sort_values(["time_s", "method"], kind="stable").reset_index(drop=True)

@@ -52,6 +52,7 @@ Fields added to the original contract (defaults keep old specs valid):
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import re
 from collections.abc import Mapping
@@ -434,9 +435,7 @@ def engine_path(name_or_path: str | Path) -> Path:
     )
 
 
-def load_engine(
-    name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
-) -> EngineSpec:
+def load_engine(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> EngineSpec:
     """Load and validate an engine spec.
 
     Parameters
@@ -521,24 +520,19 @@ def _parse_file(raw: dict[str, Any], where: str):
         for key, entry in tval.items():
             dotted = f"{tname}.{key}"
             if key not in allowed:
-                raise SpecError(
-                    f"{where}: unknown key {dotted}; expected one of {', '.join(sorted(allowed))}"
-                )
+                raise SpecError(f"{where}: unknown key {dotted}; expected one of {', '.join(sorted(allowed))}")
             if not isinstance(entry, dict) or "value" not in entry:
                 raise SpecError(
-                    f"{where}: {dotted} = {entry!r} must be a table "
-                    "{ value = ..., unit = \"...\", source = \"...\" }"
+                    f'{where}: {dotted} = {entry!r} must be a table {{ value = ..., unit = "...", source = "..." }}'
                 )
             extra = set(entry) - {"value", "unit", "source"}
             if extra:
-                raise SpecError(
-                    f"{where}: {dotted} has unknown entries {sorted(extra)}; expected value, unit, source"
-                )
+                raise SpecError(f"{where}: {dotted} has unknown entries {sorted(extra)}; expected value, unit, source")
             src = entry.get("source")
             if not isinstance(src, str) or not src.strip():
                 raise SpecError(
                     f"{where}: {dotted} has no source; give its provenance, e.g. "
-                    "source = \"seed 004 Table 1\" or source = \"assumed: why\""
+                    'source = "seed 004 Table 1" or source = "assumed: why"'
                 )
             unit = entry.get("unit", "")
             if not isinstance(unit, str):
@@ -638,7 +632,7 @@ def _check(dotted: str, v: Any, where: str) -> None:
         xs = [p[0] for p in v]
         if any(not math.isfinite(x) for p in v for x in p):
             raise SpecError(f"{where}: {dotted} has non-finite points")
-        if xs[0] < 0 or xs[-1] > 1 or any(b <= a for a, b in zip(xs, xs[1:])):
+        if xs[0] < 0 or xs[-1] > 1 or any(b <= a for a, b in itertools.pairwise(xs)):
             raise SpecError(f"{where}: {dotted} x/L = {xs} must increase strictly within [0, 1]")
         if any(p[1] < 0 for p in v):
             raise SpecError(f"{where}: {dotted} radial drops must be >= 0 (0 at the crest)")
@@ -684,7 +678,7 @@ def _build(values: dict[str, dict[str, Any]], prov: dict[str, str], name: str, d
             elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise SpecError(
                     f"{where}: missing key {dotted} ({_RULES[dotted][0]}); add "
-                    f"{f.name} = {{ value = ..., unit = \"...\", source = \"...\" }} to [{tname}]"
+                    f'{f.name} = {{ value = ..., unit = "...", source = "..." }} to [{tname}]'
                 )
             else:
                 prov.setdefault(dotted, "default of model.spec (not in the spec file)")

@@ -139,12 +139,36 @@ __all__ = [
 ]
 
 TRACE_COLUMNS = (
-    "time_s", "crank_deg", "cycle", "side_force_n", "gas_force_n", "e_t_m", "e_b_m",
-    "e_t_dot_m_s", "e_b_dot_m_s", "tilt_rad", "h_min_ts_m", "h_min_ats_m", "f_hyd_ts_n",
-    "f_hyd_ats_n", "squeeze_velocity_ts_m_s", "squeeze_velocity_ats_m_s", "energy_ts_j",
-    "energy_ats_j", "impact_power_ts_w", "impact_power_ats_w", "impedance_ts_n_s_m", "impedance_ats_n_s_m",
-    "attenuation_ts", "attenuation_ats", "lw_ts_db", "lw_ats_db", "spl_ts_db", "spl_ats_db",
-    "predicted_signal_ts", "predicted_signal_ats",
+    "time_s",
+    "crank_deg",
+    "cycle",
+    "side_force_n",
+    "gas_force_n",
+    "e_t_m",
+    "e_b_m",
+    "e_t_dot_m_s",
+    "e_b_dot_m_s",
+    "tilt_rad",
+    "h_min_ts_m",
+    "h_min_ats_m",
+    "f_hyd_ts_n",
+    "f_hyd_ats_n",
+    "squeeze_velocity_ts_m_s",
+    "squeeze_velocity_ats_m_s",
+    "energy_ts_j",
+    "energy_ats_j",
+    "impact_power_ts_w",
+    "impact_power_ats_w",
+    "impedance_ts_n_s_m",
+    "impedance_ats_n_s_m",
+    "attenuation_ts",
+    "attenuation_ats",
+    "lw_ts_db",
+    "lw_ats_db",
+    "spl_ts_db",
+    "spl_ats_db",
+    "predicted_signal_ts",
+    "predicted_signal_ats",
 )
 
 #: Settings of :func:`solve_transient` and their defaults.
@@ -205,19 +229,26 @@ class PistonMechanics:
     def from_spec(cls, spec: EngineSpec) -> PistonMechanics:
         p = spec.piston
         return cls(
-            m=p.mass, m_pin=p.pin_mass + p.conrod_reciprocating_mass, inertia=p.inertia,
-            length=p.skirt_length, a=p.pin_from_skirt_top, b=p.cog_from_skirt_top,
-            d_cog=p.cog_offset, d_p=p.gas_force_offset,
+            m=p.mass,
+            m_pin=p.pin_mass + p.conrod_reciprocating_mass,
+            inertia=p.inertia,
+            length=p.skirt_length,
+            a=p.pin_from_skirt_top,
+            b=p.cog_from_skirt_top,
+            d_cog=p.cog_offset,
+            d_p=p.gas_force_offset,
         )
 
     def mass_matrix(self) -> np.ndarray:
         """Rows: lateral force, moment about the pin; columns: e_t'', e_b''."""
         m, mp, L, a, b, d = self.m, self.m_pin, self.length, self.a, self.b, self.d_cog
         j = self.inertia + m * d * d
-        return np.array([
-            [m * (1 - b / L) + mp * (1 - a / L), m * b / L + mp * a / L],
-            [j / L - m * (b - a) * (1 - b / L), -j / L - m * (b - a) * b / L],
-        ])
+        return np.array(
+            [
+                [m * (1 - b / L) + mp * (1 - a / L), m * b / L + mp * a / L],
+                [j / L - m * (b - a) * (1 - b / L), -j / L - m * (b - a) * b / L],
+            ]
+        )
 
     def external(self, side_force, gas_force, accel, e_t, e_b) -> np.ndarray:
         """Generalised forces other than the film: (F_t, d_p F_G - m d x'' +
@@ -306,8 +337,17 @@ def skirt_pads(spec: EngineSpec, grid: tuple[int, int] = (40, 20)) -> tuple[Skir
     prof_pts = np.asarray(pis.skirt_profile, dtype=float)
     profile = np.interp(xi / L, prof_pts[:, 0], prof_pts[:, 1])  # piecewise linear between the given points
     radius = spec.geometry.bore / 2
-    common = dict(xi=xi, psi=psi, profile=profile, clearance=pis.clearance, length=L, radius=radius,
-                  dx=xi[1] - xi[0], dy=radius * (psi[1] - psi[0]), a_pin=pis.pin_from_skirt_top)
+    common = dict(
+        xi=xi,
+        psi=psi,
+        profile=profile,
+        clearance=pis.clearance,
+        length=L,
+        radius=radius,
+        dx=xi[1] - xi[0],
+        dy=radius * (psi[1] - psi[0]),
+        a_pin=pis.pin_from_skirt_top,
+    )
     return SkirtPad("TS", 1.0, **common), SkirtPad("ATS", -1.0, **common)
 
 
@@ -332,9 +372,44 @@ def _pad_hmin(xi, cospsi, prof, clearance, sign, length, e_t, e_b):
 
 
 @njit(cache=True)
-def _pad_solve(p, coef, free, frac, h, ht, rh, xi, cospsi, prof, clearance, sign, length, a_pin,
-               e_t, e_b, u_t, u_b, u_mean, c0, eta_t, k, z, p_r, rho0, ra, rb,
-               dx, dy, omega, p_cav, tol, max_sweeps, refresh, jfo, theta):
+def _pad_solve(
+    p,
+    coef,
+    free,
+    frac,
+    h,
+    ht,
+    rh,
+    xi,
+    cospsi,
+    prof,
+    clearance,
+    sign,
+    length,
+    a_pin,
+    e_t,
+    e_b,
+    u_t,
+    u_b,
+    u_mean,
+    c0,
+    eta_t,
+    k,
+    z,
+    p_r,
+    rho0,
+    ra,
+    rb,
+    dx,
+    dy,
+    omega,
+    p_cav,
+    tol,
+    max_sweeps,
+    refresh,
+    jfo,
+    theta,
+):
     """Film, Reynolds solve (``rh``: density-rate history, or the content
     history for JFO) and the pad's (force, moment about the pin)."""
     nx, ny = h.shape
@@ -353,11 +428,56 @@ def _pad_solve(p, coef, free, frac, h, ht, rh, xi, cospsi, prof, clearance, sign
     if hmin <= 0.0:
         return 0.0, 0.0, hmin, 0, np.inf, False
     if jfo:
-        sweeps, change, ok = _jfo_psor(p, theta, coef, free, omega, tol, max_sweeps, refresh, h, rh, c0, dx, dy,
-                                       u_mean, eta_t, k, z, p_r, rho0, ra, rb, frac)
+        sweeps, change, ok = _jfo_psor(
+            p,
+            theta,
+            coef,
+            free,
+            omega,
+            tol,
+            max_sweeps,
+            refresh,
+            h,
+            rh,
+            c0,
+            dx,
+            dy,
+            u_mean,
+            eta_t,
+            k,
+            z,
+            p_r,
+            rho0,
+            ra,
+            rb,
+            frac,
+        )
     else:
-        sweeps, change, ok = _psor(p, coef, free, omega, p_cav, tol, max_sweeps, refresh, h, ht, rh, c0, dx, dy,
-                                   u_mean, eta_t, k, z, p_r, rho0, ra, rb, frac)
+        sweeps, change, ok = _psor(
+            p,
+            coef,
+            free,
+            omega,
+            p_cav,
+            tol,
+            max_sweeps,
+            refresh,
+            h,
+            ht,
+            rh,
+            c0,
+            dx,
+            dy,
+            u_mean,
+            eta_t,
+            k,
+            z,
+            p_r,
+            rho0,
+            ra,
+            rb,
+            frac,
+        )
     f = 0.0
     m = 0.0
     for i in range(nx):
@@ -371,8 +491,9 @@ def _pad_solve(p, coef, free, frac, h, ht, rh, xi, cospsi, prof, clearance, sign
 
 
 @njit(cache=True)
-def _pad_sensitivity(s_t, s_b, coef, p, free, xi, cospsi, sign, length, a_pin, rho0, ra, rb, p_cav,
-                     dx, dy, omega, tol, max_sweeps):
+def _pad_sensitivity(
+    s_t, s_b, coef, p, free, xi, cospsi, sign, length, a_pin, rho0, ra, rb, p_cav, dx, dy, omega, tol, max_sweeps
+):
     """d(F, M)/d(u_t, u_b) of a pad from the linearised Reynolds problem
     (cavitated set frozen); warm started from the previous fields."""
     nx, ny = p.shape
@@ -441,13 +562,21 @@ def _settings(settings: dict[str, Any]) -> dict[str, Any]:
     if not (_is_number(s["pre_roll_deg"]) and 0 <= s["pre_roll_deg"] < 720):
         raise ModelInputError(f"setting pre_roll_deg = {s['pre_roll_deg']!r}: expected an angle 0 <= deg < 720")
     if not (_is_number(s["periodicity_tol"]) and s["periodicity_tol"] > 0):
-        raise ModelInputError(f"setting periodicity_tol = {s['periodicity_tol']!r}: expected a number > 0 (a fraction "
-                              "of the clearance)")
-    for key, low in (("max_newton", 1), ("max_sweeps", 1), ("refresh", 1), ("signal_seed", 0), ("max_steps", 1),
-                     ("max_cycles", 1)):
+        raise ModelInputError(
+            f"setting periodicity_tol = {s['periodicity_tol']!r}: expected a number > 0 (a fraction of the clearance)"
+        )
+    for key, low in (
+        ("max_newton", 1),
+        ("max_sweeps", 1),
+        ("refresh", 1),
+        ("signal_seed", 0),
+        ("max_steps", 1),
+        ("max_cycles", 1),
+    ):
         v = s[key]
         if not (v is None and key in ("max_steps", "max_cycles")) and not (
-                _is_number(v) and float(v).is_integer() and v >= low):
+            _is_number(v) and float(v).is_integer() and v >= low
+        ):
             raise ModelInputError(f"setting {key} = {v!r}: expected a whole number >= {low}")
     run_in = s["run_in"]
     if run_in != "periodic" and not (_is_number(run_in) and float(run_in).is_integer() and run_in >= 0):
@@ -457,10 +586,16 @@ def _settings(settings: dict[str, Any]) -> dict[str, Any]:
         if not isinstance(s[key], (bool, np.bool_)):
             raise ModelInputError(f"setting {key} = {s[key]!r}: expected true or false")
     init = s["initial_state"]
-    if isinstance(init, str) and init != "rest" or isinstance(init, (tuple, list, np.ndarray)) and not (
-            len(init) == 4 and all(_is_number(x) for x in init)):
-        raise ModelInputError(f"setting initial_state = {init!r}: expected 4 numbers e_t, e_b, e_t', e_b' "
-                              "(CLI: comma-separated), 'rest' or a previous transient run")
+    if (
+        isinstance(init, str)
+        and init != "rest"
+        or isinstance(init, (tuple, list, np.ndarray))
+        and not (len(init) == 4 and all(_is_number(x) for x in init))
+    ):
+        raise ModelInputError(
+            f"setting initial_state = {init!r}: expected 4 numbers e_t, e_b, e_t', e_b' "
+            "(CLI: comma-separated), 'rest' or a previous transient run"
+        )
     v = s["signal_modes_hz"]
     if not (isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)):
         raise ModelInputError(f"setting signal_modes_hz = {v!r}: expected a list of numbers (CLI: comma-separated)")
@@ -468,13 +603,19 @@ def _settings(settings: dict[str, Any]) -> dict[str, Any]:
 
 
 def _is_number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)) \
+    return (
+        isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, (bool, np.bool_))
         and math.isfinite(float(v))
+    )
 
 
 def _grid(grid) -> tuple[int, int]:
-    ok = isinstance(grid, (tuple, list, np.ndarray)) and len(grid) == 2 and all(
-        _is_number(g) and float(g).is_integer() for g in grid)
+    ok = (
+        isinstance(grid, (tuple, list, np.ndarray))
+        and len(grid) == 2
+        and all(_is_number(g) and float(g).is_integer() for g in grid)
+    )
     if not ok:
         raise ModelInputError(f"grid = {grid!r}: expected two whole numbers (axial, circumferential), e.g. 40,20")
     return int(grid[0]), int(grid[1])
@@ -493,8 +634,20 @@ class SkirtFilm:
 
     n_dof = 2
 
-    def __init__(self, pads, rheo: Rheology, *, omega=None, p_cav=0.0, reynolds_tol=1e-5,
-                 sensitivity_tol=1e-3, max_sweeps=4000, refresh=4, backend="numba", cavitation="reynolds"):
+    def __init__(
+        self,
+        pads,
+        rheo: Rheology,
+        *,
+        omega=None,
+        p_cav=0.0,
+        reynolds_tol=1e-5,
+        sensitivity_tol=1e-3,
+        max_sweeps=4000,
+        refresh=4,
+        backend="numba",
+        cavitation="reynolds",
+    ):
         self.jfo = _check_cavitation(cavitation, None, None, None, p_cav)  # the Reynolds solvers' own check
         self.pads = pads
         self.rheo = rheo
@@ -523,8 +676,10 @@ class SkirtFilm:
 
     def hmin(self, e) -> float:
         """Thinnest film of both pads for eccentricities ``e``, m."""
-        return min(_pad_hmin(pad.xi, pad.cospsi, pad.profile, pad.clearance, pad.sign, pad.length,
-                             float(e[0]), float(e[1])) for pad in self.pads)
+        return min(
+            _pad_hmin(pad.xi, pad.cospsi, pad.profile, pad.clearance, pad.sign, pad.length, float(e[0]), float(e[1]))
+            for pad in self.pads
+        )
 
     def start(self, e) -> None:
         """Initial film: full (theta = 1) at eccentricities ``e``."""
@@ -543,11 +698,11 @@ class SkirtFilm:
         self.u_mean = float(u_mean)
         self.c0 = float(c0)
         if self.jfo:
-            self.rh = [w_now * cn + w_prev * cp for cn, cp in zip(self.content_now, self.content_prev)]
+            self.rh = [w_now * cn + w_prev * cp for cn, cp in zip(self.content_now, self.content_prev, strict=True)]
         else:
-            self.rh = [w_now * rn + w_prev * rp for rn, rp in zip(self.rho_now, self.rho_prev)]
+            self.rh = [w_now * rn + w_prev * rp for rn, rp in zip(self.rho_now, self.rho_prev, strict=True)]
         # warm start extrapolated linearly from the last two time levels
-        for pad, pn, pp, th in zip(self.pads, self.p_acc, self.p_acc_prev, self.theta_acc):
+        for pad, pn, pp, th in zip(self.pads, self.p_acc, self.p_acc_prev, self.theta_acc, strict=True):
             np.maximum(2.0 * pn - pp, self.p_cav, out=pad.p)
             pad.p[~pad.free] = 0.0
             pad.theta[:] = np.where(pad.p > 0.0, 1.0, th)
@@ -557,16 +712,48 @@ class SkirtFilm:
         and whether every Reynolds solve converged."""
         q = np.zeros(2)
         info = []
-        for pad, r in zip(self.pads, self.rh):
+        for pad, r in zip(self.pads, self.rh, strict=True):
             if self.reference:
                 res = self._reference_pad(pad, e, u, r)
             else:
                 eta_t, k, z, p_r, rho0, ra, rb = self.rt
                 res = _pad_solve(
-                    pad.p, pad.coef, pad.free, pad.frac, pad.h, pad.ht, r, pad.xi, pad.cospsi, pad.profile,
-                    pad.clearance, pad.sign, pad.length, pad.a_pin, e[0], e[1], u[0], u[1], self.u_mean, self.c0,
-                    eta_t, k, z, p_r, rho0, ra, rb, pad.dx, pad.dy, self.omega, self.p_cav,
-                    self.tol, self.max_sweeps, self.refresh, self.jfo, pad.theta,
+                    pad.p,
+                    pad.coef,
+                    pad.free,
+                    pad.frac,
+                    pad.h,
+                    pad.ht,
+                    r,
+                    pad.xi,
+                    pad.cospsi,
+                    pad.profile,
+                    pad.clearance,
+                    pad.sign,
+                    pad.length,
+                    pad.a_pin,
+                    e[0],
+                    e[1],
+                    u[0],
+                    u[1],
+                    self.u_mean,
+                    self.c0,
+                    eta_t,
+                    k,
+                    z,
+                    p_r,
+                    rho0,
+                    ra,
+                    rb,
+                    pad.dx,
+                    pad.dy,
+                    self.omega,
+                    self.p_cav,
+                    self.tol,
+                    self.max_sweeps,
+                    self.refresh,
+                    self.jfo,
+                    pad.theta,
                 )
             self.solves += 1
             self.sweeps += res[3]
@@ -586,12 +773,32 @@ class SkirtFilm:
         if hmin <= 0:
             return 0.0, 0.0, hmin, 0, np.inf, False
         if self.jfo:
-            res = solve_reference(h, pad.dx, pad.dy, rheology=self.rheo, u_mean=self.u_mean, p0=pad.p,
-                                  tol=self.tol, cavitation="jfo", theta0=pad.theta, content_rate=(self.c0, r))
+            res = solve_reference(
+                h,
+                pad.dx,
+                pad.dy,
+                rheology=self.rheo,
+                u_mean=self.u_mean,
+                p0=pad.p,
+                tol=self.tol,
+                cavitation="jfo",
+                theta0=pad.theta,
+                content_rate=(self.c0, r),
+            )
             pad.theta[:] = res.theta
         else:
-            res = solve_reference(h, pad.dx, pad.dy, rheology=self.rheo, u_mean=self.u_mean, h_t=ht,
-                                  density_rate=(self.c0, r), p0=pad.p, p_cav=self.p_cav, tol=self.tol)
+            res = solve_reference(
+                h,
+                pad.dx,
+                pad.dy,
+                rheology=self.rheo,
+                u_mean=self.u_mean,
+                h_t=ht,
+                density_rate=(self.c0, r),
+                p0=pad.p,
+                p_cav=self.p_cav,
+                tol=self.tol,
+            )
         pad.p[:] = res.p
         fz = -pad.sign * (res.p * pad.cospsi[None, :]).sum(axis=1) * pad.dx * pad.dy
         return float(fz.sum()), float(((pad.a_pin - pad.xi) * fz).sum()), hmin, res.sweeps, res.change, res.converged
@@ -606,21 +813,39 @@ class SkirtFilm:
             for k in range(2):
                 du = np.zeros(2)
                 du[k] = step
-                for pad, (sp, st) in zip(self.pads, saved):
+                for pad, (sp, st) in zip(self.pads, saved, strict=True):
                     pad.p[:] = sp
                     pad.theta[:] = st
                 qk, _, _ = self.forces(e, np.asarray(u) + du)
                 jac[:, k] = (qk - q0) / step
-            for pad, (sp, st) in zip(self.pads, saved):
+            for pad, (sp, st) in zip(self.pads, saved, strict=True):
                 pad.p[:] = sp
                 pad.theta[:] = st
             self.forces(e, u)
             return jac
         _, _, _, _, rho0, ra, rb = self.rt
         for pad in self.pads:
-            j, n = _pad_sensitivity(pad.s_t, pad.s_b, pad.coef, pad.p, pad.free, pad.xi, pad.cospsi, pad.sign,
-                                    pad.length, pad.a_pin, rho0, ra, rb, self.p_cav, pad.dx, pad.dy,
-                                    self.omega, self.sens_tol, self.max_sweeps)
+            j, n = _pad_sensitivity(
+                pad.s_t,
+                pad.s_b,
+                pad.coef,
+                pad.p,
+                pad.free,
+                pad.xi,
+                pad.cospsi,
+                pad.sign,
+                pad.length,
+                pad.a_pin,
+                rho0,
+                ra,
+                rb,
+                self.p_cav,
+                pad.dx,
+                pad.dy,
+                self.omega,
+                self.sens_tol,
+                self.max_sweeps,
+            )
             self.sens_sweeps += n
             jac += j
         return jac
@@ -638,7 +863,7 @@ class SkirtFilm:
 
     def restore(self) -> None:
         """Back to the last accepted pressures (retry of a step)."""
-        for pad, p, th in zip(self.pads, self.p_acc, self.theta_acc):
+        for pad, p, th in zip(self.pads, self.p_acc, self.theta_acc, strict=True):
             pad.p[:] = p
             pad.theta[:] = th
 
@@ -655,8 +880,22 @@ class StepResult:
     reason: str = ""
 
 
-def implicit_step(film, scheme: str, dt: float, e, v, e_prev, v_prev, mass, q_ext, k_ext, *,
-                  tol: float = 1e-3, max_newton: int = 12, h_floor: float = 5e-8) -> StepResult:
+def implicit_step(
+    film,
+    scheme: str,
+    dt: float,
+    e,
+    v,
+    e_prev,
+    v_prev,
+    mass,
+    q_ext,
+    k_ext,
+    *,
+    tol: float = 1e-3,
+    max_newton: int = 12,
+    h_floor: float = 5e-8,
+) -> StepResult:
     """One BDF2 (or backward-Euler) step of ``mass e'' = q_ext + k_ext e + q_film(e, e')``.
 
     Solves for the new rates ``u`` by Newton's method (module docstring);
@@ -688,8 +927,15 @@ def implicit_step(film, scheme: str, dt: float, e, v, e_prev, v_prev, mass, q_ex
         q_x = q_ext + k_ext @ e_new
         inertia = m_over @ (u - v_hist)
         r = inertia - q_x - q_f
-        scale = max(float(np.max(np.abs(q_x) / film.row_scale)), film_scale,
-                    float(np.max(np.abs(inertia) / film.row_scale)), 1.0) * film.row_scale
+        scale = (
+            max(
+                float(np.max(np.abs(q_x) / film.row_scale)),
+                film_scale,
+                float(np.max(np.abs(inertia) / film.row_scale)),
+                1.0,
+            )
+            * film.row_scale
+        )
         small = bool(np.all(np.abs(r) <= tol * scale))
         if solved and small:
             return StepResult(True, e_new, u, it, r)
@@ -712,7 +958,10 @@ def implicit_step(film, scheme: str, dt: float, e, v, e_prev, v_prev, mass, q_ex
         if not solved:
             reason = "a Reynolds solve did not reach its tolerance within the sweep limit (max_sweeps)"
         else:
-            reason = f"Newton residual {np.max(np.abs(r) / scale):.2e} of the acting forces after {it} iterations (tol {tol})"
+            reason = (
+                f"Newton residual {np.max(np.abs(r) / scale):.2e} of the acting forces after {it} iterations "
+                f"(tol {tol})"
+            )
     return StepResult(False, reason=reason)
 
 
@@ -778,8 +1027,9 @@ def _forcing(spec, mech, pressure, speed_rpm: float, theta0: float, theta1: floa
 
 
 #: Trace columns recorded at every output sample (the acoustic ones follow from them).
-_STEP_COLUMNS = tuple(c for c in TRACE_COLUMNS if not c.startswith(("predicted_signal", "attenuation", "impedance",
-                                                                     "lw_", "spl_")))
+_STEP_COLUMNS = tuple(
+    c for c in TRACE_COLUMNS if not c.startswith(("predicted_signal", "attenuation", "impedance", "lw_", "spl_"))
+)
 _STATE_COLUMNS = ("e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s")
 
 
@@ -844,7 +1094,7 @@ class _Integrator:
         rec["e_t_m"][j], rec["e_b_m"][j] = e
         rec["e_t_dot_m_s"][j], rec["e_b_dot_m_s"][j] = u
         rec["tilt_rad"][j] = (e[0] - e[1]) / self.mech.length
-        for k, (pad, key) in enumerate(zip(self.pads, ("ts", "ats"))):
+        for k, (pad, key) in enumerate(zip(self.pads, ("ts", "ats"), strict=True)):
             h = self.h_now[k]
             i_min = np.unravel_index(np.argmin(h), h.shape)
             rec[f"h_min_{key}_m"][j] = h[i_min]
@@ -889,9 +1139,21 @@ class _Integrator:
                     film.begin_step(f.u_mean[n], 1.5 / dt, -2.0 / dt, 0.5 / dt)
                 else:
                     film.begin_step(f.u_mean[n], 1.0 / dt, -1.0 / dt, 0.0)
-                result = implicit_step(film, scheme, dt, self.e, self.v, self.e_prev, self.v_prev, self.mass,
-                                       f.ext[n], k_ext, tol=s["tol"], max_newton=s["max_newton"],
-                                       h_floor=s["h_floor"])
+                result = implicit_step(
+                    film,
+                    scheme,
+                    dt,
+                    self.e,
+                    self.v,
+                    self.e_prev,
+                    self.v_prev,
+                    self.mass,
+                    f.ext[n],
+                    k_ext,
+                    tol=s["tol"],
+                    max_newton=s["max_newton"],
+                    h_floor=s["h_floor"],
+                )
                 if result.ok:
                     break
             if not result.ok:
@@ -908,17 +1170,20 @@ class _Integrator:
             # seed 004 eq 7 and eqs 8-13 per element between steps n-1 and n
             de = result.e - self.e
             for k, pad in enumerate(pads):
-                w = acoustics.transferred_energy(self.p_prev[k] * self.area, pad.p * self.area, h_old[k],
-                                                 self.h_now[k], squeezed_only=False)
+                w = acoustics.transferred_energy(
+                    self.p_prev[k] * self.area, pad.p * self.area, h_old[k], self.h_now[k], squeezed_only=False
+                )
                 book["film_energy_signed_j"][k] += w.sum()
                 w = np.maximum(w, 0.0)
                 vel = np.where(w > 0, acoustics.impact_velocity(h_old[k], self.h_now[k], dt), 0.0)
                 self.acc[0, k] += w.sum()
                 self.acc[2, k] += float(np.sum(vel * vel)) * dt
-                self.acc[1, k] += float(acoustics.acoustic_power(vel, self.area, structure,
-                                                                 impact_power=w / dt).sum()) * dt
-                book["film_work_on_piston_j"] += 0.5 * (
-                    self.gen @ (np.array(self.forces_now[k]) + np.array(forces_new[k]))) @ de
+                self.acc[1, k] += (
+                    float(acoustics.acoustic_power(vel, self.area, structure, impact_power=w / dt).sum()) * dt
+                )
+                book["film_work_on_piston_j"] += (
+                    0.5 * (self.gen @ (np.array(self.forces_now[k]) + np.array(forces_new[k]))) @ de
+                )
             q_x_old = f.ext[n - 1] + mech.external_stiffness(f.accel[n - 1]) @ self.e
             q_x_new = f.ext[n] + k_ext @ result.e
             book["external_work_j"] += 0.5 * (self.gen @ (q_x_old + q_x_new)) @ de
@@ -934,8 +1199,9 @@ class _Integrator:
         self.steps += stop
         self.cycles += whole
         self.t_run += f.t[stop]
-        return _CycleRecord(rec, pa, v2, book, self.kinetic(), float(f.theta[0]), float(f.t[stop]),
-                            whole and stop == n_cycle)
+        return _CycleRecord(
+            rec, pa, v2, book, self.kinetic(), float(f.theta[0]), float(f.t[stop]), whole and stop == n_cycle
+        )
 
 
 def _empty_book() -> dict[str, Any]:
@@ -988,8 +1254,9 @@ def _previous_run(value, start_deg: float) -> tuple[tuple[float, float, float, f
         return state, None
     rec = {k: v[sel] for k, v in cols.items()}
     rec["crank_deg"] = th[sel]
-    return state, _CycleRecord(rec, np.zeros((2, 0)), np.zeros((2, 0)), _empty_book(), 0.0, float(th[-1] - 720.0),
-                               0.0, True)
+    return state, _CycleRecord(
+        rec, np.zeros((2, 0)), np.zeros((2, 0)), _empty_book(), 0.0, float(th[-1] - 720.0), 0.0, True
+    )
 
 
 def _steps_per_cycle(durations: list[float], dt: float, out_deg: float) -> tuple[int, int]:
@@ -1135,9 +1402,18 @@ def solve_transient(
     pads = skirt_pads(spec, grid)
     temp = s["film_temperature"] or spec.operating.liner_temperature
     rheo = rheology(spec.lubricant, temp, piezoviscous=s["piezoviscous"], compressible=s["compressible"])
-    film = SkirtFilm(pads, rheo, omega=s["omega"], p_cav=s["p_cav"], reynolds_tol=s["reynolds_tol"],
-                     sensitivity_tol=s["sensitivity_tol"], max_sweeps=s["max_sweeps"], refresh=s["refresh"],
-                     backend=s["backend"], cavitation=s["cavitation"])
+    film = SkirtFilm(
+        pads,
+        rheo,
+        omega=s["omega"],
+        p_cav=s["p_cav"],
+        reynolds_tol=s["reynolds_tol"],
+        sensitivity_tol=s["sensitivity_tol"],
+        max_sweeps=s["max_sweeps"],
+        refresh=s["refresh"],
+        backend=s["backend"],
+        cavitation=s["cavitation"],
+    )
     acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
 
     init = s["initial_state"]
@@ -1151,8 +1427,9 @@ def solve_transient(
     max_steps = s["max_steps"]
     run_in = 0 if (max_steps is not None and s["run_in"] == "periodic") else s["run_in"]
     if max_steps is not None and run_in != 0:
-        raise ModelInputError(f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, "
-                              f"not {run_in!r}")
+        raise ModelInputError(
+            f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, not {run_in!r}"
+        )
     periodic = run_in == "periodic"
     multi = pressure.n_cycles > 1  # cycle-to-cycle variation: run-in with the mean cycle, then the trace
     max_cycles = n_report + 8 if s["max_cycles"] is None else int(s["max_cycles"])
@@ -1171,8 +1448,9 @@ def solve_transient(
     run_in_trace = pressure.mean() if multi else pressure
     durations = [_cycle_duration(run_in_trace, speed_rpm, start_deg)]
     if multi and pressure.speed_rpm is not None:
-        durations += [_cycle_duration(pressure, speed_rpm, start_deg + 720.0 * k)
-                      for k in range(min(n_report, pressure.n_cycles))]
+        durations += [
+            _cycle_duration(pressure, speed_rpm, start_deg + 720.0 * k) for k in range(min(n_report, pressure.n_cycles))
+        ]
     n_cycle, k_out = _steps_per_cycle(durations, dt, s["out_deg"])
     f_run_in = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg, start_deg + 720.0, n_cycle)
     omega = 4.0 * math.pi / f_run_in.duration  # mean crank angular speed, rad/s (two revolutions a cycle)
@@ -1302,8 +1580,11 @@ def solve_transient(
         rec[f"lw_{key}_db"] = acoustics.sound_power_level(pa_out[k])
         rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s["field_factor"])
         rec[f"predicted_signal_{key}"] = acoustics.predicted_signal(
-            acoustics.mean_square_pressure(rec[f"spl_{key}_db"]), fs_out, modes_hz=s["signal_modes_hz"],
-            damping=s["signal_damping"], seed=int(s["signal_seed"]) + k,
+            acoustics.mean_square_pressure(rec[f"spl_{key}_db"]),
+            fs_out,
+            modes_hz=s["signal_modes_hz"],
+            damping=s["signal_damping"],
+            seed=int(s["signal_seed"]) + k,
         )
     traces = {name: rec[name] for name in TRACE_COLUMNS}
 
@@ -1314,8 +1595,15 @@ def solve_transient(
     per_cycle = []
     for i, (r, m) in enumerate(history):
         span = 720.0 if r.complete else (float(r.phase[-1]) if r.phase.size else 0.0)
-        per_cycle.append({"cycle": i - n_run_in, "span_deg": span, "mismatch": None if m is None else max(m),
-                          "position": None if m is None else m[0], "velocity": None if m is None else m[1]})
+        per_cycle.append(
+            {
+                "cycle": i - n_run_in,
+                "span_deg": span,
+                "mismatch": None if m is None else max(m),
+                "position": None if m is None else m[0],
+                "velocity": None if m is None else m[1],
+            }
+        )
     last = history[-1][1]
     # the comparisons periodicity rests on (indices into history)
     if max_steps is not None:
@@ -1378,7 +1666,8 @@ def solve_transient(
             f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
             f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = "
             f"{tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
-            RuntimeWarning, stacklevel=2,
+            RuntimeWarning,
+            stacklevel=2,
         )
     return TransientSolution(traces=traces, diagnostics=diag)
 
@@ -1421,5 +1710,6 @@ def run_transient(
     Same as :func:`solve_transient` (see there for the parameters), returning
     only ``solution.traces``.
     """
-    return solve_transient(spec, speed_rpm, pressure, dt=dt, cycles=cycles, grid=grid, progress=progress,
-                           **settings).traces
+    return solve_transient(
+        spec, speed_rpm, pressure, dt=dt, cycles=cycles, grid=grid, progress=progress, **settings
+    ).traces

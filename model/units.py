@@ -140,18 +140,63 @@ _ATOMS: dict[str, tuple[float, Dims, bool]] = {
 
 # Case-insensitive spellings of whole words -> symbol.
 _WORDS = {
-    "volt": "V", "volts": "V", "millivolt": "mV", "millivolts": "mV",
-    "pascal": "Pa", "pascals": "Pa", "newton": "N", "newtons": "N",
-    "meter": "m", "meters": "m", "metre": "m", "metres": "m",
-    "second": "s", "seconds": "s", "secs": "s", "hertz": "Hz", "kelvin": "K",
-    "coulomb": "C", "coulombs": "C", "grams": "gram", "gramme": "gram", "grammes": "gram",
-    "kilogram": "kg", "kilograms": "kg", "ohm": "Ohm", "ohms": "Ohm", "degree": "deg",
-    "degrees": "deg", "radian": "rad", "radians": "rad", "percent": "%", "minute": "min",
-    "minutes": "min", "hour": "h", "hours": "h", "inch": "in", "inches": "in",
-    "rev/min": "rpm", "r/min": "rpm", "revs": "rev", "cycles": "cycle", "amp": "A", "amps": "A",
-    "ampere": "A", "amperes": "A", "watt": "W", "watts": "W", "joule": "J", "joules": "J",
-    "degc": "degC", "degf": "degF", "celsius": "degC", "fahrenheit": "degF",
-    "g's": "g", "gs": "g", "newton-metre": "Nm", "newton-meter": "Nm",
+    "volt": "V",
+    "volts": "V",
+    "millivolt": "mV",
+    "millivolts": "mV",
+    "pascal": "Pa",
+    "pascals": "Pa",
+    "newton": "N",
+    "newtons": "N",
+    "meter": "m",
+    "meters": "m",
+    "metre": "m",
+    "metres": "m",
+    "second": "s",
+    "seconds": "s",
+    "secs": "s",
+    "hertz": "Hz",
+    "kelvin": "K",
+    "coulomb": "C",
+    "coulombs": "C",
+    "grams": "gram",
+    "gramme": "gram",
+    "grammes": "gram",
+    "kilogram": "kg",
+    "kilograms": "kg",
+    "ohm": "Ohm",
+    "ohms": "Ohm",
+    "degree": "deg",
+    "degrees": "deg",
+    "radian": "rad",
+    "radians": "rad",
+    "percent": "%",
+    "minute": "min",
+    "minutes": "min",
+    "hour": "h",
+    "hours": "h",
+    "inch": "in",
+    "inches": "in",
+    "rev/min": "rpm",
+    "r/min": "rpm",
+    "revs": "rev",
+    "cycles": "cycle",
+    "amp": "A",
+    "amps": "A",
+    "ampere": "A",
+    "amperes": "A",
+    "watt": "W",
+    "watts": "W",
+    "joule": "J",
+    "joules": "J",
+    "degc": "degC",
+    "degf": "degF",
+    "celsius": "degC",
+    "fahrenheit": "degF",
+    "g's": "g",
+    "gs": "g",
+    "newton-metre": "Nm",
+    "newton-meter": "Nm",
 }
 
 # Temperatures with an offset: symbol -> (factor, offset) to K.
@@ -165,9 +210,26 @@ _TEMPS = {
 }
 
 _PREFIXES = {
-    "Y": 1e24, "Z": 1e21, "E": 1e18, "P": 1e15, "T": 1e12, "G": 1e9, "M": 1e6, "k": 1e3,
-    "h": 1e2, "da": 1e1, "d": 1e-1, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "μ": 1e-6,
-    "n": 1e-9, "p": 1e-12, "f": 1e-15, "a": 1e-18,
+    "Y": 1e24,
+    "Z": 1e21,
+    "E": 1e18,
+    "P": 1e15,
+    "T": 1e12,
+    "G": 1e9,
+    "M": 1e6,
+    "k": 1e3,
+    "h": 1e2,
+    "da": 1e1,
+    "d": 1e-1,
+    "c": 1e-2,
+    "m": 1e-3,
+    "u": 1e-6,
+    "µ": 1e-6,
+    "μ": 1e-6,
+    "n": 1e-9,
+    "p": 1e-12,
+    "f": 1e-15,
+    "a": 1e-18,
 }
 
 # Canonical SI names of the dimensions the project uses, in preference order.
@@ -215,16 +277,37 @@ _CANONICAL: dict[Dims, str] = {
 
 #: Named dimensions for :func:`to_si` ``dimension=``.
 DIMENSIONS: dict[str, Dims] = {
-    "dimensionless": _ZERO, "ratio": _ZERO,
-    "length": _d(m=1), "displacement": _d(m=1), "mass": _d(kg=1), "time": _d(s=1),
-    "current": _d(A=1), "temperature": _TEMP, "angle": _d(deg=1),
-    "acceleration": _ACC, "velocity": _d(m=1, s=-1), "speed": _d(m=1, s=-1),
-    "force": _FORCE, "pressure": _PRESSURE, "sound_pressure": _PRESSURE,
-    "cylinder_pressure": _PRESSURE, "stress": _PRESSURE, "energy": _ENERGY, "torque": _ENERGY,
-    "power": _POWER, "voltage": _VOLT, "charge": _CHARGE, "frequency": _d(s=-1),
-    "rotational_speed": _d(s=-1), "viscosity": _d(m=-1, kg=1, s=-1), "density": _d(m=-3, kg=1),
-    "inertia": _d(m=2, kg=1), "stiffness": _d(kg=1, s=-2), "damping": _d(kg=1, s=-1),
-    "area": _d(m=2), "volume": _d(m=3),
+    "dimensionless": _ZERO,
+    "ratio": _ZERO,
+    "length": _d(m=1),
+    "displacement": _d(m=1),
+    "mass": _d(kg=1),
+    "time": _d(s=1),
+    "current": _d(A=1),
+    "temperature": _TEMP,
+    "angle": _d(deg=1),
+    "acceleration": _ACC,
+    "velocity": _d(m=1, s=-1),
+    "speed": _d(m=1, s=-1),
+    "force": _FORCE,
+    "pressure": _PRESSURE,
+    "sound_pressure": _PRESSURE,
+    "cylinder_pressure": _PRESSURE,
+    "stress": _PRESSURE,
+    "energy": _ENERGY,
+    "torque": _ENERGY,
+    "power": _POWER,
+    "voltage": _VOLT,
+    "charge": _CHARGE,
+    "frequency": _d(s=-1),
+    "rotational_speed": _d(s=-1),
+    "viscosity": _d(m=-1, kg=1, s=-1),
+    "density": _d(m=-3, kg=1),
+    "inertia": _d(m=2, kg=1),
+    "stiffness": _d(kg=1, s=-2),
+    "damping": _d(kg=1, s=-1),
+    "area": _d(m=2),
+    "volume": _d(m=3),
 }
 
 _SUPERSCRIPTS = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁺", "0123456789-+")
@@ -336,12 +419,12 @@ class _Parser:
             if tok[0] == "op" and tok[1] == "/":
                 self.take()
                 f2, d2 = self.term()
-                f, d = f / f2, tuple(a - b for a, b in zip(d, d2))
+                f, d = f / f2, tuple(a - b for a, b in zip(d, d2, strict=True))
             else:
                 if tok[0] == "op" and tok[1] in "*·⋅×":
                     self.take()
                 f2, d2 = self.term()
-                f, d = f * f2, tuple(a + b for a, b in zip(d, d2))
+                f, d = f * f2, tuple(a + b for a, b in zip(d, d2, strict=True))
 
     def term(self) -> tuple[float, Dims]:
         f, d = self.factor()
@@ -396,8 +479,8 @@ class _Parser:
 def _canonical(dims: Dims) -> str:
     if dims in _CANONICAL:
         return _CANONICAL[dims]
-    num = [(b, e) for b, e in zip(_BASES, dims) if e > 0]
-    den = [(b, -e) for b, e in zip(_BASES, dims) if e < 0]
+    num = [(b, e) for b, e in zip(_BASES, dims, strict=True) if e > 0]
+    den = [(b, -e) for b, e in zip(_BASES, dims, strict=True) if e < 0]
 
     def fmt(parts: list[tuple[str, Fraction]]) -> str:
         return " ".join(b if e == 1 else f"{b}^{e}" for b, e in parts)
@@ -417,8 +500,7 @@ def _parse(text: str, gram: bool) -> tuple[Unit, Dims]:
     p = _Parser(stripped, gram)
     factor, dims = p.parse()
     # an offset applies only to a lone temperature ("degC"), not to "W/degC"
-    offset = p.offset if (p.offset is not None and p.n_atoms == 1 and dims == _TEMP
-                          and len(p.tokens) == 1) else 0.0
+    offset = p.offset if (p.offset is not None and p.n_atoms == 1 and dims == _TEMP and len(p.tokens) == 1) else 0.0
     si = _canonical(dims)
     if si == "N m" and re.search(r"(?<![A-Za-z])(k|M|m)?(J|Wh)(?![A-Za-z])", stripped):
         si = "J"
@@ -482,9 +564,7 @@ def dimension_of(unit: str, dimension: str | None = None) -> Unit:
             ug, dg = None, None
         if ug is not None and dg == want:
             return ug
-    raise UnitError(
-        f"unit {unit!r} is {u.si}, not {dimension} ({_canonical(want)}); give a unit of {dimension}"
-    )
+    raise UnitError(f"unit {unit!r} is {u.si}, not {dimension} ({_canonical(want)}); give a unit of {dimension}")
 
 
 def to_si(value: float | np.ndarray, unit: str, dimension: str | None = None) -> float | np.ndarray:
@@ -519,7 +599,7 @@ def _split_top(text: str) -> tuple[str, str] | None:
         elif ch == ")":
             depth -= 1
         elif ch == "/" and depth == 0:
-            num, den = text[:i].strip(), text[i + 1:].strip()
+            num, den = text[:i].strip(), text[i + 1 :].strip()
             if den.startswith("(") and den.endswith(")") and _balanced(den[1:-1]):
                 den = den[1:-1]
             return num, den
@@ -593,9 +673,7 @@ def sensitivity_scale(
     raw_si = raw.si
     if charge_gain is not None or charge_gain_unit is not None:
         if charge_gain is None or charge_gain_unit is None:
-            raise UnitError(
-                f"sensitivity {s:g} {unit}: give both charge_gain and charge_gain_unit (e.g. 10, 'mV/pC')"
-            )
+            raise UnitError(f"sensitivity {s:g} {unit}: give both charge_gain and charge_gain_unit (e.g. 10, 'mV/pC')")
         if raw_dims != _CHARGE:
             raise UnitError(
                 f"charge_gain {charge_gain:g} {charge_gain_unit} given, but sensitivity unit {unit!r} "

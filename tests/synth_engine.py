@@ -216,8 +216,15 @@ def engine_recording(
     chans = []
     if encoder:
         info = EncoderInfo(ppr, missing_teeth, tdc_offset_deg)
-        chans.append(Channel.from_array(encoder_signal(motion, t, ppr, missing_teeth=missing_teeth, seed=seed), fs,
-                                        "encoder", role="encoder", encoder=info))
+        chans.append(
+            Channel.from_array(
+                encoder_signal(motion, t, ppr, missing_teeth=missing_teeth, seed=seed),
+                fs,
+                "encoder",
+                role="encoder",
+                encoder=info,
+            )
+        )
         if index_deg is not None and missing_teeth == 0:
             chans.append(Channel.from_array(index_signal(motion, t, index_deg), fs, "index", role="encoder_index"))
 
@@ -233,7 +240,8 @@ def engine_recording(
         chans.append(Channel.from_array(p, fs, "pressure", role="cylinder_pressure"))
     # an accelerometer at another rate and start, to check angles of other channels
     ta = 0.0013 + np.arange(0.0, duration_s - 0.003, 1.0 / 25600.0)
-    chans.append(Channel.from_array(np.sin(np.radians(crank(ta))), 25600.0, "acc_ts", role="acceleration",
-                                    side="TS", t0=0.0013))
+    chans.append(
+        Channel.from_array(np.sin(np.radians(crank(ta))), 25600.0, "acc_ts", role="acceleration", side="TS", t0=0.0013)
+    )
     meta = RecordingMeta(engine=engine, speed_rpm=speed_rpm, source_file="synthetic")
     return Recording(tuple(chans), meta), crank

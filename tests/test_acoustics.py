@@ -10,9 +10,18 @@ from model import acoustics as ac
 from model.errors import ModelInputError
 from model.spec import Structure
 
-STRUCT = Structure(liner_density=2800.0, block_density=2753.0, liner_wave_speed=5042.0,
-                   liner_outer_diameter=0.1065, block_diameter=0.1385, liner_thickness=5.25e-3,
-                   block_thickness=16e-3, radiation_efficiency=0.9, air_density=1.2, air_sound_speed=343.0)
+STRUCT = Structure(
+    liner_density=2800.0,
+    block_density=2753.0,
+    liner_wave_speed=5042.0,
+    liner_outer_diameter=0.1065,
+    block_diameter=0.1385,
+    liner_thickness=5.25e-3,
+    block_thickness=16e-3,
+    radiation_efficiency=0.9,
+    air_density=1.2,
+    air_sound_speed=343.0,
+)
 
 
 def test_transferred_energy_sign_and_average():
@@ -79,7 +88,7 @@ def test_predicted_signal_follows_the_envelope():
     assert y.shape == ms.shape
     # short-time mean square matches the predicted one (incoherent impulses add in energy;
     # ~1000 degrees of freedom per second of a ~1 kHz wide response: a few % scatter)
-    seg = lambda a, b: np.mean(y[int(a * fs):int(b * fs)] ** 2)  # noqa: E731
+    seg = lambda a, b: np.mean(y[int(a * fs) : int(b * fs)] ** 2)  # noqa: E731
     assert seg(0.11, 1.1) == pytest.approx(4.0, rel=0.08)
     assert seg(1.21, 2.2) == pytest.approx(0.25, rel=0.08)
     assert seg(0.0, 0.1) < 1e-20  # nothing before the first impact (FFT round-off only)

@@ -58,8 +58,20 @@ def matched(demo_out):
 @pytest.mark.slow
 def test_outputs_and_summary(demo_out):
     names = {p.name for p in demo_out.iterdir()}
-    assert {"events.csv", "detections.csv", "clusters.csv", "cycles.csv", "levels.csv", "summary.json",
-            "traces.png", "scalogram_ts.png", "scalogram_ats.png", "levels.png", "events.png", "report.html"} <= names
+    assert {
+        "events.csv",
+        "detections.csv",
+        "clusters.csv",
+        "cycles.csv",
+        "levels.csv",
+        "summary.json",
+        "traces.png",
+        "scalogram_ts.png",
+        "scalogram_ats.png",
+        "levels.png",
+        "events.png",
+        "report.html",
+    } <= names
     assert not any(n.startswith(".") for n in names)
     s = json.loads((demo_out / "summary.json").read_text())
     tdms = DEMO / "demo.tdms"
@@ -71,8 +83,18 @@ def test_outputs_and_summary(demo_out):
     assert set(s["versions"]) >= {"slapsig", "numpy", "scipy"}
     assert s["crank_angle"]["method"] == "encoder" and s["crank_angle"]["n_cycles"] >= 25
     ev = pd.read_csv(demo_out / "events.csv")
-    assert list(ev.columns[:10]) == ["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db",
-                                     "snr_db", "duration_ms", "label"]
+    assert list(ev.columns[:10]) == [
+        "cycle",
+        "time_s",
+        "crank_deg",
+        "channel",
+        "side",
+        "peak_freq_hz",
+        "power_db",
+        "snr_db",
+        "duration_ms",
+        "label",
+    ]
     assert s["events"]["total"] == len(ev)
     assert sum(s["events"]["per_side"].values()) == len(ev)
     cyc = pd.read_csv(demo_out / "cycles.csv")
@@ -88,13 +110,13 @@ def test_outputs_and_summary(demo_out):
     cells = re.findall(r"<td[^>]*>(.*?)</td>", page)
     assert str(s["events"]["total"]) in page
     for side, n in s["events"]["per_side"].items():
-        assert ["side " + side, str(n)] == cells[cells.index("side " + side):cells.index("side " + side) + 2]
+        assert ["side " + side, str(n)] == cells[cells.index("side " + side) : cells.index("side " + side) + 2]
     cl = pd.read_csv(demo_out / "clusters.csv")
     assert f"{cl['mean_deg'].iloc[0]:.3g}" in cells
     for name in s["figures"]:
         m = re.search(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"[^>]*data-file="' + re.escape(name), page)
         assert m and base64.b64decode(m.group(1)) == (demo_out / name).read_bytes(), name
-    for name, lv in s["levels"].items():
+    for lv in s["levels"].values():
         assert f"{lv['filtered_leq_db']:.2f}" in cells
     import matplotlib.image as mpimg
 
@@ -131,8 +153,10 @@ def test_events_against_demo_ground_truth(matched):
     recall = m.mean()
     precision = m.sum() / len(ev)
     onset_ms = np.median(np.abs(err)) * 1e3
-    print(f"\ndemo: {len(truth)} true events, {len(ev)} detected: recall {recall:.3f}, precision {precision:.3f}, "
-          f"onset |error| median {onset_ms:.3f} ms, p90 {np.quantile(np.abs(err), 0.9) * 1e3:.3f} ms")
+    print(
+        f"\ndemo: {len(truth)} true events, {len(ev)} detected: recall {recall:.3f}, precision {precision:.3f}, "
+        f"onset |error| median {onset_ms:.3f} ms, p90 {np.quantile(np.abs(err), 0.9) * 1e3:.3f} ms"
+    )
     phase = truth["crank_deg"].to_numpy() % 720
     for a in (10, 175, 365, 387, 545, 592, 700):  # the demo's slap and valve angles (make_demo.py)
         sel = np.abs(phase - a) < 6
@@ -188,8 +212,10 @@ def _csv_recording(folder: Path, fs: float) -> tuple[Path, Path]:
     csv = folder / "slow.csv"
     pd.DataFrame({"time": t, "acc": x}).to_csv(csv, index=False)
     cmap = folder / "slow.toml"
-    cmap.write_text('[recording]\nspeed_rpm = 3000\ntime = "time"\n\n[channels.acc]\nsource = "acc"\n'
-                    'role = "acceleration"\nside = "TS"\nsensitivity = 1\nsensitivity_unit = "V/(m/s^2)"\n')
+    cmap.write_text(
+        '[recording]\nspeed_rpm = 3000\ntime = "time"\n\n[channels.acc]\nsource = "acc"\n'
+        'role = "acceleration"\nside = "TS"\nsensitivity = 1\nsensitivity_unit = "V/(m/s^2)"\n'
+    )
     return csv, cmap
 
 
@@ -204,10 +230,13 @@ def test_sample_rate_that_cannot_carry_the_band(tmp_path, capsys):
     assert not any(p.name.startswith(".out") for p in tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("argv, expect", [
-    (["--band", "3000", "500"], "not a band"),
-    (["--engine", "no-such-engine"], "no-such-engine"),
-])
+@pytest.mark.parametrize(
+    "argv, expect",
+    [
+        (["--band", "3000", "500"], "not a band"),
+        (["--engine", "no-such-engine"], "no-such-engine"),
+    ],
+)
 def test_bad_options(tmp_path, capsys, argv, expect):
     out = tmp_path / "out"
     out.mkdir()

@@ -144,8 +144,9 @@ def test_cycle_table_against_truth():
     np.testing.assert_allclose(tab["peak_pressure_pa"], rows.max(axis=1), rtol=2e-3)
     np.testing.assert_allclose(tab["peak_pressure_deg"], TRACE.crank_deg[rows.argmax(axis=1)], atol=0.75)
     np.testing.assert_allclose(tab["imep_net_pa"], model_imep(TRACE.crank_deg, rows, SPEC.geometry), rtol=3e-3)
-    np.testing.assert_allclose(tab["imep_gross_pa"], model_imep(TRACE.crank_deg, rows, SPEC.geometry, "gross"),
-                               rtol=3e-3)
+    np.testing.assert_allclose(
+        tab["imep_gross_pa"], model_imep(TRACE.crank_deg, rows, SPEC.geometry, "gross"), rtol=3e-3
+    )
 
 
 def test_angle_grid_interp_and_mean():
@@ -153,8 +154,7 @@ def test_angle_grid_interp_and_mean():
     ca = crank_angle(rec, spec=SPEC)
     g = to_angle_grid(rec["acc_ts"], ca, 1.0)  # sin(crank), 25.6 kHz: under 2 samples per degree
     assert g.method == "interp" and g.values.shape == (g.cycles.size, 720)
-    np.testing.assert_allclose(g.values, np.broadcast_to(np.sin(np.radians(g.crank_deg)), g.values.shape),
-                               atol=2e-3)
+    np.testing.assert_allclose(g.values, np.broadcast_to(np.sin(np.radians(g.crank_deg)), g.values.shape), atol=2e-3)
     # a fast channel, cos(20 theta) at 51.2 kHz, on a 2 deg grid: box-car mean over +-1 deg
     t = np.arange(0.0, 0.4, 1 / 51200.0)
     fast = Channel.from_array(np.cos(np.radians(20.0 * crank(t))), 51200.0, "fast")
@@ -172,7 +172,9 @@ def test_angle_grid_interp_and_mean():
     t_grid = ca.time(720.0 * pc.cycles[:, None] + tr.crank_deg[None, :])
     np.testing.assert_allclose(tr.speed_rpm, FLUCT.speed_rad_s(t_grid) * 30 / np.pi, rtol=5e-3)
     # (column 0 left out: the synthetic trace switches cycles, and heat release, right at TDC)
-    np.testing.assert_allclose(tr.pressure[:, 1:], TRACE.at(crank(t_grid))[:, 1:], rtol=2e-3, atol=5e3)  # 1 deg box mean at the EVO kink
+    np.testing.assert_allclose(
+        tr.pressure[:, 1:], TRACE.at(crank(t_grid))[:, 1:], rtol=2e-3, atol=5e3
+    )  # 1 deg box mean at the EVO kink
     with pytest.raises(SignalError, match="divisor of 720"):
         to_angle_grid(fast, ca, 0.7)
 

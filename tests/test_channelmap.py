@@ -83,16 +83,32 @@ def test_map_calibrates_and_fills_meta(tmp_path):
 
 def test_map_takes_unit_when_file_has_none_and_file_in_mV(tmp_path):
     fs = 100.0
-    path = write_tdms(tmp_path / "r.tdms", {"G": {
-        "a": (np.full(10, 200.0), {"wf_increment": 1 / fs}),              # no unit: map says mV
-        "b": (np.full(10, 200.0), {"wf_increment": 1 / fs, "unit_string": "mV"}),
-        "c": (np.full(10, 2.0), {"wf_increment": 1 / fs, "unit_string": "g"}),
-    }})
-    rec = slapsig.read(path, {"channels": {
-        "a": {"source": "a", "role": "acceleration", "unit": "mV", "sensitivity": 100, "sensitivity_unit": "mV/g"},
-        "b": {"source": "G/b", "role": "acceleration", "sensitivity": 100, "sensitivity_unit": "mV/g"},
-        "c": {"source": "c", "role": "acceleration"},
-    }})
+    path = write_tdms(
+        tmp_path / "r.tdms",
+        {
+            "G": {
+                "a": (np.full(10, 200.0), {"wf_increment": 1 / fs}),  # no unit: map says mV
+                "b": (np.full(10, 200.0), {"wf_increment": 1 / fs, "unit_string": "mV"}),
+                "c": (np.full(10, 2.0), {"wf_increment": 1 / fs, "unit_string": "g"}),
+            }
+        },
+    )
+    rec = slapsig.read(
+        path,
+        {
+            "channels": {
+                "a": {
+                    "source": "a",
+                    "role": "acceleration",
+                    "unit": "mV",
+                    "sensitivity": 100,
+                    "sensitivity_unit": "mV/g",
+                },
+                "b": {"source": "G/b", "role": "acceleration", "sensitivity": 100, "sensitivity_unit": "mV/g"},
+                "c": {"source": "c", "role": "acceleration"},
+            }
+        },
+    )
     np.testing.assert_allclose(rec["a"].data, 2 * 9.80665)
     np.testing.assert_allclose(rec["b"].data, 2 * 9.80665)
     np.testing.assert_allclose(rec["c"].data, 2 * 9.80665)
@@ -103,28 +119,55 @@ def test_map_takes_unit_when_file_has_none_and_file_in_mV(tmp_path):
     [
         ("[channels.a\nsource = 1", r"TOML syntax error.*line 1"),
         ("[recording]\nspeed = 3500\n[channels.a]\nsource='x'\nrole='other'", r"\[recording\]: unknown key 'speed'"),
-        ("[channels.a]\nsource='x'\nrole='other'\nsensitvity=1", r"\[channels.a\]: unknown key 'sensitvity'.*sensitivity"),
+        (
+            "[channels.a]\nsource='x'\nrole='other'\nsensitvity=1",
+            r"\[channels.a\]: unknown key 'sensitvity'.*sensitivity",
+        ),
         ("[chanels.a]\nsource='x'", r"unknown key 'chanels'"),
         ("[channels.a]\nsource='x'\nrole='accel'", r"\[channels.a\] role = 'accel'.*acceleration"),
         ("[channels.a]\nsource='x'\nrole='acceleration'\nside='left'", r"side = 'left'.*TS"),
-        ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=0\nsensitivity_unit='mV/g'", r"sensitivity = 0.*positive"),
-        ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=-5\nsensitivity_unit='mV/g'", r"sensitivity = -5.*positive"),
-        ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=5\nsensitivity_unit='mV/gee'", r"\[channels.a\]: sensitivity unit 'mV/gee': unknown unit 'gee'.*accepted"),
+        (
+            "[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=0\nsensitivity_unit='mV/g'",
+            r"sensitivity = 0.*positive",
+        ),
+        (
+            "[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=-5\nsensitivity_unit='mV/g'",
+            r"sensitivity = -5.*positive",
+        ),
+        (
+            "[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=5\nsensitivity_unit='mV/gee'",
+            r"\[channels.a\]: sensitivity unit 'mV/gee': unknown unit 'gee'.*accepted",
+        ),
         ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=5", r"sensitivity and sensitivity_unit together"),
-        ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=5\nsensitivity_unit='mV/Pa'", r"measures Pa.*acceleration is in m/s\^2"),
-        ("[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=true\nsensitivity_unit='mV/g'", r"sensitivity = True: expected a number"),
+        (
+            "[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=5\nsensitivity_unit='mV/Pa'",
+            r"measures Pa.*acceleration is in m/s\^2",
+        ),
+        (
+            "[channels.a]\nsource='x'\nrole='acceleration'\nsensitivity=true\nsensitivity_unit='mV/g'",
+            r"sensitivity = True: expected a number",
+        ),
         ("[channels.a]\nsource='x'\nrole='encoder'", r"encoder needs pulses_per_rev"),
         ("[channels.a]\nsource='x'\nrole='encoder'\npulses_per_rev=60\nmissing_teeth=60", r"missing_teeth = 60"),
-        ("[channels.a]\nsource='x'\nrole='encoder'\npulses_per_rev=60.5", r"pulses_per_rev = 60.5: expected an integer"),
+        (
+            "[channels.a]\nsource='x'\nrole='encoder'\npulses_per_rev=60.5",
+            r"pulses_per_rev = 60.5: expected an integer",
+        ),
         ("[channels.a]\nsource='x'\nrole='other'\npulses_per_rev=60", r"only apply to role = \"encoder\""),
         ("[channels.a]\nsource='x'\nrole='cylinder_pressure'\nside='TS'", r"role cylinder_pressure has no side"),
         ("[channels.a]\nrole='other'", r"\[channels.a\]: missing source"),
         ("[channels.a]\nsource=0\nrole='other'", r"source = 0: must be at least 1"),
         ("[channels.a]\nsource='x'", r"missing role"),
-        ("[recording]\ntime=1\nsample_rate_hz=100\n[channels.a]\nsource='x'\nrole='other'", r"either time.*or sample_rate_hz"),
+        (
+            "[recording]\ntime=1\nsample_rate_hz=100\n[channels.a]\nsource='x'\nrole='other'",
+            r"either time.*or sample_rate_hz",
+        ),
         ("[recording]\nspeed_rpm=-1\n[channels.a]\nsource='x'\nrole='other'", r"speed_rpm = -1: must be positive"),
         ("[recording]\nengine='x'", r"no \[channels.<name>\] tables"),
-        ("[channels.a]\nsource='x'\nrole='cylinder_pressure'\nsensitivity=2\nsensitivity_unit='mV/bar'\ncharge_gain=1\ncharge_gain_unit='mV/pC'", r"not a charge per quantity"),
+        (
+            "[channels.a]\nsource='x'\nrole='cylinder_pressure'\nsensitivity=2\nsensitivity_unit='mV/bar'\ncharge_gain=1\ncharge_gain_unit='mV/pC'",
+            r"not a charge per quantity",
+        ),
         ("[channels.a]\nsource='x'\nrole='other'\nunit='furlong'", r"\[channels.a\] unit: unknown unit 'furlong'"),
     ],
 )
@@ -154,15 +197,32 @@ def test_unknown_source_lists_available(tmp_path):
 def test_calibrated_file_with_sensitivity_is_refused(tmp_path):
     path = write_tdms(tmp_path / "g.tdms", {"G": {"a": (np.ones(5), {"wf_increment": 0.01, "unit_string": "g"})}})
     with pytest.raises(ChannelMapError, match=r"stored in 'g', already m/s\^2; drop sensitivity"):
-        slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration",
-                                               "sensitivity": 100, "sensitivity_unit": "mV/g"}}})
+        slapsig.read(
+            path,
+            {
+                "channels": {
+                    "a": {"source": "a", "role": "acceleration", "sensitivity": 100, "sensitivity_unit": "mV/g"}
+                }
+            },
+        )
 
 
 def test_charge_sensitivity_on_volts_needs_gain(tmp_path):
     path, _ = _file(tmp_path)
     with pytest.raises(ChannelMapError, match=r"expects C \(a charge amplifier: add charge_gain"):
-        slapsig.read(path, {"channels": {"p": {"source": "Pcyl", "role": "cylinder_pressure",
-                                               "sensitivity": 20, "sensitivity_unit": "pC/bar"}}})
+        slapsig.read(
+            path,
+            {
+                "channels": {
+                    "p": {
+                        "source": "Pcyl",
+                        "role": "cylinder_pressure",
+                        "sensitivity": 20,
+                        "sensitivity_unit": "pC/bar",
+                    }
+                }
+            },
+        )
 
 
 def test_volts_without_sensitivity_is_refused_with_a_map(tmp_path):
@@ -223,11 +283,16 @@ def test_name_tokens():
 
 def test_guesses_are_reported(tmp_path):
     fs = 100.0
-    path = write_tdms(tmp_path / "g.tdms", {"Block": {
-        "Accel TS": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
-        "Accel ATS": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "V"}),
-        "Mic": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "Pa"}),
-    }})
+    path = write_tdms(
+        tmp_path / "g.tdms",
+        {
+            "Block": {
+                "Accel TS": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
+                "Accel ATS": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "V"}),
+                "Mic": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "Pa"}),
+            }
+        },
+    )
     with pytest.warns(UserWarning) as rec_w:
         rec = slapsig.read(path)
     msgs = [str(w.message) for w in rec_w]
@@ -244,10 +309,15 @@ def test_guesses_are_reported(tmp_path):
 
 def test_ambiguous_guess_says_how_to_write_the_map(tmp_path):
     fs = 100.0
-    path = write_tdms(tmp_path / "amb.tdms", {"Block": {
-        "Accel TS 1": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
-        "Accel TS 2": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
-    }})
+    path = write_tdms(
+        tmp_path / "amb.tdms",
+        {
+            "Block": {
+                "Accel TS 1": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
+                "Accel TS 2": (np.ones(10), {"wf_increment": 1 / fs, "unit_string": "g"}),
+            }
+        },
+    )
     with pytest.raises(ChannelMapError) as ei, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         slapsig.read(path)
@@ -262,8 +332,10 @@ def test_encoder_guess_needs_pulses_per_rev(tmp_path):
     path = write_tdms(tmp_path / "enc.tdms", {"G": {"Encoder": (sq, {"wf_increment": 1 / fs, "unit_string": "V"})}})
     with pytest.raises(ChannelMapError, match=r"'G/Encoder' looks like a shaft encoder.*pulses_per_rev = <N>"):
         slapsig.read(path)
-    path2 = write_tdms(tmp_path / "enc2.tdms", {"G": {"Encoder": (sq, {"wf_increment": 1 / fs, "unit_string": "V",
-                                                                      "pulses_per_rev": 60})}})
+    path2 = write_tdms(
+        tmp_path / "enc2.tdms",
+        {"G": {"Encoder": (sq, {"wf_increment": 1 / fs, "unit_string": "V", "pulses_per_rev": 60})}},
+    )
     with pytest.warns(UserWarning, match="pulses_per_rev 60 from file properties"):
         rec = slapsig.read(path2)
     assert rec["Encoder"].info.encoder.pulses_per_rev == 60
@@ -277,14 +349,26 @@ def test_channel_map_from_dict_origin():
 
 
 def test_unknown_stored_unit_and_time_keys_outside_csv(tmp_path):
-    path = write_tdms(tmp_path / "u.tdms", {"G": {"a": (np.ones(5), {"wf_increment": 0.01, "unit_string": "furlongs"})}})
-    with pytest.raises(ChannelMapError, match=r"\[channels.a\]: 'G/a' cannot be calibrated to m/s\^2.*unit 'furlongs' is unknown"):
+    path = write_tdms(
+        tmp_path / "u.tdms", {"G": {"a": (np.ones(5), {"wf_increment": 0.01, "unit_string": "furlongs"})}}
+    )
+    with pytest.raises(
+        ChannelMapError, match=r"\[channels.a\]: 'G/a' cannot be calibrated to m/s\^2.*unit 'furlongs' is unknown"
+    ):
         slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration"}}})
     with pytest.raises(ChannelMapError, match=r"stored unit 'furlongs' of 'G/a' is unknown; say what it is with unit"):
-        slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration", "sensitivity": 1,
-                                               "sensitivity_unit": "V/g"}}})
-    rec = slapsig.read(path, {"channels": {"a": {"source": "a", "role": "acceleration", "unit": "mV",
-                                                 "sensitivity": 1, "sensitivity_unit": "mV/g"}}})
+        slapsig.read(
+            path,
+            {"channels": {"a": {"source": "a", "role": "acceleration", "sensitivity": 1, "sensitivity_unit": "V/g"}}},
+        )
+    rec = slapsig.read(
+        path,
+        {
+            "channels": {
+                "a": {"source": "a", "role": "acceleration", "unit": "mV", "sensitivity": 1, "sensitivity_unit": "mV/g"}
+            }
+        },
+    )
     np.testing.assert_allclose(rec["a"].data, 9.80665)
     with pytest.warns(UserWarning, match="apply to CSV files only"):
         slapsig.read(path, {"recording": {"sample_rate_hz": 10.0}, "channels": {"a": {"source": "a", "role": "other"}}})

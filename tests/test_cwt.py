@@ -50,8 +50,11 @@ def analytic_burst(A, f, sigma, scales, norm, fs=FS, omega0=W0):
     """|W(s, t0)| of A exp(-(t-t0)^2 / (2 sigma^2)) cos(2 pi f (t - t0)): the
     product of two Gaussians in frequency, integrated in closed form."""
     wb = 2 * np.pi * f
-    l1 = A * sigma / np.sqrt(sigma**2 + scales**2) * np.exp(
-        -0.5 * sigma**2 * scales**2 / (sigma**2 + scales**2) * (wb - omega0 / scales) ** 2
+    l1 = (
+        A
+        * sigma
+        / np.sqrt(sigma**2 + scales**2)
+        * np.exp(-0.5 * sigma**2 * scales**2 / (sigma**2 + scales**2) * (wb - omega0 / scales) ** 2)
     )
     if norm == "torrence-compo":
         return l1 * np.sqrt(2 * np.pi * scales * fs) * np.pi**-0.25 / 2
@@ -167,8 +170,12 @@ def test_burst_peak_location_and_amplitude(norm):
     # the label of the maximum: where the analytic |W(s, t0)| peaks (a short
     # burst peaks slightly above its carrier)
     fac = C.morlet_constants(W0).fourier_factor if norm == "torrence-compo" else C.morlet_constants(W0).peak_factor
-    best = sopt.minimize_scalar(lambda lf: -analytic_burst(A, fb, sigma, np.array([1 / (np.exp(lf) * fac)]), norm)[0],
-                                bounds=(np.log(700), np.log(1500)), method="bounded", options={"xatol": 1e-10})
+    best = sopt.minimize_scalar(
+        lambda lf: -analytic_burst(A, fb, sigma, np.array([1 / (np.exp(lf) * fac)]), norm)[0],
+        bounds=(np.log(700), np.log(1500)),
+        method="bounded",
+        options={"xatol": 1e-10},
+    )
     f_true = float(np.exp(best.x))
     assert abs(peak_label(freqs, mag[:, t0_idx]) / f_true - 1) < 1e-3
     assert 1000 < f_true < 1100
@@ -376,7 +383,7 @@ def test_scalogram_pooling(reduce):
     sc = C.scalogram(x, FS, freqs, width=width, reduce=reduce, decimate=1, block=3000)
     edges = np.round(np.linspace(0, n, width + 1)).astype(int)
     fn = np.max if reduce == "max" else np.mean
-    ref = np.stack([fn(full.power[:, a:b], axis=1) for a, b in zip(edges[:-1], edges[1:])], axis=1)
+    ref = np.stack([fn(full.power[:, a:b], axis=1) for a, b in zip(edges[:-1], edges[1:], strict=True)], axis=1)
     np.testing.assert_allclose(sc.power, ref, rtol=1e-5)
     np.testing.assert_allclose(full.pooled(width, reduce).power, ref, rtol=1e-6)
     assert sc.power.shape == (6, width) and len(sc.t_edges) == width + 1

@@ -24,8 +24,14 @@ def ar1_noise(alpha, n=N, seed=0, sigma=1.0):
 
 @pytest.mark.parametrize(
     "alpha, norm, w0",
-    [(0.0, "torrence-compo", 8.0), (0.0, "l1", 8.0), (0.8, "torrence-compo", 8.0), (0.8, "l1", 8.0),
-     (0.8, "torrence-compo", 6.0), (0.0, "l1", 12.0)],
+    [
+        (0.0, "torrence-compo", 8.0),
+        (0.0, "l1", 8.0),
+        (0.8, "torrence-compo", 8.0),
+        (0.8, "l1", 8.0),
+        (0.8, "torrence-compo", 6.0),
+        (0.0, "l1", 12.0),
+    ],
 )
 def test_pointwise_false_positive_rate(alpha, norm, w0):
     x = ar1_noise(alpha, seed=1 + int(alpha * 10))

@@ -77,16 +77,17 @@ def test_calibrated_channels_equal_ground_truth(rec, demo, gen):
     for c in rec:
         assert c.fs == 51200.0 and c.n == 51200 and c.t0 == 0.0
     # float32 volts: the tolerance is a few float32 steps of the stored value, in SI
-    for name, sens in (("acc_ts", 10.2e-3), ("acc_ats", 9.95e-3), ("mic_ts", 50e-3), ("mic_ats", 48.6e-3)):
+    for name, _sens in (("acc_ts", 10.2e-3), ("acc_ats", 9.95e-3), ("mic_ts", 50e-3), ("mic_ats", 48.6e-3)):
         truth = demo.si[name]
         atol = 4 * np.finfo(np.float32).eps * np.abs(truth).max()
         np.testing.assert_allclose(rec[name].data, truth, rtol=0, atol=atol)
         assert rec[name].unit == ("m/s^2" if name.startswith("acc") else "Pa")
     p = rec["pressure"]
     assert p.unit == "Pa" and p.role == "cylinder_pressure"
-    stored_max = (gen.P_OFFSET_V + 3.2e-7 * demo.si["pressure"].max())
-    np.testing.assert_allclose(p.data, demo.si["pressure"], rtol=0,
-                               atol=4 * np.finfo(np.float32).eps * stored_max / 3.2e-7)
+    stored_max = gen.P_OFFSET_V + 3.2e-7 * demo.si["pressure"].max()
+    np.testing.assert_allclose(
+        p.data, demo.si["pressure"], rtol=0, atol=4 * np.finfo(np.float32).eps * stored_max / 3.2e-7
+    )
     assert 55e5 < p.data.max() < 75e5 and 0.85e5 < p.data.min() < 1.0e5
     enc = rec["encoder"].info.encoder
     assert (enc.pulses_per_rev, enc.missing_teeth, enc.tdc_offset_deg) == (60, 0, 36.0)
@@ -105,8 +106,10 @@ def test_encoder_and_index_match_true_angle(rec, demo):
         assert np.all((lo > period - 0.5) | (lo < 1e-9)) and np.all(hi < 0.5), name
         expected = np.floor((theta[-1] - phase) / period) - np.floor((theta[0] - phase) / period)
         assert abs(rise.size - expected) <= 1
-    truth = slapsig.read(dataset_path("demo") / "demo.tdms",
-                         {"channels": {"theta": {"source": "Truth/crank_angle_deg", "role": "other"}}})
+    truth = slapsig.read(
+        dataset_path("demo") / "demo.tdms",
+        {"channels": {"theta": {"source": "Truth/crank_angle_deg", "role": "other"}}},
+    )
     np.testing.assert_allclose(truth["theta"].data, theta, rtol=1e-6)
     rpm = np.gradient(theta, 1 / 51200.0) / 6.0
     assert rpm.mean() == pytest.approx(3500, rel=0.01) and 0.005 < (rpm.max() - rpm.min()) / 3500 < 0.05
@@ -114,8 +117,18 @@ def test_encoder_and_index_match_true_angle(rec, demo):
 
 def test_events_table_matches_signal(demo):
     ev = demo.events
-    design = ["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db", "snr_db",
-              "duration_ms", "label"]
+    design = [
+        "cycle",
+        "time_s",
+        "crank_deg",
+        "channel",
+        "side",
+        "peak_freq_hz",
+        "power_db",
+        "snr_db",
+        "duration_ms",
+        "label",
+    ]
     assert list(ev.columns[:10]) == design
     slaps = ev[ev.label == "slap"]
     assert len(slaps) >= 5 * 27 and set(slaps.side) == {"TS", "ATS"}
@@ -137,11 +150,11 @@ def test_events_table_matches_signal(demo):
     for r in isolated.itertuples():
         side = r.side or "TS"
         i = int(np.ceil(r.time_s * 51200.0))
-        seg = demo.bursts[side][i:i + int(51200 / r.peak_freq_hz / 2) + 1]
+        seg = demo.bursts[side][i : i + int(51200 / r.peak_freq_hz / 2) + 1]
         assert seg.max() == pytest.approx(peak(r.amplitude_m_s2, r.peak_freq_hz), rel=0.02)
         assert r.power_db == pytest.approx(20 * np.log10(r.amplitude_m_s2 / 1e-6))
     # the other side hears a slap 0.15 ms later at 0.4 of the amplitude
     r = slaps[slaps.side == "TS"].iloc[3]
     i = int(np.ceil((r.time_s + 0.15e-3) * 51200.0))
-    seg = demo.bursts["ATS"][i:i + 12]
+    seg = demo.bursts["ATS"][i : i + 12]
     assert seg.max() == pytest.approx(0.4 * peak(r.amplitude_m_s2, r.peak_freq_hz), rel=0.03)

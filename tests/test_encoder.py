@@ -136,14 +136,17 @@ def test_thirty_percent_missing_refused_with_count_and_times():
 
 def test_index_disagreeing_with_pulses_per_rev_is_refused():
     x = encoder_signal(STEADY, T, 60)
-    with pytest.raises(EncoderError, match=r"index pulses 60, 60, 60, 60, 60 and \d+ more encoder teeth apart "
-                                           r"\(typically 60\).*not a multiple of pulses_per_rev = 50"):
+    with pytest.raises(
+        EncoderError,
+        match=r"index pulses 60, 60, 60, 60, 60 and \d+ more encoder teeth apart "
+        r"\(typically 60\).*not a multiple of pulses_per_rev = 50",
+    ):
         decode(x, FS, 50, index=index_signal(STEADY, T, 100.0))
     # a spurious index pulse half a revolution after a true one: named with its spacing and time
     idx = index_signal(STEADY, T, 100.0)
     t_spur = STEADY.time_of(np.array([100.0 + 360.0 * 3 + 180.0]))[0]
     k = int(round(t_spur * FS))
-    idx[k:k + 10] = idx.max()
+    idx[k : k + 10] = idx.max()
     with pytest.raises(EncoderError) as exc:
         decode(x, FS, 60, index=idx)
     msg = str(exc.value)

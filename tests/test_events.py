@@ -97,7 +97,7 @@ def test_refine_onsets_equals_aic_onset_per_window():
     y = rng.normal(size=20000) * np.repeat(rng.uniform(0.5, 5.0, 200), 100)
     lo = rng.integers(-10, 19900, 600)
     hi = lo + rng.integers(0, 300, 600)  # some shorter than 5 samples, some past the end
-    ref = [d.aic_onset(y, max(0, int(a)), min(int(b), y.size)) for a, b in zip(lo, hi)]
+    ref = [d.aic_onset(y, max(0, int(a)), min(int(b), y.size)) for a, b in zip(lo, hi, strict=True)]
     np.testing.assert_array_equal(d.refine_onsets(y, lo, hi, chunk=64), ref)
 
 
@@ -117,6 +117,7 @@ def test_onset_filter_has_no_precursor():
     assert abs(d.aic_onset(y2, 2048, 4400) - k0) <= 2
     # the zero-phase band-pass leaks a visible precursor
     from slapsig.signal.filters import bandpass
+
     z = bandpass(x, FS)
     assert np.max(np.abs(z[: k0 - int(0.3e-3 * FS)])) > 1e-2 * np.max(np.abs(z))
 
@@ -136,7 +137,7 @@ def test_running_quantile_ignores_events_and_masks():
     x = rng.exponential(1.0, 20000)
     ev = np.zeros(20000, dtype=bool)
     for s in range(0, 20000, 400):  # events fill 50 % of the time
-        ev[s:s + 200] = True
+        ev[s : s + 200] = True
     y = np.where(ev, x + 50.0, x)
     q = d.running_quantile(y, 4000, 0.2)
     # the 20 % quantile of a half-filled record is the 40 % quantile of its
@@ -162,7 +163,10 @@ def test_cycle_floor_follows_stroke_scale_floor_not_repeating_events():
     first_pass = np.abs(ph - 100) < 30  # widened by the mask pad, as in detection
     fl = d.cycle_floor(cf, ang, mask=first_pass, bin_deg=4.0, window_deg=120.0)
     assert fl is not None and fl.n_cycles == 17  # 0.6 s at 3500 rpm from angle 0
-    at = lambda a: float(np.interp(a, fl.crank_deg, fl.floor))
+
+    def at(a):
+        return float(np.interp(a, fl.crank_deg, fl.floor))
+
     assert 10 * np.log10(at(200) / at(500)) == pytest.approx(6.0, abs=1.0)
     # the event at 100 deg, 30x the floor in every cycle, lifts the floor there by < 1 dB
     assert 10 * np.log10(at(100) / at(200)) < 1.0
@@ -220,8 +224,13 @@ def test_detect_reports_its_steps_within_each_channel(monkeypatch):
     assert len(res.events) >= 2  # the steps were those of a real detection
     # with fewer passes, fewer steps; a channel without events still reports all of them
     calls.clear()
-    quiet = Recording((Channel.from_array(np.random.default_rng(1).normal(0, 1, int(0.3 * FS)), FS, "acc",
-                                          role="acceleration", side="TS"),))
+    quiet = Recording(
+        (
+            Channel.from_array(
+                np.random.default_rng(1).normal(0, 1, int(0.3 * FS)), FS, "acc", role="acceleration", side="TS"
+            ),
+        )
+    )
     detect(quiet, None, passes=1, on_step=lambda: calls.append("step"), on_db=60.0, off_db=50.0)
     assert calls == ["start acc"] + ["step"] * DetectSettings(passes=1).progress_steps
 
@@ -285,8 +294,7 @@ def test_repeatability_clusters_across_the_cycle_boundary():
     rows = []
     for c in range(10):
         if c < 8:
-            rows.append({"crank_deg": 720 * c + (715.0 if c % 2 else 5.0), "cycle": c, "side": "TS",
-                         "label": "slap"})
+            rows.append({"crank_deg": 720 * c + (715.0 if c % 2 else 5.0), "cycle": c, "side": "TS", "label": "slap"})
         rows.append({"crank_deg": 720 * c + 360 + (c - 4.5), "cycle": c, "side": "ATS", "label": "slap"})
     ev = pd.DataFrame(rows)
     cl, which = repeatability(ev, complete_cycles=range(10), gap_deg=15)
@@ -303,8 +311,9 @@ def test_repeatability_clusters_across_the_cycle_boundary():
 
 # ------------------------------------------------------ across the channels
 def _det_table(rows):
-    df = pd.DataFrame(rows, columns=["channel", "role", "sensor_side", "time_s", "peak_time_s", "ratio_db",
-                                     "excess_db"])
+    df = pd.DataFrame(
+        rows, columns=["channel", "role", "sensor_side", "time_s", "peak_time_s", "ratio_db", "excess_db"]
+    )
     df["aligned_time_s"] = df["time_s"]
     df["aligned_peak_s"] = df["peak_time_s"]
     return df
@@ -327,8 +336,10 @@ def test_acoustic_delay_from_data():
     rng = np.random.default_rng(9)
     acc = np.sort(rng.uniform(0, 1, 40))
     rows = [("acc_ts", "acceleration", "TS", t, t + 3e-4, 10.0, 100.0) for t in acc]
-    rows += [("mic_ts", "sound_pressure", "TS", t + 1.46e-3, t + 1.46e-3 + 3e-4 + rng.normal(0, 5e-5), 9.0, 50.0)
-             for t in acc[::2]]
+    rows += [
+        ("mic_ts", "sound_pressure", "TS", t + 1.46e-3, t + 1.46e-3 + 3e-4 + rng.normal(0, 5e-5), 9.0, 50.0)
+        for t in acc[::2]
+    ]
     delays = acoustic_delays(_det_table(rows), default_s=1 / 343)
     assert delays["acc_ts"] == 0.0
     assert delays["mic_ts"] == pytest.approx(1.46e-3, abs=0.1e-3)
@@ -363,18 +374,32 @@ def test_detect_attributes_side_by_power_and_labels_valves():
             x[side, m] += b
             x[1 - side, m] += 0.3 * np.interp(tt - 0.1e-3, tt, b, left=0.0)
             truth.append((t_on, "TS" if side == 0 else "ATS", a))
-    rec = Recording((Channel.from_array(x[0], FS, "acc_ts", role="acceleration", side="TS"),
-                     Channel.from_array(x[1], FS, "acc_ats", role="acceleration", side="ATS")))
+    rec = Recording(
+        (
+            Channel.from_array(x[0], FS, "acc_ts", role="acceleration", side="TS"),
+            Channel.from_array(x[1], FS, "acc_ats", role="acceleration", side="ATS"),
+        )
+    )
     res = detect(rec, ca, spec=Spec())
     ev = res.events
     assert len(ev) == len(truth)
-    for (t_on, side, a), (_, r) in zip(truth, ev.iterrows()):
+    for (t_on, side, a), (_, r) in zip(truth, ev.iterrows(), strict=True):
         assert abs(r.time_s - t_on) < 0.1e-3
         assert r.side == side and r.attribution == "power" and r.n_channels == 2
         assert r.label == ("valve-coincident" if a == 386.0 else "slap")
         assert r.valve == ("EVC" if a == 386.0 else "")
-    assert list(ev.columns[:10]) == ["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz",
-                                     "power_db", "snr_db", "duration_ms", "label"]
+    assert list(ev.columns[:10]) == [
+        "cycle",
+        "time_s",
+        "crank_deg",
+        "channel",
+        "side",
+        "peak_freq_hz",
+        "power_db",
+        "snr_db",
+        "duration_ms",
+        "label",
+    ]
     # three clusters, each in every complete cycle
     assert len(res.clusters) == 3
     assert np.all(res.clusters.fraction_of_cycles == 1.0)
@@ -414,8 +439,11 @@ def test_split_picks_at_a_dip_of_the_sharp_function():
     # the smooth function merges two events into one maximum and a shoulder;
     # the sharp one shows them apart, a third maximum is noise below sharp_on
     ratio = 10 + 8 * np.exp(-0.5 * ((i - 200) / 30) ** 2)
-    sharp = (25 * np.exp(-0.5 * ((i - 170) / 5) ** 2) + 28 * np.exp(-0.5 * ((i - 215) / 5) ** 2)
-             + 12 * np.exp(-0.5 * ((i - 300) / 3) ** 2))
+    sharp = (
+        25 * np.exp(-0.5 * ((i - 170) / 5) ** 2)
+        + 28 * np.exp(-0.5 * ((i - 215) / 5) ** 2)
+        + 12 * np.exp(-0.5 * ((i - 300) / 3) ** 2)
+    )
     p = d.pick_events(ratio, on_db=8, off_db=3, prominence_db=2, min_separation=20)
     assert len(p) == 1
     q = d.split_picks(p, ratio, sharp, on_db=8, sharp_on_db=16, prominence_db=6, min_separation=10)
@@ -436,6 +464,7 @@ def test_envelope_power_of_a_tone_and_blocks_join():
     np.testing.assert_allclose(e[5000:-5000], 9.0, rtol=1e-3)
     rng = np.random.default_rng(12)
     from slapsig.signal.filters import bandpass
+
     z = bandpass(rng.normal(size=100000), FS)
     one = d.envelope_power(z, FS, smooth_s=0, block=1 << 20)
     blocks = d.envelope_power(z, FS, smooth_s=0, block=1 << 13, pad=4096)
@@ -466,11 +495,15 @@ def test_weak_slap_just_before_a_strong_one_is_its_own_event():
                 tt = t[m] - t_on - delay
                 x[k, m] += scale * a * np.exp(-tt / 0.4e-3) * np.sin(2 * np.pi * f * tt)
             truth.append((t_on, "TS" if side == 0 else "ATS"))
-    rec = Recording((Channel.from_array(x[0], FS, "acc_ts", role="acceleration", side="TS"),
-                     Channel.from_array(x[1], FS, "acc_ats", role="acceleration", side="ATS")))
+    rec = Recording(
+        (
+            Channel.from_array(x[0], FS, "acc_ts", role="acceleration", side="TS"),
+            Channel.from_array(x[1], FS, "acc_ats", role="acceleration", side="ATS"),
+        )
+    )
     ev = detect(rec, ca).events
     assert len(ev) == len(truth)
-    for (t_on, side), (_, r) in zip(truth, ev.iterrows()):
+    for (t_on, side), (_, r) in zip(truth, ev.iterrows(), strict=True):
         assert abs(r.time_s - t_on) < 0.05e-3
         assert r.side == side
     # without the split the weak slap merges into the strong one

@@ -33,7 +33,9 @@ def score(snr_db: float, seeds=(0,), **detect_kw) -> dict:
         errs.append(err)
     err = np.concatenate(errs) if errs else np.empty(0)
     return {
-        "snr_db": snr_db, "recall": float(np.mean(rec)), "precision": float(np.mean(prec)),
+        "snr_db": snr_db,
+        "recall": float(np.mean(rec)),
+        "precision": float(np.mean(prec)),
         "side": float(np.mean(side)) if side else np.nan,
         "onset_median_ms": float(np.median(np.abs(err)) * 1e3) if err.size else np.nan,
         "onset_p90_ms": float(np.quantile(np.abs(err), 0.9) * 1e3) if err.size else np.nan,
@@ -47,9 +49,11 @@ def score(snr_db: float, seeds=(0,), **detect_kw) -> dict:
 def _print(rows):
     print("\nSNR dB | recall | precision | side ok | onset |err| median / p90 / bias ms | reported SNR | f err")
     for r in rows:
-        print(f"{r['snr_db']:6.0f} | {r['recall']:6.3f} | {r['precision']:9.3f} | {r['side']:7.3f} | "
-              f"{r['onset_median_ms']:.3f} / {r['onset_p90_ms']:.3f} / {r['onset_bias_ms']:+.3f} | "
-              f"{r['snr_reported_median']:12.1f} | {r['freq_err_median']:.3f}")
+        print(
+            f"{r['snr_db']:6.0f} | {r['recall']:6.3f} | {r['precision']:9.3f} | {r['side']:7.3f} | "
+            f"{r['onset_median_ms']:.3f} / {r['onset_p90_ms']:.3f} / {r['onset_bias_ms']:+.3f} | "
+            f"{r['snr_reported_median']:12.1f} | {r['freq_err_median']:.3f}"
+        )
 
 
 def test_detection_at_10_to_20_db():

@@ -52,11 +52,13 @@ class KnownAngle:
         first = int(np.ceil(self._deg[0] / 720.0))
         last = int(np.floor(self._deg[-1] / 720.0)) - 1
         cyc = np.arange(first, last + 1)
-        self.cycles = pd.DataFrame({
-            "cycle": cyc,
-            "t_start_s": np.interp(cyc * 720.0, self._deg, self._t),
-            "t_end_s": np.interp((cyc + 1) * 720.0, self._deg, self._t),
-        })
+        self.cycles = pd.DataFrame(
+            {
+                "cycle": cyc,
+                "t_start_s": np.interp(cyc * 720.0, self._deg, self._t),
+                "t_end_s": np.interp((cyc + 1) * 720.0, self._deg, self._t),
+            }
+        )
 
     def angle(self, t):
         return np.interp(np.asarray(t, dtype=np.float64), self._t, self._deg)
@@ -100,8 +102,11 @@ def make_synthetic(
     t = np.arange(n) / fs
     f_cyc = rpm / 120.0
     # speed fluctuating at the first two cycle orders (combustion and compression)
-    w = rpm * 6.0 * (1 + fluctuation * np.sin(2 * np.pi * f_cyc * t)
-                     + 0.5 * fluctuation * np.sin(4 * np.pi * f_cyc * t + 1.0))
+    w = (
+        rpm
+        * 6.0
+        * (1 + fluctuation * np.sin(2 * np.pi * f_cyc * t) + 0.5 * fluctuation * np.sin(4 * np.pi * f_cyc * t + 1.0))
+    )
     deg = -100.0 + np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) / fs)])
     phase = np.mod(deg, 720.0)
     noise = rng.normal(0.0, 1.0, (2, n))
@@ -135,7 +140,7 @@ def make_synthetic(
     rows = []
     seg_n = 4096
     for c in range(int(np.floor(deg[0] / 720.0)), int(np.floor(deg[-1] / 720.0)) + 1):
-        for a_deg, side in zip(EVENT_ANGLES, EVENT_SIDES):
+        for a_deg, side in zip(EVENT_ANGLES, EVENT_SIDES, strict=True):
             th = 720.0 * c + a_deg + rng.normal(0.0, 2.0)
             if th < deg[0] + 10.0 or th > deg[-1] - 40.0:
                 continue
@@ -156,8 +161,16 @@ def make_synthetic(
                 m = t >= t_on + delay
                 tt = t[m] - (t_on + delay)
                 x[kk, m] += scale * amp * np.exp(-tt / tau) * np.sin(2 * np.pi * f * tt + ph)
-            rows.append({"time_s": t_on, "crank_deg": th, "cycle": int(np.floor(th / 720.0)), "side": side,
-                         "freq_hz": f, "tau_s": tau})
+            rows.append(
+                {
+                    "time_s": t_on,
+                    "crank_deg": th,
+                    "cycle": int(np.floor(th / 720.0)),
+                    "side": side,
+                    "freq_hz": f,
+                    "tau_s": tau,
+                }
+            )
     truth = pd.DataFrame(rows).sort_values("time_s").reset_index(drop=True)
     chans = (
         Channel.from_array(x[0], fs, "acc_ts", role="acceleration", side="TS"),

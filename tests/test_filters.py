@@ -40,7 +40,8 @@ def tone_gain(f, fs=FS, n=1 << 17, **kw):
 
 
 @pytest.mark.parametrize(
-    "fs, low, high, order", [(FS, 450.0, 3500.0, 4), (FS, 450.0, 3500.0, 2), (20000.0, 100.0, 5000.0, 6), (8000.0, 450.0, 3500.0, 3)]
+    "fs, low, high, order",
+    [(FS, 450.0, 3500.0, 4), (FS, 450.0, 3500.0, 2), (20000.0, 100.0, 5000.0, 6), (8000.0, 450.0, 3500.0, 3)],
 )
 def test_design_response_matches_zero_phase_butterworth(fs, low, high, order):
     d = design_bandpass(fs, low, high, order=order)
@@ -189,7 +190,14 @@ def test_bandpass_channel_reads_in_bounded_blocks():
     assert np.max(np.abs(out.data - expected)) <= 1e-10 * np.max(np.abs(expected))
     tail = slice(6 * block - ov, None)
     assert np.max(np.abs(out.data[tail] - expected[tail])) <= 1e-10 * np.max(np.abs(expected[tail]))
-    assert (out.name, out.role, out.side, out.unit, out.fs, out.n) == ("acc_ts", "acceleration", "TS", "m/s^2", FS, ch.n)
+    assert (out.name, out.role, out.side, out.unit, out.fs, out.n) == (
+        "acc_ts",
+        "acceleration",
+        "TS",
+        "m/s^2",
+        FS,
+        ch.n,
+    )
     assert out is not ch and "data" not in ch.__dict__  # the input was never loaded whole
 
 

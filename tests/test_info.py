@@ -91,8 +91,11 @@ REAL_SUMMARIES = {
     "Sample_UFF58b_bin.uff": dict(n=1, rates={65536.0}, duration=1.21, roles={"sound_pressure"}, units={"Pa"}),
 }
 #: ... and the one-line error of the others.
-REAL_ERRORS = {"faulty_tdms_01.tdms": "not a readable TDMS file", ".npy": "unknown file type '.npy'",
-               ".txt": "values are complex numbers"}
+REAL_ERRORS = {
+    "faulty_tdms_01.tdms": "not a readable TDMS file",
+    ".npy": "unknown file type '.npy'",
+    ".txt": "values are complex numbers",
+}
 
 
 @pytest.mark.real
@@ -110,8 +113,9 @@ def test_info_on_every_real_file(real_dir, capsys):
             assert len(chans) == want["n"], f
             assert {round(c["fs_hz"], 6) for c in chans} == {round(r, 6) for r in want["rates"]}, f
             # the longest channel spans the file (n / fs: one sample interval more than the time stamps)
-            assert max(c["n_samples"] / c["fs_hz"] for c in chans if c["fs_hz"] >= 1.0) == \
-                pytest.approx(want["duration"], rel=2e-3), f
+            assert max(c["n_samples"] / c["fs_hz"] for c in chans if c["fs_hz"] >= 1.0) == pytest.approx(
+                want["duration"], rel=2e-3
+            ), f
             if "roles" in want:
                 assert {c["role"] for c in chans} == want["roles"], f
             if "units" in want:
@@ -163,11 +167,13 @@ def _short_csv(tmp_path, duration_s):
     t = np.arange(0.0, duration_s, 1.0 / fs)
     m = Motion(rpm=3500.0)
     pd.DataFrame({"time": t, "enc": encoder_signal(m, t, 60), "idx": index_signal(m, t, 100.0)}).to_csv(
-        tmp_path / "short.csv", index=False)
+        tmp_path / "short.csv", index=False
+    )
     (tmp_path / "short.toml").write_text(
         '[recording]\ntime = "time"\nspeed_rpm = 3500\n'
         '[channels.encoder]\nsource = "enc"\nrole = "encoder"\npulses_per_rev = 60\n'
-        '[channels.index]\nsource = "idx"\nrole = "encoder_index"\n')
+        '[channels.index]\nsource = "idx"\nrole = "encoder_index"\n'
+    )
     return tmp_path / "short.csv", tmp_path / "short.toml"
 
 
@@ -180,7 +186,10 @@ def test_info_recording_shorter_than_a_cycle(tmp_path, capsys):
     assert "shorter than one engine cycle" in s["crank_angle"]["reason"]
     assert main(["info", str(csv), "--channels", str(toml)]) == 0
     text = capsys.readouterr().out
-    assert "crank angle: none (encoder 'encoder' of " in text and "short.csv is 0.01971 s long, shorter than one engine cycle (0.03428 s at 3500 rpm)" in text
+    assert (
+        "crank angle: none (encoder 'encoder' of " in text
+        and "short.csv is 0.01971 s long, shorter than one engine cycle (0.03428 s at 3500 rpm)" in text
+    )
     assert [c["role"] for c in s["channels"]] == ["encoder", "encoder_index"]
     assert csv.read_bytes() == before  # inputs untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.csv", "short.toml"]  # nothing written
@@ -188,12 +197,13 @@ def test_info_recording_shorter_than_a_cycle(tmp_path, capsys):
 
 def test_info_bad_map_is_one_error_line(tmp_path, capsys):
     csv, toml = _short_csv(tmp_path, 0.05)
-    toml.write_text('[channels.encoder]\nsource = "no_such_column"\nrole = "encoder"\npulses_per_rev = 60\n'
-                    '[recording]\ntime = "time"\n')
+    toml.write_text(
+        '[channels.encoder]\nsource = "no_such_column"\nrole = "encoder"\npulses_per_rev = 60\n'
+        '[recording]\ntime = "time"\n'
+    )
     assert main(["info", str(csv), "--channels", str(toml)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "no_such_column" in err
-
 
 
 def test_info_figure_written_atomically(tmp_path, capsys):
@@ -210,12 +220,12 @@ def test_info_figure_written_atomically(tmp_path, capsys):
 
 # -- every bad input of the foundation issue through the command line ---------
 
+
 def _small_tdms(path):
     from io_helpers import write_tdms
 
     v = np.sin(np.arange(4000) / 10.0) * 0.05
-    return write_tdms(path, {"Block": {"Accel TS": (v, {"wf_increment": 1 / 51200, "unit_string": "V"})}},
-                      segments=2)
+    return write_tdms(path, {"Block": {"Accel TS": (v, {"wf_increment": 1 / 51200, "unit_string": "V"})}}, segments=2)
 
 
 def _map(path, body):
@@ -246,16 +256,22 @@ def _bad_input(case, d):
         return [str(d / "n.csv")], ["n.csv: no numeric rows in column 'time'"]
     if case == "csv time not increasing":
         (d / "t.csv").write_text("time,acc_ts\n0,1\n0.002,2\n0.001,3\n0.003,4\n")
-        return [str(d / "t.csv")], ["t.csv: time column 'time': time is not increasing at sample 3",
-                                    "(0.002 s then 0.001 s)", "give the sample rate"]
+        return [str(d / "t.csv")], [
+            "t.csv: time column 'time': time is not increasing at sample 3",
+            "(0.002 s then 0.001 s)",
+            "give the sample rate",
+        ]
     if case == "map toml syntax":
         (d / "m.toml").write_text("[channels.acc\nsource = 1\n")
         return [str(ok), "--channels", str(d / "m.toml")], ["m.toml: TOML syntax error", "line 1"]
     if case == "map unknown source":
         m = d / "m.toml"
         m.write_text('[channels.acc]\nsource = "Block/No such"\nrole = "acceleration"\n')
-        return [str(ok), "--channels", str(m)], ["m.toml: [channels.acc] source = 'Block/No such' is not a channel of",
-                                                 "ok.tdms", "available: 'Block/Accel TS'"]
+        return [str(ok), "--channels", str(m)], [
+            "m.toml: [channels.acc] source = 'Block/No such' is not a channel of",
+            "ok.tdms",
+            "available: 'Block/Accel TS'",
+        ]
     if case == "map unknown unit":
         m = _map(d / "m.toml", 'sensitivity = 10\nsensitivity_unit = "mV/gee"\n')
         return [str(ok), "--channels", str(m)], ["m.toml: [channels.acc]", "unknown unit 'gee'", "accepted units"]
@@ -266,14 +282,16 @@ def _bad_input(case, d):
         m = _map(d / "m.toml", 'sensitivity = -10.2\nsensitivity_unit = "mV/(m/s^2)"\n')
         return [str(ok), "--channels", str(m)], ["m.toml: [channels.acc] sensitivity = -10.2: must be positive"]
     if case == "map unknown key":
-        m = _map(d / "m.toml", 'sensitivty = 10\n')
-        return [str(ok), "--channels", str(m)], ["m.toml: [channels.acc]: unknown key 'sensitivty'",
-                                                 "accepted: source, role, side, sensitivity"]
+        m = _map(d / "m.toml", "sensitivty = 10\n")
+        return [str(ok), "--channels", str(m)], [
+            "m.toml: [channels.acc]: unknown key 'sensitivty'",
+            "accepted: source, role, side, sensitivity",
+        ]
     if case == "engine spec bad value":
-        (d / "e.toml").write_text(honda.replace('clearance = { value = 50,', 'clearance = { value = 0,', 1))
+        (d / "e.toml").write_text(honda.replace("clearance = { value = 50,", "clearance = { value = 0,", 1))
         return ["--engine", str(d / "e.toml")], ["e.toml: piston.clearance = 0.0 (SI) is invalid; expected > 0"]
     if case == "engine spec valve timing":
-        (d / "e.toml").write_text(honda.replace('ivc = { value = 590,', 'ivc = { value = 725,', 1))
+        (d / "e.toml").write_text(honda.replace("ivc = { value = 590,", "ivc = { value = 725,", 1))
         return ["--engine", str(d / "e.toml")], ["e.toml: valves.ivc = 725.0 (SI) is invalid; expected in [0, 720)"]
     if case == "engine spec syntax":
         (d / "e.toml").write_text(honda + "\n[broken\n")
@@ -282,18 +300,38 @@ def _bad_input(case, d):
         m = _map(d / "m.toml", 'sensitivity = 10\nsensitivity_unit = "mV/(m/s^2)"\n')
         m.write_text('[recording]\nengine = "honda-crf451r"\n' + m.read_text())
         return [str(ok), "--channels", str(m), "--rpm", "3500"], [
-            "m.toml: [recording] engine = 'honda-crf451r': unknown engine", "bundled: gupta-table-4-2"]
+            "m.toml: [recording] engine = 'honda-crf451r': unknown engine",
+            "bundled: gupta-table-4-2",
+        ]
     if case == "unknown engine":
-        return ["--engine", "no-such-engine"], ["unknown engine 'no-such-engine'", "bundled: gupta-table-4-2",
-                                                "honda-crf450r"]
+        return ["--engine", "no-such-engine"], [
+            "unknown engine 'no-such-engine'",
+            "bundled: gupta-table-4-2",
+            "honda-crf450r",
+        ]
     raise AssertionError(case)
 
 
-BAD_INPUTS = ("missing file", "unknown type", "empty file", "garbage tdms", "truncated tdms",
-              "csv without numeric rows", "csv time not increasing", "map toml syntax", "map unknown source",
-              "map unknown unit", "map zero sensitivity", "map negative sensitivity", "map unknown key",
-              "engine spec bad value", "engine spec valve timing", "engine spec syntax", "unknown engine",
-              "unknown engine in the map")
+BAD_INPUTS = (
+    "missing file",
+    "unknown type",
+    "empty file",
+    "garbage tdms",
+    "truncated tdms",
+    "csv without numeric rows",
+    "csv time not increasing",
+    "map toml syntax",
+    "map unknown source",
+    "map unknown unit",
+    "map zero sensitivity",
+    "map negative sensitivity",
+    "map unknown key",
+    "engine spec bad value",
+    "engine spec valve timing",
+    "engine spec syntax",
+    "unknown engine",
+    "unknown engine in the map",
+)
 
 
 @pytest.mark.parametrize("case", BAD_INPUTS)
@@ -334,7 +372,8 @@ def test_info_flags_nan_and_clipped_samples(tmp_path, capsys):
 def test_info_pressure_without_crank_angle_says_why(tmp_path, capsys):
     t = np.arange(0.0, 0.02, 1 / 51200.0)  # shorter than one cycle at 3500 rpm
     pd.DataFrame({"time": t, "p_cyl [bar]": 1.0 + 40.0 * np.exp(-(((t - 0.01) / 0.001) ** 2))}).to_csv(
-        tmp_path / "p.csv", index=False)
+        tmp_path / "p.csv", index=False
+    )
     assert main(["info", str(tmp_path / "p.csv"), "--rpm", "3500"]) == 0
     out = capsys.readouterr().out
     assert "  p_cyl  cylinder_pressure" in out and "shorter than one engine cycle" in out

@@ -10,8 +10,11 @@ from slapsig.io.delimited import read_delimited, sniff
 
 def test_header_units_decimal_comma_semicolon(tmp_path):
     p = tmp_path / "a.csv"
-    p.write_text("# SYNTHETIC export\ntime [ms];acc_ts [g];mic (Pa);p_cyl [bar]\n"
-                 "0,0;1,5;0,1;1\n0,5;2,5;0,2;2\n1,0;3,5;0,3;3\n1,5;4,5;0,4;4\n", encoding="utf-8")
+    p.write_text(
+        "# SYNTHETIC export\ntime [ms];acc_ts [g];mic (Pa);p_cyl [bar]\n"
+        "0,0;1,5;0,1;1\n0,5;2,5;0,2;2\n1,0;3,5;0,3;3\n1,5;4,5;0,4;4\n",
+        encoding="utf-8",
+    )
     lay = sniff(p)
     assert (lay.delimiter, lay.decimal) == (";", ",")
     rec = read_quietly(p)
@@ -37,17 +40,28 @@ def test_headerless_columns_by_number(tmp_path):
     p = tmp_path / "c.csv"
     x = np.linspace(0, 1, 50)
     np.savetxt(p, np.column_stack([x * 0.01, 2 * x, 3 * x]), delimiter=",", fmt="%.10g")
-    cm = {"recording": {"time": 1},
-          "channels": {"acc_ts": {"source": 3, "role": "acceleration", "side": "TS", "sensitivity": 100,
-                                  "sensitivity_unit": "mV/(m/s^2)"}}}
+    cm = {
+        "recording": {"time": 1},
+        "channels": {
+            "acc_ts": {
+                "source": 3,
+                "role": "acceleration",
+                "side": "TS",
+                "sensitivity": 100,
+                "sensitivity_unit": "mV/(m/s^2)",
+            }
+        },
+    }
     rec = slapsig.read(p, cm)
     assert rec.names == ["acc_ts"]
     a = rec["acc_ts"]
     assert a.fs == pytest.approx(4900.0) and a.info.source == "3"
     np.testing.assert_allclose(a.data, 3 * x / 0.1)
     # with a sample rate instead of a time column; column 1 is then a channel too
-    cm2 = {"recording": {"sample_rate_hz": 1000},
-           "channels": {"a": {"source": 1, "role": "other"}, "b": {"source": 2, "role": "other"}}}
+    cm2 = {
+        "recording": {"sample_rate_hz": 1000},
+        "channels": {"a": {"source": 1, "role": "other"}, "b": {"source": 2, "role": "other"}},
+    }
     rec2 = slapsig.read(p, cm2)
     assert rec2["a"].fs == 1000.0
     np.testing.assert_allclose(rec2["b"].data, 2 * x)
@@ -78,9 +92,11 @@ def test_whitespace_and_trailing_delimiter(tmp_path):
         ("time,a\nx,y\nz,w\n", r"no numeric rows in column 'time'"),
         ("time,a\n0,1\n1,oops\n2,3\n", r"row 3, column 'a': 'oops' is not a number"),
         ("time,a\n0,1\n2,2\n1,3\n", r"time column 'time': time is not increasing at sample 3 \(2 s then 1 s\)"),
-        ("time,a\n0,1\n1,2\n2,3\n5,4\n6,5\n",
-         r"time column 'time': sampling is not uniform: 3 s from sample 3 \(2 s\) to 4 \(5 s\), the typical "
-         r"interval is 1 s \(1 Hz\); resample it, or give sample_rate_hz"),
+        (
+            "time,a\n0,1\n1,2\n2,3\n5,4\n6,5\n",
+            r"time column 'time': sampling is not uniform: 3 s from sample 3 \(2 s\) to 4 \(5 s\), the typical "
+            r"interval is 1 s \(1 Hz\); resample it, or give sample_rate_hz",
+        ),
         ("time,a\n0,1\nnan,2\n2,3\n", r"time column 'time': time stamp 2 is nan; times must be finite"),
         ("time,a\n0,1\n0,2\n", r"not increasing at sample 2"),
         ("time,a\n0,1\n", r"needs at least two time stamps"),
@@ -126,8 +142,9 @@ def test_nan_cells_follow_nonfinite_policy(tmp_path):
 def test_large_file_matches_pandas(tmp_path):
     n = 50_000
     rng = np.random.default_rng(0)
-    df = pd.DataFrame({"time [s]": np.arange(n) / 51200, "acc_ts [m/s^2]": rng.normal(size=n),
-                       "acc_ats [m/s^2]": rng.normal(size=n)})
+    df = pd.DataFrame(
+        {"time [s]": np.arange(n) / 51200, "acc_ts [m/s^2]": rng.normal(size=n), "acc_ats [m/s^2]": rng.normal(size=n)}
+    )
     p = tmp_path / "big.csv"
     df.to_csv(p, index=False, float_format="%.17g")
     raw = read_delimited(p, usecols=["acc_ats"])

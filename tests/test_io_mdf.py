@@ -19,11 +19,17 @@ def mdf_file(tmp_path):
     m = MDF(version="4.10")
     t_fast = 0.5 + np.arange(2000) / 1000.0
     acc = np.sin(2 * np.pi * 5 * t_fast)
-    m.append([Signal(acc, t_fast, name="acc_ts", unit="g"),
-              Signal(acc * 2, t_fast, name="force", unit="kN")], comment="fast")
+    m.append(
+        [Signal(acc, t_fast, name="acc_ts", unit="g"), Signal(acc * 2, t_fast, name="force", unit="kN")], comment="fast"
+    )
     t_slow = 0.5 + np.arange(20) * 0.1
-    m.append([Signal(np.arange(20.0), t_slow, name="speed", unit="rpm"),
-              Signal(np.arange(20.0), t_slow, name="force", unit="N")], comment="slow")
+    m.append(
+        [
+            Signal(np.arange(20.0), t_slow, name="speed", unit="rpm"),
+            Signal(np.arange(20.0), t_slow, name="force", unit="N"),
+        ],
+        comment="slow",
+    )
     t_bad = np.cumsum(np.r_[0.0, np.full(9, 0.01), 0.05, np.full(9, 0.01)])
     m.append([Signal(np.arange(20.0), t_bad, name="jittery", unit="V")], comment="bad")
     p = tmp_path / "rec.mf4"

@@ -54,10 +54,9 @@ def test_daq_range_in_si_units():
     # stored volts, range +-10 V, sensitivity 0.1 V per m/s^2 -> range +-100 m/s^2
     v = np.zeros(100)
     v[10:15] = 10.0  # at the range
-    v[50] = 9.0      # the maximum is not at the range once clipped elsewhere ... but one sample
+    v[50] = 9.0  # the maximum is not at the range once clipped elsewhere ... but one sample
     v[60:64] = -10.5  # beyond the range (overrange codes)
-    info = ChannelInfo("a", "acceleration", "TS", "m/s^2", 1000.0,
-                       calibration=Calibration(scale=10.0, raw_unit="V"))
+    info = ChannelInfo("a", "acceleration", "TS", "m/s^2", 1000.0, calibration=Calibration(scale=10.0, raw_unit="V"))
     ch = Channel(info, RangedSource(ArraySource(v), (-10.0, 10.0)))
     q = quality(ch)
     assert q.daq_range == (-100.0, 100.0)

@@ -19,8 +19,7 @@ def two_groups(tmp_path):
     start = np.datetime64("2024-01-01T12:00:00.000000")
     groups = {
         "Fast": {
-            "a": (x, {"wf_increment": 1 / 51200, "wf_start_offset": 0.25, "unit_string": "g",
-                      "wf_start_time": start}),
+            "a": (x, {"wf_increment": 1 / 51200, "wf_start_offset": 0.25, "unit_string": "g", "wf_start_time": start}),
             "dup": (x[:100], {"wf_increment": 0.001, "wf_start_time": start}),
         },
         "Slow": {
@@ -61,10 +60,15 @@ def test_exact_values_rates_offsets_groups(two_groups):
 
 def test_map_sources_group_and_bare_names(two_groups):
     path, x, _ = two_groups
-    rec = slapsig.read(path, {"channels": {
-        "acc": {"source": "a", "role": "acceleration", "side": "ATS"},
-        "d": {"source": "Slow/dup", "role": "other"},
-    }})
+    rec = slapsig.read(
+        path,
+        {
+            "channels": {
+                "acc": {"source": "a", "role": "acceleration", "side": "ATS"},
+                "d": {"source": "Slow/dup", "role": "other"},
+            }
+        },
+    )
     assert rec.names == ["acc", "d"] and rec["acc"].side == "ATS"
     assert sorted(rec.meta.extra["unmapped"]) == ["Fast/dup", "Slow/b"]
     from slapsig.errors import ChannelMapError
@@ -78,8 +82,9 @@ def test_map_sources_group_and_bare_names(two_groups):
 def test_lazy_reading_reads_slices_only(tmp_path, monkeypatch):
     n = 200_000
     x = np.sin(np.arange(n) * 0.01).astype(np.float64)
-    path = write_tdms(tmp_path / "big.tdms",
-                      {"G": {"acc_ts": (x, {"wf_increment": 1e-4, "unit_string": "m/s^2"})}}, segments=7)
+    path = write_tdms(
+        tmp_path / "big.tdms", {"G": {"acc_ts": (x, {"wf_increment": 1e-4, "unit_string": "m/s^2"})}}, segments=7
+    )
     from nptdms import TdmsFile
 
     def no_full_read(*a, **k):
@@ -121,8 +126,10 @@ def test_large_one_segment_file_is_read_lazily_with_bounded_memory(tmp_path, mon
     n = 2_000_000
     x = np.sin(np.arange(n) * 1e-3)
     y = (np.arange(n) % 1000).astype(np.int16)
-    path = write_tdms(tmp_path / "big.tdms", {"G": {"acc_ts": (x, {"wf_increment": 1e-5, "unit_string": "m/s^2"}),
-                                                    "code": (y, {"wf_increment": 1e-5})}})
+    path = write_tdms(
+        tmp_path / "big.tdms",
+        {"G": {"acc_ts": (x, {"wf_increment": 1e-5, "unit_string": "m/s^2"}), "code": (y, {"wf_increment": 1e-5})}},
+    )
     assert path.stat().st_size > x.nbytes + y.nbytes
     monkeypatch.setattr(tdms_mod, "LAZY_BYTES", 8 * 2**20)  # this file counts as large by default
     monkeypatch.setattr(raw_mod, "BLOCK", 1 << 16)  # the NaN check's blocks
@@ -154,18 +161,37 @@ def test_direct_slices_equal_nptdms_across_segments_types_and_scaling(tmp_path):
     a = rng.normal(size=30000)
     b = (rng.normal(size=7000) * 1000).astype(np.int16)
     c = rng.normal(size=5000).astype(np.float32)
-    lin = {"NI_Number_Of_Scales": 1, "NI_Scale[0]_Scale_Type": "Linear", "NI_Scaling_Status": "unscaled",
-           "NI_Scale[0]_Linear_Slope": 2.0, "NI_Scale[0]_Linear_Y_Intercept": 0.5}
+    lin = {
+        "NI_Number_Of_Scales": 1,
+        "NI_Scale[0]_Scale_Type": "Linear",
+        "NI_Scaling_Status": "unscaled",
+        "NI_Scale[0]_Linear_Slope": 2.0,
+        "NI_Scale[0]_Linear_Y_Intercept": 0.5,
+    }
     inc = {"wf_increment": 1e-3}
     path = tmp_path / "mix.tdms"
     with TdmsWriter(str(path)) as w:  # segments with different channel sets and orders
-        w.write_segment([RootObject({}), ChannelObject("G", "a", a[:10000], inc), ChannelObject("G", "b", b[:3000], inc),
-                         ChannelObject("H", "c", c[:2500], inc), ChannelObject("H", "s", b[:100], {**inc, **lin})])
+        w.write_segment(
+            [
+                RootObject({}),
+                ChannelObject("G", "a", a[:10000], inc),
+                ChannelObject("G", "b", b[:3000], inc),
+                ChannelObject("H", "c", c[:2500], inc),
+                ChannelObject("H", "s", b[:100], {**inc, **lin}),
+            ]
+        )
         w.write_segment([ChannelObject("G", "a", a[10000:20000])])
-        w.write_segment([ChannelObject("H", "c", c[2500:]), ChannelObject("G", "b", b[3000:]),
-                         ChannelObject("G", "a", a[20000:]), ChannelObject("H", "s", b[100:200])])
-    ref = {k: v[:] for k, v in ((f"{g.name}/{ch.name}", ch) for g in TdmsFile.read(path).groups()
-                                 for ch in g.channels())}
+        w.write_segment(
+            [
+                ChannelObject("H", "c", c[2500:]),
+                ChannelObject("G", "b", b[3000:]),
+                ChannelObject("G", "a", a[20000:]),
+                ChannelObject("H", "s", b[100:200]),
+            ]
+        )
+    ref = {
+        k: v[:] for k, v in ((f"{g.name}/{ch.name}", ch) for g in TdmsFile.read(path).groups() for ch in g.channels())
+    }
     np.testing.assert_array_equal(ref["H/s"], b[:200] * 2.0 + 0.5)  # npTDMS applies the scaling
     assert tdms_mod._layout(tdms_mod._files.get(path), "H", "s") is None  # so scaled channels go through it
     lay = tdms_mod._layout(tdms_mod._files.get(path), "G", "a")
@@ -231,8 +257,15 @@ def test_lazy_false_loads(two_groups):
 def test_selecting_cropping_and_dataframes_never_change_the_original(tmp_path, lazy):
     x = np.arange(1000.0)
     y = -np.arange(1000.0)
-    path = write_tdms(tmp_path / "r.tdms", {"G": {"acc_ts": (x, {"wf_increment": 1e-3, "unit_string": "m/s^2"}),
-                                                  "mic_ts": (y, {"wf_increment": 1e-3, "unit_string": "Pa"})}})
+    path = write_tdms(
+        tmp_path / "r.tdms",
+        {
+            "G": {
+                "acc_ts": (x, {"wf_increment": 1e-3, "unit_string": "m/s^2"}),
+                "mic_ts": (y, {"wf_increment": 1e-3, "unit_string": "Pa"}),
+            }
+        },
+    )
     before = path.read_bytes()
     rec = read_quietly(path, lazy=lazy)
     names, history = rec.names, rec.history
@@ -261,7 +294,9 @@ def test_garbage_truncated_empty_missing(tmp_path, two_groups):
     path, _, _ = two_groups
     g = tmp_path / "garbage.tdms"
     g.write_bytes(b"this is not a TDMS file at all" * 20)
-    with pytest.raises(FileFormatError, match=r"garbage.tdms: not a readable TDMS file \(npTDMS: Segment does not start with b'TDSm'"):
+    with pytest.raises(
+        FileFormatError, match=r"garbage.tdms: not a readable TDMS file \(npTDMS: Segment does not start with b'TDSm'"
+    ):
         slapsig.read(g)
     data = path.read_bytes()
     for cut, what in ((len(data) - 7, "truncated"), (30, "truncated|holds no channels")):
@@ -292,7 +327,9 @@ def test_nan_handling(tmp_path):
     x[70] = np.inf
     path = write_tdms(tmp_path / "nan.tdms", {"G": {"p": (x, {"wf_increment": 0.01, "wf_start_offset": 1.0})}})
     cm = {"channels": {"v": {"source": "p", "role": "other"}}}
-    with pytest.raises(ChannelError, match=r"channel 'v' \(G/p in .*nan.tdms\): 4 non-finite samples.*first at t = 1.1 s"):
+    with pytest.raises(
+        ChannelError, match=r"channel 'v' \(G/p in .*nan.tdms\): 4 non-finite samples.*first at t = 1.1 s"
+    ):
         slapsig.read(path, cm)
     with pytest.raises(ChannelError, match=r"run of 2 non-finite samples at t = 1.1 s is longer than max_gap = 1"):
         slapsig.read(path, cm, nonfinite="interpolate", max_gap=1)
@@ -315,6 +352,7 @@ def test_nan_handling(tmp_path):
 
 
 # -- the real files in ../shared/real/tdms -----------------------------------
+
 
 @pytest.mark.real
 def test_real_good_tdms_1():

@@ -16,21 +16,55 @@ def _record(name, data, inc, func_type=1, unit="m/s^2", binary=0):
     """A complete dataset-58 dict (the fields pyuff writes)."""
     complex_ = np.iscomplexobj(data)
     return {
-        "type": 58, "binary": binary, "id1": name, "id2": "NONE", "id3": "NONE", "id4": "NONE", "id5": "NONE",
-        "func_type": func_type, "func_id": 0, "ver_num": 0, "load_case_id": 0, "rsp_ent_name": name,
-        "rsp_node": 1, "rsp_dir": 3, "ref_ent_name": "NONE", "ref_node": 0, "ref_dir": 0,
-        "ord_data_type": 6 if complex_ else 4, "num_pts": len(data), "abscissa_spacing": 1, "abscissa_min": 0.0,
-        "abscissa_inc": inc, "z_axis_value": 0.0, "abscissa_spec_data_type": 17 if func_type == 1 else 18,
-        "abscissa_len_unit_exp": 0, "abscissa_force_unit_exp": 0, "abscissa_temp_unit_exp": 0,
+        "type": 58,
+        "binary": binary,
+        "id1": name,
+        "id2": "NONE",
+        "id3": "NONE",
+        "id4": "NONE",
+        "id5": "NONE",
+        "func_type": func_type,
+        "func_id": 0,
+        "ver_num": 0,
+        "load_case_id": 0,
+        "rsp_ent_name": name,
+        "rsp_node": 1,
+        "rsp_dir": 3,
+        "ref_ent_name": "NONE",
+        "ref_node": 0,
+        "ref_dir": 0,
+        "ord_data_type": 6 if complex_ else 4,
+        "num_pts": len(data),
+        "abscissa_spacing": 1,
+        "abscissa_min": 0.0,
+        "abscissa_inc": inc,
+        "z_axis_value": 0.0,
+        "abscissa_spec_data_type": 17 if func_type == 1 else 18,
+        "abscissa_len_unit_exp": 0,
+        "abscissa_force_unit_exp": 0,
+        "abscissa_temp_unit_exp": 0,
         "abscissa_axis_lab": "time" if func_type == 1 else "frequency",
         "abscissa_axis_units_lab": "s" if func_type == 1 else "Hz",
-        "ordinate_spec_data_type": 12, "ordinate_len_unit_exp": 0, "ordinate_force_unit_exp": 0,
-        "ordinate_temp_unit_exp": 0, "ordinate_axis_lab": "y", "ordinate_axis_units_lab": unit,
-        "orddenom_spec_data_type": 0, "orddenom_len_unit_exp": 0, "orddenom_force_unit_exp": 0,
-        "orddenom_temp_unit_exp": 0, "orddenom_axis_lab": "NONE", "orddenom_axis_units_lab": "NONE",
-        "z_axis_spec_data_type": 0, "z_axis_len_unit_exp": 0, "z_axis_force_unit_exp": 0,
-        "z_axis_temp_unit_exp": 0, "z_axis_axis_lab": "NONE", "z_axis_axis_units_lab": "NONE",
-        "data": np.asarray(data), "x": np.arange(len(data)) * inc,
+        "ordinate_spec_data_type": 12,
+        "ordinate_len_unit_exp": 0,
+        "ordinate_force_unit_exp": 0,
+        "ordinate_temp_unit_exp": 0,
+        "ordinate_axis_lab": "y",
+        "ordinate_axis_units_lab": unit,
+        "orddenom_spec_data_type": 0,
+        "orddenom_len_unit_exp": 0,
+        "orddenom_force_unit_exp": 0,
+        "orddenom_temp_unit_exp": 0,
+        "orddenom_axis_lab": "NONE",
+        "orddenom_axis_units_lab": "NONE",
+        "z_axis_spec_data_type": 0,
+        "z_axis_len_unit_exp": 0,
+        "z_axis_force_unit_exp": 0,
+        "z_axis_temp_unit_exp": 0,
+        "z_axis_axis_lab": "NONE",
+        "z_axis_axis_units_lab": "NONE",
+        "data": np.asarray(data),
+        "x": np.arange(len(data)) * inc,
     }
 
 
@@ -42,9 +76,14 @@ def test_written_records(tmp_path):
     frf = (np.arange(64) + 1j * np.arange(64)) / 10.0
     p = tmp_path / ("r.uff" if not binary else "rb.uff")
     u = pyuff.UFF(str(p))
-    u.write_sets([_record("Accel TS", acc, 1 / fs, binary=binary),
-                  _record("Hammer", force, 1 / 1024.0, unit="N", binary=binary),
-                  _record("FRF", frf, 1.0, func_type=4, binary=binary)], mode="overwrite")
+    u.write_sets(
+        [
+            _record("Accel TS", acc, 1 / fs, binary=binary),
+            _record("Hammer", force, 1 / 1024.0, unit="N", binary=binary),
+            _record("FRF", frf, 1.0, func_type=4, binary=binary),
+        ],
+        mode="overwrite",
+    )
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         rec = slapsig.read(p)

@@ -25,12 +25,25 @@ def test_int16_stereo_calibrated_by_map(tmp_path):
     codes = np.array([[0, 100], [16384, -16384], [-32768, 32767], [8192, 0]], dtype=np.int16)
     p = tmp_path / "s.wav"
     wavfile.write(p, 48000, codes)
-    cm = {"channels": {
-        "acc_ts": {"source": 1, "role": "acceleration", "side": "TS", "full_scale": 2.0,
-                   "sensitivity": 100, "sensitivity_unit": "mV/g"},
-        "mic": {"source": "2", "role": "sound_pressure", "full_scale": 10.0, "sensitivity": 50,
-                "sensitivity_unit": "mV/Pa"},
-    }}
+    cm = {
+        "channels": {
+            "acc_ts": {
+                "source": 1,
+                "role": "acceleration",
+                "side": "TS",
+                "full_scale": 2.0,
+                "sensitivity": 100,
+                "sensitivity_unit": "mV/g",
+            },
+            "mic": {
+                "source": "2",
+                "role": "sound_pressure",
+                "full_scale": 10.0,
+                "sensitivity": 50,
+                "sensitivity_unit": "mV/Pa",
+            },
+        }
+    }
     rec = slapsig.read(p, cm)
     a = rec["acc_ts"]
     assert a.fs == 48000.0 and a.unit == "m/s^2"
@@ -66,8 +79,9 @@ def test_full_scale_clipping_is_flagged(tmp_path):
     codes = (np.sin(np.linspace(0, 20, 2000)) * 40000).clip(-32768, 32767).astype(np.int16)
     p = tmp_path / "clip.wav"
     wavfile.write(p, 10000, codes)
-    rec = slapsig.read(p, {"channels": {"a": {"source": 1, "role": "acceleration", "sensitivity": 1,
-                                              "sensitivity_unit": "V/(m/s^2)"}}})
+    rec = slapsig.read(
+        p, {"channels": {"a": {"source": 1, "role": "acceleration", "sensitivity": 1, "sensitivity_unit": "V/(m/s^2)"}}}
+    )
     q = quality(rec["a"])
     n_expected = int(np.sum(codes == 32767) + np.sum(codes == -32768))
     assert q.n_clipped == n_expected and q.n_clipped > 100

@@ -9,8 +9,9 @@ from model.spec import Geometry
 
 GEOMS = [
     Geometry(bore=0.096, stroke=0.0621, conrod_length=0.1087, compression_ratio=12.0),
-    Geometry(bore=0.086, stroke=0.086, conrod_length=0.1435, compression_ratio=10.0,
-             pin_offset=1.2e-3, crank_offset=-0.5e-3),
+    Geometry(
+        bore=0.086, stroke=0.086, conrod_length=0.1435, compression_ratio=10.0, pin_offset=1.2e-3, crank_offset=-0.5e-3
+    ),
 ]
 
 
@@ -50,8 +51,10 @@ def test_acceleration_equals_seed_003_closed_form_without_offsets():
     lam, rc = g.crank_radius / g.conrod_length, g.crank_radius
     root = np.sqrt(1 - lam**2 * np.sin(q) ** 2)
     # seed 003: d2S/dt2 with S the height of the piston (our x is measured downwards)
-    s_dd = -rc * (alpha * (np.sin(q) + lam / 2 * np.sin(2 * q) / root)
-                  + w**2 * (np.cos(q) + (lam * np.cos(2 * q) + lam**3 * np.sin(q) ** 4) / root**3))
+    s_dd = -rc * (
+        alpha * (np.sin(q) + lam / 2 * np.sin(2 * q) / root)
+        + w**2 * (np.cos(q) + (lam * np.cos(2 * q) + lam**3 * np.sin(q) ** 4) / root**3)
+    )
     k = slider_crank(g, np.rad2deg(q), 2000.0, alpha)
     np.testing.assert_allclose(k.a, -s_dd, rtol=0, atol=1e-9 * np.abs(s_dd).max())
 

@@ -59,7 +59,9 @@ def test_dowson_higginson_values():
     # asymptote rho0 (1 + 0.6/1.7) = 1.3529 rho0
     assert dowson_higginson_density(1e14, LUB) == pytest.approx(852.0 * (1 + 0.6 / 1.7), rel=1e-4)
     p = np.linspace(0, 1e9, 21)
-    np.testing.assert_allclose(dowson_higginson_density(p, LUB), 852.0 * (1 + 0.6e-9 * p / (1 + 1.7e-9 * p)), rtol=1e-14)
+    np.testing.assert_allclose(
+        dowson_higginson_density(p, LUB), 852.0 * (1 + 0.6e-9 * p / (1 + 1.7e-9 * p)), rtol=1e-14
+    )
 
 
 @pytest.mark.parametrize("t", [330.0, 373.15, 400.0])

@@ -15,8 +15,23 @@ from model.spec import load_engine
 
 
 def _system(**kw):
-    base = dict(m_p=0.35, m_c=0.0, i_p=3e-4, m_b=12.0, k_b=4.7e8, c_b=0.0, k_p=0.0, c_p=0.0, k_t=0.0,
-                c_t=0.0, k_c=4e8, c_c=0.0, clearance=50e-6, a=0.016, length=0.032)
+    base = dict(
+        m_p=0.35,
+        m_c=0.0,
+        i_p=3e-4,
+        m_b=12.0,
+        k_b=4.7e8,
+        c_b=0.0,
+        k_p=0.0,
+        c_p=0.0,
+        k_t=0.0,
+        c_t=0.0,
+        k_c=4e8,
+        c_c=0.0,
+        clearance=50e-6,
+        a=0.016,
+        length=0.032,
+    )
     base.update(kw)
     return LumpedSystem(**base)
 
@@ -41,8 +56,9 @@ def test_free_oscillation_of_the_coupled_system_is_its_normal_mode():
         shape[1] = v[1, mode] / np.max(np.abs(v[:, mode][[0, 2]])) * 2e-6
         T = 2 * math.pi / w
         t = np.linspace(0, 5 * T, 2001)
-        state, _, _, imp = integrate(s, t, np.zeros_like(t), y0=np.r_[shape, 0, 0, 0], rtol=1e-9,
-                                     atol=1e-16, max_step=T / 50)
+        state, _, _, imp = integrate(
+            s, t, np.zeros_like(t), y0=np.r_[shape, 0, 0, 0], rtol=1e-9, atol=1e-16, max_step=T / 50
+        )
         expect = np.outer(np.cos(w * t), shape)
         assert not imp
         assert np.max(np.abs(state[:, :3] - expect)) < 1e-5 * np.max(np.abs(shape))
@@ -69,8 +85,9 @@ def test_free_impact_restitution_matches_the_damping(zeta):
     s = _system(m_b=1e15, k_b=0.0, k_c=k, c_c=c)
     v0 = 0.5
     t = np.linspace(0, 2.2e-4, 2201)  # ends before the rebound reaches the other wall
-    state, _, contact, imp = integrate(s, t, np.zeros_like(t), y0=[0, 0, 0, v0, 0, 0], rtol=1e-10,
-                                       atol=1e-15, max_step=1e-6)
+    state, _, contact, imp = integrate(
+        s, t, np.zeros_like(t), y0=[0, 0, 0, v0, 0, 0], rtol=1e-10, atol=1e-15, max_step=1e-6
+    )
     assert len(imp) == 2 and {r["location"] for r in imp} == {"top", "bottom"}
     assert imp[0]["time_s"] == pytest.approx(50e-6 / v0, rel=1e-9)
     e = -state[-1, 3] / v0
@@ -83,8 +100,9 @@ def test_free_impact_restitution_matches_the_damping(zeta):
     # the dashpot work plus the spring energy left at release (k delta_r^2 for 2 k)
     t_on, t_off = imp[0]["time_s"], imp[0]["time_s"] + imp[0]["duration_s"]
     tt = np.linspace(t_on, t_off, 4001)
-    st, _, _, _ = integrate(s, np.r_[0.0, tt], np.zeros(tt.size + 1), y0=[0, 0, 0, v0, 0, 0], rtol=1e-11,
-                            atol=1e-16, max_step=5e-7)
+    st, _, _, _ = integrate(
+        s, np.r_[0.0, tt], np.zeros(tt.size + 1), y0=[0, 0, 0, v0, 0, 0], rtol=1e-11, atol=1e-16, max_step=5e-7
+    )
     vel, pen = st[1:, 3], st[1:, 0] - s.clearance
     dashpot = trapezoid(2 * c * vel**2, tt)
     lost = 0.5 * m * (v0**2 - state[-1, 3] ** 2)
@@ -138,10 +156,12 @@ def test_crf450r_slaps_follow_the_force_reversals(crf):
 def test_crf450r_impacts_converge_with_the_tolerance(crf):
     tr = crf.traces
     spec = crf.spec
-    fine = run_lumped(spec, tr["time_s"], tr["crank_deg"], tr["side_force_qs_n"],
-                      np.zeros(len(tr)), rtol=1e-9, max_step=5e-6)
-    coarse = run_lumped(spec, tr["time_s"], tr["crank_deg"], tr["side_force_qs_n"],
-                        np.zeros(len(tr)), rtol=1e-6, max_step=2e-5)
+    fine = run_lumped(
+        spec, tr["time_s"], tr["crank_deg"], tr["side_force_qs_n"], np.zeros(len(tr)), rtol=1e-9, max_step=5e-6
+    )
+    coarse = run_lumped(
+        spec, tr["time_s"], tr["crank_deg"], tr["side_force_qs_n"], np.zeros(len(tr)), rtol=1e-6, max_step=2e-5
+    )
     a = coarse.impacts[coarse.impacts["primary"]]
     b = fine.impacts[fine.impacts["primary"]]
     assert len(a) == len(b)

@@ -54,21 +54,31 @@ def hammer_file(tmp_path_factory):
     peaks = np.full(10, 100.0)
     peaks[6] = 160.0
     n = int(4.05 * FS)
-    f, x = simulate_hammer_test("sdof", TRUTH["sdof"], fs=FS, n=n, hit_times_s=np.append(times, times[3] + 0.003),
-                                peaks_n=np.append(peaks, 50.0), response="acceleration")
+    f, x = simulate_hammer_test(
+        "sdof",
+        TRUTH["sdof"],
+        fs=FS,
+        n=n,
+        hit_times_s=np.append(times, times[3] + 0.003),
+        peaks_n=np.append(peaks, 50.0),
+        response="acceleration",
+    )
     f = np.clip(f + 0.2 * rng.standard_normal(n), None, 130.0)  # the force channel's range is 130 N
     x = x + 0.005 * np.max(np.abs(x)) * rng.standard_normal(n)
     props = {"unit_string": "N", "wf_increment": 1 / FS}
     with TdmsWriter(d / "hammer.tdms") as w:
-        w.write_segment([
-            ChannelObject("test", "force", f, properties=props),
-            ChannelObject("test", "acc", x, properties={**props, "unit_string": "m/s^2"}),
-            ChannelObject("test", "acc_short", x[:-1000], properties={**props, "unit_string": "m/s^2"}),
-            ChannelObject("test", "acc_fast", np.repeat(x, 2), properties={"unit_string": "m/s^2",
-                                                                         "wf_increment": 0.5 / FS}),
-            ChannelObject("test", "mic", x, properties={**props, "unit_string": "Pa"}),
-            ChannelObject("test", "noise_force", 0.2 * rng.standard_normal(n), properties=props),
-        ])
+        w.write_segment(
+            [
+                ChannelObject("test", "force", f, properties=props),
+                ChannelObject("test", "acc", x, properties={**props, "unit_string": "m/s^2"}),
+                ChannelObject("test", "acc_short", x[:-1000], properties={**props, "unit_string": "m/s^2"}),
+                ChannelObject(
+                    "test", "acc_fast", np.repeat(x, 2), properties={"unit_string": "m/s^2", "wf_increment": 0.5 / FS}
+                ),
+                ChannelObject("test", "mic", x, properties={**props, "unit_string": "Pa"}),
+                ChannelObject("test", "noise_force", 0.2 * rng.standard_normal(n), properties=props),
+            ]
+        )
     (d / "map.toml").write_text(MAP)
     return d
 
@@ -81,9 +91,28 @@ def _run(args, capsys):
 
 def test_cli_fits_a_hammer_recording(hammer_file, tmp_path, capsys):
     out = tmp_path / "out"
-    rc, stdout, err = _run([hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", "--force", "hammer",
-                            "--response", "acc", "--model", "sdof", "--band", 20, 2000, "--bootstrap", 20,
-                            "--out", out, "-q"], capsys)
+    rc, stdout, err = _run(
+        [
+            hammer_file / "hammer.tdms",
+            "--channels",
+            hammer_file / "map.toml",
+            "--force",
+            "hammer",
+            "--response",
+            "acc",
+            "--model",
+            "sdof",
+            "--band",
+            20,
+            2000,
+            "--bootstrap",
+            20,
+            "--out",
+            out,
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert "rejected hit 4" in stdout and "rejected hit 7" in stdout
     js = json.loads((out / "mobility.json").read_text())
@@ -99,8 +128,10 @@ def test_cli_fits_a_hammer_recording(hammer_file, tmp_path, capsys):
     assert js["fit"]["fit_quality"]["n_points"] > 100 and js["fit"]["weighting"] == "coherence"
     assert "asymptote_method" in js
     # ready for `slapsig simulate --mode lumped --set lumped.block_mass=...`
-    assert js["lumped_overrides"]["block"] == {f"lumped.block_{q}": js["fit"]["parameters"][k]["value"]
-                                               for q, k in (("mass", "m"), ("stiffness", "k"), ("damping", "c"))}
+    assert js["lumped_overrides"]["block"] == {
+        f"lumped.block_{q}": js["fit"]["parameters"][k]["value"]
+        for q, k in (("mass", "m"), ("stiffness", "k"), ("damping", "c"))
+    }
     with open(out / "frf.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert {"freq_hz", "accelerance_re", "mobility_abs", "coherence", "random_error", "fit_mobility_re"} <= set(rows[0])
@@ -120,8 +151,26 @@ def test_cli_fits_a_hammer_recording(hammer_file, tmp_path, capsys):
 
 def test_cli_chooses_the_model(hammer_file, tmp_path, capsys):
     out = tmp_path / "auto"
-    rc, _, err = _run([hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", "--force", "hammer",
-                       "--response", "acc", "--band", 20, 2000, "--bootstrap", 0, "--out", out, "-q"], capsys)
+    rc, _, err = _run(
+        [
+            hammer_file / "hammer.tdms",
+            "--channels",
+            hammer_file / "map.toml",
+            "--force",
+            "hammer",
+            "--response",
+            "acc",
+            "--band",
+            20,
+            2000,
+            "--bootstrap",
+            0,
+            "--out",
+            out,
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     js = json.loads((out / "mobility.json").read_text())
     assert js["model_selection"]["chosen"] == "sdof" == js["model"]
@@ -129,23 +178,27 @@ def test_cli_chooses_the_model(hammer_file, tmp_path, capsys):
     assert names == set(MODELS)
 
 
-@pytest.mark.parametrize("args,match", [
-    (["--force", "hammer", "--response", "acc_short"], "differ in length"),
-    (["--force", "hammer", "--response", "acc_fast"], "differ in sample rate"),
-    (["--force", "hammer", "--response", "mic"], "not a motion"),
-    (["--force", "acc", "--response", "acc"], "must have role 'force'"),
-    (["--force", "hammer", "--response", "noise_force"], "response channel 'noise_force' has role 'force'"),
-    (["--force", "noise_force", "--response", "acc"], "no hits found"),
-    (["--force", "hammer", "--response", "acc", "--band", "20", "20000"], "beyond the data"),
-    (["--force", "hammer", "--response", "acc", "--band", "20000", "30000"], "outside the data"),
-    (["--force", "hammer", "--response", "nope"], "no channel 'nope'"),
-    (["--response", "acc"], "need --force"),
-    (["--force", "hammer", "--response", "acc", "--exp-decay", "fast"], "--exp-decay"),
-])
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        (["--force", "hammer", "--response", "acc_short"], "differ in length"),
+        (["--force", "hammer", "--response", "acc_fast"], "differ in sample rate"),
+        (["--force", "hammer", "--response", "mic"], "not a motion"),
+        (["--force", "acc", "--response", "acc"], "must have role 'force'"),
+        (["--force", "hammer", "--response", "noise_force"], "response channel 'noise_force' has role 'force'"),
+        (["--force", "noise_force", "--response", "acc"], "no hits found"),
+        (["--force", "hammer", "--response", "acc", "--band", "20", "20000"], "beyond the data"),
+        (["--force", "hammer", "--response", "acc", "--band", "20000", "30000"], "outside the data"),
+        (["--force", "hammer", "--response", "nope"], "no channel 'nope'"),
+        (["--response", "acc"], "need --force"),
+        (["--force", "hammer", "--response", "acc", "--exp-decay", "fast"], "--exp-decay"),
+    ],
+)
 def test_cli_bad_input_one_line_error_and_nothing_written(hammer_file, tmp_path, capsys, args, match):
     out = tmp_path / "bad"
-    rc, _, err = _run([hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", *args, "--out", out,
-                       "-q"], capsys)
+    rc, _, err = _run(
+        [hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", *args, "--out", out, "-q"], capsys
+    )
     assert rc == 2
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and match in lines[0], err
@@ -156,8 +209,21 @@ def test_cli_keeps_old_output_when_a_run_fails(hammer_file, tmp_path, capsys):
     out = tmp_path / "kept"
     out.mkdir()
     (out / "old.txt").write_text("previous result")
-    rc, _, _ = _run([hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", "--force", "hammer",
-                     "--response", "mic", "--out", out, "-q"], capsys)
+    rc, _, _ = _run(
+        [
+            hammer_file / "hammer.tdms",
+            "--channels",
+            hammer_file / "map.toml",
+            "--force",
+            "hammer",
+            "--response",
+            "mic",
+            "--out",
+            out,
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 2 and (out / "old.txt").read_text() == "previous result"
 
 
@@ -175,8 +241,9 @@ def test_cli_text_frf_file(tmp_path, capsys):
     # the seeds' asymptote method beside it, labelled, with its bias: ~1/(2 zeta) = 10x at zeta = 0.05
     am = js["asymptote_method"]
     assert "biased" in am["method"]
-    assert am["comparison"]["ratio_to_fit"]["M"] == pytest.approx(am["comparison"]["expected_bias_ratio"]["M"],
-                                                                  rel=0.02)
+    assert am["comparison"]["ratio_to_fit"]["M"] == pytest.approx(
+        am["comparison"]["expected_bias_ratio"]["M"], rel=0.02
+    )
     # a text FRF must say what it is
     rc, _, err = _run([path, "--model", "series", "--out", tmp_path / "o2"], capsys)
     assert rc == 2 and "--kind" in err
@@ -187,11 +254,27 @@ def test_cli_uff_frf_file(tmp_path, capsys):
     freq = np.arange(0.0, 2001.0, 1.0)
     y = MODELS["sdof"].mobility(Frequency.from_hz(freq), TRUTH["sdof"])
     path = tmp_path / "frf.uff"
-    pyuff.UFF(str(path))._write_set({
-        "type": 58, "binary": 0, "func_type": 4, "rsp_node": 1, "rsp_dir": 1, "ref_node": 1, "ref_dir": 1,
-        "data": y, "x": freq, "id1": "sdof mobility", "rsp_ent_name": "sim", "ref_ent_name": "sim",
-        "abscissa_spacing": 1, "abscissa_spec_data_type": 18, "ordinate_spec_data_type": 11,
-        "orddenom_spec_data_type": 13}, "add")
+    pyuff.UFF(str(path))._write_set(
+        {
+            "type": 58,
+            "binary": 0,
+            "func_type": 4,
+            "rsp_node": 1,
+            "rsp_dir": 1,
+            "ref_node": 1,
+            "ref_dir": 1,
+            "data": y,
+            "x": freq,
+            "id1": "sdof mobility",
+            "rsp_ent_name": "sim",
+            "ref_ent_name": "sim",
+            "abscissa_spacing": 1,
+            "abscissa_spec_data_type": 18,
+            "ordinate_spec_data_type": 11,
+            "orddenom_spec_data_type": 13,
+        },
+        "add",
+    )
     out = tmp_path / "u"
     rc, _, err = _run([path, "--model", "sdof", "--band", 10, 2000, "--out", out, "-q"], capsys)
     assert rc == 0, err
@@ -204,8 +287,24 @@ def test_cli_uff_frf_file(tmp_path, capsys):
 def test_cli_real_pyfrf_hits(tmp_path, capsys):
     files = [real_file("pyfrf", f"measurements_{i}.npy") for i in range(1, 6)]
     out = tmp_path / "pyfrf"
-    rc, stdout, err = _run([*files, "--force", "force", "--response", "acceleration", "--model", "modes",
-                            "--band", 700, 3800, "--out", out, "-q"], capsys)
+    rc, stdout, err = _run(
+        [
+            *files,
+            "--force",
+            "force",
+            "--response",
+            "acceleration",
+            "--model",
+            "modes",
+            "--band",
+            700,
+            3800,
+            "--out",
+            out,
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     js = json.loads((out / "mobility.json").read_text())
     assert len(js["hits"]["used"]) == 5 and not js["hits"]["rejected"]
@@ -219,8 +318,24 @@ def test_cli_real_uff_text_needs_frequency_step(tmp_path, capsys):
     path = real_file("uff", "meas_point_1.txt")
     rc, _, err = _run([path, "--kind", "accelerance", "--model", "modes", "--out", tmp_path / "m"], capsys)
     assert rc == 2 and "--df-hz" in err
-    rc, _, err = _run([path, "--kind", "accelerance", "--df-hz", 1, "--model", "modes", "--band", 10, 1000,
-                       "--out", tmp_path / "m", "-q"], capsys)
+    rc, _, err = _run(
+        [
+            path,
+            "--kind",
+            "accelerance",
+            "--df-hz",
+            1,
+            "--model",
+            "modes",
+            "--band",
+            10,
+            1000,
+            "--out",
+            tmp_path / "m",
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     with open(tmp_path / "m" / "modes.csv", newline="") as fh:
         peaks = [float(r["peak_hz"]) for r in csv.DictReader(fh)]
@@ -238,13 +353,38 @@ def test_cli_shaker_segments(tmp_path, capsys):
     x = x + 0.01 * np.std(x) * rng.standard_normal(n)
     props = {"unit_string": "N", "wf_increment": 1 / FS}
     with TdmsWriter(tmp_path / "shaker.tdms") as w:
-        w.write_segment([ChannelObject("test", "force", f, properties=props),
-                         ChannelObject("test", "acc", x, properties={**props, "unit_string": "m/s^2"})])
+        w.write_segment(
+            [
+                ChannelObject("test", "force", f, properties=props),
+                ChannelObject("test", "acc", x, properties={**props, "unit_string": "m/s^2"}),
+            ]
+        )
     (tmp_path / "map.toml").write_text(MAP.split("[channels.acc_short]")[0])
     out = tmp_path / "s"
-    rc, _, err = _run([tmp_path / "shaker.tdms", "--channels", tmp_path / "map.toml", "--force", "hammer",
-                       "--response", "acc", "--method", "segments", "--nperseg", 32768, "--model", "sdof",
-                       "--band", 40, 1000, "--out", out, "-q"], capsys)
+    rc, _, err = _run(
+        [
+            tmp_path / "shaker.tdms",
+            "--channels",
+            tmp_path / "map.toml",
+            "--force",
+            "hammer",
+            "--response",
+            "acc",
+            "--method",
+            "segments",
+            "--nperseg",
+            32768,
+            "--model",
+            "sdof",
+            "--band",
+            40,
+            1000,
+            "--out",
+            out,
+            "-q",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     js = json.loads((out / "mobility.json").read_text())
     assert js["hits"] is None and js["frf"]["n_averages"] == 31
@@ -259,20 +399,50 @@ def test_cli_csv_free_mass_in_one_record(tmp_path, capsys):
     --response-offset pretrigger corrects it and recovers M, K, C."""
     rng = np.random.default_rng(7)
     times = 0.02 + 0.5 * np.arange(6) + rng.uniform(0, 0.02, 6)
-    f, v = simulate_hammer_test("series", TRUTH["series"], fs=FS, n=int(3.1 * FS), hit_times_s=times,
-                                peaks_n=100 * (1 + 0.2 * rng.standard_normal(6)), response="velocity")
+    f, v = simulate_hammer_test(
+        "series",
+        TRUTH["series"],
+        fs=FS,
+        n=int(3.1 * FS),
+        hit_times_s=times,
+        peaks_n=100 * (1 + 0.2 * rng.standard_normal(6)),
+        response="velocity",
+    )
     f = f + 0.2 * rng.standard_normal(f.size)
     v = v + 0.01 * np.max(np.abs(v)) * rng.standard_normal(v.size)
     path = tmp_path / "free.csv"
-    np.savetxt(path, np.column_stack([np.arange(f.size) / FS, f, v]), delimiter=",", header="time_s,force_N,vel_m_s",
-               comments="")
-    (tmp_path / "map.toml").write_text('[recording]\ntime = "time_s"\n[channels.hammer]\nsource = "force_N"\n'
-                                       'role = "force"\nunit = "N"\n[channels.vel]\nsource = "vel_m_s"\n'
-                                       'role = "velocity"\nunit = "m/s"\n')
-    common = [path, "--channels", tmp_path / "map.toml", "--force", "hammer", "--response", "vel", "--model", "series",
-              "--band", 30, 2000, "--bootstrap", 0]
-    with pytest.warns(MobilityFitWarning, match="lack of fit"), \
-            pytest.warns(ImpactTestWarning, match=r"not at rest before hit\(s\) 2, 3, 4, 5, 6 "):
+    np.savetxt(
+        path,
+        np.column_stack([np.arange(f.size) / FS, f, v]),
+        delimiter=",",
+        header="time_s,force_N,vel_m_s",
+        comments="",
+    )
+    (tmp_path / "map.toml").write_text(
+        '[recording]\ntime = "time_s"\n[channels.hammer]\nsource = "force_N"\n'
+        'role = "force"\nunit = "N"\n[channels.vel]\nsource = "vel_m_s"\n'
+        'role = "velocity"\nunit = "m/s"\n'
+    )
+    common = [
+        path,
+        "--channels",
+        tmp_path / "map.toml",
+        "--force",
+        "hammer",
+        "--response",
+        "vel",
+        "--model",
+        "series",
+        "--band",
+        30,
+        2000,
+        "--bootstrap",
+        0,
+    ]
+    with (
+        pytest.warns(MobilityFitWarning, match="lack of fit"),
+        pytest.warns(ImpactTestWarning, match=r"not at rest before hit\(s\) 2, 3, 4, 5, 6 "),
+    ):
         rc, _, err = _run([*common, "--out", tmp_path / "raw"], capsys)
     assert rc == 0, err
     js = json.loads((tmp_path / "raw" / "mobility.json").read_text())

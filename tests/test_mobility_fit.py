@@ -38,10 +38,15 @@ def test_parameters_within_1_percent_at_2_percent_noise(name):
     print(f"{name}: worst parameter error {worst * 100:.2f} %")
 
 
-@pytest.mark.parametrize("name,freq", [("series", Frequency.from_hz(np.geomspace(20, 2000, 200))),
-                                       ("sdof", Frequency.from_hz(np.geomspace(20, 1000, 300))),
-                                       ("2dof", Frequency.from_hz(np.geomspace(20, 1000, 500))),
-                                       ("series-suspended", Frequency.from_hz(np.geomspace(5, 2000, 500)))])
+@pytest.mark.parametrize(
+    "name,freq",
+    [
+        ("series", Frequency.from_hz(np.geomspace(20, 2000, 200))),
+        ("sdof", Frequency.from_hz(np.geomspace(20, 1000, 300))),
+        ("2dof", Frequency.from_hz(np.geomspace(20, 1000, 500))),
+        ("series-suspended", Frequency.from_hz(np.geomspace(5, 2000, 500))),
+    ],
+)
 def test_uncertainty_covers_truth_at_stated_level(name, freq):
     """200 noise draws: the 95 % intervals from the Jacobian contain the truth 90-99 % of the time."""
     hits = {k: 0 for k in TRUTH[name]}
@@ -61,7 +66,7 @@ def test_coherence_weighting_uses_random_error():
     (Bendat & Piersol) and reports chi2/dof ~ 1 when the noise matches it."""
     name = "series"
     y = MODELS[name].mobility(FREQ, TRUTH[name])
-    coh = np.clip(0.999 - 0.5 * np.exp(-((FREQ.hz - 300) / 60) ** 2), 0, 1)
+    coh = np.clip(0.999 - 0.5 * np.exp(-(((FREQ.hz - 300) / 60) ** 2)), 0, 1)
     n_avg = 10
     eps = np.sqrt((1 - coh) / (2 * n_avg * coh))
     rng = np.random.default_rng(5)
@@ -152,13 +157,20 @@ def test_mode_by_mode_on_a_two_mode_frf():
     modes = fit_modes(frf)
     expect = [f for f in MODELS["2dof"].features(p) if f.kind == "resonance"]
     assert len(modes) == 2
-    for md, ft in zip(modes, expect):
+    for md, ft in zip(modes, expect, strict=True):
         assert md.freq_hz == pytest.approx(ft.freq_hz, rel=2e-3)
         assert md.damping_ratio == pytest.approx(ft.damping_ratio, rel=0.1)
 
 
-@pytest.mark.parametrize("band,match", [((3000, 5000), "outside the data"), ((100, 9000), "beyond the data"),
-                                         ((200, 100), "LO < HI"), (("a", 3), "two numbers")])
+@pytest.mark.parametrize(
+    "band,match",
+    [
+        ((3000, 5000), "outside the data"),
+        ((100, 9000), "beyond the data"),
+        ((200, 100), "LO < HI"),
+        (("a", 3), "two numbers"),
+    ],
+)
 def test_bad_band(band, match):
     with pytest.raises(FitError, match=match):
         fit_model(noisy("sdof"), "sdof", band_hz=band)
@@ -177,8 +189,11 @@ def test_lumped_overrides_for_the_model():
     """The seeds' reading: a series fit's M, K, C as the skirt's lumped mass and coupling."""
     fit = fit_model(noisy("series", seed=4), "series", warn=False)
     ov = fit.lumped_overrides("skirt")
-    assert ov == {"lumped.skirt_mass": fit.params["M"], "lumped.skirt_stiffness": fit.params["K"],
-                  "lumped.skirt_damping": fit.params["C"]}
+    assert ov == {
+        "lumped.skirt_mass": fit.params["M"],
+        "lumped.skirt_stiffness": fit.params["K"],
+        "lumped.skirt_damping": fit.params["C"],
+    }
     from model.spec import load_engine
 
     spec = load_engine("honda-crf450r", overrides=ov)
@@ -196,8 +211,9 @@ def test_block_fit_drives_the_lumped_simulation():
     from model.simulation import simulate
 
     block = dict(m=16.0, k=1.0e9, c=2 * 0.05 * np.sqrt(16.0 * 1.0e9))  # 1258 Hz, zeta 5 %
-    fit = fit_model(noisy("sdof", params=block, seed=6, freq=Frequency.from_hz(np.geomspace(50, 5000, 800))), "sdof",
-                    warn=False)
+    fit = fit_model(
+        noisy("sdof", params=block, seed=6, freq=Frequency.from_hz(np.geomspace(50, 5000, 800))), "sdof", warn=False
+    )
     ov = fit.lumped_overrides("block")
     for key, name in (("mass", "m"), ("stiffness", "k"), ("damping", "c")):
         assert ov[f"lumped.block_{key}"] == pytest.approx(block[name], rel=0.01)

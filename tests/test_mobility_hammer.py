@@ -18,8 +18,18 @@ FS = 25600.0
 KIND = {"velocity": "mobility", "acceleration": "accelerance", "displacement": "receptance"}
 
 
-def hammer_test(name, *, response="acceleration", n_hits=10, spacing=0.5, noise=0.01, force_noise=0.002,
-                seed=0, params=None, separate=False):
+def hammer_test(
+    name,
+    *,
+    response="acceleration",
+    n_hits=10,
+    spacing=0.5,
+    noise=0.01,
+    force_noise=0.002,
+    seed=0,
+    params=None,
+    separate=False,
+):
     """Noisy simulated impact test: hits of 100 N +- 20 % at irregular times.
 
     ``noise`` is the response noise std relative to the response's peak,
@@ -31,16 +41,27 @@ def hammer_test(name, *, response="acceleration", n_hits=10, spacing=0.5, noise=
     peaks = 100.0 * (1 + 0.2 * rng.standard_normal(n_hits))
     if separate:
         n = int(spacing * FS)
-        recs = [simulate_hammer_test(name, params or TRUTH[name], fs=FS, n=n, response=response, peaks_n=pk,
-                                     hit_times_s=[0.01 + rng.uniform(0, 0.01)]) for pk in peaks]
+        recs = [
+            simulate_hammer_test(
+                name,
+                params or TRUTH[name],
+                fs=FS,
+                n=n,
+                response=response,
+                peaks_n=pk,
+                hit_times_s=[0.01 + rng.uniform(0, 0.01)],
+            )
+            for pk in peaks
+        ]
         scale = max(np.max(np.abs(x)) for _, x in recs)
         fs_ = [f + force_noise * 100.0 * rng.standard_normal(n) for f, _ in recs]
         xs_ = [x + noise * scale * rng.standard_normal(n) for _, x in recs]
         return fs_, xs_, None
     times = 0.02 + spacing * np.arange(n_hits) + rng.uniform(0, 0.05 * spacing, n_hits)
     n = int((times[-1] + spacing) * FS)
-    f, x = simulate_hammer_test(name, params or TRUTH[name], fs=FS, n=n, hit_times_s=times, peaks_n=peaks,
-                                response=response)
+    f, x = simulate_hammer_test(
+        name, params or TRUTH[name], fs=FS, n=n, hit_times_s=times, peaks_n=peaks, response=response
+    )
     x = x + noise * np.max(np.abs(x)) * rng.standard_normal(n)
     f = f + force_noise * 100.0 * rng.standard_normal(n)
     return f, x, times
@@ -80,8 +101,8 @@ def test_hit_detection_rejects_double_hits_and_overload_with_reasons():
     f = np.clip(f, None, 112.0)  # the force channel's range: hit 5 (150 N) saturates it
     x = 0.01 * rng.standard_normal(f.size)
     i6 = int(2.6 * FS)
-    x[i6 + 10:i6 + 20] = 5.0  # hit 6: the response clips at its rail
-    x[i6 + 20:i6 + 25] = -5.0
+    x[i6 + 10 : i6 + 20] = 5.0  # hit 6: the response clips at its rail
+    x[i6 + 20 : i6 + 25] = -5.0
     det = detect_hits(f, FS, response=x, record_s=0.45)
     assert len(det.hits) == 6
     reasons = {h.number: h.reason for h in det.rejected}
@@ -90,7 +111,7 @@ def test_hit_detection_rejects_double_hits_and_overload_with_reasons():
     assert float(re.search(r"second ([0-9.]+) ms", reasons[3]).group(1)) == pytest.approx(2.0, abs=0.05)
     assert reasons[5].startswith("force overload")
     assert reasons[6].startswith("response overload")
-    for h, t in zip(det.hits, times):
+    for h, t in zip(det.hits, times, strict=True):
         assert abs(h.time_s - t) < 3 / FS
     assert all(h.accepted and h.record_stop - h.record_start == det.record_samples for h in det.accepted)
     table = det.table()
@@ -270,8 +291,9 @@ def test_estimators_under_force_noise():
     assert r2 == pytest.approx(1.0, rel=0.02)
     assert r1 < rv < r2
     # with the default noise ratio S_xx/S_ff, Hv is the geometric mean of H1 and H2
-    np.testing.assert_allclose(np.abs(hv.values[freq_sel]),
-                               np.sqrt(np.abs(h1.values[freq_sel]) * np.abs(h2.values[freq_sel])), rtol=1e-9)
+    np.testing.assert_allclose(
+        np.abs(hv.values[freq_sel]), np.sqrt(np.abs(h1.values[freq_sel]) * np.abs(h2.values[freq_sel])), rtol=1e-9
+    )
     # Welch sums and coherence agree with scipy's independent estimators
     from scipy import signal as sps
 
@@ -318,8 +340,12 @@ def test_frequency_domain_conversion_equals_velocity_measurement():
 
 
 def _rec(force, response, fs=FS, role="acceleration", fs_resp=None):
-    return Recording((Channel.from_array(force, fs, "hammer", role="force"),
-                      Channel.from_array(response, fs_resp or fs, "acc", role=role)))
+    return Recording(
+        (
+            Channel.from_array(force, fs, "hammer", role="force"),
+            Channel.from_array(response, fs_resp or fs, "acc", role=role),
+        )
+    )
 
 
 def test_measure_frf_checks_channels():

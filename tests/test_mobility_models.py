@@ -11,8 +11,14 @@ W300 = 2 * np.pi * 300.0
 TRUTH = {
     "sdof": dict(m=2.0, k=2.0e6, c=2 * 0.03 * np.sqrt(2.0 * 2.0e6)),
     "series": dict(M=5.0, K=W300**2 * 5.0, C=2 * 0.05 * np.sqrt(5.0 * W300**2 * 5.0)),
-    "series-suspended": dict(M=5.0, K=W300**2 * 5.0, C=2 * 0.05 * W300 * 5.0, m_d=0.3,
-                             k_s=5.0 * (2 * np.pi * 20) ** 2, c_s=2 * 0.1 * 5.0 * 2 * np.pi * 20),
+    "series-suspended": dict(
+        M=5.0,
+        K=W300**2 * 5.0,
+        C=2 * 0.05 * W300 * 5.0,
+        m_d=0.3,
+        k_s=5.0 * (2 * np.pi * 20) ** 2,
+        c_s=2 * 0.1 * 5.0 * 2 * np.pi * 20,
+    ),
     "2dof": dict(m1=1.0, k1=1e6, c1=60.0, m2=0.5, k2=2e6, c2=40.0),
 }
 FREQ = Frequency.from_hz(np.geomspace(2, 3000, 600))
@@ -120,8 +126,15 @@ def test_rational_fit_and_start_are_exact_without_noise(name):
     p = m.pack(TRUTH[name])
     s = 1j * FREQ.rad_s
     y = m.evaluate(s, p)
-    rf = rational_fit(s, y, num_degree=m.num_degree, den_degree=m.den_degree, num_zero=m.num_zero,
-                      den_zero=m.den_zero, weights=1 / np.abs(y))
+    rf = rational_fit(
+        s,
+        y,
+        num_degree=m.num_degree,
+        den_degree=m.den_degree,
+        num_zero=m.num_zero,
+        den_zero=m.den_zero,
+        weights=1 / np.abs(y),
+    )
     np.testing.assert_allclose(rf.evaluate(s), y, rtol=1e-6)
     np.testing.assert_allclose(m.from_rational(rf.num, rf.den), p, rtol=1e-5)
 
@@ -139,10 +152,10 @@ def test_asymptote_method_bias():
         est = asymptote_method(frf, band_hz=(10, 1000))
         assert est.anti_resonance_hz == pytest.approx(300.0, abs=0.02)
         bias = asymptote_bias(zeta)
-        assert est.M / M == pytest.approx(bias["M"], rel=1e-4)
-        assert est.K / K == pytest.approx(bias["K"], rel=1e-4)
-        assert est.C / C == pytest.approx(bias["C"], rel=1e-4)
-        assert est.M / M - 1 == pytest.approx(expected, abs=0.01)
+        assert pytest.approx(bias["M"], rel=1e-4) == est.M / M
+        assert pytest.approx(bias["K"], rel=1e-4) == est.K / K
+        assert pytest.approx(bias["C"], rel=1e-4) == est.C / C
+        assert pytest.approx(expected, abs=0.01) == est.M / M - 1
         # BENCHMARKS.md: "about 1/(2 zeta)"
         assert abs(est.M / M - 1 / (2 * zeta)) / (1 / (2 * zeta)) < 0.01
     # with 2 % noise on a 1 Hz grid the reading moves by a few per cent only (still ~+900 %)

@@ -43,8 +43,7 @@ def _engine(n_cycles=20, response="velocity", noise=0.0, seed=0):
 @pytest.mark.parametrize("response", ["velocity", "acceleration"])
 def test_operational_mobility_at_orders(response):
     t, theta, x, side_force, orders, Y, amp = _engine(response=response)
-    op = operational_mobility(x, crank_deg=theta, side_force=side_force, response_kind=response, time_s=t,
-                              max_order=40)
+    op = operational_mobility(x, crank_deg=theta, side_force=side_force, response_kind=response, time_s=t, max_order=40)
     assert op.n_cycles == 20
     assert op.speed_rpm == pytest.approx(RPM, rel=1e-9)
     np.testing.assert_allclose(op.freq.hz, orders * RPM / 60)
@@ -54,8 +53,15 @@ def test_operational_mobility_at_orders(response):
     assert "engine orders only" in op.label and op.to_frf().label == op.label
     # the side force as an array over one cycle gives the same
     deg = np.arange(0, 720, 0.25)
-    op2 = operational_mobility(x, crank_deg=theta, side_force=side_force(deg), side_force_crank_deg=deg,
-                               response_kind=response, speed_rpm=RPM, max_order=40)
+    op2 = operational_mobility(
+        x,
+        crank_deg=theta,
+        side_force=side_force(deg),
+        side_force_crank_deg=deg,
+        response_kind=response,
+        speed_rpm=RPM,
+        max_order=40,
+    )
     np.testing.assert_allclose(op2.mobility[op2.reliable], op.mobility[op.reliable], rtol=1e-3)
 
 
@@ -87,8 +93,9 @@ def test_operational_mobility_over_the_models_side_force():
     v = np.zeros(t.size)
     for k, h in enumerate(harmonics):
         v += np.real(Y[k] * fc[k] * np.exp(1j * np.deg2rad(theta) * h / 2.0))
-    op = operational_mobility(v, crank_deg=theta, side_force=force, side_force_crank_deg=deg, time_s=t, max_order=20,
-                              n_per_cycle=deg.size)
+    op = operational_mobility(
+        v, crank_deg=theta, side_force=force, side_force_crank_deg=deg, time_s=t, max_order=20, n_per_cycle=deg.size
+    )
     assert op.n_cycles == 10 and "engine orders only" in op.label
     np.testing.assert_allclose(op.force, fc, rtol=1e-9)
     ok = op.reliable
@@ -122,7 +129,7 @@ def test_text_frf_formats(tmp_path):
     np.testing.assert_allclose(frf.freq.hz, 10.0 + 0.5 * f)
     np.testing.assert_allclose(frf.values, y)
     p3 = tmp_path / "cols.csv"
-    p3.write_text("freq_hz;re;im\n" + "\n".join(f"{a};{v.real};{v.imag}" for a, v in zip(f, y)))
+    p3.write_text("freq_hz;re;im\n" + "\n".join(f"{a};{v.real};{v.imag}" for a, v in zip(f, y, strict=True)))
     (frf3,) = read_frf_file(p3, kind="mobility")
     np.testing.assert_allclose(frf3.values, y)
     np.testing.assert_allclose(frf3.freq.hz, f)

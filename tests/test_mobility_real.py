@@ -31,7 +31,7 @@ def test_pyfrf_five_hits_consistent_frf(pyfrf):
     m = pyfrf
     assert len(m.accepted) == 5 and not m.rejected
     assert [h.record for h in m.accepted] == [0, 1, 2, 3, 4]
-    assert 60 < min(h.peak_force for h in m.accepted) and max(h.peak_force for h in m.accepted) < 95  # README: 69-89 N
+    assert min(h.peak_force for h in m.accepted) > 60 and max(h.peak_force for h in m.accepted) < 95  # README: 69-89 N
     assert all(0.15e-3 < h.width_s < 0.4e-3 for h in m.accepted)  # README: pulse about 0.27 ms
     frf = m.frf
     f = frf.freq.hz
@@ -64,7 +64,7 @@ def test_pyfrf_modes_fitted_and_repeatable(pyfrf):
         assert np.max(np.abs(np.array(fn) / md.freq_hz - 1)) < 5e-4, fn
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _uff_modes(point):
     path = real_file("uff", f"meas_point_{point}.txt")
     assert is_frf_file(path)

@@ -41,18 +41,29 @@ def test_predict_events_all_four_methods_on_known_traces():
     th = np.arange(0, 1440, 0.5)
     tr = _traces(th)
     # side force crossing zero at 100, 300, 460 and 620 deg of each cycle
-    f = np.piecewise(np.mod(th, 720), [np.mod(th, 720) < 100, (np.mod(th, 720) >= 100) & (np.mod(th, 720) < 300),
-                                       (np.mod(th, 720) >= 300) & (np.mod(th, 720) < 460),
-                                       (np.mod(th, 720) >= 460) & (np.mod(th, 720) < 620)],
-                     [lambda a: -(100 - a), lambda a: (a - 100) * (300 - a) / 100, lambda a: -(a - 300) * (460 - a) / 80,
-                      lambda a: (a - 460) * (620 - a) / 80, lambda a: -(a - 620)])
+    f = np.piecewise(
+        np.mod(th, 720),
+        [
+            np.mod(th, 720) < 100,
+            (np.mod(th, 720) >= 100) & (np.mod(th, 720) < 300),
+            (np.mod(th, 720) >= 300) & (np.mod(th, 720) < 460),
+            (np.mod(th, 720) >= 460) & (np.mod(th, 720) < 620),
+        ],
+        [
+            lambda a: -(100 - a),
+            lambda a: (a - 100) * (300 - a) / 100,
+            lambda a: -(a - 300) * (460 - a) / 80,
+            lambda a: (a - 460) * (620 - a) / 80,
+            lambda a: -(a - 620),
+        ],
+    )
     tr["side_force_qs_n"] = f
     # TS film with minima at 200 and 560 deg; its squeeze velocity -dh/dt
     h_ts = 20e-6 - 10e-6 * np.cos(np.deg2rad(th - 200))
     tr["h_min_ts_m"] = h_ts
     tr["squeeze_velocity_ts_m_s"] = -np.gradient(h_ts, tr["time_s"].to_numpy())
     # ATS energy with maxima at 90 and 450 deg
-    tr["energy_ats_j"] = np.exp(-((np.mod(th - 90 + 180, 360) - 180) / 10) ** 2)
+    tr["energy_ats_j"] = np.exp(-(((np.mod(th - 90 + 180, 360) - 180) / 10) ** 2))
     ev = predict_events(tr)
     assert list(ev.columns) == EVENT_COLUMNS
     rev = ev[ev["method"] == "lateral-force reversal"]
@@ -74,12 +85,20 @@ def test_predict_events_all_four_methods_on_known_traces():
 
 def test_only_primary_impacts_become_events():
     th = np.arange(0, 720, 1.0)
-    imp = pd.DataFrame({
-        "cycle": [0, 0, 0], "time_s": [0.001, 0.0012, 0.01], "crank_deg": [18.0, 21.6, 180.0],
-        "side": ["TS", "TS", "ATS"], "location": ["bottom", "top", "bottom"],
-        "impact_velocity_m_s": [0.5, 0.2, 0.3], "duration_s": [1e-4, 2e-4, 1e-4],
-        "peak_force_n": [1e3, 500, 800], "restitution": [0.5, 0.4, 0.5], "primary": [True, False, True],
-    })
+    imp = pd.DataFrame(
+        {
+            "cycle": [0, 0, 0],
+            "time_s": [0.001, 0.0012, 0.01],
+            "crank_deg": [18.0, 21.6, 180.0],
+            "side": ["TS", "TS", "ATS"],
+            "location": ["bottom", "top", "bottom"],
+            "impact_velocity_m_s": [0.5, 0.2, 0.3],
+            "duration_s": [1e-4, 2e-4, 1e-4],
+            "peak_force_n": [1e3, 500, 800],
+            "restitution": [0.5, 0.4, 0.5],
+            "primary": [True, False, True],
+        }
+    )
     ev = predict_events(_traces(th), impacts=imp)
     assert ev["method"].tolist() == ["impact", "impact"]
     assert ev["side"].tolist() == ["TS", "ATS"]

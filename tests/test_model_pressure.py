@@ -129,8 +129,13 @@ def test_load_pressure_one_cycle_in_bar_wrapped(tmp_path, honda):
     shifted = np.where(th >= 360, th - 720, th)
     order = np.argsort(shifted)
     f = tmp_path / "p.csv"
-    np.savetxt(f, np.c_[shifted[order], ref.pressure[0][order] / 1e5], delimiter=",",
-               header="crank_deg,pressure_bar", comments="")
+    np.savetxt(
+        f,
+        np.c_[shifted[order], ref.pressure[0][order] / 1e5],
+        delimiter=",",
+        header="crank_deg,pressure_bar",
+        comments="",
+    )
     tr = load_pressure(f)
     np.testing.assert_allclose(tr.crank_deg, th)
     np.testing.assert_allclose(tr.pressure[0], ref.pressure[0], rtol=1e-12)
@@ -139,8 +144,13 @@ def test_load_pressure_one_cycle_in_bar_wrapped(tmp_path, honda):
 def test_load_pressure_several_cycles_and_speed(tmp_path):
     th = np.arange(0, 720, 2.0)
     f = tmp_path / "p.csv"
-    np.savetxt(f, np.c_[th, 1e5 + th, 2e5 + th, 3000 + th / 10], delimiter=",",
-               header="crank_deg,pressure_pa_1,pressure_pa_2,speed_rpm", comments="")
+    np.savetxt(
+        f,
+        np.c_[th, 1e5 + th, 2e5 + th, 3000 + th / 10],
+        delimiter=",",
+        header="crank_deg,pressure_pa_1,pressure_pa_2,speed_rpm",
+        comments="",
+    )
     tr = load_pressure(f)
     assert tr.n_cycles == 2 and tr.speed_rpm.shape == (2, 360)
     np.testing.assert_allclose(tr.pressure[1], 2e5 + th)

@@ -22,10 +22,9 @@ def test_failure_leaves_old_output_and_no_temporary(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "old.txt").write_text("keep")
-    with pytest.raises(RuntimeError):
-        with atomic_dir(out) as tmp:
-            (tmp / "partial.csv").write_text("x")
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), atomic_dir(out) as tmp:
+        (tmp / "partial.csv").write_text("x")
+        raise RuntimeError("boom")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     assert (out / "old.txt").read_text() == "keep"
 
@@ -34,7 +33,6 @@ def test_output_holding_an_input_is_refused(tmp_path):
     inp = tmp_path / "data" / "rec.tdms"
     inp.parent.mkdir()
     inp.write_bytes(b"x")
-    with pytest.raises(SlapsigError, match="holds the input"):
-        with atomic_dir(tmp_path / "data", inputs=(inp,)):
-            pass
+    with pytest.raises(SlapsigError, match="holds the input"), atomic_dir(tmp_path / "data", inputs=(inp,)):
+        pass
     assert inp.read_bytes() == b"x"

@@ -19,10 +19,12 @@ def honda():
 def test_rod_force_satisfies_virtual_work_with_offsets(honda):
     """Without inertia the crank torque C r sin(theta + phi) equals F_G dx/dtheta
     (power balance), an independent check of the rod-force geometry."""
-    spec = apply_overrides(honda, {"geometry.pin_offset": 1.5e-3, "geometry.crank_offset": -0.7e-3,
-                                   "piston.mass": 1e-9, "piston.pin_mass": 1e-9})
+    spec = apply_overrides(
+        honda,
+        {"geometry.pin_offset": 1.5e-3, "geometry.crank_offset": -0.7e-3, "piston.mass": 1e-9, "piston.pin_mass": 1e-9},
+    )
     th = np.linspace(0, 720, 2881)
-    p = 1e5 + 40e5 * np.exp(-((th - 10) / 30) ** 2)
+    p = 1e5 + 40e5 * np.exp(-(((th - 10) / 30) ** 2))
     kin = slider_crank(spec.geometry, th, 3000.0)
     qs = quasi_static(spec, kin, p)
     r = spec.geometry.crank_radius
@@ -35,14 +37,17 @@ def test_side_force_closed_form_without_offsets(honda):
     th = np.linspace(0, 720, 1441)
     q = np.deg2rad(th)
     n = 3500.0
-    p = 1e5 + 30e5 * np.exp(-((th - 720 * (th > 360) - 12) / 25) ** 2)
+    p = 1e5 + 30e5 * np.exp(-(((th - 720 * (th > 360) - 12) / 25) ** 2))
     kin = slider_crank(honda.geometry, th, n)
     qs = quasi_static(honda, kin, p)
     lam = honda.geometry.crank_radius / honda.geometry.conrod_length
     w = n * 2 * np.pi / 60
     m = honda.piston.reciprocating_mass
-    a = honda.geometry.crank_radius * w**2 * (np.cos(q) + (lam * np.cos(2 * q) + lam**3 * np.sin(q) ** 4)
-                                               / (1 - lam**2 * np.sin(q) ** 2) ** 1.5)
+    a = (
+        honda.geometry.crank_radius
+        * w**2
+        * (np.cos(q) + (lam * np.cos(2 * q) + lam**3 * np.sin(q) ** 4) / (1 - lam**2 * np.sin(q) ** 2) ** 1.5)
+    )
     tan_phi = lam * np.sin(q) / np.sqrt(1 - lam**2 * np.sin(q) ** 2)
     fg = (p - honda.operating.crankcase_pressure) * np.pi * honda.geometry.bore**2 / 4
     np.testing.assert_allclose(qs.side_force, (fg - m * a) * tan_phi, atol=1e-9 * np.abs(qs.side_force).max())
@@ -76,7 +81,7 @@ def test_crf450r_3500rpm_shape_range_and_six_reversals(honda):
     cyc = th >= 0
     i_ts = np.argmax(np.where(cyc, f, -np.inf))
     i_ats = np.argmin(np.where(cyc, f, np.inf))
-    assert 3e3 < f[i_ts] < 7e3 and 10 < th[i_ts] < 40          # TS peak early in the power stroke
+    assert 3e3 < f[i_ts] < 7e3 and 10 < th[i_ts] < 40  # TS peak early in the power stroke
     assert 0.4e3 < -f[i_ats] < 2.5e3 and 640 < th[i_ats] < 720  # ATS lobe before firing TDC
     pos, sgn = sign_changes(f, hysteresis=0.005 * np.abs(f).max())
     ang = np.interp(pos, np.arange(th.size), th)

@@ -36,8 +36,9 @@ def test_data_read_only_and_copied():
 
 def test_calibration_applied_on_read():
     raw = np.array([0, 100, 200], dtype=np.int16)
-    info = ChannelInfo("a", "acceleration", "ATS", "m/s^2", 10.0,
-                       calibration=Calibration(scale=0.5, offset=100.0, raw_unit="mV"))
+    info = ChannelInfo(
+        "a", "acceleration", "ATS", "m/s^2", 10.0, calibration=Calibration(scale=0.5, offset=100.0, raw_unit="mV")
+    )
     ch = Channel(info, ArraySource(raw))
     np.testing.assert_array_equal(ch.data, [-50.0, 0.0, 50.0])
     np.testing.assert_array_equal(ch.read(1, 3), [0.0, 50.0])
@@ -47,7 +48,7 @@ def test_blocks_cover_channel():
     ch = Channel.from_array(np.arange(1000.0), 1000.0, "x")
     seen = np.zeros(1000)
     for s, blk in ch.iter_blocks(300, overlap=50):
-        seen[s:s + blk.size] += 1
+        seen[s : s + blk.size] += 1
         np.testing.assert_array_equal(blk, np.arange(s, s + blk.size))
     assert seen.min() >= 1
 

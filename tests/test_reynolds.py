@@ -74,7 +74,13 @@ def ocvirk(eps, *, R=0.025, c=25e-6, LD=1 / 40, U=10.0, nth=181, ny=21):
     # Ocvirk (short bearing, Guembel/half-Sommerfeld cavitation)
     w_r0 = ETA * U * L**3 * eps**2 / (c**2 * (1 - eps**2) ** 2)
     w_t0 = np.pi * ETA * U * L**3 * eps / (4 * c**2 * (1 - eps**2) ** 1.5)
-    return np.hypot(w_r, w_t), np.arctan2(w_t, w_r), np.hypot(w_r0, w_t0), np.arctan(np.pi * np.sqrt(1 - eps**2) / (4 * eps)), res
+    return (
+        np.hypot(w_r, w_t),
+        np.arctan2(w_t, w_r),
+        np.hypot(w_r0, w_t0),
+        np.arctan(np.pi * np.sqrt(1 - eps**2) / (4 * eps)),
+        res,
+    )
 
 
 @pytest.mark.parametrize("eps", [0.3, 0.6, 0.8])
@@ -108,8 +114,9 @@ def test_rectangular_plate_squeeze_series_and_convergence():
     for n in (11, 21, 41):
         x = np.linspace(0, a, n)
         y = np.linspace(0, b, int(1.5 * (n - 1)) + 1)
-        res = solve(np.full((x.size, y.size), h0), x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA),
-                    h_t=-V, tol=1e-11)
+        res = solve(
+            np.full((x.size, y.size), h0), x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA), h_t=-V, tol=1e-11
+        )
         errs.append(abs(res.load / exact - 1))
     assert errs[-1] < 0.01
     assert errs[0] > errs[1] > errs[2]
@@ -119,8 +126,9 @@ def test_long_plate_squeeze_per_unit_length():
     a, V, h0 = 0.01, 2e-3, 8e-6
     x = np.linspace(0, a, 61)
     y = np.linspace(0, 12 * a, 61)
-    res = solve(np.full((x.size, y.size), h0), x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA),
-                h_t=-V, tol=1e-11)
+    res = solve(
+        np.full((x.size, y.size), h0), x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA), h_t=-V, tol=1e-11
+    )
     per_length = np.trapezoid(res.p[:, 30], x)
     assert per_length == pytest.approx(ETA * V * a**3 / h0**3, rel=1e-3)  # W/l = eta V a^3 / h^3
 
@@ -128,8 +136,15 @@ def test_long_plate_squeeze_per_unit_length():
 def disk(n, *, R=0.02, V=1e-3, h0=20e-6, eta=ETA):
     x = np.linspace(-1.1 * R, 1.1 * R, n)
     X, Y = np.meshgrid(x, x, indexing="ij")
-    res = solve(np.full((n, n), h0), x[1] - x[0], x[1] - x[0], rheology=Rheology.constant(eta), h_t=-V,
-                levelset=np.hypot(X, Y) - R, tol=1e-11)
+    res = solve(
+        np.full((n, n), h0),
+        x[1] - x[0],
+        x[1] - x[0],
+        rheology=Rheology.constant(eta),
+        h_t=-V,
+        levelset=np.hypot(X, Y) - R,
+        tol=1e-11,
+    )
     return res
 
 
@@ -151,8 +166,7 @@ def test_constant_load_disk_squeeze_history():
     R, h0, W = 0.02, 20e-6, 2000.0
     unit = disk(41, R=R, V=1.0, h0=1.0).load  # load for V = 1 at h = 1; scales as V / h^3 (linear problem)
     t_end = 0.1
-    sol = solve_ivp(lambda t, h: [-W * h[0] ** 3 / unit], (0, t_end), [h0], rtol=1e-10, atol=1e-16,
-                    dense_output=True)
+    sol = solve_ivp(lambda t, h: [-W * h[0] ** 3 / unit], (0, t_end), [h0], rtol=1e-10, atol=1e-16, dense_output=True)
     t = np.linspace(0, t_end, 6)
     exact = (1 / h0**2 + 4 * W * t / (3 * np.pi * ETA * R**4)) ** -0.5
     np.testing.assert_allclose(sol.sol(t)[0], exact, rtol=5e-3)
@@ -182,8 +196,15 @@ def test_compressible_piezoviscous_slider_against_ode():
     h = lambda s: h_out * (1 + m_r * (1 - s / B))  # noqa: E731
 
     def shoot(flux):
-        f = lambda s, p: [12 * rheo.viscosity(p[0]) * (U / 2) * (rheo.density(p[0]) * h(s) - flux)  # noqa: E731
-                          / (rheo.density(p[0]) * h(s) ** 3)]
+        def f(s, p):
+            return [
+                12
+                * rheo.viscosity(p[0])
+                * (U / 2)
+                * (rheo.density(p[0]) * h(s) - flux)  # noqa: E731
+                / (rheo.density(p[0]) * h(s) ** 3)
+            ]
+
         return solve_ivp(f, (0, B), [0.0], rtol=1e-10, atol=1.0, dense_output=True)
 
     flux = brentq(lambda fl: shoot(fl).y[0, -1], 850 * h_out, 850 * 2 * h_out, xtol=1e-16)
@@ -243,8 +264,12 @@ def test_disk_reference_matches():
     X, Y = np.meshgrid(x, x, indexing="ij")
     kw = dict(rheology=Rheology.constant(ETA), h_t=-1e-3, levelset=np.hypot(X, Y) - R)
     h = np.full((n, n), 20e-6) + 5e-6 * X / R  # a tilted disk
-    np.testing.assert_allclose(solve(h, x[1] - x[0], x[1] - x[0], tol=1e-12, **kw).p,
-                               solve_reference(h, x[1] - x[0], x[1] - x[0], **kw).p, rtol=1e-7, atol=1e-3)
+    np.testing.assert_allclose(
+        solve(h, x[1] - x[0], x[1] - x[0], tol=1e-12, **kw).p,
+        solve_reference(h, x[1] - x[0], x[1] - x[0], **kw).p,
+        rtol=1e-7,
+        atol=1e-3,
+    )
 
 
 def test_warm_start_converges_faster():
@@ -284,8 +309,9 @@ def wide_pad(hfun, nx, *, B=0.01, U=5.0, ny=21, **kw):
     x = np.linspace(0.0, B, nx)
     y = np.linspace(0.0, 8 * B, ny)
     h = np.outer(hfun(x), np.ones(ny))
-    res = solve(h, x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA), u_mean=U / 2, tol=1e-11,
-                max_sweeps=400000, **kw)
+    res = solve(
+        h, x[1] - x[0], y[1] - y[0], rheology=Rheology.constant(ETA), u_mean=U / 2, tol=1e-11, max_sweeps=400000, **kw
+    )
     assert res.converged
     return x, res.p[:, ny // 2], res
 
@@ -325,7 +351,7 @@ def test_jfo_reformation_against_semi_analytic_solution():
     hfun = lambda s: 1e-6 * um(s / B)  # noqa: E731
     kern = lambda X: (um(X) - 10.0) / um(X) ** 3  # noqa: E731  in um^-2
     xr = brentq(lambda X: quad(kern, X, 1.0, limit=200)[0], 0.4, 0.95)
-    exact = lambda X: 6 * ETA * U * B * 1e12 * quad(kern, xr, X, limit=200)[0] if X > xr else 0.0  # noqa: E731
+    exact = lambda X: 6 * ETA * U * B * 1e12 * quad(kern, xr, X, limit=200)[0] if xr < X else 0.0  # noqa: E731
     loads, errs = [], []
     for nx in (161, 321):
         x, pj, res = wide_pad(hfun, nx, cavitation="jfo")
@@ -348,8 +374,13 @@ def test_jfo_numba_matches_reference_with_time_term_and_rheology():
     theta0 = np.clip(rng.uniform(0.5, 1.2, h.shape), 0, 1)
     for rheo in (Rheology.constant(0.01, 850.0), rheology(LUB, 373.15)):
         for u in (-4.0, 3.0):
-            kw = dict(rheology=rheo, u_mean=u, cavitation="jfo", theta0=theta0,
-                      content_rate=(1 / 5e-6, -850.0 * theta0 * h * 1.001 / 5e-6))
+            kw = dict(
+                rheology=rheo,
+                u_mean=u,
+                cavitation="jfo",
+                theta0=theta0,
+                content_rate=(1 / 5e-6, -850.0 * theta0 * h * 1.001 / 5e-6),
+            )
             fast = solve(h, dx, dy, tol=1e-12, max_sweeps=100000, **kw)
             ref = solve_reference(h, dx, dy, tol=1e-12, **kw)
             assert fast.converged and ref.converged

@@ -86,8 +86,13 @@ def test_pressure_csv_path_and_overrides(tmp_path):
 
 
 def test_lumped_mode_with_a_mobility_style_override():
-    r = simulate("honda-crf450r", 3500, mode="lumped", cycles=1,
-                 settings={"lumped": {"block_mass": 20.0, "block_stiffness": 8e8}})
+    r = simulate(
+        "honda-crf450r",
+        3500,
+        mode="lumped",
+        cycles=1,
+        settings={"lumped": {"block_mass": 20.0, "block_stiffness": 8e8}},
+    )
     assert r.summary["lumped"]["parameters"]["m_b"] == 20.0
     assert {"e_t_m", "block_accel_ts_m_s2", "contact_force_ts_n"} <= set(r.traces.columns)
     assert (r.events["method"] == "impact").sum() == r.impacts["primary"].sum()
@@ -106,20 +111,29 @@ def test_transient_mode_dispatches_to_solve_transient(monkeypatch):
         t = th / (6 * speed_rpm)
         h = 20e-6 - 10e-6 * np.cos(np.deg2rad(th - 200))
         on = np.deg2rad(th) % (2 * np.pi) < np.pi  # TS radiates half of each revolution
-        traces = {"time_s": t, "crank_deg": th, "side_force_n": np.sin(np.deg2rad(th)),
-                  "h_min_ts_m": h, "squeeze_velocity_ts_m_s": -np.gradient(h, t),
-                  "impact_power_ts_w": np.where(on, 2.0, 0.0), "impact_power_ats_w": np.full(th.size, 0.5),
-                  "lw_ts_db": np.where(on, 90.0, np.nan), "lw_ats_db": np.full(th.size, 80.0)}
+        traces = {
+            "time_s": t,
+            "crank_deg": th,
+            "side_force_n": np.sin(np.deg2rad(th)),
+            "h_min_ts_m": h,
+            "squeeze_velocity_ts_m_s": -np.gradient(h, t),
+            "impact_power_ts_w": np.where(on, 2.0, 0.0),
+            "impact_power_ats_w": np.full(th.size, 0.5),
+            "lw_ts_db": np.where(on, 90.0, np.nan),
+            "lw_ats_db": np.full(th.size, 80.0),
+        }
         traces["spl_ts_db"] = traces["lw_ts_db"] + 10 * np.log10(2 / (4 * np.pi))
         traces["spl_ats_db"] = traces["lw_ats_db"] + 10 * np.log10(2 / (4 * np.pi))
-        return types.SimpleNamespace(traces=traces, diagnostics={"steps": th.size, "grid": tuple(grid),
-                                                                  "wall_time_s": np.float64(0.5)})
+        return types.SimpleNamespace(
+            traces=traces, diagnostics={"steps": th.size, "grid": tuple(grid), "wall_time_s": np.float64(0.5)}
+        )
 
     fake = types.ModuleType("model.transient")
     fake.solve_transient = solve_transient
     monkeypatch.setitem(sys.modules, "model.transient", fake)
-    r = simulate("honda-crf450r", 3500, mode="transient", cycles=2,
-                 settings={"dt": 1e-5, "grid": (10, 6), "skip_deg": 0.0})
+    r = simulate(
+        "honda-crf450r", 3500, mode="transient", cycles=2, settings={"dt": 1e-5, "grid": (10, 6), "skip_deg": 0.0}
+    )
     assert calls == {"speed": 3500.0, "cycles": 2, "dt": 1e-5, "kw": {}, "n_cycles": 1}
     methods = set(r.events["method"])
     assert {"lateral-force reversal", "minimum film thickness", "squeeze-velocity sign change"} <= methods
@@ -133,8 +147,8 @@ def test_transient_mode_dispatches_to_solve_transient(monkeypatch):
     assert ac["ts"]["attenuation_mean"] == pytest.approx(0.5e-3 / 1.0)
     assert ac["ats"]["spl_energy_average_db"] == pytest.approx(80.0 - 7.9818, abs=1e-4)
     # both sources at one microphone: 10 log10(0.5 * 10^9.0 + 10^8.0) over the hemisphere factor
-    assert ac["combined_spl_energy_average_db"] == pytest.approx(
-        10 * np.log10(0.5e9 + 1e8) - 7.9818, abs=1e-4)
+    assert ac["combined_spl_energy_average_db"] == pytest.approx(10 * np.log10(0.5e9 + 1e8) - 7.9818, abs=1e-4)
+
     # the start-up of the transient traces: their events before skip_deg are dropped, not the quasi-static ones
     def start_up(res, channel):
         ev = res.events
@@ -189,8 +203,7 @@ def test_every_spec_value_can_be_overridden_for_sweeps():
 def test_transient_sweep_of_the_microphone_distance_follows_eq_16():
     """An override reaches the transient model: twice the distance, 6.02 dB
     less SPL (seed 004 eq 16) with the same sound power."""
-    kw = dict(mode="transient", cycles=1, settings={"grid": (10, 6), "max_steps": 300, "out_deg": 0.5,
-                                                    "skip_deg": 0.0})
+    kw = dict(mode="transient", cycles=1, settings={"grid": (10, 6), "max_steps": 300, "out_deg": 0.5, "skip_deg": 0.0})
     near = simulate("honda-crf450r", 3500, **kw)
     far = simulate("honda-crf450r", 3500, overrides={"structure.microphone_distance": "2 m"}, **kw)
     assert far.spec.structure.microphone_distance == 2.0
@@ -198,8 +211,9 @@ def test_transient_sweep_of_the_microphone_distance_follows_eq_16():
     ok = np.isfinite(near.traces["spl_ts_db"])
     assert ok.sum() > 10
     np.testing.assert_allclose((near.traces["spl_ts_db"] - far.traces["spl_ts_db"])[ok], 10 * np.log10(4), rtol=1e-9)
-    assert near.summary["acoustics"]["combined_spl_energy_average_db"] - \
-        far.summary["acoustics"]["combined_spl_energy_average_db"] == pytest.approx(10 * np.log10(4), rel=1e-9)
+    assert near.summary["acoustics"]["combined_spl_energy_average_db"] - far.summary["acoustics"][
+        "combined_spl_energy_average_db"
+    ] == pytest.approx(10 * np.log10(4), rel=1e-9)
 
 
 def test_model_never_imports_slapsig():
@@ -212,10 +226,12 @@ def test_model_never_imports_slapsig():
 
     mods = sorted(f"model.{m.name}" for m in pkgutil.iter_modules(model.__path__))
     assert {"model.simulation", "model.transient", "model.reynolds", "model.acoustics"} <= set(mods)
-    code = ("import importlib, sys\n"
-            f"for m in {mods!r}: importlib.import_module(m)\n"
-            "bad = sorted(m for m in sys.modules if m == 'slapsig' or m.startswith('slapsig.'))\n"
-            "print(len(bad)); sys.exit(1 if bad else 0)\n")
+    code = (
+        "import importlib, sys\n"
+        f"for m in {mods!r}: importlib.import_module(m)\n"
+        "bad = sorted(m for m in sys.modules if m == 'slapsig' or m.startswith('slapsig.'))\n"
+        "print(len(bad)); sys.exit(1 if bad else 0)\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
     assert res.stdout.strip() == "0"

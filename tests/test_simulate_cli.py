@@ -12,12 +12,37 @@ from slapsig.cli import main
 
 def test_simulate_writes_summary_tables_and_figures(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--cycles", "2", "--mode", "lumped",
-               "--out", str(out), "--set", "piston.clearance=40um", "--set", "step_deg=0.5", "--no-progress"])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--cycles",
+            "2",
+            "--mode",
+            "lumped",
+            "--out",
+            str(out),
+            "--set",
+            "piston.clearance=40um",
+            "--set",
+            "step_deg=0.5",
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     names = {p.name for p in out.iterdir()}
-    assert {"summary.json", "predicted_events.csv", "traces.csv", "impacts.csv", "side_force.png",
-            "eccentricity.png", "block_acceleration.png"} <= names
+    assert {
+        "summary.json",
+        "predicted_events.csv",
+        "traces.csv",
+        "impacts.csv",
+        "side_force.png",
+        "eccentricity.png",
+        "block_acceleration.png",
+    } <= names
     s = json.loads((out / "summary.json").read_text())
     assert s["overrides"] == {"piston.clearance": "40um"} and s["settings"] == {"step_deg": 0.5}
     tr = pd.read_csv(out / "traces.csv")
@@ -39,14 +64,19 @@ def test_simulate_writes_summary_tables_and_figures(tmp_path, capsys):
         (["--engine", "honda-crf450r", "--rpm", "3500", "--set", "skip_deg=x"], "skip_deg"),
         (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "dt=abc"], "dt"),
         (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "grid=40x20"], "grid"),
-        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "max_steps=1.5"],
-         "max_steps"),
-        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "piezoviscous=yes"],
-         "piezoviscous"),
-        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=0,0"],
-         "initial_state"),
-        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=nowhere"],
-         "initial_state = 'nowhere': not found"),
+        (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "max_steps=1.5"], "max_steps"),
+        (
+            ["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "piezoviscous=yes"],
+            "piezoviscous",
+        ),
+        (
+            ["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=0,0"],
+            "initial_state",
+        ),
+        (
+            ["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "initial_state=nowhere"],
+            "initial_state = 'nowhere': not found",
+        ),
         (["--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--set", "run_in=often"], "run_in"),
     ],
 )
@@ -62,11 +92,26 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, ar
 def test_set_values_parse_to_booleans_numbers_and_tuples():
     from slapsig.commands.simulate import parse_sets
 
-    overrides, settings = parse_sets(["piston.clearance=20um", "grid=40,20", "dt=2.5e-6", "max_steps=300",
-                                      "piezoviscous=false", "cavitation=jfo", "signal_modes_hz=700, 1300.5"])
+    overrides, settings = parse_sets(
+        [
+            "piston.clearance=20um",
+            "grid=40,20",
+            "dt=2.5e-6",
+            "max_steps=300",
+            "piezoviscous=false",
+            "cavitation=jfo",
+            "signal_modes_hz=700, 1300.5",
+        ]
+    )
     assert overrides == {"piston.clearance": "20um"}
-    assert settings == {"grid": (40, 20), "dt": 2.5e-6, "max_steps": 300, "piezoviscous": False,
-                        "cavitation": "jfo", "signal_modes_hz": (700, 1300.5)}
+    assert settings == {
+        "grid": (40, 20),
+        "dt": 2.5e-6,
+        "max_steps": 300,
+        "piezoviscous": False,
+        "cavitation": "jfo",
+        "signal_modes_hz": (700, 1300.5),
+    }
     assert isinstance(settings["max_steps"], int) and isinstance(settings["dt"], float)
 
 
@@ -74,22 +119,66 @@ def test_existing_output_is_replaced_only_on_success(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--cycles", "1", "--out", str(out)]) == 0
     before = (out / "summary.json").read_text()
-    assert main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--cycles", "1", "--out", str(out),
-                 "--set", "geometry.bore=1km"]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "honda-crf450r",
+                "--rpm",
+                "3500",
+                "--cycles",
+                "1",
+                "--out",
+                str(out),
+                "--set",
+                "geometry.bore=1km",
+            ]
+        )
+        == 2
+    )
     assert (out / "summary.json").read_text() == before
 
 
 def test_transient_writes_its_figures_levels_and_a_progress_bar(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("SLAPSIG_PROGRESS", "1")
     out = tmp_path / "run"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--torque", "40", "--mode", "transient",
-               "--cycles", "1", "--out", str(out), "--set", "max_steps=600", "--set", "out_deg=0.2"])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--torque",
+            "40",
+            "--mode",
+            "transient",
+            "--cycles",
+            "1",
+            "--out",
+            str(out),
+            "--set",
+            "max_steps=600",
+            "--set",
+            "out_deg=0.2",
+        ]
+    )
     assert rc == 0
     captured = capsys.readouterr()
     assert "transient EHL" in captured.err and "/600 [" in captured.err  # tqdm bar of the time steps
     names = {p.name for p in out.iterdir()}
-    assert {"summary.json", "predicted_events.csv", "traces.csv", "side_force.png", "eccentricity.png",
-            "eccentricity_velocity.png", "film_thickness.png", "sound_power.png", "spl.png"} <= names
+    assert {
+        "summary.json",
+        "predicted_events.csv",
+        "traces.csv",
+        "side_force.png",
+        "eccentricity.png",
+        "eccentricity_velocity.png",
+        "film_thickness.png",
+        "sound_power.png",
+        "spl.png",
+    } <= names
     s = json.loads((out / "summary.json").read_text())
     assert s["transient"]["steps"] == 600 and s["settings"]["max_steps"] == 600
     ac = s["acoustics"]
@@ -112,8 +201,26 @@ def test_transient_writes_its_figures_levels_and_a_progress_bar(tmp_path, capsys
 
 def test_model_failure_exits_3_with_one_line_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
-               "--out", str(out), "--set", "max_newton=1", "--set", "tol=1e-12", "--no-progress"])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--mode",
+            "transient",
+            "--cycles",
+            "1",
+            "--out",
+            str(out),
+            "--set",
+            "max_newton=1",
+            "--set",
+            "tol=1e-12",
+            "--no-progress",
+        ]
+    )
     assert rc == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: transient EHL did not converge at crank angle")
@@ -129,8 +236,24 @@ def test_transient_summary_records_the_run_in(tmp_path, capsys):
     compared with are run in, the third is reported (summary, traces.csv
     and the printed line)."""
     out = tmp_path / "run"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
-               "--out", str(out), "--set", "initial_state=0,0,0,0", *COARSE])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--mode",
+            "transient",
+            "--cycles",
+            "1",
+            "--out",
+            str(out),
+            "--set",
+            "initial_state=0,0,0,0",
+            *COARSE,
+        ]
+    )
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
     per = s["transient"]["periodicity"]
@@ -149,28 +272,82 @@ def test_transient_summary_records_the_run_in(tmp_path, capsys):
     assert abs(tr["e_t_m"].iloc[-1] - tr["e_t_m"].iloc[0]) < 0.05 * c
     assert s["acoustics"]["skip_deg"] == 0.0  # after a run-in there is no start-up to discount
     printed = capsys.readouterr().out
-    assert re.search(r"transient: periodic \(tolerance 0\.05 of the clearance\) after 3 cycles run, 2 of them "
-                     r"run-in; mismatch per cycle: -, \d\.\d+, 0\.0\d+", printed)
+    assert re.search(
+        r"transient: periodic \(tolerance 0\.05 of the clearance\) after 3 cycles run, 2 of them "
+        r"run-in; mismatch per cycle: -, \d\.\d+, 0\.0\d+",
+        printed,
+    )
     # a sweep step from the end of that run (its folder): no run-in, the folder is only read
     before = (out / "traces.csv").read_bytes()
     nxt = tmp_path / "next"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
-               "--out", str(nxt), "--set", f"initial_state={out}", *COARSE])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--mode",
+            "transient",
+            "--cycles",
+            "1",
+            "--out",
+            str(nxt),
+            "--set",
+            f"initial_state={out}",
+            *COARSE,
+        ]
+    )
     assert rc == 0 and (out / "traces.csv").read_bytes() == before
     s2 = json.loads((nxt / "summary.json").read_text())
     per2 = s2["transient"]["periodicity"]
     assert per2["compared_with_previous_run"] and per2["cycles_run"] == 1 and per2["reached"]
     assert s2["settings"]["initial_state"] == f"previous run: {out / 'traces.csv'}"
     # writing over the run it starts from is refused (inputs stay untouched)
-    assert main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--out", str(out),
-                 "--set", f"initial_state={out}", *COARSE]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "honda-crf450r",
+                "--rpm",
+                "3500",
+                "--mode",
+                "transient",
+                "--out",
+                str(out),
+                "--set",
+                f"initial_state={out}",
+                *COARSE,
+            ]
+        )
+        == 2
+    )
     assert (out / "traces.csv").read_bytes() == before
 
 
 def test_not_periodic_within_max_cycles_exits_3(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["simulate", "--engine", "honda-crf450r", "--rpm", "3500", "--mode", "transient", "--cycles", "1",
-               "--out", str(out), "--set", "initial_state=0,0,0,0", "--set", "max_cycles=2", *COARSE])
+    rc = main(
+        [
+            "simulate",
+            "--engine",
+            "honda-crf450r",
+            "--rpm",
+            "3500",
+            "--mode",
+            "transient",
+            "--cycles",
+            "1",
+            "--out",
+            str(out),
+            "--set",
+            "initial_state=0,0,0,0",
+            "--set",
+            "max_cycles=2",
+            *COARSE,
+        ]
+    )
     assert rc == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: transient EHL: the motion is not periodic after 2 cycles")

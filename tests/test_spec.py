@@ -66,8 +66,11 @@ def test_overrides_by_dotted_key_si_and_with_units():
     assert s.lumped.contact_stiffness != 1e9  # the original is untouched
     assert parse_override("piston.clearance=20um") == ("piston.clearance", "20um")
     # speeds stay in rpm without round-off (rpm -> Hz -> rpm gave 2000.0000000000002)
-    assert [load_engine(n).operating.speed_rpm for n in ("hartz-243", "ricardo-hydra", "gupta-table-4-2")] == \
-        [2000.0, 2000.0, 2000.0]
+    assert [load_engine(n).operating.speed_rpm for n in ("hartz-243", "ricardo-hydra", "gupta-table-4-2")] == [
+        2000.0,
+        2000.0,
+        2000.0,
+    ]
     assert load_engine("honda-crf450r", {"operating.speed_rpm": "70 Hz"}).operating.speed_rpm == pytest.approx(4200.0)
 
 
@@ -101,17 +104,19 @@ BASE = HONDA.read_text()
     [
         ('bore = { value = 96, unit = "mm", source = "seed 004 Table 1" }\n', "", "geometry.bore"),
         ('bore = { value = 96, unit = "mm",', 'bore = { value = 96, unit = "kg",', "geometry.bore"),
-        ('bore = { value = 96, unit = "mm", source = "seed 004 Table 1" }',
-         'bore = { value = 96, unit = "mm" }', "geometry.bore"),
-        ('bore = { value = 96, unit = "mm", source = "seed 004 Table 1" }',
-         'bore = 96', "geometry.bore"),
+        (
+            'bore = { value = 96, unit = "mm", source = "seed 004 Table 1" }',
+            'bore = { value = 96, unit = "mm" }',
+            "geometry.bore",
+        ),
+        ('bore = { value = 96, unit = "mm", source = "seed 004 Table 1" }', "bore = 96", "geometry.bore"),
         ("[geometry]\n", '[geometry]\nbroe = { value = 1, unit = "mm", source = "typo" }\n', "geometry.broe"),
         ('clearance = { value = 50, unit = "um",', 'clearance = { value = 0, unit = "um",', "piston.clearance"),
         ('mass = { value = 280, unit = "gram",', 'mass = { value = -280, unit = "gram",', "piston.mass"),
-        ('ivo = { value = 345,', 'ivo = { value = 100,', "valves.ivo"),
-        ('ivc = { value = 590,', 'ivc = { value = 725,', "valves.ivc"),
-        ('evo = { value = 125,', 'evo = { value = 390,', "valves.evo"),
-        ('strokes = { value = 4,', 'strokes = { value = 2,', "geometry.strokes"),
+        ("ivo = { value = 345,", "ivo = { value = 100,", "valves.ivo"),
+        ("ivc = { value = 590,", "ivc = { value = 725,", "valves.ivc"),
+        ("evo = { value = 125,", "evo = { value = 390,", "valves.evo"),
+        ("strokes = { value = 4,", "strokes = { value = 2,", "geometry.strokes"),
         ('eta0 = { value = 0.0115, unit = "Pa s"', 'eta0 = { value = 0.0115, unit = "bananas"', "lubricant.eta0"),
         ('t0 = { value = 100, unit = "degC"', 't0 = { value = 100, unit = "m"', "lubricant.t0"),
         ("[valves]\n", "[valvez]\n", "valvez"),

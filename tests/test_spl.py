@@ -38,7 +38,7 @@ def test_windows_match_direct_computation():
     w = int(round(1e-3 * FS))
     hop = int(round(0.3e-3 * FS))
     starts = np.arange(0, x.size - w + 1, hop)
-    direct = np.array([10 * np.log10(np.mean(x[s:s + w] ** 2) / P_REF**2) for s in starts])
+    direct = np.array([10 * np.log10(np.mean(x[s : s + w] ** 2) / P_REF**2) for s in starts])
     np.testing.assert_allclose(h.level_db, direct, atol=1e-9)
     np.testing.assert_allclose(h.times, 0.5 + (starts + (w - 1) / 2) / FS)
     assert h.axis == "time" and h.crank_deg is None
@@ -73,7 +73,7 @@ def test_angle_windows_equal_time_windows_at_constant_speed():
     ha = spl_history_angle(x, ang, window_deg=window_deg, hop_deg=2.0, fs=FS)
     assert np.all(np.diff(ha.crank_deg) == pytest.approx(2.0))
     # each window holds the samples with |angle - centre| < w/2: compare directly
-    for c, lev, n in zip(ha.crank_deg[::37], ha.level_db[::37], ha.n_samples[::37]):
+    for c, lev, n in zip(ha.crank_deg[::37], ha.level_db[::37], ha.n_samples[::37], strict=True):
         sel = (ang >= c - window_deg / 2) & (ang < c + window_deg / 2)
         assert n == sel.sum()
         assert lev == pytest.approx(10 * np.log10(np.mean(x[sel] ** 2) / P_REF**2), abs=1e-7)
@@ -100,7 +100,7 @@ def test_precision_after_loud_transient():
     h = spl_history(x, FS, window_s=1e-3, hop_s=1e-3)
     w = int(round(1e-3 * FS))
     s = (n - 10 * w) // w * w
-    direct = 10 * np.log10(np.mean(x[s:s + w] ** 2) / P_REF**2)
+    direct = 10 * np.log10(np.mean(x[s : s + w] ** 2) / P_REF**2)
     k = s // w
     assert h.level_db[k] == pytest.approx(direct, abs=1e-6)
 
@@ -140,7 +140,7 @@ def test_angle_windows_block_wise_equal_one_shot_and_direct_sums():
     h = spl_history_angle(x, blk, ref=1.0, fs=FS)
     h0 = spl_history_angle(x, ang, window_deg=10.0, hop_deg=2.0, ref=1.0, fs=FS)
     np.testing.assert_array_equal(h.level_db, h0.level_db)
-    direct = [10 * np.log10(np.mean(x[a:b] ** 2)) for a, b in zip(one.i0, one.i1)]
+    direct = [10 * np.log10(np.mean(x[a:b] ** 2)) for a, b in zip(one.i0, one.i1, strict=True)]
     np.testing.assert_allclose(h.level_db, direct, rtol=0, atol=1e-6)  # running sums restart every block
     with pytest.raises(SignalError, match="non-decreasing"):
         angle_windows(lambda a, b: -ang[a:b], n, window_deg=10.0, block=1000)

@@ -60,9 +60,9 @@ def test_burst_under_a_tone_survives_with_its_onset():
     assert 0.85 < kept < 1.05
     # before the onset the record is back to its noise: the tone is gone and
     # the edit leaks nothing of the burst ahead of it
-    pre = y[k0 - 2000:k0 - 50]
+    pre = y[k0 - 2000 : k0 - 50]
     assert np.std(pre) < 0.2
-    assert np.std(x[k0 - 2000:k0 - 50]) > 2.0
+    assert np.std(x[k0 - 2000 : k0 - 50]) > 2.0
 
 
 def test_a_slap_repeating_every_cycle_is_not_a_tone():
@@ -97,10 +97,10 @@ def _overlap_add_reference(x, mask, frame):
     xp = np.concatenate([np.zeros(hop), x, np.zeros(frame)])
     out = np.zeros(xp.size)
     for s in range(0, xp.size - frame + 1, hop):
-        spec = np.fft.rfft(xp[s:s + frame] * win)
+        spec = np.fft.rfft(xp[s : s + frame] * win)
         spec[mask] = 0.0
-        out[s:s + frame] += np.fft.irfft(spec, n=frame) * win
-    return out[hop:hop + x.size]
+        out[s : s + frame] += np.fft.irfft(spec, n=frame) * win
+    return out[hop : hop + x.size]
 
 
 @pytest.mark.parametrize("chunk_frames", [3, 128])

@@ -40,8 +40,11 @@ def lateral_kinetic_hessian(mech: PistonMechanics) -> np.ndarray:
     gb = np.array([1 - mech.b / L, mech.b / L])  # e'(b) = gb . u
     ga = np.array([1 - mech.a / L, mech.a / L])
     gt = np.array([1 / L, -1 / L])  # beta' = gt . u
-    return mech.m * np.outer(gb, gb) + (mech.inertia + mech.m * mech.d_cog**2) * np.outer(gt, gt) \
+    return (
+        mech.m * np.outer(gb, gb)
+        + (mech.inertia + mech.m * mech.d_cog**2) * np.outer(gt, gt)
         + mech.m_pin * np.outer(ga, ga)
+    )
 
 
 def generalised(mech):
@@ -105,8 +108,7 @@ def test_film_at_rest_stays_at_rest():
     for n in range(20):
         scheme = "euler" if n == 0 else "bdf2"
         film.begin_step(-4.0, 1.5e5 if n else 1e5, -2e5 if n else -1e5, 0.5e5 if n else 0.0)
-        res = implicit_step(film, scheme, 5e-6, e, v, e_prev, v_prev, MECH.mass_matrix(), np.zeros(2),
-                            np.zeros((2, 2)))
+        res = implicit_step(film, scheme, 5e-6, e, v, e_prev, v_prev, MECH.mass_matrix(), np.zeros(2), np.zeros((2, 2)))
         assert res.ok
         film.accept()
         e_prev, v_prev, e, v = e, v, res.e, res.u
@@ -127,7 +129,9 @@ def test_film_geometry():
     assert h[0, 3] < h[0, 0]  # towards the pad edges (cos psi < 1) the TS film opens
     # the eccentricity opens the ATS film as much as it closes the TS one
     both = film_thickness(ats, 10e-6, -5e-6) + h
-    np.testing.assert_allclose(both, np.repeat(2 * (SPEC.piston.clearance + ts.profile)[:, None], 7, axis=1), rtol=1e-12)
+    np.testing.assert_allclose(
+        both, np.repeat(2 * (SPEC.piston.clearance + ts.profile)[:, None], 7, axis=1), rtol=1e-12
+    )
 
 
 # ------------------------------------------------------------------ stepper vs a closed form
@@ -151,14 +155,29 @@ class DiskFilm:
         return float(e[0])
 
     def forces(self, e, u):
-        res = solve(np.full(self.phi.shape, e[0]), self.dx, self.dx, rheology=Rheology.constant(self.eta),
-                    h_t=float(u[0]), levelset=self.phi, p0=self.p, tol=1e-10)
+        res = solve(
+            np.full(self.phi.shape, e[0]),
+            self.dx,
+            self.dx,
+            rheology=Rheology.constant(self.eta),
+            h_t=float(u[0]),
+            levelset=self.phi,
+            p0=self.p,
+            tol=1e-10,
+        )
         self.p = res.p
         return np.array([res.load]), abs(res.load), res.converged
 
     def jacobian(self, e, u):
-        res = solve(np.full(self.phi.shape, e[0]), self.dx, self.dx, rheology=Rheology.constant(self.eta),
-                    h_t=-1.0, levelset=self.phi, tol=1e-10)
+        res = solve(
+            np.full(self.phi.shape, e[0]),
+            self.dx,
+            self.dx,
+            rheology=Rheology.constant(self.eta),
+            h_t=-1.0,
+            levelset=self.phi,
+            tol=1e-10,
+        )
         return np.array([[-res.load]])  # load per unit approach speed, opposing
 
 
@@ -175,8 +194,20 @@ def test_stepper_constant_load_disk_squeeze(scheme):
     e_prev, v_prev = e - dt * v, v
     hist = [h0]
     for n in range(150):
-        res = implicit_step(film, scheme if n else "euler", dt, e, v, e_prev, v_prev, mass, np.array([-W]),
-                            np.zeros((1, 1)), tol=1e-8, max_newton=30)
+        res = implicit_step(
+            film,
+            scheme if n else "euler",
+            dt,
+            e,
+            v,
+            e_prev,
+            v_prev,
+            mass,
+            np.array([-W]),
+            np.zeros((1, 1)),
+            tol=1e-8,
+            max_newton=30,
+        )
         assert res.ok, res.reason
         e_prev, v_prev, e, v = e, v, res.e, res.u
         hist.append(e[0])
@@ -209,8 +240,12 @@ def test_convergence_in_dt():
     for dt in (CYCLE_S / 3430, CYCLE_S / 6860, CYCLE_S / 13720):  # about 10, 5 and 2.5 us
         sol = short_run(dt, **tight)
         assert sol.traces["time_s"][-1] == pytest.approx(t_end, rel=1e-9)
-        errs.append(np.abs(np.array([sol.traces["e_t_m"][-1], sol.traces["e_b_m"][-1]])
-                           - np.array([ref.traces["e_t_m"][-1], ref.traces["e_b_m"][-1]])).max())
+        errs.append(
+            np.abs(
+                np.array([sol.traces["e_t_m"][-1], sol.traces["e_b_m"][-1]])
+                - np.array([ref.traces["e_t_m"][-1], ref.traces["e_b_m"][-1]])
+            ).max()
+        )
     assert ref.traces["e_t_m"][-1] > 5e-6  # the piston has moved
     assert errs[0] / errs[1] > 3.0 and errs[1] / errs[2] > 3.0
     assert errs[1] < 0.01 * abs(ref.traces["e_t_m"][-1])
@@ -220,8 +255,7 @@ def test_energy_bookkeeping_over_a_cycle():
     """Seed 004 eq 7 summed over elements and steps is minus the work of the
     film forces on the piston, and the work of all forces is the change of
     the lateral kinetic energy."""
-    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=1, grid=(12, 8), initial_state=(0, 0, 0, 0),
-                          run_in=0)
+    sol = solve_transient(SPEC, 3500, PRESSURE, dt=1e-5, cycles=1, grid=(12, 8), initial_state=(0, 0, 0, 0), run_in=0)
     d = sol.diagnostics
     film_eq7 = sum(d["film_energy_signed_j"])
     assert film_eq7 == pytest.approx(-d["film_work_on_piston_j"], rel=1e-9)
@@ -255,8 +289,9 @@ def test_jfo_film_ruptures_and_conserves_content_in_a_step():
     and the solution of a step balances the content of the pad: the
     change of sum(rho theta h) over the step equals the flow in through the
     pad edges minus the flow out (both from the converged discrete fluxes)."""
-    sol = solve_transient(SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(12, 8), max_steps=300,
-                          cavitation="jfo", reynolds_tol=1e-10)
+    sol = solve_transient(
+        SPEC, 3500, PRESSURE, dt=5e-6, cycles=1, grid=(12, 8), max_steps=300, cavitation="jfo", reynolds_tol=1e-10
+    )
     assert np.isfinite(sol.traces["e_t_m"]).all()
     pads = skirt_pads(SPEC, (12, 8))
     film = SkirtFilm(pads, Rheology.constant(0.0115, 830.0), cavitation="jfo", reynolds_tol=1e-12, max_sweeps=100000)
@@ -269,7 +304,7 @@ def test_jfo_film_ruptures_and_conserves_content_in_a_step():
     assert ok
     ats = pads[1]
     assert (ats.theta[1:-1, 1:-1] < 1).mean() > 0.2  # ruptured
-    for pad, c_old in zip(pads, film.content_now):
+    for pad, c_old in zip(pads, film.content_now, strict=True):
         c_new = 830.0 * pad.theta * pad.h
         inner = pad.free
         stored = ((c_new - c_old)[inner]).sum() * pad.dx * pad.dy / dt
@@ -316,16 +351,28 @@ def test_errors():
         run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), max_steps=5, tolerance=1e-3)
     with pytest.raises(ModelInputError, match="grid"):
         run_transient(SPEC, 3500, PRESSURE, grid=(3, 3), max_steps=5)
-    for kw, key in ((dict(grid="40,20"), "grid"), (dict(dt="5e-6"), "dt"), (dict(cycles=1.5), "cycles"),
-                    (dict(max_newton=0), "max_newton"), (dict(omega="fast"), "omega"),
-                    (dict(initial_state=(0.0, 0.0)), "initial_state"), (dict(compressible=1), "compressible")):
+    for kw, key in (
+        (dict(grid="40,20"), "grid"),
+        (dict(dt="5e-6"), "dt"),
+        (dict(cycles=1.5), "cycles"),
+        (dict(max_newton=0), "max_newton"),
+        (dict(omega="fast"), "omega"),
+        (dict(initial_state=(0.0, 0.0)), "initial_state"),
+        (dict(compressible=1), "compressible"),
+    ):
         with pytest.raises(ModelInputError, match=key):
             run_transient(SPEC, 3500, PRESSURE, **{"grid": (10, 6), "max_steps": 5, **kw})
     with pytest.raises(ModelInputError, match="speed_rpm"):
         run_transient(SPEC, -10, PRESSURE, grid=(10, 6), max_steps=5)
-    for kw, key in ((dict(run_in="sometimes"), "run_in"), (dict(run_in=-1), "run_in"), (dict(max_cycles=0), "max_cycles"),
-                    (dict(pre_roll_deg=720), "pre_roll_deg"), (dict(periodicity_tol=0), "periodicity_tol"),
-                    (dict(initial_state="warm"), "initial_state"), (dict(initial_state=object()), "initial_state")):
+    for kw, key in (
+        (dict(run_in="sometimes"), "run_in"),
+        (dict(run_in=-1), "run_in"),
+        (dict(max_cycles=0), "max_cycles"),
+        (dict(pre_roll_deg=720), "pre_roll_deg"),
+        (dict(periodicity_tol=0), "periodicity_tol"),
+        (dict(initial_state="warm"), "initial_state"),
+        (dict(initial_state=object()), "initial_state"),
+    ):
         with pytest.raises(ModelInputError, match=key):
             run_transient(SPEC, 3500, PRESSURE, grid=(10, 6), **kw)
     with pytest.raises(ModelInputError, match="max_steps = 5 truncates"):
@@ -392,10 +439,14 @@ def mismatch_from_traces(tr, k, clearance, speed_rpm):
 @pytest.fixture(scope="module")
 def fixed_three():
     """Three cycles from the centred start, no run-in, an unreachable tolerance: a warning."""
-    with pytest.warns(RuntimeWarning, match=r"cycle 1 differs from the one before by [2-9]\.\d+ .* after 0 run-in "
-                                            r"cycles \(run_in = 0\), tolerance periodicity_tol = 1e-09"):
-        return solve_transient(SPEC, 3500, PRESSURE, cycles=3, initial_state=CENTRED, run_in=0,
-                               periodicity_tol=1e-9, **FAST)
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"cycle 1 differs from the one before by [2-9]\.\d+ .* after 0 run-in "
+        r"cycles \(run_in = 0\), tolerance periodicity_tol = 1e-09",
+    ):
+        return solve_transient(
+            SPEC, 3500, PRESSURE, cycles=3, initial_state=CENTRED, run_in=0, periodicity_tol=1e-9, **FAST
+        )
 
 
 def test_fixed_run_records_the_mismatch_of_each_cycle(fixed_three):
@@ -436,9 +487,12 @@ def test_run_in_stops_once_periodic(fixed_three):
 
 
 def test_not_periodic_within_max_cycles_is_a_model_error():
-    with pytest.raises(ModelError, match=r"not periodic after 2 cycles \(max_cycles = 2\): the last cycle differs "
-                                         r"from the one before by \d\.\d+ .*periodicity_tol = 0\.05; raise "
-                                         r"max_cycles"):
+    with pytest.raises(
+        ModelError,
+        match=r"not periodic after 2 cycles \(max_cycles = 2\): the last cycle differs "
+        r"from the one before by \d\.\d+ .*periodicity_tol = 0\.05; raise "
+        r"max_cycles",
+    ):
         solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=CENTRED, max_cycles=2, **FAST)
 
 
@@ -461,8 +515,9 @@ def test_rest_start_with_pre_roll_and_continuation_of_a_run(fixed_three):
     per = more.diagnostics["periodicity"]
     assert per["initial_state"] == "previous run" and per["compared_with_previous_run"]
     assert per["reached"] and per["cycles_run"] == 1 and per["run_in_cycles"] == 0
-    assert [more.traces[c][0] for c in ("e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s")] == \
-        sol.diagnostics["final_state"]
+    assert [more.traces[c][0] for c in ("e_t_m", "e_b_m", "e_t_dot_m_s", "e_b_dot_m_s")] == sol.diagnostics[
+        "final_state"
+    ]
     with pytest.raises(ModelInputError, match="ends at crank angle 1440 deg, not at this run's start"):
         solve_transient(SPEC, 3500, PRESSURE, cycles=1, initial_state=sol, start_deg=90.0, **FAST)
 
@@ -483,8 +538,9 @@ def test_cycle_to_cycle_pressure_runs_in_on_the_mean_cycle():
 
     tr = sol.traces
     kin = slider_crank(SPEC.geometry, tr["crank_deg"], 3500.0)
-    np.testing.assert_allclose(tr["gas_force_n"][1:], quasi_static(SPEC, kin, varying.at(tr["crank_deg"])).gas_force[1:],
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        tr["gas_force_n"][1:], quasi_static(SPEC, kin, varying.at(tr["crank_deg"])).gas_force[1:], rtol=1e-9
+    )
     assert varying.pressure[0].max() != pytest.approx(varying.pressure[1].max(), rel=1e-3)
 
 
@@ -495,8 +551,10 @@ def check_acoustic_columns(tr, diag, grid):
     pad = skirt_pads(SPEC, grid)[0]
     u_max = max(np.abs(tr["e_t_dot_m_s"]).max(), np.abs(tr["e_b_dot_m_s"]).max())
     for key in ("ts", "ats"):
-        lw, eta, z, pv = (tr[f"{c}_{key}{u}"] for c, u in
-                          (("lw", "_db"), ("attenuation", ""), ("impedance", "_n_s_m"), ("impact_power", "_w")))
+        lw, eta, z, pv = (
+            tr[f"{c}_{key}{u}"]
+            for c, u in (("lw", "_db"), ("attenuation", ""), ("impedance", "_n_s_m"), ("impact_power", "_w"))
+        )
         pa = 1e-12 * 10 ** (lw / 10)  # eq 15 inverted
         ok = np.isfinite(lw)
         assert ok.mean() > 0.5

@@ -59,11 +59,11 @@ import numpy as np
 
 SEED = 20240521
 FS = 51200.0
-N = 51200                      # 1.0 s
+N = 51200  # 1.0 s
 RPM = 3500.0
 TORQUE_NM = 40.0
 ENGINE = "honda-crf450r"
-THETA0 = 250.0                 # crank angle of the first sample, deg
+THETA0 = 250.0  # crank angle of the first sample, deg
 PPR = 60
 TDC_OFFSET_DEG = 36.0
 TTL_HIGH = 5.0
@@ -75,17 +75,17 @@ BORE, STROKE, CONROD, CR = 0.096, 0.0621, 0.1087, 12.0
 IVO, IVC, EVO, EVC = 345.0, 590.0, 125.0, 385.0
 
 # Pressure model constants (assumed: a plausible WOT-ish SI cycle)
-P_INTAKE = 0.98e5              # Pa at IVC
-P_EXHAUST = 1.05e5             # Pa during the exhaust stroke
-GAMMA = 1.32                   # polytropic exponent
-Q_TOTAL = 1050.0               # J per cycle (mean): peak near 64 bar at 14.5 deg, net IMEP near 12 bar
-                               # (40 Nm is a BMEP of 11.2 bar for 449.5 cm^3)
-Q_COV = 0.04                   # cycle-to-cycle variation of Q
+P_INTAKE = 0.98e5  # Pa at IVC
+P_EXHAUST = 1.05e5  # Pa during the exhaust stroke
+GAMMA = 1.32  # polytropic exponent
+Q_TOTAL = 1050.0  # J per cycle (mean): peak near 64 bar at 14.5 deg, net IMEP near 12 bar
+# (40 Nm is a BMEP of 11.2 bar for 449.5 cm^3)
+Q_COV = 0.04  # cycle-to-cycle variation of Q
 BURN_START, BURN_DURATION, WIEBE_A, WIEBE_M = -18.0, 50.0, 5.0, 2.0
 
 # Transducers (stored volts = sensitivity x SI quantity [+ offset])
-SENS_ACC = {"TS": 10.2e-3, "ATS": 9.95e-3}      # V per m/s^2
-SENS_MIC = {"TS": 50.0e-3, "ATS": 48.6e-3}      # V per Pa
+SENS_ACC = {"TS": 10.2e-3, "ATS": 9.95e-3}  # V per m/s^2
+SENS_MIC = {"TS": 50.0e-3, "ATS": 48.6e-3}  # V per Pa
 P_CHARGE_PC_PER_BAR, P_GAIN_MV_PER_PC, P_OFFSET_V = 16.0, 2.0, 0.150
 
 # Slap events per cycle: (crank angle in the cycle, side, frequency Hz, amplitude m/s^2)
@@ -97,16 +97,16 @@ SLAPS = (
     (700.0, "ATS", 1800.0, 22.0),
 )
 VALVE_EVENTS = ((EVC + 2.0, "EVC", 3200.0, 12.0), (IVC + 2.0, "IVC", 2800.0, 10.0))
-TAU_S = 0.4e-3                 # burst decay time constant
+TAU_S = 0.4e-3  # burst decay time constant
 CROSS_DELAY_S, CROSS_RATIO = 0.15e-3, 0.4
 ANGLE_JITTER_DEG, AMP_JITTER = 0.5, 0.15
-NOISE_RMS = 1.5                # broadband block noise, m/s^2
+NOISE_RMS = 1.5  # broadband block noise, m/s^2
 TONES = ((1250.0, {"TS": 4.0, "ATS": 3.0}), (2900.0, {"TS": 0.0, "ATS": 2.0}))
-COMBUSTION_PEAK = 6.0          # m/s^2 peak envelope of combustion noise
+COMBUSTION_PEAK = 6.0  # m/s^2 peak envelope of combustion noise
 MIC_DIST = {"TS": 0.5, "ATS": 0.6}  # m
 SOUND_SPEED = 343.0
 MIC_GAIN_NEAR, MIC_GAIN_FAR = 0.04, 0.012  # Pa per m/s^2 of the near/far block side
-MIC_NOISE_RMS = 0.03           # Pa
+MIC_NOISE_RMS = 0.03  # Pa
 
 CHANNELS = {  # map name -> (TDMS group, TDMS channel)
     "acc_ts": ("Block", "Accel TS"),
@@ -125,11 +125,11 @@ class Demo:
     """Everything the generator makes: stored volts, SI truth, events."""
 
     t: np.ndarray
-    theta: np.ndarray              # true unwrapped crank angle, deg
-    volts: dict[str, np.ndarray]   # map name -> stored float32 volts
-    si: dict[str, np.ndarray]      # map name -> true SI signal (before the DAQ)
+    theta: np.ndarray  # true unwrapped crank angle, deg
+    volts: dict[str, np.ndarray]  # map name -> stored float32 volts
+    si: dict[str, np.ndarray]  # map name -> true SI signal (before the DAQ)
     bursts: dict[str, np.ndarray]  # "TS"/"ATS" -> slap and valve bursts alone, m/s^2
-    events: "object"               # pandas DataFrame, DESIGN events columns + extras
+    events: object  # pandas DataFrame, DESIGN events columns + extras
 
 
 def crank_angle(n: int = N, fs: float = FS, theta0: float = THETA0) -> np.ndarray:
@@ -179,8 +179,11 @@ def pressure_cycles(q: np.ndarray, step: float = 0.1) -> tuple[np.ndarray, np.nd
     i_ivc = int(round((ivc + 360.0) / step))
     i_evo = int(round((EVO + 360.0) / step))
     v = volume(psi)
-    xb = np.where(psi > BURN_START,
-                  1 - np.exp(-WIEBE_A * (np.clip(psi - BURN_START, 0, None) / BURN_DURATION) ** (WIEBE_M + 1)), 0.0)
+    xb = np.where(
+        psi > BURN_START,
+        1 - np.exp(-WIEBE_A * (np.clip(psi - BURN_START, 0, None) / BURN_DURATION) ** (WIEBE_M + 1)),
+        0.0,
+    )
     cur = np.full(q.size, P_INTAKE)
     p[:, i_ivc] = cur
     for i in range(i_ivc, i_evo):
@@ -257,12 +260,24 @@ def generate(seed: int = SEED) -> Demo:
                 sl, b = _burst(t, tt, f, aa)
                 acc[s][sl] += b
                 slap_only[s][sl] += b
-            rows.append(dict(cycle=k, time_s=t_e, crank_deg=th_e, channel=f"acc_{(side or 'TS').lower()}", side=side,
-                             peak_freq_hz=f, power_db=20 * np.log10(a / 1e-6),
-                             snr_db=20 * np.log10(a / (np.sqrt(2) * band_noise)),
-                             duration_ms=TAU_S * np.log(10.0) * 1e3, label=label, amplitude_m_s2=a,
-                             other_side_delay_ms=CROSS_DELAY_S * 1e3 if side else 0.0,
-                             other_side_ratio=CROSS_RATIO if side else 1.0, source=name))
+            rows.append(
+                dict(
+                    cycle=k,
+                    time_s=t_e,
+                    crank_deg=th_e,
+                    channel=f"acc_{(side or 'TS').lower()}",
+                    side=side,
+                    peak_freq_hz=f,
+                    power_db=20 * np.log10(a / 1e-6),
+                    snr_db=20 * np.log10(a / (np.sqrt(2) * band_noise)),
+                    duration_ms=TAU_S * np.log(10.0) * 1e3,
+                    label=label,
+                    amplitude_m_s2=a,
+                    other_side_delay_ms=CROSS_DELAY_S * 1e3 if side else 0.0,
+                    other_side_ratio=CROSS_RATIO if side else 1.0,
+                    source=name,
+                )
+            )
 
     # combustion noise: band-limited noise shaped by the pressure-rise rate
     sos = butter(4, [800.0, 6000.0], btype="bandpass", fs=FS, output="sos")
@@ -294,8 +309,15 @@ def generate(seed: int = SEED) -> Demo:
     idx = np.where(np.mod(theta - TDC_OFFSET_DEG, 360.0) < 3.0, TTL_HIGH, 0.0) + 0.02 * rs.standard_normal(N)
 
     p_sens = P_CHARGE_PC_PER_BAR * P_GAIN_MV_PER_PC * 1e-3 / 1e5  # V per Pa
-    si = {"acc_ts": acc["TS"], "acc_ats": acc["ATS"], "mic_ts": mic["TS"], "mic_ats": mic["ATS"],
-          "pressure": p_true, "encoder": enc, "index": idx}
+    si = {
+        "acc_ts": acc["TS"],
+        "acc_ats": acc["ATS"],
+        "mic_ts": mic["TS"],
+        "mic_ats": mic["ATS"],
+        "pressure": p_true,
+        "encoder": enc,
+        "index": idx,
+    }
     volts = {
         "acc_ts": SENS_ACC["TS"] * acc["TS"],
         "acc_ats": SENS_ACC["ATS"] * acc["ATS"],
@@ -306,8 +328,22 @@ def generate(seed: int = SEED) -> Demo:
         "index": idx,
     }
     volts = {k: v.astype(np.float32) for k, v in volts.items()}
-    cols = ["cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db", "snr_db",
-            "duration_ms", "label", "amplitude_m_s2", "other_side_delay_ms", "other_side_ratio", "source"]
+    cols = [
+        "cycle",
+        "time_s",
+        "crank_deg",
+        "channel",
+        "side",
+        "peak_freq_hz",
+        "power_db",
+        "snr_db",
+        "duration_ms",
+        "label",
+        "amplitude_m_s2",
+        "other_side_delay_ms",
+        "other_side_ratio",
+        "source",
+    ]
     events = pd.DataFrame(rows, columns=cols).sort_values("time_s", kind="stable").reset_index(drop=True)
     return Demo(t=t, theta=theta, volts=volts, si=si, bursts=slap_only, events=events)
 
@@ -325,35 +361,35 @@ speed_rpm = {RPM:g}
 torque_nm = {TORQUE_NM:g}
 
 [channels.acc_ts]
-source = "{g['acc_ts']}"
+source = "{g["acc_ts"]}"
 role = "acceleration"
 side = "TS"
-sensitivity = {SENS_ACC['TS'] * 1e3:g}
+sensitivity = {SENS_ACC["TS"] * 1e3:g}
 sensitivity_unit = "mV/(m/s^2)"
 
 [channels.acc_ats]
-source = "{g['acc_ats']}"
+source = "{g["acc_ats"]}"
 role = "acceleration"
 side = "ATS"
-sensitivity = {SENS_ACC['ATS'] * 1e3:g}
+sensitivity = {SENS_ACC["ATS"] * 1e3:g}
 sensitivity_unit = "mV/(m/s^2)"
 
 [channels.mic_ts]
-source = "{g['mic_ts']}"
+source = "{g["mic_ts"]}"
 role = "sound_pressure"
 side = "TS"
-sensitivity = {SENS_MIC['TS'] * 1e3:g}
+sensitivity = {SENS_MIC["TS"] * 1e3:g}
 sensitivity_unit = "mV/Pa"
 
 [channels.mic_ats]
-source = "{g['mic_ats']}"
+source = "{g["mic_ats"]}"
 role = "sound_pressure"
 side = "ATS"
-sensitivity = {SENS_MIC['ATS'] * 1e3:g}
+sensitivity = {SENS_MIC["ATS"] * 1e3:g}
 sensitivity_unit = "mV/Pa"
 
 [channels.pressure]
-source = "{g['pressure']}"
+source = "{g["pressure"]}"
 role = "cylinder_pressure"
 sensitivity = {P_CHARGE_PC_PER_BAR:g}
 sensitivity_unit = "pC/bar"
@@ -362,14 +398,14 @@ charge_gain_unit = "mV/pC"
 offset = {P_OFFSET_V:g}              # V, charge-amplifier output offset
 
 [channels.encoder]
-source = "{g['encoder']}"
+source = "{g["encoder"]}"
 role = "encoder"
 pulses_per_rev = {PPR}
 missing_teeth = 0
 tdc_offset_deg = {TDC_OFFSET_DEG:g}      # index pulse after firing TDC
 
 [channels.index]
-source = "{g['index']}"
+source = "{g["index"]}"
 role = "encoder_index"
 '''
 
@@ -382,38 +418,63 @@ def write(out_dir: Path, demo: Demo | None = None) -> dict[str, Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = np.datetime64("2025-01-01T12:00:00.000000")
-    root = RootObject(properties={
-        "name": "slapsig demo recording (SYNTHETIC)",
-        "description": LABEL,
-        "synthetic": True,
-        "engine": ENGINE,
-        "speed_rpm": RPM,
-        "torque_nm": TORQUE_NM,
-        "generator": "datasets/demo/make_demo.py",
-        "seed": SEED,
-    })
+    root = RootObject(
+        properties={
+            "name": "slapsig demo recording (SYNTHETIC)",
+            "description": LABEL,
+            "synthetic": True,
+            "engine": ENGINE,
+            "speed_rpm": RPM,
+            "torque_nm": TORQUE_NM,
+            "generator": "datasets/demo/make_demo.py",
+            "seed": SEED,
+        }
+    )
     objs = [root]
     groups = sorted({g for g, _ in CHANNELS.values()} | {"Truth"})
     objs += [GroupObject(g, properties={"description": "SYNTHETIC"}) for g in groups]
     for name, (g, c) in CHANNELS.items():
-        props = {"wf_increment": 1.0 / FS, "wf_start_offset": 0.0, "wf_start_time": start,
-                 "wf_samples": N, "unit_string": "V", "daq_range_min": -10.0, "daq_range_max": 10.0,
-                 "description": f"SYNTHETIC {name}"}
+        props = {
+            "wf_increment": 1.0 / FS,
+            "wf_start_offset": 0.0,
+            "wf_start_time": start,
+            "wf_samples": N,
+            "unit_string": "V",
+            "daq_range_min": -10.0,
+            "daq_range_max": 10.0,
+            "description": f"SYNTHETIC {name}",
+        }
         if name == "encoder":
             props["pulses_per_rev"] = PPR
         objs.append(ChannelObject(g, c, demo.volts[name], properties=props))
-    objs.append(ChannelObject("Truth", "crank_angle_deg", demo.theta.astype(np.float32), properties={
-        "wf_increment": 1.0 / FS, "wf_start_offset": 0.0, "wf_start_time": start, "unit_string": "deg",
-        "description": "SYNTHETIC ground truth: unwrapped crank angle, 0 = firing TDC"}))
-    paths = {"tdms": out_dir / "demo.tdms", "map": out_dir / "demo_channels.toml",
-             "events": out_dir / "demo_events.csv"}
+    objs.append(
+        ChannelObject(
+            "Truth",
+            "crank_angle_deg",
+            demo.theta.astype(np.float32),
+            properties={
+                "wf_increment": 1.0 / FS,
+                "wf_start_offset": 0.0,
+                "wf_start_time": start,
+                "unit_string": "deg",
+                "description": "SYNTHETIC ground truth: unwrapped crank angle, 0 = firing TDC",
+            },
+        )
+    )
+    paths = {
+        "tdms": out_dir / "demo.tdms",
+        "map": out_dir / "demo_channels.toml",
+        "events": out_dir / "demo_events.csv",
+    }
     with TdmsWriter(str(paths["tdms"])) as w:
         w.write_segment(objs)
     paths["map"].write_text(channel_map_text(), encoding="utf-8")
     with open(paths["events"], "w", encoding="utf-8", newline="") as f:
         f.write("# SYNTHETIC ground truth of datasets/demo/demo.tdms, made by make_demo.py (not measured).\n")
-        f.write("# time_s / crank_deg: onset on the channel of the side the event comes from; "
-                "power_db: peak re 1e-6 m/s^2; snr_db: peak over sqrt(2) x in-band noise RMS.\n")
+        f.write(
+            "# time_s / crank_deg: onset on the channel of the side the event comes from; "
+            "power_db: peak re 1e-6 m/s^2; snr_db: peak over sqrt(2) x in-band noise RMS.\n"
+        )
         demo.events.to_csv(f, index=False, float_format="%.9g")
     return paths
 

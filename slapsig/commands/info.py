@@ -27,25 +27,79 @@ import numpy as np
 __all__ = ["add_arguments", "run", "summarise", "JSON_KEYS"]
 
 #: Top-level keys of ``--json`` (stable; scripts rely on them).
-JSON_KEYS = ("file", "format", "description", "sha256", "channel_map", "engine", "nominal_speed_rpm", "torque_nm", "duration_s",
-             "channels", "crank_angle", "pressure", "warnings")
-CHANNEL_KEYS = ("name", "role", "side", "unit", "fs_hz", "t0_s", "n_samples", "duration_s", "min", "max", "n_nan",
-                "n_clipped", "source", "guessed")
-CRANK_KEYS = ("method", "reason", "n_cycles", "speed_rpm", "speed_min_rpm", "speed_max_rpm", "tdc_offset_deg",
-              "tdc_uncertainty_deg", "tdc_source", "firing_known", "encoder")
-PRESSURE_KEYS = ("channel", "peak_pressure_pa", "peak_pressure_max_pa", "peak_pressure_deg", "imep_gross_pa",
-                 "imep_net_pa", "imep_gross_cov", "imep_net_cov")
+JSON_KEYS = (
+    "file",
+    "format",
+    "description",
+    "sha256",
+    "channel_map",
+    "engine",
+    "nominal_speed_rpm",
+    "torque_nm",
+    "duration_s",
+    "channels",
+    "crank_angle",
+    "pressure",
+    "warnings",
+)
+CHANNEL_KEYS = (
+    "name",
+    "role",
+    "side",
+    "unit",
+    "fs_hz",
+    "t0_s",
+    "n_samples",
+    "duration_s",
+    "min",
+    "max",
+    "n_nan",
+    "n_clipped",
+    "source",
+    "guessed",
+)
+CRANK_KEYS = (
+    "method",
+    "reason",
+    "n_cycles",
+    "speed_rpm",
+    "speed_min_rpm",
+    "speed_max_rpm",
+    "tdc_offset_deg",
+    "tdc_uncertainty_deg",
+    "tdc_source",
+    "firing_known",
+    "encoder",
+)
+PRESSURE_KEYS = (
+    "channel",
+    "peak_pressure_pa",
+    "peak_pressure_max_pa",
+    "peak_pressure_deg",
+    "imep_gross_pa",
+    "imep_net_pa",
+    "imep_gross_cov",
+    "imep_net_cov",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", nargs="?", default=None,
-                        help="recording (TDMS, CSV/TSV, WAV, MDF, UFF); default: the bundled SYNTHETIC demo")
+    parser.add_argument(
+        "file",
+        nargs="?",
+        default=None,
+        help="recording (TDMS, CSV/TSV, WAV, MDF, UFF); default: the bundled SYNTHETIC demo",
+    )
     parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML)")
     parser.add_argument("--engine", default=None, help="bundled engine name or engine TOML (default: the map's)")
     parser.add_argument("--rpm", type=float, default=None, help="nominal speed, rpm (default: the map's)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--figure", default=None, metavar="PNG",
-                        help="also write a figure of speed and pressure cycles to this PNG file")
+    parser.add_argument(
+        "--figure",
+        default=None,
+        metavar="PNG",
+        help="also write a figure of speed and pressure cycles to this PNG file",
+    )
 
 
 def _finite(x: Any) -> float | None:
@@ -55,8 +109,14 @@ def _finite(x: Any) -> float | None:
     return x if np.isfinite(x) else None
 
 
-def summarise(path: str, channels: str | None = None, *, engine: str | None = None,
-              speed_rpm: float | None = None, figure: str | None = None) -> dict[str, Any]:
+def summarise(
+    path: str,
+    channels: str | None = None,
+    *,
+    engine: str | None = None,
+    speed_rpm: float | None = None,
+    figure: str | None = None,
+) -> dict[str, Any]:
     """The summary of a recording as a dict with :data:`JSON_KEYS`.
 
     Reading errors (missing file, bad map ...) raise; problems that only
@@ -78,11 +138,24 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
     chans = []
     for c in rec:
         q = quality(c)
-        chans.append({
-            "name": c.name, "role": c.role, "side": c.side, "unit": c.unit, "fs_hz": c.fs, "t0_s": c.t0,
-            "n_samples": c.n, "duration_s": c.duration, "min": _finite(q.min), "max": _finite(q.max),
-            "n_nan": q.n_nan, "n_clipped": q.n_clipped, "source": c.info.source, "guessed": c.info.guessed,
-        })
+        chans.append(
+            {
+                "name": c.name,
+                "role": c.role,
+                "side": c.side,
+                "unit": c.unit,
+                "fs_hz": c.fs,
+                "t0_s": c.t0,
+                "n_samples": c.n,
+                "duration_s": c.duration,
+                "min": _finite(q.min),
+                "max": _finite(q.max),
+                "n_nan": q.n_nan,
+                "n_clipped": q.n_clipped,
+                "source": c.info.source,
+                "guessed": c.info.guessed,
+            }
+        )
     crank: dict[str, Any] = dict.fromkeys(CRANK_KEYS)
     crank["n_cycles"] = 0
     pressure: dict[str, Any] | None = None
@@ -96,16 +169,28 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
         ca = None
     if ca is not None:
         tab = ca.cycles
-        crank.update({
-            "method": ca.method, "n_cycles": ca.n_cycles, "speed_rpm": float(tab["mean_rpm"].mean()),
-            "speed_min_rpm": float(tab["mean_rpm"].min()), "speed_max_rpm": float(tab["mean_rpm"].max()),
-            "tdc_offset_deg": _finite(ca.tdc_offset_deg), "tdc_uncertainty_deg": _finite(ca.tdc_uncertainty_deg),
-            "tdc_source": ca.tdc_source, "firing_known": ca.firing_known,
-        })
+        crank.update(
+            {
+                "method": ca.method,
+                "n_cycles": ca.n_cycles,
+                "speed_rpm": float(tab["mean_rpm"].mean()),
+                "speed_min_rpm": float(tab["mean_rpm"].min()),
+                "speed_max_rpm": float(tab["mean_rpm"].max()),
+                "tdc_offset_deg": _finite(ca.tdc_offset_deg),
+                "tdc_uncertainty_deg": _finite(ca.tdc_uncertainty_deg),
+                "tdc_source": ca.tdc_source,
+                "firing_known": ca.firing_known,
+            }
+        )
         if ca.encoder is not None:
             e = ca.encoder
-            crank["encoder"] = {"pulses_per_rev": e.pulses_per_rev, "missing_teeth": e.missing_teeth,
-                                "reference": e.reference, "n_missing": e.n_missing, "n_extra": e.n_extra}
+            crank["encoder"] = {
+                "pulses_per_rev": e.pulses_per_rev,
+                "missing_teeth": e.missing_teeth,
+                "reference": e.reference,
+                "n_missing": e.n_missing,
+                "n_extra": e.n_extra,
+            }
         pch = pressure_channel(rec, required=False)
         if pch is not None and tab["peak_pressure_pa"].notna().any():
             pressure = {
@@ -124,12 +209,19 @@ def summarise(path: str, channels: str | None = None, *, engine: str | None = No
         write_figure(figure, rec, ca, engine)
     m = rec.meta
     return {
-        "file": m.source_file, "format": m.extra.get("format"), "description": _description(m.extra),
+        "file": m.source_file,
+        "format": m.extra.get("format"),
+        "description": _description(m.extra),
         "sha256": m.sha256,
-        "channel_map": m.channel_map or None, "engine": engine or m.engine,
-        "nominal_speed_rpm": speed_rpm if speed_rpm is not None else m.speed_rpm, "torque_nm": m.torque_nm,
+        "channel_map": m.channel_map or None,
+        "engine": engine or m.engine,
+        "nominal_speed_rpm": speed_rpm if speed_rpm is not None else m.speed_rpm,
+        "torque_nm": m.torque_nm,
         "duration_s": rec.duration if len(rec) else 0.0,
-        "channels": chans, "crank_angle": crank, "pressure": pressure, "warnings": notes,
+        "channels": chans,
+        "crank_angle": crank,
+        "pressure": pressure,
+        "warnings": notes,
     }
 
 
@@ -232,9 +324,21 @@ def render(s: dict[str, Any]) -> str:
     out.append(f"channels ({len(s['channels'])}):")
     rows = [["name", "role", "side", "unit", "rate Hz", "duration s", "min", "max", "clipped", "NaN", "guessed"]]
     for c in s["channels"]:
-        rows.append([c["name"], c["role"], c["side"] or "-", c["unit"] or "-", f"{c['fs_hz']:g}",
-                     f"{c['duration_s']:.6g}", _num(c["min"]), _num(c["max"]), str(c["n_clipped"]),
-                     str(c["n_nan"]), c["guessed"] or "-"])
+        rows.append(
+            [
+                c["name"],
+                c["role"],
+                c["side"] or "-",
+                c["unit"] or "-",
+                f"{c['fs_hz']:g}",
+                f"{c['duration_s']:.6g}",
+                _num(c["min"]),
+                _num(c["max"]),
+                str(c["n_clipped"]),
+                str(c["n_nan"]),
+                c["guessed"] or "-",
+            ]
+        )
     out += _table(rows)
     out.append("")
     ca = s["crank_angle"]
@@ -243,8 +347,11 @@ def render(s: dict[str, Any]) -> str:
         out.append("speed:       not detected")
         out.append("cycles:      none")
     else:
-        how = {"encoder": "shaft encoder", "pressure": "cylinder-pressure peaks (no encoder)",
-               "nominal": "nominal speed (no encoder, no pressure)"}[ca["method"]]
+        how = {
+            "encoder": "shaft encoder",
+            "pressure": "cylinder-pressure peaks (no encoder)",
+            "nominal": "nominal speed (no encoder, no pressure)",
+        }[ca["method"]]
         if ca["encoder"]:
             e = ca["encoder"]
             wheel = f"{e['pulses_per_rev']}-{e['missing_teeth']}" if e["missing_teeth"] else str(e["pulses_per_rev"])
@@ -252,16 +359,21 @@ def render(s: dict[str, Any]) -> str:
             if e["n_missing"] or e["n_extra"]:
                 how += f", repaired {e['n_missing']} missing / {e['n_extra']} extra pulses"
         out.append(f"crank angle: {how}")
-        out.append(f"speed:       {ca['speed_rpm']:.1f} rpm mean over the cycles "
-                   f"({ca['speed_min_rpm']:.1f}-{ca['speed_max_rpm']:.1f} rpm)")
+        out.append(
+            f"speed:       {ca['speed_rpm']:.1f} rpm mean over the cycles "
+            f"({ca['speed_min_rpm']:.1f}-{ca['speed_max_rpm']:.1f} rpm)"
+        )
         out.append(f"cycles:      {ca['n_cycles']} complete")
         if ca["tdc_source"] == "given":
             tdc = f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC (given)"
             if not ca["firing_known"]:
                 tdc += "; firing revolution unknown (no pressure)"
         elif ca["tdc_source"] == "pressure":
-            where = (f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC"
-                     if ca["tdc_offset_deg"] is not None else "firing TDC")
+            where = (
+                f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC"
+                if ca["tdc_offset_deg"] is not None
+                else "firing TDC"
+            )
             tdc = f"{where}, estimated from the pressure +- {ca['tdc_uncertainty_deg']:.2f} deg (95 %)"
         else:
             tdc = "unknown (angle 0 is not firing TDC)"
@@ -276,11 +388,15 @@ def render(s: dict[str, Any]) -> str:
             why = "no complete cycle"
         out.append(f"pressure:    {why}")
     else:
-        out.append(f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
-                   f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg")
+        out.append(
+            f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
+            f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg"
+        )
         if p["imep_net_pa"] is not None:
-            out.append(f"IMEP:        net {p['imep_net_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_net_cov']), '.2f')} %), "
-                       f"gross {p['imep_gross_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_gross_cov']), '.2f')} %)")
+            out.append(
+                f"IMEP:        net {p['imep_net_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_net_cov']), '.2f')} %), "
+                f"gross {p['imep_gross_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_gross_cov']), '.2f')} %)"
+            )
         else:
             out.append("IMEP:        not computed (no engine geometry)")
     if s["warnings"]:

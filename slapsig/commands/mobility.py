@@ -39,32 +39,58 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", metavar="CH", help="force channel (role force)")
     p.add_argument("--response", metavar="CH", help="response channel (acceleration, velocity or displacement)")
     p.add_argument("--channels", metavar="MAP.toml", help="channel map for the recording(s)")
-    p.add_argument("--model", choices=MODEL_CHOICES, default="auto",
-                   help="model to fit; auto chooses by the information criterion; modes fits peak by peak")
+    p.add_argument(
+        "--model",
+        choices=MODEL_CHOICES,
+        default="auto",
+        help="model to fit; auto chooses by the information criterion; modes fits peak by peak",
+    )
     p.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="fitting band in Hz")
     p.add_argument("--out", metavar="DIR", default="mobility-out", help="output folder (default %(default)s)")
-    p.add_argument("--method", choices=("hits", "segments"), default="hits",
-                   help="average over detected hits (impact hammer) or Welch segments (shaker)")
+    p.add_argument(
+        "--method",
+        choices=("hits", "segments"),
+        default="hits",
+        help="average over detected hits (impact hammer) or Welch segments (shaker)",
+    )
     p.add_argument("--estimator", choices=("H1", "H2", "Hv"), default="H1")
     p.add_argument("--nperseg", type=int, default=4096, help="segment length for --method segments")
     p.add_argument("--record-s", type=float, help="record length per hit in s (default: from the hit spacing)")
-    p.add_argument("--exp-decay", default="auto", metavar="auto|none|RATE",
-                   help="exponential window decay rate in 1/s (default: auto, only where the response "
-                        "has not decayed)")
-    p.add_argument("--response-offset", choices=("none", "channel", "pretrigger"), default="none",
-                   help="offset removed from the response: none (AC-coupled transducers; default), the channel's "
-                        "median, or each record's pre-trigger mean (a free structure still moving from earlier hits)")
-    p.add_argument("--double-hit-s", type=float, default=0.05,
-                   help="pulses closer than this are one impact, i.e. a double hit (default %(default)s s)")
+    p.add_argument(
+        "--exp-decay",
+        default="auto",
+        metavar="auto|none|RATE",
+        help="exponential window decay rate in 1/s (default: auto, only where the response has not decayed)",
+    )
+    p.add_argument(
+        "--response-offset",
+        choices=("none", "channel", "pretrigger"),
+        default="none",
+        help="offset removed from the response: none (AC-coupled transducers; default), the channel's "
+        "median, or each record's pre-trigger mean (a free structure still moving from earlier hits)",
+    )
+    p.add_argument(
+        "--double-hit-s",
+        type=float,
+        default=0.05,
+        help="pulses closer than this are one impact, i.e. a double hit (default %(default)s s)",
+    )
     p.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples over hits (0: none)")
     p.add_argument("--criterion", choices=("aic", "bic"), default="bic")
-    p.add_argument("--kind", choices=("accelerance", "mobility", "receptance"),
-                   help="kind of a text FRF file (UFF records say it themselves)")
+    p.add_argument(
+        "--kind",
+        choices=("accelerance", "mobility", "receptance"),
+        help="kind of a text FRF file (UFF records say it themselves)",
+    )
     p.add_argument("--df-hz", type=float, help="frequency step of a text FRF holding only complex values")
     p.add_argument("--f0-hz", type=float, default=0.0, help="first frequency of such a file (default 0)")
     p.add_argument("--frf-index", type=int, default=0, help="which FRF record of a UFF file to fit")
-    p.add_argument("--response-role", choices=("acceleration", "velocity"), default="acceleration",
-                   help="what row 3 of a .npy hit array holds")
+    p.add_argument(
+        "--response-role",
+        choices=("acceleration", "velocity"),
+        default="acceleration",
+        help="what row 3 of a .npy hit array holds",
+    )
 
 
 def _exp_decay(text: str):
@@ -118,8 +144,12 @@ def run(args: argparse.Namespace) -> int:
 
         kw = {"estimator": args.estimator}
         if args.method == "hits":
-            kw.update(exp_decay=_exp_decay(args.exp_decay), record_s=args.record_s, double_hit_s=args.double_hit_s,
-                      response_offset=args.response_offset)
+            kw.update(
+                exp_decay=_exp_decay(args.exp_decay),
+                record_s=args.record_s,
+                double_hit_s=args.double_hit_s,
+                response_offset=args.response_offset,
+            )
         else:
             kw.update(nperseg=args.nperseg)
         measured = measure_frf(recs, force=args.force, response=args.response, method=args.method, **kw)
@@ -131,12 +161,23 @@ def run(args: argparse.Namespace) -> int:
 
     summary = {
         "slapsig_version": __version__,
-        "inputs": {"files": [os.fspath(p) for p in paths], "force": args.force, "response": args.response,
-                   "channels": args.channels},
-        "settings": {"model": args.model, "method": args.method, "estimator": args.estimator,
-                     "band_hz": args.band, "bootstrap": args.bootstrap, "criterion": args.criterion,
-                     "exp_decay": args.exp_decay, "record_s": args.record_s,
-                     "response_offset": args.response_offset},
+        "inputs": {
+            "files": [os.fspath(p) for p in paths],
+            "force": args.force,
+            "response": args.response,
+            "channels": args.channels,
+        },
+        "settings": {
+            "model": args.model,
+            "method": args.method,
+            "estimator": args.estimator,
+            "band_hz": args.band,
+            "bootstrap": args.bootstrap,
+            "criterion": args.criterion,
+            "exp_decay": args.exp_decay,
+            "record_s": args.record_s,
+            "response_offset": args.response_offset,
+        },
         **summary,
         "hits": None if measured is None or measured.method != "hits" else measured.hits_summary(),
     }
@@ -156,18 +197,32 @@ def _fit(frf, args, band):
     selection = None
     modes = None
     fit = None
-    summary: dict = {"frf": {"kind": frf.kind, "estimator": frf.estimator, "n_averages": frf.n_averages,
-                             "label": frf.label, "window_decay_1_s": frf.window_decay,
-                             "freq_range_hz": [float(frf.freq.hz[0]), float(frf.freq.hz[-1])],
-                             "df_hz": float(np.median(np.diff(frf.freq.hz))) if len(frf.freq) > 1 else None},
-                     "band_hz": list(band)}
+    summary: dict = {
+        "frf": {
+            "kind": frf.kind,
+            "estimator": frf.estimator,
+            "n_averages": frf.n_averages,
+            "label": frf.label,
+            "window_decay_1_s": frf.window_decay,
+            "freq_range_hz": [float(frf.freq.hz[0]), float(frf.freq.hz[-1])],
+            "df_hz": float(np.median(np.diff(frf.freq.hz))) if len(frf.freq) > 1 else None,
+        },
+        "band_hz": list(band),
+    }
     if args.model == "modes":
         modes = fit_modes(frf, band_hz=band, warn=True)
         summary["model"] = "modes"
         summary["modes"] = [
-            {"peak_hz": md.peak_hz, "freq_hz": md.freq_hz, "damping_ratio": md.damping_ratio,
-             "band_hz": list(md.band_hz), "error": md.error,
-             "fit": None if md.fit is None else md.fit.summary()} for md in modes]
+            {
+                "peak_hz": md.peak_hz,
+                "freq_hz": md.freq_hz,
+                "damping_ratio": md.damping_ratio,
+                "band_hz": list(md.band_hz),
+                "error": md.error,
+                "fit": None if md.fit is None else md.fit.summary(),
+            }
+            for md in modes
+        ]
         return summary, None, None, modes
     if args.model == "auto":
         selection = select_model(frf, criterion=args.criterion, band_hz=band)
@@ -178,8 +233,11 @@ def _fit(frf, args, band):
             fit = bootstrap_hits(fit, frf, n_boot=nboot)
         for note in fit.warnings:
             warnings.warn(note, MobilityFitWarning, stacklevel=2)
-        summary["model_selection"] = {"criterion": args.criterion, "chosen": selection.best,
-                                      "models": selection.table()}
+        summary["model_selection"] = {
+            "criterion": args.criterion,
+            "chosen": selection.best,
+            "models": selection.table(),
+        }
     else:
         fit = fit_model(frf, args.model, band_hz=band, bootstrap=nboot)
     summary["model"] = fit.model.name
@@ -192,9 +250,11 @@ def _fit(frf, args, band):
         ref = None
         if {"M", "K", "C"} <= set(fit.params):  # the seeds' parameters are in the fitted model
             zeta = fit.params["C"] / (2 * np.sqrt(fit.params["K"] * fit.params["M"]))
-            ref = {"zeta_from_fit": zeta, "expected_bias_ratio": asymptote_bias(zeta),
-                   "ratio_to_fit": {"M": a.M / fit.params["M"], "K": a.K / fit.params["K"],
-                                    "C": a.C / fit.params["C"]}}
+            ref = {
+                "zeta_from_fit": zeta,
+                "expected_bias_ratio": asymptote_bias(zeta),
+                "ratio_to_fit": {"M": a.M / fit.params["M"], "K": a.K / fit.params["K"], "C": a.C / fit.params["C"]},
+            }
         summary["asymptote_method"] = {**a.summary(), "comparison": ref}
     except FitError as exc:
         summary["asymptote_method"] = {"not_applicable": str(exc)}
@@ -215,10 +275,35 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
         fitted[idx] = fit.fitted
     with open(tmp / "frf.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["freq_hz", f"{frf.kind}_re", f"{frf.kind}_im", "mobility_re", "mobility_im", "mobility_abs",
-                    "mobility_phase_deg", "coherence", "random_error", "fit_mobility_re", "fit_mobility_im"])
-        for row in zip(f, frf.values.real, frf.values.imag, y.values.real, y.values.imag, np.abs(y.values),
-                       np.degrees(np.angle(y.values)), coh, err, fitted.real, fitted.imag):
+        w.writerow(
+            [
+                "freq_hz",
+                f"{frf.kind}_re",
+                f"{frf.kind}_im",
+                "mobility_re",
+                "mobility_im",
+                "mobility_abs",
+                "mobility_phase_deg",
+                "coherence",
+                "random_error",
+                "fit_mobility_re",
+                "fit_mobility_im",
+            ]
+        )
+        for row in zip(
+            f,
+            frf.values.real,
+            frf.values.imag,
+            y.values.real,
+            y.values.imag,
+            np.abs(y.values),
+            np.degrees(np.angle(y.values)),
+            coh,
+            err,
+            fitted.real,
+            fitted.imag,
+            strict=True,
+        ):
             w.writerow([f"{v:.10g}" for v in row])
     if measured is not None and measured.method == "hits":
         with open(tmp / "hits.csv", "w", newline="", encoding="utf-8") as fh:
@@ -233,8 +318,9 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
     plots.plot_coherence(frf, path=tmp / "coherence.png", band_hz=band)
     if modes is not None:
         fits = [md.fit for md in modes if md.fit is not None]
-        plots.plot_frf(frf, None, path=tmp / "frf.png", title="measured mobility (modes fitted one by one)",
-                       modes=modes)
+        plots.plot_frf(
+            frf, None, path=tmp / "frf.png", title="measured mobility (modes fitted one by one)", modes=modes
+        )
         plots.plot_modes(frf, modes, path=tmp / "modes.png")
         if fits:
             plots.plot_residuals(fits, path=tmp / "residuals.png")
@@ -243,13 +329,26 @@ def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) ->
             w.writerow(["mode", "peak_hz", "freq_hz", "damping_ratio", "modal_mass_kg", "nrmse", "error"])
             for i, md in enumerate(modes, 1):
                 mm = md.fit.params["m"] * md.fit.model.sign if md.fit is not None else float("nan")
-                w.writerow([i, f"{md.peak_hz:.6g}", f"{md.freq_hz:.6g}", f"{md.damping_ratio:.6g}", f"{mm:.6g}",
-                            f"{md.fit.nrmse:.4g}" if md.fit is not None else "", md.error])
+                w.writerow(
+                    [
+                        i,
+                        f"{md.peak_hz:.6g}",
+                        f"{md.freq_hz:.6g}",
+                        f"{md.damping_ratio:.6g}",
+                        f"{mm:.6g}",
+                        f"{md.fit.nrmse:.4g}" if md.fit is not None else "",
+                        md.error,
+                    ]
+                )
     else:
         plots.plot_frf(frf, fit, path=tmp / "frf.png")
         fits = [fit] if selection is None else [selection.fits[n] for n in selection.fits]
-        plots.plot_residuals(fits, path=tmp / "residuals.png", chosen=fit.model.name,
-                             failed=None if selection is None else selection.failed)
+        plots.plot_residuals(
+            fits,
+            path=tmp / "residuals.png",
+            chosen=fit.model.name,
+            failed=None if selection is None else selection.failed,
+        )
 
 
 def _print(summary: dict, out: Path) -> None:
@@ -267,13 +366,16 @@ def _print(summary: dict, out: Path) -> None:
                 lines.append(f"mode {md['freq_hz']:.5g} Hz, zeta {md['damping_ratio']:.3g}")
     elif "fit" in summary:
         fs = summary["fit"]
-        lines.append(f"model {fs['model']} in {fs['band_hz'][0]:.4g}-{fs['band_hz'][1]:.4g} Hz "
-                     f"(chi2/dof {fs['fit_quality']['chi2_reduced']:.3g})")
+        lines.append(
+            f"model {fs['model']} in {fs['band_hz'][0]:.4g}-{fs['band_hz'][1]:.4g} Hz "
+            f"(chi2/dof {fs['fit_quality']['chi2_reduced']:.3g})"
+        )
         for name, p in fs["parameters"].items():
             ci = next(v for k, v in p.items() if k.startswith("ci"))
             boot = f", bootstrap +- {p['bootstrap_std']:.2g}" if np.isfinite(p["bootstrap_std"]) else ""
-            lines.append(f"  {name} = {p['value']:.5g} {p['unit']} +- {p['std']:.2g} "
-                         f"(95 % {ci[0]:.5g}..{ci[1]:.5g}{boot})")
+            lines.append(
+                f"  {name} = {p['value']:.5g} {p['unit']} +- {p['std']:.2g} (95 % {ci[0]:.5g}..{ci[1]:.5g}{boot})"
+            )
     if summary.get("lumped_overrides"):
         ov = summary["lumped_overrides"]["block"]
         sets = " ".join(f"--set {k.replace('block', 'PART', 1)}={v:.6g}" for k, v in ov.items())

@@ -29,8 +29,15 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_arguments", "run", "write_figures", "parse_sets", "filtered_levels", "periodicity_line",
-           "previous_traces"]
+__all__ = [
+    "add_arguments",
+    "run",
+    "write_figures",
+    "parse_sets",
+    "filtered_levels",
+    "periodicity_line",
+    "previous_traces",
+]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,13 +46,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--torque", type=float, default=None, help="brake torque, N m (sets the synthetic IMEP)")
     parser.add_argument("--pressure", default=None, help="CSV of cylinder pressure (crank_deg, pressure_pa, ...)")
     parser.add_argument("--mode", default="quasi-static", choices=("quasi-static", "lumped", "transient"))
-    parser.add_argument("--cycles", type=int, default=3,
-                        help="engine cycles to report (default 3); transient mode: after a run-in until the motion "
-                             "repeats (--set run_in=N for a fixed run-in, periodicity_tol=..., max_cycles=...)")
+    parser.add_argument(
+        "--cycles",
+        type=int,
+        default=3,
+        help="engine cycles to report (default 3); transient mode: after a run-in until the motion "
+        "repeats (--set run_in=N for a fixed run-in, periodicity_tol=..., max_cycles=...)",
+    )
     parser.add_argument("--out", default="simulation", help="output folder (default ./simulation)")
-    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                        help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5, "
-                             "grid=40,20 in transient mode)")
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5, "
+        "grid=40,20 in transient mode)",
+    )
 
 
 def _value(text: str) -> Any:
@@ -112,8 +129,12 @@ def write_figures(result, folder: Path) -> list[str]:
     if "side_force_n" in tr:
         ax.plot(th, tr["side_force_n"] / 1e3, label="transient", lw=0.9)
     if "contact_force_ts_n" in tr:
-        ax.plot(th, (tr["contact_force_ts_n"] - tr["contact_force_ats_n"]) / 1e3, lw=0.8,
-                label="lumped contact force (TS - ATS)")
+        ax.plot(
+            th,
+            (tr["contact_force_ts_n"] - tr["contact_force_ats_n"]) / 1e3,
+            lw=0.8,
+            label="lumped contact force (TS - ATS)",
+        )
     ev = result.events
     rev = ev[(ev["method"] == "lateral-force reversal") & (ev["channel"] == "side_force_qs_n")]
     if len(rev):
@@ -143,8 +164,14 @@ def write_figures(result, folder: Path) -> list[str]:
             m = mins[mins["side"] == side]
             if len(m):
                 at = m["crank_deg"].to_numpy(float) + 720.0 * m["cycle"].to_numpy(float)
-                ax.plot(at, np.interp(at, th, tr[f"h_min_{side.lower()}_m"]) * 1e6, "v", color=colour, ms=4,
-                        label=f"{side} film minima (events)")
+                ax.plot(
+                    at,
+                    np.interp(at, th, tr[f"h_min_{side.lower()}_m"]) * 1e6,
+                    "v",
+                    color=colour,
+                    ms=4,
+                    label=f"{side} film minima (events)",
+                )
         finish(fig, ax, "film_thickness.png", "minimum film thickness (um)")
     if "lw_ts_db" in tr:
         fig, ax = new()
@@ -157,12 +184,18 @@ def write_figures(result, folder: Path) -> list[str]:
         fig, ax = new()
         ax.plot(th, tr["spl_ts_db"], lw=0.8, label="TS source")
         ax.plot(th, tr["spl_ats_db"], lw=0.8, label="ATS source", alpha=0.8)
-        ax.plot(th, combine_levels(tr["spl_ts_db"].to_numpy(), tr["spl_ats_db"].to_numpy()), "k", lw=0.6,
-                label="combined")
+        ax.plot(
+            th, combine_levels(tr["spl_ts_db"].to_numpy(), tr["spl_ats_db"].to_numpy()), "k", lw=0.6, label="combined"
+        )
         ac = result.summary.get("acoustics", {})
         if ac.get("filtered_spl_energy_average_db") is not None:
-            ax.axhline(ac["filtered_spl_energy_average_db"], color="r", ls="--", lw=0.8,
-                       label=f"filtered energy average {ac['filtered_spl_energy_average_db']:.1f} dB")
+            ax.axhline(
+                ac["filtered_spl_energy_average_db"],
+                color="r",
+                ls="--",
+                lw=0.8,
+                label=f"filtered energy average {ac['filtered_spl_energy_average_db']:.1f} dB",
+            )
         d = result.spec.structure.microphone_distance
         finish(fig, ax, "spl.png", f"SPL at {d:g} m (dB re 20 uPa)")
     if "block_accel_ts_m_s2" in tr:
@@ -204,16 +237,20 @@ def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float
     if keep.any():  # else a run shorter than skip_deg: no level
         with np.errstate(divide="ignore"):
             db = level_db(bandpass(mic, fs, band[0], band[1])[keep])
-    return {"band_hz": [float(band[0]), float(band[1])],
-            "filtered_spl_energy_average_db": db if np.isfinite(db) else None}
+    return {
+        "band_hz": [float(band[0]), float(band[1])],
+        "filtered_spl_energy_average_db": db if np.isfinite(db) else None,
+    }
 
 
 def periodicity_line(per: dict[str, Any]) -> str:
     """One line on the transient run-in from ``summary["transient"]["periodicity"]``."""
     ms = ", ".join("-" if c["mismatch"] is None else f"{c['mismatch']:.2g}" for c in per["per_cycle"])
     state = {True: "periodic", False: "NOT periodic", None: "periodicity not assessed"}[per["reached"]]
-    return (f"transient: {state} (tolerance {per['tolerance']:g} of the clearance) after {per['cycles_run']:.3g} "
-            f"cycles run, {per['run_in_cycles']:.3g} of them run-in; mismatch per cycle: {ms}")
+    return (
+        f"transient: {state} (tolerance {per['tolerance']:g} of the clearance) after {per['cycles_run']:.3g} "
+        f"cycles run, {per['run_in_cycles']:.3g} of them run-in; mismatch per cycle: {ms}"
+    )
 
 
 def previous_traces(text: str) -> Path:
@@ -258,19 +295,25 @@ def run(args: argparse.Namespace) -> int:
         previous = previous_traces(settings["initial_state"])
         settings["initial_state"] = _read_traces(previous)
         inputs.append(str(previous))
-    try:
-        inputs.append(str(engine_path(args.engine)))
-    except Exception:  # resolution errors are reported by simulate() below
-        pass
-    result = simulate(args.engine, args.rpm, torque_nm=args.torque, pressure=args.pressure, mode=args.mode,
-                      cycles=args.cycles, overrides=overrides or None, settings=settings or None,
-                      progress=progress_enabled())
+    inputs.append(str(engine_path(args.engine)))  # a SpecError here names the engine at fault
+    result = simulate(
+        args.engine,
+        args.rpm,
+        torque_nm=args.torque,
+        pressure=args.pressure,
+        mode=args.mode,
+        cycles=args.cycles,
+        overrides=overrides or None,
+        settings=settings or None,
+        progress=progress_enabled(),
+    )
     if previous is not None:
         result.summary["settings"]["initial_state"] = f"previous run: {previous}"
     if "predicted_signal_ts" in result.traces and result.summary.get("acoustics", {}).get("samples"):
         s = result.summary
-        s["acoustics"].update(filtered_levels(result.traces, s["transient"]["output_sample_rate_hz"],
-                                              s["acoustics"]["skip_deg"]))
+        s["acoustics"].update(
+            filtered_levels(result.traces, s["transient"]["output_sample_rate_hz"], s["acoustics"]["skip_deg"])
+        )
     out = Path(args.out)
     with atomic_dir(out, inputs=tuple(inputs)) as tmp:
         write_json(tmp / "summary.json", result.summary)
@@ -280,19 +323,29 @@ def run(args: argparse.Namespace) -> int:
             result.impacts.to_csv(tmp / "impacts.csv", index=False)
         figs = write_figures(result, tmp)
     s = result.summary
-    print(f"{s['engine']} at {s['speed_rpm']:g} rpm, {s['mode']}, {s['cycles']} cycles; pressure: {s['pressure']['source']}")
+    print(
+        f"{s['engine']} at {s['speed_rpm']:g} rpm, {s['mode']}, {s['cycles']} cycles; "
+        f"pressure: {s['pressure']['source']}"
+    )
     for c in s["per_cycle"]:
-        extra = (f", slaps {c['slaps_ts']} TS / {c['slaps_ats']} ATS ({c['impacts_ts'] + c['impacts_ats']} contacts)"
-                 if "impacts_ts" in c else "")
-        print(f"  cycle {c['cycle']}: side force {c['side_force_qs_max_ts_n'] / 1e3:.2f} kN TS, "
-              f"{c['side_force_qs_max_ats_n'] / 1e3:.2f} kN ATS, {c['force_reversals_qs']} reversals{extra}")
+        extra = (
+            f", slaps {c['slaps_ts']} TS / {c['slaps_ats']} ATS ({c['impacts_ts'] + c['impacts_ats']} contacts)"
+            if "impacts_ts" in c
+            else ""
+        )
+        print(
+            f"  cycle {c['cycle']}: side force {c['side_force_qs_max_ts_n'] / 1e3:.2f} kN TS, "
+            f"{c['side_force_qs_max_ats_n'] / 1e3:.2f} kN ATS, {c['force_reversals_qs']} reversals{extra}"
+        )
     per = s.get("transient", {}).get("periodicity")
     if per:
         print("  " + periodicity_line(per))
     ac = s.get("acoustics")
     if ac and ac.get("filtered_spl_energy_average_db") is not None:
-        print(f"  SPL at {result.spec.structure.microphone_distance:g} m (both sources, after the first "
-              f"{ac['skip_deg']:g} deg): {ac['combined_spl_energy_average_db']:.1f} dB, band-passed "
-              f"{ac['band_hz'][0]:g}-{ac['band_hz'][1]:g} Hz {ac['filtered_spl_energy_average_db']:.1f} dB")
+        print(
+            f"  SPL at {result.spec.structure.microphone_distance:g} m (both sources, after the first "
+            f"{ac['skip_deg']:g} deg): {ac['combined_spl_energy_average_db']:.1f} dB, band-passed "
+            f"{ac['band_hz'][0]:g}-{ac['band_hz'][1]:g} Hz {ac['filtered_spl_energy_average_db']:.1f} dB"
+        )
     print(f"wrote {out}/ (summary.json, predicted_events.csv, traces.csv, {', '.join(figs)})")
     return 0

@@ -70,12 +70,15 @@ __all__ = [
 #: (assumed: rod/crank ratio 3.5 and compression ratio 10, typical of SI
 #: engines; only the shape of V(theta) matters for the fit, not its scale).
 GENERIC_GEOMETRY = Geometry(bore=0.08, stroke=0.08, conrod_length=0.14, compression_ratio=10.0)
-_GENERIC_GEOMETRY_NOTE = ("no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
-                          "compression ratio 10); name the engine for a better estimate")
+_GENERIC_GEOMETRY_NOTE = (
+    "no engine spec: firing TDC estimated with an assumed cranktrain (rod/crank 3.5, "
+    "compression ratio 10); name the engine for a better estimate"
+)
 
 #: Provisional angle of the folded pressure peak after TDC (a fired peak
 #: lies 5-20 deg after TDC); the fit then finds TDC within +-25 deg of it.
 _PEAK_AFTER_TDC_DEG = 8.0
+
 
 # ---------------------------------------------------------------------------
 # TDC from pressure
@@ -104,13 +107,14 @@ def pressure_channel(rec: Recording, name: str | None = None, *, required: bool 
     if ch is None and required:
         raise ChannelError(
             f"no cylinder-pressure channel in {rec.meta.source_file or 'the recording'} (channels: "
-            f"{', '.join(rec.names) or 'none'}); map one with role = \"cylinder_pressure\" in the channel map"
+            f'{", ".join(rec.names) or "none"}); map one with role = "cylinder_pressure" in the channel map'
         )
     return ch
 
 
-def pressure_cycles(rec: Recording, ca: CrankAngle, *, pressure: str | None = None, step_deg: float = 1.0,
-                    method: str = "auto") -> AngleGrid:
+def pressure_cycles(
+    rec: Recording, ca: CrankAngle, *, pressure: str | None = None, step_deg: float = 1.0, method: str = "auto"
+) -> AngleGrid:
     """The cylinder pressure of every complete cycle on a crank-angle grid
     (e.g. for the model's ``PressureTrace``)."""
     return to_angle_grid(pressure_channel(rec, pressure), ca, step_deg, method=method)
@@ -207,8 +211,11 @@ def _pressure_peaks(pch: Channel, nominal_rpm: float | None, msgs: list[str]) ->
     fs = pch.fs
     if nominal_rpm is None:
         period = _period_from_autocorrelation(x, fs, pch.name)
-        _warn(msgs, f"no nominal speed: cycle period {period * 1e3:.4g} ms ({120.0 / period:.0f} rpm) taken "
-                    f"from the autocorrelation of {pch.name!r}")
+        _warn(
+            msgs,
+            f"no nominal speed: cycle period {period * 1e3:.4g} ms ({120.0 / period:.0f} rpm) taken "
+            f"from the autocorrelation of {pch.name!r}",
+        )
     else:
         period = 120.0 / nominal_rpm
     base = float(np.median(x))
@@ -234,14 +241,18 @@ def _pressure_peaks(pch: Channel, nominal_rpm: float | None, msgs: list[str]) ->
     k = np.rint(dt / local).astype(np.int64)
     if (k < 1).any() or (np.abs(dt / local - k) > 0.25).any():
         raise SignalError(
-            f"channel {pch.name!r}: pressure peaks are irregular (intervals {dt.min() * 1e3:.3g}-{dt.max() * 1e3:.3g} ms); "
+            f"channel {pch.name!r}: pressure peaks are irregular "
+            f"(intervals {dt.min() * 1e3:.3g}-{dt.max() * 1e3:.3g} ms); "
             "cannot find cycles without an encoder"
         )
     if (k > 1).any():
         _warn(msgs, f"channel {pch.name!r}: {int((k - 1).sum())} cycles without a pressure peak (misfire?) bridged")
     if nominal_rpm is not None and abs(local / period - 1.0) > 0.2:
-        _warn(msgs, f"pressure peaks are {local * 1e3:.4g} ms apart ({120 / local:.0f} rpm), not the nominal "
-                    f"{nominal_rpm:.0f} rpm")
+        _warn(
+            msgs,
+            f"pressure peaks are {local * 1e3:.4g} ms apart ({120 / local:.0f} rpm), not the nominal "
+            f"{nominal_rpm:.0f} rpm",
+        )
     return t_pk, np.concatenate(([0], np.cumsum(k)))
 
 
@@ -350,14 +361,18 @@ def crank_angle(
         span = (float(dec.edge_times[0]), float(dec.edge_times[-1]))
         _check_length(span, dec.mean_speed_rpm, f"encoder {ech.name!r} of {src}")
         if nominal and not 0.8 < dec.mean_speed_rpm / nominal < 1.25:
-            _warn(msgs, f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
-                        f"{nominal:.0f} rpm: check pulses_per_rev in the channel map")
+            _warn(
+                msgs,
+                f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
+                f"{nominal:.0f} rpm: check pulses_per_rev in the channel map",
+            )
         if smooth_angle:
             knots = (kin.smooth_time_s, kin.angle_deg)
         else:
             knots = (dec.edge_times, dec.angle_deg)
-        shaft = CrankAngle("encoder", knots[0], knots[1], kin.time_s, kin.speed_rad_s,
-                           kin.accel_rad_s2, span, encoder=dec)
+        shaft = CrankAngle(
+            "encoder", knots[0], knots[1], kin.time_s, kin.speed_rad_s, kin.accel_rad_s2, span, encoder=dec
+        )
         offset = tdc_offset_deg
         if offset is None and ech.info.encoder is not None:
             offset = ech.info.encoder.tdc_offset_deg
@@ -375,8 +390,11 @@ def crank_angle(
                 except SignalError as exc:
                     _warn(msgs, f"which revolution fires is unknown ({exc})")
             else:
-                _warn(msgs, "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
-                            f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)")
+                _warn(
+                    msgs,
+                    "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
+                    f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)",
+                )
         elif pch is not None:
             if geometry is None:
                 _warn(msgs, _GENERIC_GEOMETRY_NOTE)
@@ -391,9 +409,11 @@ def crank_angle(
         else:
             shift = 0.0
             source = "unknown"
-            _warn(msgs, "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
-                        "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)")
-                        + ", not firing TDC")
+            _warn(
+                msgs,
+                "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
+                "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)") + ", not firing TDC",
+            )
         ca = normalised(shaft.shifted(shift), t_origin)
         tdc_offset = float(np.mod(shift, 360.0)) if source != "unknown" and dec.reference != "none" else None
         if source == "pressure" and dec.reference == "none":
@@ -418,8 +438,10 @@ def crank_angle(
         source = "pressure"
         firing_known = True
         tdc_offset = None
-        _warn(msgs, f"no encoder: crank angle from the cylinder pressure of {pch.name!r}; the speed is resolved per "
-                    "cycle only")
+        _warn(
+            msgs,
+            f"no encoder: crank angle from the cylinder pressure of {pch.name!r}; the speed is resolved per cycle only",
+        )
     else:
         method = "nominal"
         if nominal is None:
@@ -435,8 +457,11 @@ def crank_angle(
         ca = from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
         source = "unknown"
         tdc_offset = None
-        _warn(msgs, f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
-                    "(angle 0 is the first sample, not firing TDC)")
+        _warn(
+            msgs,
+            f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
+            "(angle 0 is the first sample, not firing TDC)",
+        )
 
     table = cycle_table(ca, pch, geometry, step_deg=step_deg, block=block)
     if table.empty:

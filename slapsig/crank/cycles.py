@@ -39,7 +39,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["AngleGrid", "CYCLE_COLUMNS", "channel_span", "complete_cycles", "to_angle_grid", "cycle_table"]
 
 
-
 @dataclass(frozen=True)
 class AngleGrid:
     """A channel resampled onto a uniform crank-angle grid, one row per cycle.
@@ -146,7 +145,7 @@ def to_angle_grid(
     values = np.empty((cycles.size, grid.size))
     group = _cycles_per_block(channel, ca, block)
     for g in range(0, cycles.size, group):
-        values[g:g + group] = _grid_values(channel, ca, cycles[g:g + group], grid, step_deg, method)
+        values[g : g + group] = _grid_values(channel, ca, cycles[g : g + group], grid, step_deg, method)
     return AngleGrid(grid, values, cycles, channel.name, channel.unit, method)
 
 
@@ -190,13 +189,14 @@ def _resolve_method(channel: Channel, ca: CrankAngle, cycles: np.ndarray, grid: 
     if ok.any() and too_fast(ca.speed_rpm(ca.time(720.0 * c[ok] + grid[j[ok]]))):
         return "interp"
     for a in range(0, cycles.size, 64):
-        if too_fast(ca.speed_rpm(ca.time((720.0 * cycles[a:a + 64, None] + grid[None, :]).ravel()))):
+        if too_fast(ca.speed_rpm(ca.time((720.0 * cycles[a : a + 64, None] + grid[None, :]).ravel()))):
             return "interp"
     return "mean"
 
 
-def _grid_values(channel: Channel, ca: CrankAngle, cycles: np.ndarray, grid: np.ndarray, step_deg: float,
-                 method: str) -> np.ndarray:
+def _grid_values(
+    channel: Channel, ca: CrankAngle, cycles: np.ndarray, grid: np.ndarray, step_deg: float, method: str
+) -> np.ndarray:
     """Rows of :func:`to_angle_grid` for ``cycles``, reading only their samples."""
     angles = 720.0 * cycles[:, None] + grid[None, :]
     if method == "interp":
@@ -286,10 +286,10 @@ def cycle_table(
     peak_i = np.empty(pc.size, dtype=np.int64)
     peak_p = np.empty(pc.size)
     for g in range(0, pc.size, group):
-        a, b = int(i0[g:g + group].min()), int(i1[g:g + group].max())
+        a, b = int(i0[g : g + group].min()), int(i1[g : g + group].max())
         x = pressure.read(a, b)
         for k in range(g, min(g + group, pc.size)):
-            peak_i[k] = i0[k] + int(np.argmax(x[i0[k] - a:i1[k] - a]))
+            peak_i[k] = i0[k] + int(np.argmax(x[i0[k] - a : i1[k] - a]))
             peak_p[k] = x[peak_i[k] - a]
     table.loc[rows, "peak_pressure_pa"] = peak_p
     table.loc[rows, "peak_pressure_deg"] = ca.angle(pressure.t0 + peak_i / pressure.fs) - 720.0 * pc
@@ -298,8 +298,8 @@ def cycle_table(
         kw = geometry_kwargs(geometry)
         method = _resolve_method(pressure, ca, pc, _angle_grid(step_deg), "auto")
         for g in range(0, pc.size, group):
-            grid = to_angle_grid(pressure, ca, step_deg, cycles=pc[g:g + group], method=method, block=block)
+            grid = to_angle_grid(pressure, ca, step_deg, cycles=pc[g : g + group], method=method, block=block)
             res = imep(grid.crank_deg, grid.values, **kw)
-            table.loc[rows[g:g + group], "imep_gross_pa"] = res.gross_pa
-            table.loc[rows[g:g + group], "imep_net_pa"] = res.net_pa
+            table.loc[rows[g : g + group], "imep_gross_pa"] = res.gross_pa
+            table.loc[rows[g : g + group], "imep_net_pa"] = res.net_pa
     return table

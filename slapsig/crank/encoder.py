@@ -228,8 +228,9 @@ def _blocks(read: _Reader, n: int, block: int) -> Iterator[tuple[int, np.ndarray
         yield s, read(s, min(n, s + block))
 
 
-def order_statistics(read: _Reader, n: int, ranks: Sequence[int], *, lo: float, hi: float,
-                     block: int = BLOCK) -> dict[int, float]:
+def order_statistics(
+    read: _Reader, n: int, ranks: Sequence[int], *, lo: float, hi: float, block: int = BLOCK
+) -> dict[int, float]:
     """Exact order statistics ``np.sort(x)[k]`` for ``k`` in ``ranks`` of ``n``
     finite samples within ``[lo, hi]``, read block by block.
 
@@ -261,8 +262,9 @@ def order_statistics(read: _Reader, n: int, ranks: Sequence[int], *, lo: float, 
         for i, (a, b, _c) in enumerate(ivs):
             if keep[i]:
                 vals, inv = np.unique(np.concatenate([v for v, _ in kept[i]] or [np.empty(0)]), return_inverse=True)
-                counts = np.bincount(inv, weights=np.concatenate([c for _, c in kept[i]] or [np.empty(0)]),
-                                     minlength=vals.size)
+                counts = np.bincount(
+                    inv, weights=np.concatenate([c for _, c in kept[i]] or [np.empty(0)]), minlength=vals.size
+                )
                 cum = np.cumsum(counts)
                 for k in todo[ivs[i]]:
                     result[k] = float(vals[np.searchsorted(cum, k - below[i], side="right")])
@@ -273,7 +275,7 @@ def order_statistics(read: _Reader, n: int, ranks: Sequence[int], *, lo: float, 
                 j = int(np.searchsorted(cum, k - below[i], side="right"))
                 # and one bin either side, so that the value stays inside whatever rounding put it on an edge
                 j0, j1 = max(j - 1, 0), min(j + 1, _BINS - 1)
-                new.setdefault((float(edges[j0]), float(edges[j1 + 1]), int(hist[i][j0:j1 + 1].sum())), []).append(k)
+                new.setdefault((float(edges[j0]), float(edges[j1 + 1]), int(hist[i][j0 : j1 + 1].sum())), []).append(k)
         todo = new
     return result
 
@@ -584,8 +586,15 @@ def decode(
     # counting the gaps of a missing-tooth wheel as expected
     approx_gaps = missing_teeth * int(round(pos[-1] / ppr)) if missing_teeth else 0
     early = [Repair(float(e[i + 1]), "missing", int(n[i] - 1)) for i in np.flatnonzero(n > 1 + missing_teeth)[:10]]
-    _refuse_if_too_many(name, max(int((n - 1).sum()) - approx_gaps, 0), int(extra_t.size), irregular, e,
-                        repairs + early, max_repair_fraction)
+    _refuse_if_too_many(
+        name,
+        max(int((n - 1).sum()) - approx_gaps, 0),
+        int(extra_t.size),
+        irregular,
+        e,
+        repairs + early,
+        max_repair_fraction,
+    )
 
     # -- reference and missing pulses ---------------------------------
     gap_missing = 0
@@ -638,7 +647,9 @@ def decode(
             wrong = (revs < 1) | (off > 0.5)
             if wrong.any():
                 gaps = dp[wrong]
-                shown = ", ".join(f"{g:.4g}" for g in gaps[:5]) + (f" and {gaps.size - 5} more" if gaps.size > 5 else "")
+                shown = ", ".join(f"{g:.4g}" for g in gaps[:5]) + (
+                    f" and {gaps.size - 5} more" if gaps.size > 5 else ""
+                )
                 raise EncoderError(
                     f"channel {iname!r}: index pulses {shown} encoder teeth apart (typically {np.median(dp):.4g}) "
                     f"ending at {_where(ti[1:][wrong])}, not a multiple of pulses_per_rev = {ppr}; check "

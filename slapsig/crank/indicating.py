@@ -139,15 +139,22 @@ def geometry_kwargs(geometry: Geometry) -> dict[str, float]:
     }
 
 
-def _geometry(bore: float, stroke: float, conrod_length: float, compression_ratio: float,
-              pin_offset: float, crank_offset: float) -> Geometry:
+def _geometry(
+    bore: float, stroke: float, conrod_length: float, compression_ratio: float, pin_offset: float, crank_offset: float
+) -> Geometry:
     if not (bore > 0 and stroke > 0 and conrod_length > 0 and compression_ratio > 1):
         raise SignalError(
             f"geometry bore={bore!r} m, stroke={stroke!r} m, conrod_length={conrod_length!r} m, "
             f"compression_ratio={compression_ratio!r}: expected positive lengths and a compression ratio > 1"
         )
-    return Geometry(bore=bore, stroke=stroke, conrod_length=conrod_length, compression_ratio=compression_ratio,
-                    pin_offset=pin_offset, crank_offset=crank_offset)
+    return Geometry(
+        bore=bore,
+        stroke=stroke,
+        conrod_length=conrod_length,
+        compression_ratio=compression_ratio,
+        pin_offset=pin_offset,
+        crank_offset=crank_offset,
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -243,7 +250,9 @@ def imep(
     th, p = _cycle_axis(crank_deg, pressure)
     step = np.diff(th)
     if not np.allclose(step, step[0], rtol=1e-6) or abs(th[-1] + step[0] - th[0] - 720.0) > 1e-6:
-        raise SignalError(f"IMEP needs a uniform crank-angle grid over the whole cycle [0, 720); got {th[0]:g}..{th[-1]:g} deg")
+        raise SignalError(
+            f"IMEP needs a uniform crank-angle grid over the whole cycle [0, 720); got {th[0]:g}..{th[-1]:g} deg"
+        )
     g = _geometry(bore, stroke, conrod_length, compression_ratio, pin_offset, crank_offset)
     net = np.asarray(_model_pressure.imep(th, p, g, kind="net"))
     gross = np.asarray(_model_pressure.imep(th, p, g, kind="gross"))
@@ -274,7 +283,9 @@ def _window(th: np.ndarray, lo: float, hi: float, what: str) -> np.ndarray:
     lo, hi = lo % 720.0, hi % 720.0
     m = (th >= lo) & (th <= hi) if lo <= hi else (th >= lo) | (th <= hi)
     if not m.any():
-        raise SignalError(f"no crank angle within the {what} window {lo:g}-{hi:g} deg; use a finer grid or a wider window")
+        raise SignalError(
+            f"no crank angle within the {what} window {lo:g}-{hi:g} deg; use a finer grid or a wider window"
+        )
     return m
 
 
@@ -335,8 +346,14 @@ def peg_polytropic(
     ``K`` (the classic two-point method when the window holds two angles);
     ``n=None`` fits ``n`` too (three-parameter pegging, which needs low noise).
     """
-    geo = {"bore": bore, "stroke": stroke, "conrod_length": conrod_length, "compression_ratio": compression_ratio,
-           "pin_offset": pin_offset, "crank_offset": crank_offset}
+    geo = {
+        "bore": bore,
+        "stroke": stroke,
+        "conrod_length": conrod_length,
+        "compression_ratio": compression_ratio,
+        "pin_offset": pin_offset,
+        "crank_offset": crank_offset,
+    }
     fit = fit_polytropic(crank_deg, pressure, windows=(window,), n=n, fit_tdc=False, **geo)
     p = np.asarray(pressure, dtype=np.float64)
     return Pegged(p + fit.offset_pa[..., None], fit.offset_pa, "polytropic")
@@ -412,19 +429,19 @@ def fit_polytropic(
         ys = [row[s] for s in sel]
         y = np.concatenate(ys)
 
-        def design(x: np.ndarray) -> np.ndarray:
+        def design(x: np.ndarray, y: np.ndarray = y) -> np.ndarray:
             shift = x[0] if fit_tdc else 0.0
-            exps = x[1 if fit_tdc else 0:] if n is None else np.full(nw, n)
+            exps = x[1 if fit_tdc else 0 :] if n is None else np.full(nw, n)
             cols = [np.ones(y.size)]
             start = 0
             for i, a_ in enumerate(ang):
                 col = np.zeros(y.size)
-                col[start:start + a_.size] = _model_pressure.cylinder_volume(g, a_ - shift) ** (-exps[i])
+                col[start : start + a_.size] = _model_pressure.cylinder_volume(g, a_ - shift) ** (-exps[i])
                 cols.append(col)
                 start += a_.size
             return np.column_stack(cols)
 
-        def solve(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def solve(x: np.ndarray, y: np.ndarray = y) -> tuple[np.ndarray, np.ndarray]:
             m = design(x)
             scale = np.abs(m).max(axis=0)
             c, *_ = np.linalg.lstsq(m / scale, y, rcond=None)
@@ -432,7 +449,9 @@ def fit_polytropic(
             return c, m @ c - y
 
         s0, n0 = (0.0, [1.3] * nw) if start is None else (float(start[0]), list(start[1]))
-        x0 = ([min(max(s0, -max_shift_deg), max_shift_deg)] if fit_tdc else []) + [min(max(v, 1.0), 1.8) for v in n0][:nvar]
+        x0 = ([min(max(s0, -max_shift_deg), max_shift_deg)] if fit_tdc else []) + [min(max(v, 1.0), 1.8) for v in n0][
+            :nvar
+        ]
         if x0:
             lo = ([-max_shift_deg] if fit_tdc else []) + [1.0] * nvar
             hi = ([max_shift_deg] if fit_tdc else []) + [1.8] * nvar

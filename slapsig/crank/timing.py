@@ -45,7 +45,7 @@ def _chunked(f, x: np.ndarray | float) -> np.ndarray:
     flat = x.ravel()
     out = np.empty(flat.size)
     for a in range(0, flat.size, _CHUNK):
-        out[a:a + _CHUNK] = f(flat[a:a + _CHUNK])
+        out[a : a + _CHUNK] = f(flat[a : a + _CHUNK])
     return out.reshape(x.shape)
 
 
@@ -154,7 +154,7 @@ class CrankAngle:
         out = np.empty(stop - start)
         for a in range(start, stop, _CHUNK):
             b = min(stop, a + _CHUNK)
-            out[a - start:b - start] = self._angle(channel.times(a, b))
+            out[a - start : b - start] = self._angle(channel.times(a, b))
         return out
 
     def cycle_of(self, t: np.ndarray | float) -> np.ndarray:
@@ -174,8 +174,16 @@ class CrankAngle:
 
     def shifted(self, deg: float) -> CrankAngle:
         """The same motion with ``deg`` added to every angle (no table)."""
-        return CrankAngle(self.method, self.knot_time_s, self.knot_deg + deg, self.speed_time_s,
-                          self.speed_knots_rad_s, self.accel_knots_rad_s2, self.span, encoder=self.encoder)
+        return CrankAngle(
+            self.method,
+            self.knot_time_s,
+            self.knot_deg + deg,
+            self.speed_time_s,
+            self.speed_knots_rad_s,
+            self.accel_knots_rad_s2,
+            self.span,
+            encoder=self.encoder,
+        )
 
 
 def from_knots(method: str, t: np.ndarray, deg: np.ndarray, span: tuple[float, float]) -> CrankAngle:

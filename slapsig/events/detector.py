@@ -15,7 +15,8 @@ acoustic delay, :func:`acoustic_delays`), as in ObsPy's
 ``coincidence_trigger``, strongest detection first, nearest partner per
 channel (:func:`coincidence`).  A coincidence group is one event; its side is that
 of the louder sensor (the event's power above each channel's background)
-when the two sides differ by ``power_margin_db`` or more, else that of the earlier arrival (``arrival_margin_s``), else none
+when the two sides differ by ``power_margin_db`` or more, else that of the
+earlier arrival (``arrival_margin_s``), else none
 (``attribution`` = ``"ambiguous"``: a valve closure heard alike on both
 sides, say).  Accelerometers decide when they saw the event (structure-borne,
 sharp onsets), microphones otherwise.
@@ -67,20 +68,56 @@ __all__ = [
 
 #: Columns of the events table (DESIGN.md), then slapsig's own.
 EVENT_COLUMNS: tuple[str, ...] = (
-    "cycle", "time_s", "crank_deg", "channel", "side", "peak_freq_hz", "power_db", "snr_db", "duration_ms", "label",
-    "event", "valve", "attribution", "n_channels", "channels", "cluster",
+    "cycle",
+    "time_s",
+    "crank_deg",
+    "channel",
+    "side",
+    "peak_freq_hz",
+    "power_db",
+    "snr_db",
+    "duration_ms",
+    "label",
+    "event",
+    "valve",
+    "attribution",
+    "n_channels",
+    "channels",
+    "cluster",
 )
 
 #: Columns of the per-channel detections.
 DETECTION_COLUMNS: tuple[str, ...] = (
-    "channel", "role", "sensor_side", "time_s", "crank_deg", "cycle", "peak_time_s", "end_time_s",
-    "peak_freq_hz", "band_power", "power_db", "excess_db", "snr_db", "ratio_db", "duration_ms", "aligned_time_s",
-    "aligned_peak_s", "event",
+    "channel",
+    "role",
+    "sensor_side",
+    "time_s",
+    "crank_deg",
+    "cycle",
+    "peak_time_s",
+    "end_time_s",
+    "peak_freq_hz",
+    "band_power",
+    "power_db",
+    "excess_db",
+    "snr_db",
+    "ratio_db",
+    "duration_ms",
+    "aligned_time_s",
+    "aligned_peak_s",
+    "event",
 )
 
 #: Columns of the repeatability table.
 CLUSTER_COLUMNS: tuple[str, ...] = (
-    "cluster", "side", "mean_deg", "spread_deg", "n_events", "n_cycles_present", "fraction_of_cycles", "label",
+    "cluster",
+    "side",
+    "mean_deg",
+    "spread_deg",
+    "n_events",
+    "n_cycles_present",
+    "fraction_of_cycles",
+    "label",
 )
 
 _EVENT_ROLES = ("acceleration", "sound_pressure")
@@ -221,8 +258,17 @@ class DetectSettings:
             raise SignalError(f"band {lo!r}-{hi!r} Hz is not a band; expected 0 < low < high (e.g. 450 3500)")
         if not self.off_db < self.on_db:
             raise SignalError(f"off_db {self.off_db!r} must lie below on_db {self.on_db!r} (hysteresis)")
-        for name in ("min_separation_s", "background_s", "floor_window_s", "aic_pre_s", "aic_lead_s", "noise_s", "coincidence_s",
-                     "sound_speed", "cluster_gap_deg"):
+        for name in (
+            "min_separation_s",
+            "background_s",
+            "floor_window_s",
+            "aic_pre_s",
+            "aic_lead_s",
+            "noise_s",
+            "coincidence_s",
+            "sound_speed",
+            "cluster_gap_deg",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise SignalError(f"detector setting {name} = {v!r} must be a positive number")
@@ -382,7 +428,7 @@ def peak_frequencies(
     out = np.empty(centres.size)
     lf = np.log(f)
     for a in range(0, centres.size, chunk):
-        c = centres[a:a + chunk]
+        c = centres[a : a + chunk]
         idx = c[:, None] + offs[None, :]
         valid = (idx >= 0) & (idx < x.size)
         segs = np.where(valid, x[np.clip(idx, 0, x.size - 1)], 0.0).ravel()
@@ -406,12 +452,13 @@ def peak_frequencies(
         inner = (j > 0) & (j < f.size - 1) & (den < 0)
         shift = np.where(inner, 0.5 * (y0 - y2) / np.where(inner, den, 1.0), 0.0)
         step = (lf[-1] - lf[0]) / (f.size - 1) if f.size > 1 else 0.0
-        out[a:a + chunk] = np.exp(lf[j] + shift * step)
+        out[a : a + chunk] = np.exp(lf[j] + shift * step)
     return out
 
 
 def _decimation(fs: float, freqs: np.ndarray, omega0: float) -> int:
-    """The largest exact decimation of a CWT at ``freqs`` (:func:`slapsig.signal.wavelets.max_decimation`), at most 16."""
+    """The largest exact decimation of a CWT at ``freqs``
+    (:func:`slapsig.signal.wavelets.max_decimation`), at most 16."""
     return max(1, min(_cwt.max_decimation(fs, freqs, omega0=omega0), 16))
 
 
@@ -474,24 +521,31 @@ def detect_array(
     check_band(fs, lo, hi, what=name)
     x = np.asarray(x, dtype=np.float64)
     if st.remove_tones:
-        x = remove_tones(x, fs, band=(0.5 * lo, min(2.0 * hi, 0.5 * fs)), frame_s=st.tone_frame_s,
-                         threshold_db=st.tone_threshold_db).signal
+        x = remove_tones(
+            x, fs, band=(0.5 * lo, min(2.0 * hi, 0.5 * fs)), frame_s=st.tone_frame_s, threshold_db=st.tone_threshold_db
+        ).signal
     step(1)
     D = _choose_decimation(fs, st)
     # band power in n_bands contiguous sub-bands of one log-spaced scale grid:
     # their sum is the band power of the whole band
     f_all = _cwt.frequencies(lo, hi, voices_per_octave=st.voices_per_octave)
     groups = [g for g in np.array_split(f_all, max(1, min(st.n_bands, f_all.size))) if g.size]
-    cfs = [np.maximum(np.asarray(_cwt.band_power(x, fs, freqs=g, omega0=st.omega0, decimate=D),
-                                 dtype=np.float64), 0.0) for g in groups]  # float32 round-off: tiny negatives
+    cfs = [
+        np.maximum(np.asarray(_cwt.band_power(x, fs, freqs=g, omega0=st.omega0, decimate=D), dtype=np.float64), 0.0)
+        for g in groups
+    ]  # float32 round-off: tiny negatives
     cf = np.sum(cfs, axis=0)
     step(2)
     fcf = fs / D
     tcf = t0 + np.arange(cf.size) / fcf
     a_cf = angle(tcf) if angle is not None else None
     min_sep = max(1, int(round(st.min_separation_s * fcf)))
-    bg_kw = {"window_s": st.background_s, "quantile": st.quantile, "floor_window_s": st.floor_window_s,
-             "min_cycles": st.min_cycles}
+    bg_kw = {
+        "window_s": st.background_s,
+        "quantile": st.quantile,
+        "floor_window_s": st.floor_window_s,
+        "min_cycles": st.min_cycles,
+    }
     tiny = np.finfo(np.float64).tiny
 
     # a sharper characteristic function, for splitting events that the
@@ -511,17 +565,24 @@ def detect_array(
         # the samples sorted by angle in the cycle once, for every per-angle floor of this pass
         phases = _det.cycle_phases(crank, mask) if crank is not None else None
         bgs = [_det.background(c, fcf, crank_deg=crank, mask=mask, phases=phases, **bg_kw) for c in cfs]
-        cfw = np.mean([c / g.level for c, g in zip(cfs, bgs)], axis=0)
+        cfw = np.mean([c / g.level for c, g in zip(cfs, bgs, strict=True)], axis=0)
         bgw = _det.background(cfw, fcf, mask=mask, **bg_kw)
         ratio = 10.0 * np.log10(np.maximum(cfw, tiny) / bgw.level)
-        picks = _det.pick_events(ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db,
-                                 min_separation=min_sep)
+        picks = _det.pick_events(
+            ratio, on_db=st.on_db, off_db=st.off_db, prominence_db=st.prominence_db, min_separation=min_sep
+        )
         if split:
             bsh = _det.background(cf_sharp, fcf, crank_deg=crank, mask=mask, phases=phases, **bg_kw)
             sharp = 10.0 * np.log10(np.maximum(cf_sharp, tiny) / bsh.level)
-            picks = _det.split_picks(picks, ratio, sharp, on_db=st.on_db, sharp_on_db=st.split_on_db,
-                                     prominence_db=st.split_prominence_db,
-                                     min_separation=max(1, int(round(st.split_separation_s * fcf))))
+            picks = _det.split_picks(
+                picks,
+                ratio,
+                sharp,
+                on_db=st.on_db,
+                sharp_on_db=st.split_on_db,
+                prominence_db=st.split_prominence_db,
+                min_separation=max(1, int(round(st.split_separation_s * fcf))),
+            )
         return bgs, cfw, bgw, picks
 
     # pass 1 with per-angle floors from all samples (a low quantile over wide
@@ -544,8 +605,9 @@ def detect_array(
     # than aic_lead_s before that maximum nor before the previous one
     y = onset_filter(x, fs, lo, hi)
     peak_full = picks.peak * D
-    f_peak = peak_frequencies(x, fs, peak_full, band=st.band, omega0=st.omega0,
-                              voices_per_octave=st.peak_voices_per_octave)
+    f_peak = peak_frequencies(
+        x, fs, peak_full, band=st.band, omega0=st.omega0, voices_per_octave=st.peak_voices_per_octave
+    )
     step(st.progress_steps - 2)
     # the band power of an event at f peaks within about one wavelet scale
     # (0.8 ms at 1.6 kHz, 2 ms at 600 Hz for omega0 = 8) after its onset
@@ -570,25 +632,28 @@ def detect_array(
     # each sub-band following its own per-angle floor
     mask = _windows_mask(cf.size, picks)
     w_noise = max(3, int(round(st.noise_s * fcf)))
-    noise = np.sum([g.shape * _det.masked_running_mean(c / g.shape, mask, w_noise) for c, g in zip(cfs, bgs)],
-                   axis=0)
+    noise = np.sum(
+        [g.shape * _det.masked_running_mean(c / g.shape, mask, w_noise) for c, g in zip(cfs, bgs, strict=True)], axis=0
+    )
     pk_power = cf[picks.peak]
     nz = noise[picks.peak]
     # the event's own power above the noise (at least 1e-3 of it: -30 dB)
     excess = np.maximum(pk_power - nz, 1e-3 * nz)
     snr_db = 10.0 * np.log10(np.maximum(excess, tiny) / np.maximum(nz, tiny))
     time_s = t0 + onset / fs
-    table = pd.DataFrame({
-        "time_s": time_s,
-        "peak_time_s": tcf[picks.peak],
-        "end_time_s": t0 + np.minimum(picks.stop * D, x.size - 1) / fs,
-        "peak_freq_hz": f_peak,
-        "band_power": pk_power,
-        "power_db": 10.0 * np.log10(np.maximum(pk_power, tiny) / ref**2),
-        "excess_db": 10.0 * np.log10(np.maximum(excess, tiny) / ref**2),
-        "snr_db": snr_db,
-        "ratio_db": picks.ratio_db,
-    })
+    table = pd.DataFrame(
+        {
+            "time_s": time_s,
+            "peak_time_s": tcf[picks.peak],
+            "end_time_s": t0 + np.minimum(picks.stop * D, x.size - 1) / fs,
+            "peak_freq_hz": f_peak,
+            "band_power": pk_power,
+            "power_db": 10.0 * np.log10(np.maximum(pk_power, tiny) / ref**2),
+            "excess_db": 10.0 * np.log10(np.maximum(excess, tiny) / ref**2),
+            "snr_db": snr_db,
+            "ratio_db": picks.ratio_db,
+        }
+    )
     table["duration_ms"] = (table["end_time_s"] - table["time_s"]) * 1e3
     if angle is not None:
         ang = np.asarray(angle(time_s), dtype=np.float64)
@@ -610,10 +675,24 @@ def _windows_mask(n: int, picks: _det.Picks, pad: int = 0) -> np.ndarray:
 
 
 def _empty_detections() -> pd.DataFrame:
-    return pd.DataFrame({c: pd.Series(dtype="float64") for c in (
-        "time_s", "peak_time_s", "end_time_s", "peak_freq_hz", "band_power", "power_db", "excess_db", "snr_db",
-        "ratio_db",
-        "duration_ms", "crank_deg")}).assign(cycle=pd.Series(dtype="Int64"))
+    return pd.DataFrame(
+        {
+            c: pd.Series(dtype="float64")
+            for c in (
+                "time_s",
+                "peak_time_s",
+                "end_time_s",
+                "peak_freq_hz",
+                "band_power",
+                "power_db",
+                "excess_db",
+                "snr_db",
+                "ratio_db",
+                "duration_ms",
+                "crank_deg",
+            )
+        }
+    ).assign(cycle=pd.Series(dtype="Int64"))
 
 
 def detect_channel(
@@ -638,8 +717,16 @@ def detect_channel(
         raise ChannelError(
             f"channel {channel.name!r}: NaN or inf samples; read with nonfinite='interpolate' or crop them out"
         )
-    det = detect_array(x, channel.fs, t0=channel.t0, angle=angle, ref=ref, settings=settings,
-                       name=f"channel {channel.name!r}", on_step=on_step)
+    det = detect_array(
+        x,
+        channel.fs,
+        t0=channel.t0,
+        angle=angle,
+        ref=ref,
+        settings=settings,
+        name=f"channel {channel.name!r}",
+        on_step=on_step,
+    )
     tab = det.table.copy()
     tab.insert(0, "channel", channel.name)
     tab.insert(1, "role", channel.role)
@@ -677,8 +764,10 @@ def coincidence(detections: pd.DataFrame, *, window_s: float = 1e-3) -> np.ndarr
     per_ch = {c: idx[np.argsort(t[idx], kind="stable")] for c, idx in per_ch.items()}
     # each detection's candidates on every channel: those within the window
     # (sorted times), so that finding the nearest free one costs O(window)
-    ranges = {c: (np.searchsorted(t[idx], t - window_s, side="left"),
-                  np.searchsorted(t[idx], t + window_s, side="right")) for c, idx in per_ch.items()}
+    ranges = {
+        c: (np.searchsorted(t[idx], t - window_s, side="left"), np.searchsorted(t[idx], t + window_s, side="right"))
+        for c, idx in per_ch.items()
+    }
     lead_time = []
     g = 0
     for i in np.argsort(-strength, kind="stable"):
@@ -737,7 +826,7 @@ def acoustic_delays(
         mt = detections.loc[detections["channel"] == ch, "peak_time_s"].to_numpy(dtype=np.float64)
         lo = np.searchsorted(acc_t, mt - max_s, side="left")
         hi = np.searchsorted(acc_t, mt, side="right")
-        diffs = np.concatenate([m - acc_t[a:b] for m, a, b in zip(mt, lo, hi)]) if mt.size else np.empty(0)
+        diffs = np.concatenate([m - acc_t[a:b] for m, a, b in zip(mt, lo, hi, strict=True)]) if mt.size else np.empty(0)
         if diffs.size < min_pairs:
             continue
         edges = np.arange(0.0, max_s + 1e-4, 1e-4)
@@ -765,7 +854,7 @@ def _attribute(
         if idx.size:
             best[sd] = int(idx[np.argmax(excess_db[idx])])
     if len(best) == 1:
-        (sd, i), = best.items()
+        ((sd, i),) = best.items()
         return i, sd, "one side"
     ts, ats = best["TS"], best["ATS"]
     # the event's power above each channel's background, not the band
@@ -782,8 +871,9 @@ def _attribute(
     return best[sd], sd, how
 
 
-def valve_labels(crank_deg: np.ndarray, valves: Mapping[str, float], tolerance_deg: float = 5.0
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def valve_labels(
+    crank_deg: np.ndarray, valves: Mapping[str, float], tolerance_deg: float = 5.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Label crank angles near a valve event.
 
     Returns
@@ -870,12 +960,18 @@ def repeatability(
             present = {int(c) for c in cyc if not pd.isna(c) and int(c) in complete}
             labels = events["label"].to_numpy()[members]
             vals, counts = np.unique(labels.astype(str), return_counts=True)
-            rows.append({
-                "cluster": nxt, "side": side, "mean_deg": mean, "spread_deg": spread, "n_events": int(members.size),
-                "n_cycles_present": len(present),
-                "fraction_of_cycles": len(present) / n_complete if n_complete else np.nan,
-                "label": str(vals[np.argmax(counts)]),
-            })
+            rows.append(
+                {
+                    "cluster": nxt,
+                    "side": side,
+                    "mean_deg": mean,
+                    "spread_deg": spread,
+                    "n_events": int(members.size),
+                    "n_cycles_present": len(present),
+                    "fraction_of_cycles": len(present) / n_complete if n_complete else np.nan,
+                    "label": str(vals[np.argmax(counts)]),
+                }
+            )
             cl[members] = nxt
             nxt += 1
     out = pd.DataFrame(rows, columns=list(CLUSTER_COLUMNS))
@@ -965,8 +1061,11 @@ def detect(
     finally:
         if bar is not None:
             bar.close()
-    dets = pd.concat([t for t in tables if not t.empty], ignore_index=True) if any(
-        not t.empty for t in tables) else pd.concat(tables, ignore_index=True)
+    dets = (
+        pd.concat([t for t in tables if not t.empty], ignore_index=True)
+        if any(not t.empty for t in tables)
+        else pd.concat(tables, ignore_index=True)
+    )
     if dets.empty:
         dets = pd.DataFrame(columns=list(DETECTION_COLUMNS))
     delays = acoustic_delays(dets, default_s=mic_d / st.sound_speed)
@@ -995,7 +1094,7 @@ def detect(
     bounds = np.searchsorted(ev_id[order], np.arange(ev_id.max(initial=-1) + 2))
     ref, ev_side, how_, n_ch, chans = [], [], [], [], []
     for g in range(ev_id.max(initial=-1) + 1):
-        idx = order[bounds[g]:bounds[g + 1]]
+        idx = order[bounds[g] : bounds[g + 1]]
         i, sd, how = _attribute(sides[idx], is_acc[idx], excess[idx], t_al[idx], st)
         ref.append(idx[i])
         ev_side.append(sd)
@@ -1003,13 +1102,27 @@ def detect(
         n_ch.append(idx.size)
         chans.append(";".join(names[idx[np.argsort(t_al[idx], kind="stable")]]))
     r = dets.iloc[np.asarray(ref, dtype=np.int64)].reset_index(drop=True)
-    events = pd.DataFrame({
-        "cycle": r["cycle"], "time_s": r["time_s"].astype(float), "crank_deg": r["crank_deg"].astype(float),
-        "channel": r["channel"], "side": ev_side, "peak_freq_hz": r["peak_freq_hz"].astype(float),
-        "power_db": r["power_db"].astype(float), "snr_db": r["snr_db"].astype(float),
-        "duration_ms": r["duration_ms"].astype(float), "event": np.arange(len(r)), "attribution": how_,
-        "n_channels": n_ch, "channels": chans,
-    }) if ref else pd.DataFrame()
+    events = (
+        pd.DataFrame(
+            {
+                "cycle": r["cycle"],
+                "time_s": r["time_s"].astype(float),
+                "crank_deg": r["crank_deg"].astype(float),
+                "channel": r["channel"],
+                "side": ev_side,
+                "peak_freq_hz": r["peak_freq_hz"].astype(float),
+                "power_db": r["power_db"].astype(float),
+                "snr_db": r["snr_db"].astype(float),
+                "duration_ms": r["duration_ms"].astype(float),
+                "event": np.arange(len(r)),
+                "attribution": how_,
+                "n_channels": n_ch,
+                "channels": chans,
+            }
+        )
+        if ref
+        else pd.DataFrame()
+    )
     if events.empty:
         events = pd.DataFrame(columns=list(EVENT_COLUMNS))
         clusters = pd.DataFrame(columns=list(CLUSTER_COLUMNS))
@@ -1022,8 +1135,7 @@ def detect(
         events["cycle"] = events["cycle"].astype("Int64")
         events = events[list(EVENT_COLUMNS)].sort_values("time_s").reset_index(drop=True)
     dets = dets[list(DETECTION_COLUMNS)].sort_values(["time_s", "channel"]).reset_index(drop=True)
-    return EventsResult(events, dets, clusters, per, st, len(complete), valves,
-                        {k: v for k, v in delays.items() if v})
+    return EventsResult(events, dets, clusters, per, st, len(complete), valves, {k: v for k, v in delays.items() if v})
 
 
 def _complete_cycles(ca: Any) -> np.ndarray:

@@ -191,7 +191,7 @@ def running_quantile(
         bq = np.interp(np.arange(nb), np.flatnonzero(ok), bq[ok])
     k = min(nb, max(1, blocks)) | 1  # odd, so that the median is a block value
     smooth = ndimage.median_filter(bq, size=k, mode="nearest")
-    centres = (np.arange(nb) * blk + (np.minimum(blk, n - np.arange(nb) * blk) - 1) / 2.0)
+    centres = np.arange(nb) * blk + (np.minimum(blk, n - np.arange(nb) * blk) - 1) / 2.0
     return np.interp(np.arange(n), centres, smooth)
 
 
@@ -302,13 +302,15 @@ def cycle_floor(
     if phases is None:
         phases = cycle_phases(a, mask)
     elif phases.crank_deg is not crank_deg or phases.mask is not mask:
-        raise SignalError("phases were made for another crank angle or mask; make them with cycle_phases(crank_deg, mask)")
+        raise SignalError(
+            "phases were made for another crank angle or mask; make them with cycle_phases(crank_deg, mask)"
+        )
     nbins = max(1, int(round(720.0 / bin_deg)))
     width = 720.0 / nbins
     if phases.n_cycles < min_cycles:
         return None
     ps2 = phases.phase
-    ps = ps2[ps2.size // 3: 2 * (ps2.size // 3)]
+    ps = ps2[ps2.size // 3 : 2 * (ps2.size // 3)]
     vs = cf[phases.index]
     centres = (np.arange(nbins) + 0.5) * width
     half = min(window_deg, 720.0) / 2.0
@@ -404,8 +406,16 @@ def background(
         deg_per_s = (a[-1] - a[0]) / ((cf.size - 1) / fs)
         if deg_per_s > 0:
             bin_deg = floor_bin_deg or max(1.0, 2.0 * deg_per_s / fs)
-            floor = cycle_floor(cf, a, mask=mask, bin_deg=bin_deg, window_deg=floor_window_s * deg_per_s,
-                                quantile=quantile, min_cycles=min_cycles, phases=phases)
+            floor = cycle_floor(
+                cf,
+                a,
+                mask=mask,
+                bin_deg=bin_deg,
+                window_deg=floor_window_s * deg_per_s,
+                quantile=quantile,
+                min_cycles=min_cycles,
+                phases=phases,
+            )
             if floor is not None:
                 shape = np.maximum(floor.at(a), 1e-12)
     window = max(3, int(round(window_s * fs)))
@@ -477,7 +487,7 @@ def pick_events(
     stop = wstop[w].copy()
     same = np.flatnonzero(w[1:] == w[:-1])
     for i in same:  # split neighbours sharing a window at their trough
-        cut = pk[i] + int(np.argmin(r[pk[i]:pk[i + 1] + 1]))
+        cut = pk[i] + int(np.argmin(r[pk[i] : pk[i + 1] + 1]))
         stop[i] = cut
         start[i + 1] = cut
     return Picks(pk.astype(np.int64), start.astype(np.int64), stop.astype(np.int64), r[pk])
@@ -505,7 +515,7 @@ def envelope_power(
         b = min(n, a + block)
         lo, hi = max(0, a - pad), min(n, b + pad)
         z = signal.hilbert(y[lo:hi])
-        env[a:b] = (z.real**2 + z.imag**2)[a - lo:b - lo]
+        env[a:b] = (z.real**2 + z.imag**2)[a - lo : b - lo]
     if smooth_s > 0:
         env = ndimage.gaussian_filter1d(env, smooth_s * fs, mode="nearest")
     return env[:: max(1, int(decimate))].copy()  # not a view that keeps every sample
@@ -555,8 +565,7 @@ def split_picks(
     if len(picks) == 0:
         return picks
     qp = np.concatenate([[-np.inf], q, [-np.inf]])
-    cand, _ = signal.find_peaks(qp, height=sharp_on_db, prominence=prominence_db,
-                                distance=max(1, int(min_separation)))
+    cand, _ = signal.find_peaks(qp, height=sharp_on_db, prominence=prominence_db, distance=max(1, int(min_separation)))
     cand = cand - 1
     cand = cand[r[cand] > on_db]
     # candidates inside each pick's extent (extents do not overlap)
@@ -567,12 +576,12 @@ def split_picks(
         return picks
     peak, start, stop = list(picks.peak), list(picks.start), list(picks.stop)
     for k in many[::-1]:  # from the end, so that the indices before stay valid
-        inner = cand[c0[k]:c1[k]]
-        cuts = [int(i + np.argmin(q[i:j + 1])) for i, j in zip(inner[:-1], inner[1:])]
+        inner = cand[c0[k] : c1[k]]
+        cuts = [int(i + np.argmin(q[i : j + 1])) for i, j in zip(inner[:-1], inner[1:], strict=True)]
         a, b = start[k], stop[k]
-        peak[k:k + 1] = list(inner)
-        start[k:k + 1] = [a, *cuts]
-        stop[k:k + 1] = [*cuts, b]
+        peak[k : k + 1] = list(inner)
+        start[k : k + 1] = [a, *cuts]
+        stop[k : k + 1] = [*cuts, b]
     pk = np.asarray(peak, dtype=np.int64)
     return Picks(pk, np.asarray(start, dtype=np.int64), np.asarray(stop, dtype=np.int64), r[pk])
 

@@ -65,8 +65,7 @@ def read_raw(path: str | os.PathLike[str], cmap: ChannelMap | None = None, **opt
     ext = p.suffix.lower()
     if ext not in READERS:
         raise FileFormatError(
-            f"{p}: unknown file type {ext or '(no extension)'!r}; slapsig reads "
-            f"{', '.join(sorted(READERS))}"
+            f"{p}: unknown file type {ext or '(no extension)'!r}; slapsig reads {', '.join(sorted(READERS))}"
         )
     mod, fn, fmt = READERS[ext]
     reader = getattr(importlib.import_module(mod), fn)
@@ -126,13 +125,17 @@ def read(
             warnings.warn(
                 f"{raw.path.name}: WAV samples carry no units; read as fractions of full scale (unit FS, role "
                 "other): give a channel map with sensitivity (and full_scale in V) to calibrate them",
-                stacklevel=2)
+                stacklevel=2,
+            )
         if not raw.channels:
             why = "; ".join(f"{s}: {w}" for s, w in list(raw.skipped.items())[:5])
             raise FileFormatError(f"{raw.path}: no channel with samples to read{f' ({why})' if why else ''}")
     if cmap is not None and raw.format != "csv" and (cmap.time is not None or cmap.sample_rate_hz is not None):
-        warnings.warn(f"channel map {cmap.origin}: [recording] time / sample_rate_hz apply to CSV files only; "
-                      f"{raw.path.name} has its own time base", stacklevel=2)
+        warnings.warn(
+            f"channel map {cmap.origin}: [recording] time / sample_rate_hz apply to CSV files only; "
+            f"{raw.path.name} has its own time base",
+            stacklevel=2,
+        )
     pairs = build_channels(raw, cmap)
     chans = []
     for info, rc in pairs:
@@ -167,5 +170,3 @@ def _prop(props: Mapping[str, Any], key: str, kind: type) -> Any:
         return kind(v)
     except (TypeError, ValueError):
         return None
-
-

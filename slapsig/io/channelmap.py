@@ -64,8 +64,19 @@ __all__ = [
 
 _RECORDING_KEYS = ("engine", "speed_rpm", "torque_nm", "time", "sample_rate_hz")
 _CHANNEL_KEYS = (
-    "source", "role", "side", "sensitivity", "sensitivity_unit", "charge_gain", "charge_gain_unit",
-    "offset", "unit", "full_scale", "pulses_per_rev", "missing_teeth", "tdc_offset_deg",
+    "source",
+    "role",
+    "side",
+    "sensitivity",
+    "sensitivity_unit",
+    "charge_gain",
+    "charge_gain_unit",
+    "offset",
+    "unit",
+    "full_scale",
+    "pulses_per_rev",
+    "missing_teeth",
+    "tdc_offset_deg",
 )
 _ENCODER_KEYS = ("pulses_per_rev", "missing_teeth", "tdc_offset_deg")
 _EXAMPLE = (
@@ -132,6 +143,7 @@ class ChannelMap:
 
 # -- loading and validation ----------------------------------------------
 
+
 def load_channel_map(path: str | os.PathLike[str]) -> ChannelMap:
     """Load and validate a channel map TOML file.
 
@@ -156,13 +168,12 @@ def as_channel_map(channels: str | os.PathLike[str] | ChannelMap | Mapping[str, 
         return channel_map_from_dict(channels)
     if isinstance(channels, (str, os.PathLike)):
         return load_channel_map(channels)
-    raise ChannelMapError(
-        f"channels={channels!r} is not a channel map; give a TOML path, a ChannelMap or a dict"
-    )
+    raise ChannelMapError(f"channels={channels!r} is not a channel map; give a TOML path, a ChannelMap or a dict")
 
 
-def _number(where: str, key: str, v: Any, *, positive: bool = False, integer: bool = False,
-            minimum: float | None = None) -> float | int:
+def _number(
+    where: str, key: str, v: Any, *, positive: bool = False, integer: bool = False, minimum: float | None = None
+) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
         raise ChannelMapError(f"{where} {key} = {v!r}: expected {kind}")
@@ -217,16 +228,17 @@ def channel_map_from_dict(data: Mapping[str, Any], origin: str = "<dict>") -> Ch
             time = int(_number(where, "time", t, integer=True, minimum=1))
         else:
             time = _string(where, "time", t)
-    fs = float(_number(where, "sample_rate_hz", rec["sample_rate_hz"], positive=True)) \
-        if "sample_rate_hz" in rec else None
+    fs = (
+        float(_number(where, "sample_rate_hz", rec["sample_rate_hz"], positive=True))
+        if "sample_rate_hz" in rec
+        else None
+    )
     if time is not None and fs is not None:
         raise ChannelMapError(f"{where}: give either time (a time column) or sample_rate_hz, not both")
 
     chans = data.get("channels", {})
     if not isinstance(chans, Mapping) or not chans:
-        raise ChannelMapError(
-            f"{top}: no [channels.<name>] tables; add one per channel, e.g. {_EXAMPLE}"
-        )
+        raise ChannelMapError(f"{top}: no [channels.<name>] tables; add one per channel, e.g. {_EXAMPLE}")
     specs = [_channel_spec(top, name, tbl) for name, tbl in chans.items()]
     return ChannelMap(tuple(specs), engine, speed, torque, time, fs, origin)
 
@@ -251,14 +263,12 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
     side = tbl.get("side")
     if side is not None:
         if not isinstance(side, str) or side.upper() not in SIDES:
-            raise ChannelMapError(f"{where} side = {side!r}: expected \"TS\" or \"ATS\" (or leave it out)")
+            raise ChannelMapError(f'{where} side = {side!r}: expected "TS" or "ATS" (or leave it out)')
         side = side.upper()
     sens = tbl.get("sensitivity")
     sens_unit = tbl.get("sensitivity_unit")
     if (sens is None) != (sens_unit is None):
-        raise ChannelMapError(
-            f"{where}: give sensitivity and sensitivity_unit together (e.g. 10.2 and \"mV/(m/s^2)\")"
-        )
+        raise ChannelMapError(f'{where}: give sensitivity and sensitivity_unit together (e.g. 10.2 and "mV/(m/s^2)")')
     gain, gain_unit = tbl.get("charge_gain"), tbl.get("charge_gain_unit")
     if sens is not None:
         if role in ("encoder", "encoder_index"):
@@ -277,10 +287,10 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         if want is not None and meas_si != want:
             raise ChannelMapError(
                 f"{where}: sensitivity_unit {sens_unit!r} measures {meas_si}, but role {role} is in {want}; "
-                f"give it per {want} (e.g. \"mV/({want})\") or change the role"
+                f'give it per {want} (e.g. "mV/({want})") or change the role'
             )
     elif gain is not None or gain_unit is not None:
-        raise ChannelMapError(f"{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = \"pC/bar\")")
+        raise ChannelMapError(f'{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = "pC/bar")')
     offset = float(_number(where, "offset", tbl["offset"])) if "offset" in tbl else 0.0
     unit = tbl.get("unit")
     if unit is not None:
@@ -289,11 +299,10 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
             parse_unit(unit)
         except UnitError as e:
             raise ChannelMapError(f"{where} unit: {e}") from None
-    full_scale = float(_number(where, "full_scale", tbl["full_scale"], positive=True)) \
-        if "full_scale" in tbl else None
+    full_scale = float(_number(where, "full_scale", tbl["full_scale"], positive=True)) if "full_scale" in tbl else None
     enc_given = [k for k in _ENCODER_KEYS if k in tbl]
     if role != "encoder" and enc_given:
-        raise ChannelMapError(f"{where}: {', '.join(enc_given)} only apply to role = \"encoder\"")
+        raise ChannelMapError(f'{where}: {", ".join(enc_given)} only apply to role = "encoder"')
     ppr = None
     missing = 0
     tdc = None
@@ -310,11 +319,13 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
             tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"]))
     if side is not None and role not in SIDED_ROLES:
         raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
-    return ChannelSpec(name, source, role, side, sens, sens_unit, gain, gain_unit, offset, unit, full_scale,
-                       ppr, missing, tdc)
+    return ChannelSpec(
+        name, source, role, side, sens, sens_unit, gain, gain_unit, offset, unit, full_scale, ppr, missing, tdc
+    )
 
 
 # -- matching map entries to file channels -------------------------------
+
 
 def _available(raw: RawFile, limit: int = 40) -> str:
     names = [c.source for c in raw.channels]
@@ -348,12 +359,11 @@ def find_source(raw: RawFile, source: str | int, where: str) -> RawChannel:
     for s, why in raw.skipped.items():
         if key == s or key == s.rsplit("/", 1)[-1]:
             raise ChannelError(f"{where} source {source!r} in {raw.path} cannot be used: {why}")
-    raise ChannelMapError(
-        f"{where} source = {source!r} is not a channel of {raw.path}; available: {_available(raw)}"
-    )
+    raise ChannelMapError(f"{where} source = {source!r} is not a channel of {raw.path}; available: {_available(raw)}")
 
 
 # -- calibration ----------------------------------------------------------
+
 
 def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) -> tuple[Calibration, str]:
     """Calibration and SI unit of a raw channel for ``role``.
@@ -380,8 +390,9 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
         stored_unit = "V"
 
     if spec is not None and spec.sensitivity is not None:
-        scale, raw_si, meas_si = sensitivity_scale(spec.sensitivity, spec.sensitivity_unit or "",
-                                                   spec.charge_gain, spec.charge_gain_unit)
+        scale, raw_si, meas_si = sensitivity_scale(
+            spec.sensitivity, spec.sensitivity_unit or "", spec.charge_gain, spec.charge_gain_unit
+        )
         gain = f" with charge gain {spec.charge_gain:g} {spec.charge_gain_unit}" if spec.charge_gain else ""
         desc = f"{full_scale_note}sensitivity {spec.sensitivity:g} {spec.sensitivity_unit}{gain}{desc_off}"
         if not stored_unit:
@@ -393,7 +404,7 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
             except UnitError:
                 raise ChannelMapError(
                     f"{where}: the stored unit {stored_unit!r} of {raw.source!r} is unknown; "
-                    f"say what it is with unit = \"{raw_si}\" (or \"m{raw_si}\")"
+                    f'say what it is with unit = "{raw_si}" (or "m{raw_si}")'
                 ) from None
             if u.si == raw_si:
                 factor = u.factor
@@ -403,19 +414,24 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
                     "drop sensitivity and sensitivity_unit (the file is calibrated)"
                 )
             else:
-                need = " (a charge amplifier: add charge_gain and charge_gain_unit)" \
-                    if raw_si == "C" and u.si == "V" else ""
+                need = (
+                    " (a charge amplifier: add charge_gain and charge_gain_unit)"
+                    if raw_si == "C" and u.si == "V"
+                    else ""
+                )
                 raise ChannelMapError(
                     f"{where}: {raw.source!r} is stored in {stored_unit!r} ({u.si}) but sensitivity_unit "
                     f"{spec.sensitivity_unit!r} expects {raw_si}{need}"
                 )
         unit = meas_si if role == "other" else SI_UNITS[role]
-        return Calibration(scale=s0 * factor * scale, offset=offset, raw_unit=stored_unit or raw_si,
-                           description=desc), unit
+        return Calibration(
+            scale=s0 * factor * scale, offset=offset, raw_unit=stored_unit or raw_si, description=desc
+        ), unit
 
     if role == "other":
-        return Calibration(scale=s0, offset=offset, raw_unit=stored_unit,
-                           description=f"{full_scale_note}as stored{desc_off}".strip()), stored_unit
+        return Calibration(
+            scale=s0, offset=offset, raw_unit=stored_unit, description=f"{full_scale_note}as stored{desc_off}".strip()
+        ), stored_unit
     want = SI_UNITS[role]
     try:
         u = parse_unit(stored_unit) if stored_unit else None
@@ -423,15 +439,23 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
         u = None
     if role in ("encoder", "encoder_index"):
         if u is not None and u.si == "V":
-            return Calibration(scale=s0 * u.factor, offset=offset, raw_unit=stored_unit,
-                               description=f"{full_scale_note}unit {stored_unit} -> V{desc_off}"), "V"
-        return Calibration(scale=s0, offset=offset, raw_unit=stored_unit,
-                           description=f"{full_scale_note}levels as stored"
-                                       f"{f' ({stored_unit})' if stored_unit else ''}{desc_off}"), "V"
+            return Calibration(
+                scale=s0 * u.factor,
+                offset=offset,
+                raw_unit=stored_unit,
+                description=f"{full_scale_note}unit {stored_unit} -> V{desc_off}",
+            ), "V"
+        return Calibration(
+            scale=s0,
+            offset=offset,
+            raw_unit=stored_unit,
+            description=f"{full_scale_note}levels as stored{f' ({stored_unit})' if stored_unit else ''}{desc_off}",
+        ), "V"
     if u is not None and u.si == want:
         text = f"unit {stored_unit} -> {want}" if u.factor != 1.0 else f"unit {stored_unit}"
-        return Calibration(scale=s0 * u.factor, offset=offset, raw_unit=stored_unit,
-                           description=f"{full_scale_note}{text}{desc_off}"), want
+        return Calibration(
+            scale=s0 * u.factor, offset=offset, raw_unit=stored_unit, description=f"{full_scale_note}{text}{desc_off}"
+        ), want
     if stored_unit == "FS":
         problem = "WAV samples are fractions of digital full scale"
     elif not stored_unit:
@@ -440,16 +464,22 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
         problem = f"its unit {stored_unit!r} is unknown"
     else:
         problem = f"it is stored in {stored_unit!r} ({u.si})"
-    example = {"acceleration": "mV/(m/s^2)", "sound_pressure": "mV/Pa", "cylinder_pressure": "pC/bar",
-               "force": "mV/N", "velocity": "mV/(mm/s)"}[role]
+    example = {
+        "acceleration": "mV/(m/s^2)",
+        "sound_pressure": "mV/Pa",
+        "cylinder_pressure": "pC/bar",
+        "force": "mV/N",
+        "velocity": "mV/(mm/s)",
+    }[role]
     raise ChannelMapError(
         f"{where}: {raw.source!r} cannot be calibrated to {want} for role {role}: {problem}; "
-        f"give sensitivity and sensitivity_unit (e.g. \"{example}\"), or unit = \"...\" if it is already "
+        f'give sensitivity and sensitivity_unit (e.g. "{example}"), or unit = "..." if it is already '
         f"{want} in another unit"
     )
 
 
 # -- building channels -----------------------------------------------------
+
 
 def _encoder_from_properties(raw: RawChannel) -> EncoderInfo | None:
     norm = {re.sub(r"[^a-z]", "", str(k).lower()): v for k, v in raw.properties.items()}
@@ -481,10 +511,22 @@ def build_channels(raw: RawFile, cmap: ChannelMap | None) -> list[tuple[ChannelI
             where = f"channel map {cmap.origin}: [channels.{spec.name}]"
             rc = find_source(raw, spec.source, where)
             cal, unit = calibrate(rc, spec.role, spec, where)
-            enc = EncoderInfo(spec.pulses_per_rev, spec.missing_teeth, spec.tdc_offset_deg) \
-                if spec.role == "encoder" and spec.pulses_per_rev else None
-            info = ChannelInfo(name=spec.name, role=spec.role, side=spec.side, unit=unit, fs=rc.fs, t0=rc.t0,
-                               source=rc.source, calibration=cal, encoder=enc)
+            enc = (
+                EncoderInfo(spec.pulses_per_rev, spec.missing_teeth, spec.tdc_offset_deg)
+                if spec.role == "encoder" and spec.pulses_per_rev
+                else None
+            )
+            info = ChannelInfo(
+                name=spec.name,
+                role=spec.role,
+                side=spec.side,
+                unit=unit,
+                fs=rc.fs,
+                t0=rc.t0,
+                source=rc.source,
+                calibration=cal,
+                encoder=enc,
+            )
             out.append((info, rc))
         return out
     return _guess_channels(raw)
@@ -502,23 +544,35 @@ def _guess_channels(raw: RawFile) -> list[tuple[ChannelInfo, RawChannel]]:
             if enc is None:
                 raise ChannelMapError(
                     f"{where} looks like a shaft encoder ({reason}) but the file does not give its pulses per "
-                    f"revolution; write a channel map with [channels.encoder] source = \"{rc.source}\", "
-                    "role = \"encoder\", pulses_per_rev = <N> and pass it with channels=/--channels"
+                    f'revolution; write a channel map with [channels.encoder] source = "{rc.source}", '
+                    'role = "encoder", pulses_per_rev = <N> and pass it with channels=/--channels'
                 )
             reason += f"; pulses_per_rev {enc.pulses_per_rev} from file properties"
         try:
             cal, unit = calibrate(rc, role, None, where)
         except ChannelMapError:
             was = role + (f" {side}" if side else "")
-            reason = (f"looks like {was} ({reason}) but unit {rc.unit or '(none)'!r} needs a sensitivity: "
-                      "kept as role other; calibrate it in a channel map")
+            reason = (
+                f"looks like {was} ({reason}) but unit {rc.unit or '(none)'!r} needs a sensitivity: "
+                "kept as role other; calibrate it in a channel map"
+            )
             role, side, enc = "other", None, None
             cal, unit = calibrate(rc, "other", None, where)
         else:
             if cal.scale != 1.0 or cal.offset != 0.0:
                 reason += f"; {cal.description}"
-        info = ChannelInfo(name=rc.name, role=role, side=side, unit=unit, fs=rc.fs, t0=rc.t0, source=rc.source,
-                           calibration=cal, encoder=enc, guessed=reason)
+        info = ChannelInfo(
+            name=rc.name,
+            role=role,
+            side=side,
+            unit=unit,
+            fs=rc.fs,
+            t0=rc.t0,
+            source=rc.source,
+            calibration=cal,
+            encoder=enc,
+            guessed=reason,
+        )
         out.append((info, rc))
     _check_ambiguous(raw, out)
     for info, _ in out:
@@ -532,18 +586,25 @@ def _check_ambiguous(raw: RawFile, chans: list[tuple[ChannelInfo, RawChannel]]) 
     groups: dict[tuple[str, str | None], list[str]] = {}
     for info, _ in chans:
         if info.role in ("cylinder_pressure", "encoder", "encoder_index") or (
-                info.role in SIDED_ROLES and info.side is not None):
+            info.role in SIDED_ROLES and info.side is not None
+        ):
             groups.setdefault((info.role, info.side), []).append(info.source)
     for (role, side), srcs in groups.items():
         if len(srcs) > 1:
             what = role + (f" {side}" if side else "")
-            key = {"acceleration": "acc", "sound_pressure": "mic", "cylinder_pressure": "pressure",
-                   "encoder": "encoder", "encoder_index": "index", "force": "force",
-                   "velocity": "vel"}[role] + (f"_{side.lower()}" if side else "")
-            extra = ', pulses_per_rev = <N>' if role == "encoder" else (f', side = "{side}"' if side else "")
+            key = {
+                "acceleration": "acc",
+                "sound_pressure": "mic",
+                "cylinder_pressure": "pressure",
+                "encoder": "encoder",
+                "encoder_index": "index",
+                "force": "force",
+                "velocity": "vel",
+            }[role] + (f"_{side.lower()}" if side else "")
+            extra = ", pulses_per_rev = <N>" if role == "encoder" else (f', side = "{side}"' if side else "")
             raise ChannelMapError(
                 f"{raw.path}: cannot tell {len(srcs)} channels apart without a channel map: "
                 f"{', '.join(repr(s) for s in srcs)} all look like {what}; write a channel map TOML naming the "
-                f"one to use, e.g. [channels.{key}] source = \"{srcs[0]}\", role = \"{role}\"{extra} "
+                f'one to use, e.g. [channels.{key}] source = "{srcs[0]}", role = "{role}"{extra} '
                 "(see DESIGN.md, Channel map), and pass it with channels=/--channels"
             )

@@ -44,10 +44,10 @@ _NUMBER = re.compile(r"^[-+]?(\d+([.,]\d*)?|[.,]\d+)([eE][-+]?\d+)?$|^[-+]?(nan|
 
 @dataclass(frozen=True)
 class _Layout:
-    delimiter: str          # the separator (regex r"\s+" for white space)
+    delimiter: str  # the separator (regex r"\s+" for white space)
     decimal: str
     comments: tuple[str, ...]
-    skip: int               # lines before the first data row
+    skip: int  # lines before the first data row
     names: list[str] | None  # header names (units stripped), or None
     units: list[str]
     raw_header: list[str] | None
@@ -101,7 +101,7 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
         if lines[i].strip():
             comments.append(lines[i].strip())
         i += 1
-    body = [ln for ln in lines[i:i + 60] if ln.strip()]
+    body = [ln for ln in lines[i : i + 60] if ln.strip()]
     if not body:
         raise FileFormatError(f"{p}: no rows of data (only {'comments' if comments else 'blank lines'})")
     data_rows = body[2:32] if len(body) > 3 else body
@@ -116,8 +116,9 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
     decimal = "."
     if delim != ",":
         sample = [f for ln in body[1:30] for f in _split(ln, delim)]
-        if any(re.fullmatch(r"[-+]?\d+,\d+([eE][-+]?\d+)?", f) for f in sample) and \
-                not any(re.fullmatch(r"[-+]?\d*\.\d+([eE][-+]?\d+)?", f) for f in sample):
+        if any(re.fullmatch(r"[-+]?\d+,\d+([eE][-+]?\d+)?", f) for f in sample) and not any(
+            re.fullmatch(r"[-+]?\d*\.\d+([eE][-+]?\d+)?", f) for f in sample
+        ):
             decimal = ","
 
     def numeric_row(fields: list[str]) -> bool:
@@ -126,9 +127,7 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
 
     first = _split(body[0], delim)
     if all(_COMPLEX.match(f) for f in first if f) and any("j" in f for f in first):
-        raise FileFormatError(
-            f"{p}: the values are complex numbers (a frequency response?), not a time recording"
-        )
+        raise FileFormatError(f"{p}: the values are complex numbers (a frequency response?), not a time recording")
     skip_lines = i  # comment/blank lines before the first row
     if numeric_row(first):
         return _Layout(delim, decimal, tuple(comments), skip_lines, None, [""] * len(first), None)
@@ -149,7 +148,7 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
         second = _split(body[1], delim)
         if not numeric_row(second) and all(_unit_ok(f) for f in second if f):
             # a row of units under the names
-            units = [(s or u) for s, u in zip(second + [""] * len(names), units)]
+            units = [(s or u) for s, u in zip(second + [""] * len(names), units, strict=False)]
             skip = lines.index(body[1], header_line + 1) + 1
     return _Layout(delim, decimal, tuple(comments), skip, names, units, first)
 
@@ -174,7 +173,7 @@ def _show(d: str) -> str:
 
 
 def _n_data_fields(path: Path, layout: _Layout) -> int:
-    lines = _read_head(path)[layout.skip:layout.skip + 5]
+    lines = _read_head(path)[layout.skip : layout.skip + 5]
     rows = [ln for ln in lines if ln.strip()]
     return len(_split(rows[0], layout.delimiter)) if rows else len(layout.units)
 
@@ -215,8 +214,15 @@ def read_delimited(
     p = check_file(path)
     layout = sniff(p)
     if delimiter is not None or decimal is not None:
-        layout = _Layout(delimiter or layout.delimiter, decimal or layout.decimal, layout.comments, layout.skip,
-                         layout.names, layout.units, layout.raw_header)
+        layout = _Layout(
+            delimiter or layout.delimiter,
+            decimal or layout.decimal,
+            layout.comments,
+            layout.skip,
+            layout.names,
+            layout.units,
+            layout.raw_header,
+        )
     n_cols = len(layout.units)
     if layout.names is not None and len(layout.names) != _n_data_fields(p, layout):
         raise FileFormatError(
@@ -242,17 +248,30 @@ def read_delimited(
     wanted: list[int] | None = None
     if usecols:
         try:
-            wanted = sorted({_column_index(layout, k, n_cols, p, "channel") for k in usecols} |
-                            ({t_idx} if t_idx is not None else set()))
+            wanted = sorted(
+                {_column_index(layout, k, n_cols, p, "channel") for k in usecols}
+                | ({t_idx} if t_idx is not None else set())
+            )
         except FileFormatError:
             wanted = None  # an unknown source is reported with the list of channels, later
     sep = layout.delimiter
     try:
         df = pd.read_csv(
-            p, sep=sep, decimal=layout.decimal, header=None, skiprows=layout.skip, usecols=wanted,
-            engine="c", skip_blank_lines=True, comment=None,
-            encoding="utf-8-sig", encoding_errors="replace", skipinitialspace=True, quotechar='"',
-            on_bad_lines="error", low_memory=False,
+            p,
+            sep=sep,
+            decimal=layout.decimal,
+            header=None,
+            skiprows=layout.skip,
+            usecols=wanted,
+            engine="c",
+            skip_blank_lines=True,
+            comment=None,
+            encoding="utf-8-sig",
+            encoding_errors="replace",
+            skipinitialspace=True,
+            quotechar='"',
+            on_bad_lines="error",
+            low_memory=False,
         )
     except pd.errors.EmptyDataError:
         raise FileFormatError(f"{p}: no numeric rows under the header") from None
@@ -265,8 +284,10 @@ def read_delimited(
         j = int(c)
         s = df[c]
         if s.dtype.kind not in "fiub":
-            num = pd.to_numeric(s.astype(str).str.strip().str.replace(layout.decimal, ".", regex=False)
-                                if layout.decimal != "." else s, errors="coerce")
+            num = pd.to_numeric(
+                s.astype(str).str.strip().str.replace(layout.decimal, ".", regex=False) if layout.decimal != "." else s,
+                errors="coerce",
+            )
             bad = num.isna() & s.notna() & (s.astype(str).str.strip() != "")
             if bad.any():
                 r = int(np.flatnonzero(bad.to_numpy())[0])
@@ -303,8 +324,17 @@ def read_delimited(
 
         nm = names[j] if names[j].strip() else str(j + 1)
         aliases = tuple(a for a in {str(j + 1), (layout.raw_header or [""] * n_cols)[j]} if a and a != nm)
-        chans.append(RawChannel(source=nm, name=nm if layout.names is not None else f"col{j + 1}",
-                                unit=layout.units[j], fs=fs, t0=t0, data=ArraySource(arr), aliases=aliases))
+        chans.append(
+            RawChannel(
+                source=nm,
+                name=nm if layout.names is not None else f"col{j + 1}",
+                unit=layout.units[j],
+                fs=fs,
+                t0=t0,
+                data=ArraySource(arr),
+                aliases=aliases,
+            )
+        )
     props: dict[str, Any] = {"delimiter": "whitespace" if sep == r"\s+" else sep, "decimal": layout.decimal}
     if layout.comments:
         props["comments"] = list(layout.comments)

@@ -23,8 +23,9 @@ __all__ = ["Guess", "guess_role", "name_tokens", "SIDED_ROLES"]
 SIDED_ROLES = ("acceleration", "sound_pressure", "force", "velocity")
 
 _ROLE_WORDS: dict[str, frozenset[str]] = {
-    "acceleration": frozenset({"acc", "accel", "accl", "acceleration", "accelerometer", "accelerometre",
-                               "vib", "vibration", "acceleration"}),
+    "acceleration": frozenset(
+        {"acc", "accel", "accl", "acceleration", "accelerometer", "accelerometre", "vib", "vibration"}
+    ),
     "sound_pressure": frozenset({"mic", "mics", "microphone", "mike", "spl", "sound", "acoustic"}),
     "cylinder_pressure": frozenset({"cyl", "cylinder", "pcyl", "incyl", "combustion", "indicating", "cp"}),
     "encoder": frozenset({"encoder", "enc", "ttl", "pulse", "pulses", "tacho", "tach"}),
@@ -34,8 +35,27 @@ _ROLE_WORDS: dict[str, frozenset[str]] = {
 }
 _PRESSURE_WORDS = frozenset({"pressure", "press", "p"})
 # pressures that are not the cylinder's
-_NOT_CYLINDER = frozenset({"ambient", "amb", "baro", "barometric", "atm", "air", "oil", "intake", "manifold",
-                           "boost", "exhaust", "fuel", "rail", "coolant", "water", "inlet", "map"})
+_NOT_CYLINDER = frozenset(
+    {
+        "ambient",
+        "amb",
+        "baro",
+        "barometric",
+        "atm",
+        "air",
+        "oil",
+        "intake",
+        "manifold",
+        "boost",
+        "exhaust",
+        "fuel",
+        "rail",
+        "coolant",
+        "water",
+        "inlet",
+        "map",
+    }
+)
 _SIDES = {"ts": "TS", "ats": "ATS"}
 
 
@@ -116,14 +136,21 @@ def guess_role(name: str, unit: str = "") -> Guess:
     u_role, u_si = _unit_role(unit)
     if name_role is None and tokset & _PRESSURE_WORDS:
         if tokset & _NOT_CYLINDER:
-            return Guess("other", None, f"role other: a pressure that is not the cylinder's "
-                                        f"(name token {sorted(tokset & _NOT_CYLINDER)[0]!r})")
+            return Guess(
+                "other",
+                None,
+                f"role other: a pressure that is not the cylinder's (name token {sorted(tokset & _NOT_CYLINDER)[0]!r})",
+            )
         if u_role == "cylinder_pressure" or (u_role is None and u_si != "Pa"):
             name_role, why = "cylinder_pressure", sorted(tokset & _PRESSURE_WORDS)[0]
 
     role: str
-    if name_role is not None and (u_role is None or u_role == name_role or name_role.startswith("encoder")
-                                  or {name_role, u_role} == {"sound_pressure", "cylinder_pressure"}):
+    if name_role is not None and (
+        u_role is None
+        or u_role == name_role
+        or name_role.startswith("encoder")
+        or {name_role, u_role} == {"sound_pressure", "cylinder_pressure"}
+    ):
         role = name_role
         reason = f"role {role} from name token {why!r}"
     elif u_role is not None:

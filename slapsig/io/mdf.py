@@ -34,13 +34,12 @@ from slapsig.io.recording import ArraySource
 
 __all__ = ["read_mdf", "MdfSource"]
 
+
 def _asammdf(path: Path) -> Any:
     try:
         import asammdf
     except ImportError:
-        raise MissingDependencyError(
-            f"reading the MDF file {path} needs asammdf: pip install 'slapsig[mdf]'"
-        ) from None
+        raise MissingDependencyError(f"reading the MDF file {path} needs asammdf: pip install 'slapsig[mdf]'") from None
     return asammdf
 
 
@@ -49,9 +48,7 @@ def _open_mdf(path: str) -> Any:
     try:
         return asammdf.MDF(path)
     except Exception as e:  # MdfException, struct errors on truncated files ...
-        raise FileFormatError(
-            f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})"
-        ) from e
+        raise FileFormatError(f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})") from e
 
 
 #: Open ``MDF`` objects shared by the channels reading them.
@@ -73,13 +70,18 @@ class MdfSource:
         if stop <= start:
             return np.empty(0, dtype=np.float64)
         m = _files.get(self.path)
-        s = m.get(group=self.group, index=self.index, raw=self.raw, record_offset=start,
-                  record_count=stop - start, samples_only=True)[0]
+        s = m.get(
+            group=self.group,
+            index=self.index,
+            raw=self.raw,
+            record_offset=start,
+            record_count=stop - start,
+            samples_only=True,
+        )[0]
         return np.asarray(s)
 
 
-def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
-             text_channels: str = "skip") -> RawFile:
+def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None, text_channels: str = "skip") -> RawFile:
     """Read the channels of an MDF file.
 
     Parameters
@@ -103,7 +105,7 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
         raise FileFormatError(f"text_channels={text_channels!r}: expected 'skip' or 'raw'")
     m = _files.get(p)
     labels = []
-    for gi, grp in enumerate(m.groups):
+    for grp in m.groups:
         acq = getattr(grp.channel_group, "acq_name", "") or ""
         labels.append(acq)
     counts = collections.Counter(labels)
@@ -115,8 +117,9 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
         chs = grp.channels
         master_idx = getattr(m, "masters_db", {}).get(gi)
         n = int(grp.channel_group.cycles_nr)
-        names = [(ci, c.name) for ci, c in enumerate(chs) if ci != master_idx and c.channel_type != 2
-                 and c.channel_type != 3]
+        names = [
+            (ci, c.name) for ci, c in enumerate(chs) if ci != master_idx and c.channel_type != 2 and c.channel_type != 3
+        ]
         if not names:
             continue
         try:
@@ -133,7 +136,8 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
                 why = str(e).split(": ", 2)[-1] if t.size >= 2 else f"it has {t.size} sample(s)"
                 for _, nm in names:
                     skipped[f"{labels[gi]}/{nm}"] = (
-                        f"its group is not uniformly sampled ({why.split(';')[0]}); pass resample_hz= to resample")
+                        f"its group is not uniformly sampled ({why.split(';')[0]}); pass resample_hz= to resample"
+                    )
                 continue
             if t.size < 2:
                 for _, nm in names:
@@ -155,12 +159,25 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
                 continue
             if samples.dtype.kind not in "fiub":
                 if text_channels == "skip":
-                    skipped[src] = ("its values are text (a value table); pass text_channels='raw' "
-                                    "for the integer codes")
+                    skipped[src] = "its values are text (a value table); pass text_channels='raw' for the integer codes"
                     continue
                 raw = True
-            found.append(dict(gi=gi, ci=ci, name=nm, src=src, unit=str(sig.unit or ""), fs=fs, t0=t0, n=n,
-                              raw=raw, t=t, resampled=resampled, comment=str(getattr(sig, "comment", "") or "")))
+            found.append(
+                dict(
+                    gi=gi,
+                    ci=ci,
+                    name=nm,
+                    src=src,
+                    unit=str(sig.unit or ""),
+                    fs=fs,
+                    t0=t0,
+                    n=n,
+                    raw=raw,
+                    t=t,
+                    resampled=resampled,
+                    comment=str(getattr(sig, "comment", "") or ""),
+                )
+            )
     name_counts = collections.Counter(f["name"] for f in found)
     chans = []
     for f in found:
@@ -173,14 +190,27 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None,
         else:
             data = MdfSource(str(p), f["gi"], f["ci"], f["n"], f["raw"])
             note = "raw integer codes of a value table" if f["raw"] else ""
-        aliases = tuple(a for a in (f["name"] if name_counts[f["name"]] == 1 else "", f"{f['gi']}/{f['name']}")
-                        if a and a != f["src"])
+        aliases = tuple(
+            a
+            for a in (f["name"] if name_counts[f["name"]] == 1 else "", f"{f['gi']}/{f['name']}")
+            if a and a != f["src"]
+        )
         props = {"group": labels[f["gi"]], "group_index": f["gi"]}
         if f["comment"]:
             props["comment"] = f["comment"]
-        chans.append(RawChannel(source=f["src"], name=f["name"] if name_counts[f["name"]] == 1 else f["src"],
-                                unit=f["unit"], fs=f["fs"], t0=f["t0"], data=data, aliases=aliases,
-                                properties=props, note=note))
+        chans.append(
+            RawChannel(
+                source=f["src"],
+                name=f["name"] if name_counts[f["name"]] == 1 else f["src"],
+                unit=f["unit"],
+                fs=f["fs"],
+                t0=f["t0"],
+                data=data,
+                aliases=aliases,
+                properties=props,
+                note=note,
+            )
+        )
     props: dict[str, Any] = {"version": str(m.version)}
     try:
         props["start_time"] = m.header.start_time.isoformat()

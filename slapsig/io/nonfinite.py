@@ -24,8 +24,9 @@ def _runs(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return starts, ends
 
 
-def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *, where: str = "",
-                     block: int | None = None) -> Channel:
+def handle_nonfinite(
+    channel: Channel, mode: str = "raise", max_gap: int = 0, *, where: str = "", block: int | None = None
+) -> Channel:
     """Check a channel for NaN/inf samples, block by block.
 
     Parameters
@@ -84,7 +85,7 @@ def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *,
         raise ChannelError(
             f"{name}: {idx.size} non-finite sample{'s' if idx.size > 1 else ''} (NaN/inf), the first at "
             f"t = {t_of(int(idx[0])):.6g} s (sample {int(idx[0]) - channel.start}); pass "
-            "nonfinite=\"interpolate\" with max_gap=<samples> to fill short gaps, or crop them away"
+            'nonfinite="interpolate" with max_gap=<samples> to fill short gaps, or crop them away'
         )
     starts, ends = _runs(idx)
     lengths = ends - starts
@@ -105,10 +106,10 @@ def handle_nonfinite(channel: Channel, mode: str = "raise", max_gap: int = 0, *,
     right = np.array([src.read(int(b), int(b) + 1)[0] for b in ends], dtype=np.float64)
     values = np.empty(idx.size, dtype=np.float64)
     pos = 0
-    for a, b, lv, rv in zip(starts, ends, left, right):
+    for a, b, lv, rv in zip(starts, ends, left, right, strict=True):
         m = int(b - a)
         frac = np.arange(1, m + 1) / (m + 1)
-        values[pos:pos + m] = lv + (rv - lv) * frac
+        values[pos : pos + m] = lv + (rv - lv) * frac
         pos += m
     patched = PatchedSource(src, idx, values)
     return Channel(channel.info, patched, channel.start, channel.stop)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import collections
+import contextlib
 import hashlib
 import os
 import threading
@@ -25,8 +26,17 @@ from slapsig.errors import FileFormatError
 from slapsig.io.recording import DataSource
 
 __all__ = [
-    "RawChannel", "RawFile", "RangedSource", "PatchedSource", "nice_rate", "rate_from_times", "check_file",
-    "sha256_of", "plain_properties", "BLOCK", "OpenFiles",
+    "RawChannel",
+    "RawFile",
+    "RangedSource",
+    "PatchedSource",
+    "nice_rate",
+    "rate_from_times",
+    "check_file",
+    "sha256_of",
+    "plain_properties",
+    "BLOCK",
+    "OpenFiles",
 ]
 
 #: Samples read at a time by passes over a whole channel (NaN check,
@@ -218,10 +228,8 @@ class OpenFiles:
 
     @staticmethod
     def _close(entry: tuple[Any, dict]) -> None:
-        try:
+        with contextlib.suppress(Exception):  # closing must not hide the error being handled
             entry[0].close()
-        except Exception:  # noqa: BLE001 - closing must not hide the error being handled
-            pass
 
 
 def nice_rate(fs: float) -> float:

@@ -166,17 +166,11 @@ class ChannelInfo:
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
-            raise ChannelError(
-                f"channel {self.name!r}: unknown role {self.role!r}; expected one of {', '.join(ROLES)}"
-            )
+            raise ChannelError(f"channel {self.name!r}: unknown role {self.role!r}; expected one of {', '.join(ROLES)}")
         if self.side is not None and self.side not in SIDES:
-            raise ChannelError(
-                f"channel {self.name!r}: unknown side {self.side!r}; expected 'TS', 'ATS' or none"
-            )
+            raise ChannelError(f"channel {self.name!r}: unknown side {self.side!r}; expected 'TS', 'ATS' or none")
         if not (np.isfinite(self.fs) and self.fs > 0):
-            raise ChannelError(
-                f"channel {self.name!r}: sample rate {self.fs!r} Hz is not a positive number"
-            )
+            raise ChannelError(f"channel {self.name!r}: sample rate {self.fs!r} Hz is not a positive number")
 
 
 @runtime_checkable

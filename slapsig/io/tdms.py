@@ -45,7 +45,6 @@ __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
 LAZY_BYTES = 64 * 2**20
 
 
-
 def _tdms_error(path: Path, e: BaseException) -> FileFormatError:
     reason = str(e).strip() or type(e).__name__
     return FileFormatError(
@@ -85,8 +84,7 @@ def _nptdms_warnings() -> Iterator[list[str]]:
             console.setLevel(level)
 
 
-_TRUNCATED = ("less data than expected", "metadata is incomplete", "not a multiple of the chunk size",
-              "unknown size")
+_TRUNCATED = ("less data than expected", "metadata is incomplete", "not a multiple of the chunk size", "unknown size")
 
 
 def _check_truncation(path: Path, messages: list[str], allow: bool) -> None:
@@ -125,9 +123,9 @@ class _Layout:
     contiguous values (one per chunk of each segment, merged where they
     touch), so that a slice is read without reading the rest of its chunk."""
 
-    first: np.ndarray   # index of the first value of each run
+    first: np.ndarray  # index of the first value of each run
     offset: np.ndarray  # byte offset of that value in the file
-    dtype: np.dtype     # stored type, with its byte order
+    dtype: np.dtype  # stored type, with its byte order
     n: int
 
     def read(self, path: str, start: int, stop: int) -> np.ndarray:
@@ -260,8 +258,12 @@ def _demangle(text: str) -> str:
         return text
 
 
-_RANGE_KEYS = (("daqrangemin", "daqrangemax"), ("rangemin", "rangemax"), ("nirangemin", "nirangemax"),
-               ("inputrangemin", "inputrangemax"))
+_RANGE_KEYS = (
+    ("daqrangemin", "daqrangemax"),
+    ("rangemin", "rangemax"),
+    ("nirangemin", "nirangemax"),
+    ("inputrangemin", "inputrangemax"),
+)
 
 
 def _daq_range(props: dict[str, Any]) -> tuple[float, float] | None:
@@ -314,9 +316,7 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
             raise _tdms_error(p, e) from e
     _check_truncation(p, logged, allow_truncated)
     if not any(g.channels() for g in tf.groups()):
-        raise FileFormatError(
-            f"{p}: the TDMS file holds no channels (it is empty, truncated, or only has properties)"
-        )
+        raise FileFormatError(f"{p}: the TDMS file holds no channels (it is empty, truncated, or only has properties)")
 
     found: list[tuple[str, str, Any, dict[str, Any]]] = []
     skipped: dict[str, str] = {}
@@ -356,17 +356,19 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
             arr.setflags(write=False)
             data = ArraySource(arr)
         unit = _demangle(str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or ""))
-        chans.append(RawChannel(
-            source=f"{gname}/{cname}",
-            name=cname if counts[cname] == 1 else f"{gname}/{cname}",
-            unit=unit,
-            fs=nice_rate(1.0 / float(props["wf_increment"])),
-            t0=t0,
-            data=data,
-            aliases=(cname,),
-            properties=plain_properties(props),
-            daq_range=_daq_range(props),
-        ))
+        chans.append(
+            RawChannel(
+                source=f"{gname}/{cname}",
+                name=cname if counts[cname] == 1 else f"{gname}/{cname}",
+                unit=unit,
+                fs=nice_rate(1.0 / float(props["wf_increment"])),
+                t0=t0,
+                data=data,
+                aliases=(cname,),
+                properties=plain_properties(props),
+                daq_range=_daq_range(props),
+            )
+        )
     fprops = plain_properties(dict(tf.properties))
     for g in tf.groups():
         gp = plain_properties(dict(g.properties))

@@ -24,9 +24,17 @@ from slapsig.io.recording import ArraySource
 
 __all__ = ["read_uff"]
 
-_FUNC_TYPES = {0: "general", 1: "time response", 2: "auto spectrum", 3: "cross spectrum",
-               4: "frequency response function", 5: "transmissibility", 6: "coherence",
-               9: "power spectral density", 12: "spectrum"}
+_FUNC_TYPES = {
+    0: "general",
+    1: "time response",
+    2: "auto spectrum",
+    3: "cross spectrum",
+    4: "frequency response function",
+    5: "transmissibility",
+    6: "coherence",
+    9: "power spectral density",
+    12: "spectrum",
+}
 
 
 def _label(v: Any) -> str:
@@ -74,8 +82,7 @@ def read_uff(path: str | os.PathLike[str]) -> RawFile:
         except UnitError:
             x_unit = None
         if ft not in (0, 1) or x_unit is None or x_unit.si != "s":
-            skipped[key] = (f"it is a {_FUNC_TYPES.get(ft, f'type {ft}')} record over {x_lab!r}, "
-                            "not a time record")
+            skipped[key] = f"it is a {_FUNC_TYPES.get(ft, f'type {ft}')} record over {x_lab!r}, not a time record"
             continue
         y = np.asarray(d["data"])
         if np.iscomplexobj(y):
@@ -91,12 +98,16 @@ def read_uff(path: str | os.PathLike[str]) -> RawFile:
                 continue
             fs, t0 = nice_rate(1.0 / inc), float(d.get("abscissa_min", 0.0)) * x_unit.factor
         else:
-            fs, t0 = rate_from_times(np.asarray(d["x"], dtype=np.float64) * x_unit.factor,
-                                     f"{p}: record {k + 1} ({ent}) abscissa")
+            fs, t0 = rate_from_times(
+                np.asarray(d["x"], dtype=np.float64) * x_unit.factor, f"{p}: record {k + 1} ({ent}) abscissa"
+            )
         arr = np.ascontiguousarray(y, dtype=np.float64)
         arr.setflags(write=False)
-        props = {kk: (v if isinstance(v, (str, int, float)) else str(v)) for kk, v in d.items()
-                 if kk not in ("data", "x") and not isinstance(v, np.ndarray)}
+        props = {
+            kk: (v if isinstance(v, (str, int, float)) else str(v))
+            for kk, v in d.items()
+            if kk not in ("data", "x") and not isinstance(v, np.ndarray)
+        }
         found.append((k, ent, _label(d.get("ordinate_axis_units_lab")), fs, t0, arr, props))
     if not found and not skipped:
         raise FileFormatError(f"{p}: no dataset 58 time records in this UFF file")
@@ -104,6 +115,16 @@ def read_uff(path: str | os.PathLike[str]) -> RawFile:
     chans = []
     for k, ent, unit, fs, t0, arr, props in found:
         src = ent if counts[ent] == 1 else f"{ent} ({k + 1})"
-        chans.append(RawChannel(source=src, name=src, unit=unit, fs=fs, t0=t0, data=ArraySource(arr),
-                                aliases=(str(k + 1),), properties=props))
+        chans.append(
+            RawChannel(
+                source=src,
+                name=src,
+                unit=unit,
+                fs=fs,
+                t0=t0,
+                data=ArraySource(arr),
+                aliases=(str(k + 1),),
+                properties=props,
+            )
+        )
     return RawFile(p, "uff", chans, {"datasets": [int(t) for t in types]}, skipped)

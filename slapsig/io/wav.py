@@ -70,7 +70,7 @@ def read_wav(path: str | os.PathLike[str]) -> RawFile:
         note = f"int{bits} PCM normalised to full scale" + (" (24-bit data, left-justified)" if bits == 32 else "")
     elif kind == "u":
         half = 2.0 ** (bits - 1)
-        scale, offset, rng = 1.0 / half, half, (0.0, 2.0 ** bits - 1)
+        scale, offset, rng = 1.0 / half, half, (0.0, 2.0**bits - 1)
         note = f"uint{bits} PCM centred and normalised to full scale"
     elif kind == "f":
         scale, offset, rng = 1.0, 0.0, (-1.0, 1.0)
@@ -79,8 +79,19 @@ def read_wav(path: str | os.PathLike[str]) -> RawFile:
         raise FileFormatError(f"{p}: WAV sample type {data.dtype} is not supported; use PCM integer or float")
     n_ch = 1 if data.ndim == 1 else data.shape[1]
     chans = [
-        RawChannel(source=str(k + 1), name=f"ch{k + 1}", unit="FS", fs=float(fs), t0=0.0, data=_Column(data, k),
-                   aliases=(f"ch{k + 1}",), daq_range=rng, note=note, stored_scale=scale, stored_offset=offset)
+        RawChannel(
+            source=str(k + 1),
+            name=f"ch{k + 1}",
+            unit="FS",
+            fs=float(fs),
+            t0=0.0,
+            data=_Column(data, k),
+            aliases=(f"ch{k + 1}",),
+            daq_range=rng,
+            note=note,
+            stored_scale=scale,
+            stored_offset=offset,
+        )
         for k in range(n_ch)
     ]
     props = {"sample_format": str(data.dtype), "channels": n_ch, "sample_rate_hz": int(fs)}

@@ -35,9 +35,14 @@ class AsymptoteEstimate:
     method: str = "seeds 001/002 asymptote method (biased by ~1/(2 zeta); comparison only)"
 
     def summary(self) -> dict:
-        return {"method": self.method, "anti_resonance_hz": self.anti_resonance_hz,
-                "mobility_at_anti_resonance_m_per_n_s": self.mobility_at_anti_resonance,
-                "M_kg": self.M, "K_n_per_m": self.K, "C_n_s_per_m": self.C}
+        return {
+            "method": self.method,
+            "anti_resonance_hz": self.anti_resonance_hz,
+            "mobility_at_anti_resonance_m_per_n_s": self.mobility_at_anti_resonance,
+            "M_kg": self.M,
+            "K_n_per_m": self.K,
+            "C_n_s_per_m": self.C,
+        }
 
 
 def asymptote_bias(zeta: float) -> dict[str, float]:
@@ -79,10 +84,13 @@ def asymptote_method(frf: FRF, *, band_hz: tuple[float, float] | None = None) ->
     edge = max(1, ys.size // 20)
     rise = min(np.median(ys[:edge]), np.median(ys[-edge:])) / ys[i]
     if i == 0 or i == ys.size - 1 or rise < DIP_RISE:
-        raise FitError(f"no anti-resonance inside {lo:g}-{hi:g} Hz (|Y| is smallest at {fs_[i]:g} Hz, and the "
-                       f"band's edges stand only {rise:.3g} times above it); the asymptote method needs the dip "
-                       "inside the band")
+        raise FitError(
+            f"no anti-resonance inside {lo:g}-{hi:g} Hz (|Y| is smallest at {fs_[i]:g} Hz, and the "
+            f"band's edges stand only {rise:.3g} times above it); the asymptote method needs the dip "
+            "inside the band"
+        )
     wa = 2 * np.pi * fs_[i]
     ya = float(ys[i])
-    return AsymptoteEstimate(anti_resonance_hz=float(fs_[i]), mobility_at_anti_resonance=ya,
-                             M=1.0 / (wa * ya), K=wa / ya, C=1.0 / ya)
+    return AsymptoteEstimate(
+        anti_resonance_hz=float(fs_[i]), mobility_at_anti_resonance=ya, M=1.0 / (wa * ya), K=wa / ya, C=1.0 / ya
+    )

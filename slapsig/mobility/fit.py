@@ -211,8 +211,7 @@ class FitResult:
         for e in self.estimates:
             if e.name == name:
                 return e
-        raise FitError(f"model {self.model.name!r} has no parameter {name!r}; parameters: "
-                       f"{', '.join(self.params)}")
+        raise FitError(f"model {self.model.name!r} has no parameter {name!r}; parameters: {', '.join(self.params)}")
 
     def mobility(self, freq: Frequency | None = None, *, freq_hz=None) -> np.ndarray:
         """The fitted model's physical mobility (no window) at ``freq``."""
@@ -232,8 +231,7 @@ class FitResult:
         """
         names = {"sdof": ("m", "k", "c"), "series": ("M", "K", "C")}
         if self.model.name not in names:
-            raise FitError(f"lumped overrides come from the 'sdof' or 'series' model; this fit is "
-                           f"{self.model.name!r}")
+            raise FitError(f"lumped overrides come from the 'sdof' or 'series' model; this fit is {self.model.name!r}")
         if part not in ("skirt", "block"):
             raise FitError(f"part {part!r}: expected 'skirt' or 'block'")
         m, k, c = (self.params[n] for n in names[self.model.name])
@@ -245,30 +243,50 @@ class FitResult:
             "model": self.model.name,
             "title": self.model.title,
             "parameters": {
-                e.name: {"value": e.value, "unit": e.unit, "std": e.std, "rel_std": e.rel_std,
-                         f"ci{int(round(self.confidence * 100))}": [e.ci_low, e.ci_high],
-                         "bootstrap_std": e.boot_std, "bootstrap_ci": [e.boot_ci_low, e.boot_ci_high]}
-                for e in self.estimates},
+                e.name: {
+                    "value": e.value,
+                    "unit": e.unit,
+                    "std": e.std,
+                    "rel_std": e.rel_std,
+                    f"ci{int(round(self.confidence * 100))}": [e.ci_low, e.ci_high],
+                    "bootstrap_std": e.boot_std,
+                    "bootstrap_ci": [e.boot_ci_low, e.boot_ci_high],
+                }
+                for e in self.estimates
+            },
             "correlation": self.correlation.tolist(),
-            "fit_quality": {"n_points": self.n_points, "n_params": self.n_params, "rss": self.rss,
-                            "chi2_reduced": self.chi2_reduced, "nrmse": self.nrmse, "aic": self.aic,
-                            "bic": self.bic},
+            "fit_quality": {
+                "n_points": self.n_points,
+                "n_params": self.n_params,
+                "rss": self.rss,
+                "chi2_reduced": self.chi2_reduced,
+                "nrmse": self.nrmse,
+                "aic": self.aic,
+                "bic": self.bic,
+            },
             "band_hz": list(self.band_hz),
             "weighting": self.weighting,
             "window_decay_1_s": self.window_decay,
             "start": self.start,
-            "features": [{"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio}
-                         for f in self.features],
-            "apparent_features": [{"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio}
-                                  for f in self.apparent_features],
-            "bootstrap": None if self.bootstrap is None else {
-                "n_resamples": int(self.bootstrap.samples.shape[0]), "n_hits": self.bootstrap.n_hits,
-                "n_failed": self.bootstrap.n_failed},
+            "features": [
+                {"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio} for f in self.features
+            ],
+            "apparent_features": [
+                {"kind": f.kind, "freq_hz": f.freq_hz, "damping_ratio": f.damping_ratio} for f in self.apparent_features
+            ],
+            "bootstrap": None
+            if self.bootstrap is None
+            else {
+                "n_resamples": int(self.bootstrap.samples.shape[0]),
+                "n_hits": self.bootstrap.n_hits,
+                "n_failed": self.bootstrap.n_failed,
+            },
             "warnings": list(self.warnings),
         }
 
 
 # -- helpers -------------------------------------------------------------
+
 
 def check_band(frf: FRF, band_hz: tuple[float, float] | None) -> tuple[float, float]:
     """Validate a fitting band against the FRF's frequencies; default: all of
@@ -286,11 +304,13 @@ def check_band(frf: FRF, band_hz: tuple[float, float] | None) -> tuple[float, fl
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
         raise FitError(f"band {lo:g}-{hi:g} Hz: expected 0 <= LO < HI")
     if lo >= fpos[-1] or hi <= fpos[0]:
-        raise FitError(f"band {lo:g}-{hi:g} Hz lies outside the data ({fpos[0]:g}-{fpos[-1]:g} Hz); "
-                       "choose a band inside it")
+        raise FitError(
+            f"band {lo:g}-{hi:g} Hz lies outside the data ({fpos[0]:g}-{fpos[-1]:g} Hz); choose a band inside it"
+        )
     if hi > f[-1] * (1 + 1e-9):
-        raise FitError(f"band {lo:g}-{hi:g} Hz reaches beyond the data ({fpos[0]:g}-{f[-1]:g} Hz); "
-                       "choose a band inside it")
+        raise FitError(
+            f"band {lo:g}-{hi:g} Hz reaches beyond the data ({fpos[0]:g}-{f[-1]:g} Hz); choose a band inside it"
+        )
     return lo, hi
 
 
@@ -326,7 +346,7 @@ def _point_sigma(frf: FRF, y: np.ndarray, keep: np.ndarray, weighting: str) -> t
         g2 = np.clip(frf.coherence, 1e-6, 1.0 - 1e-12)
         a2 = np.abs(y) ** 2
         q = _neighbour_median(np.where(np.isfinite(a2), a2 * (1.0 - g2) / g2, np.nan))
-        floor = (EPS_FLOOR ** 2) * 2.0 * _neighbour_median(np.where(np.isfinite(a2), a2, np.nan))
+        floor = (EPS_FLOOR**2) * 2.0 * _neighbour_median(np.where(np.isfinite(a2), a2, np.nan))
         q = np.fmax(q, floor)
         sigma = np.sqrt(q / (2.0 * frf.n_averages))[keep]
         if np.all(np.isfinite(sigma)) and np.all(sigma > 0):
@@ -334,8 +354,10 @@ def _point_sigma(frf: FRF, y: np.ndarray, keep: np.ndarray, weighting: str) -> t
         if weighting == "coherence":
             raise FitError("the coherence gives no usable noise level in this band; use weighting='uniform'")
     if weighting == "coherence":
-        raise FitError("coherence weighting needs an FRF estimated from two or more averages with coherence; "
-                       "use weighting='uniform'")
+        raise FitError(
+            "coherence weighting needs an FRF estimated from two or more averages with coherence; "
+            "use weighting='uniform'"
+        )
     return None, "uniform"
 
 
@@ -368,18 +390,34 @@ class _Problem:
         return np.stack(cols, axis=1)
 
 
-def _solve(prob: _Problem, x0: np.ndarray, sigma: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-           max_nfev: int = 200):
+def _solve(prob: _Problem, x0: np.ndarray, sigma: np.ndarray, lb: np.ndarray, ub: np.ndarray, max_nfev: int = 200):
     x0 = np.clip(x0, lb + 1e-9, ub - 1e-9)
-    return optimize.least_squares(prob.residual, x0, args=(sigma,), bounds=(lb, ub), method="trf",
-                                  x_scale=1.0, ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev)
+    return optimize.least_squares(
+        prob.residual,
+        x0,
+        args=(sigma,),
+        bounds=(lb, ub),
+        method="trf",
+        x_scale=1.0,
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-12,
+        max_nfev=max_nfev,
+    )
 
 
 def _starts(model: LumpedModel, s, y, w, fhz) -> list[np.ndarray]:
     out = []
     try:
-        rf = rational_fit(s, y, num_degree=model.num_degree, den_degree=model.den_degree,
-                          num_zero=model.num_zero, den_zero=model.den_zero, weights=w)
+        rf = rational_fit(
+            s,
+            y,
+            num_degree=model.num_degree,
+            den_degree=model.den_degree,
+            num_zero=model.num_zero,
+            den_zero=model.den_zero,
+            weights=w,
+        )
         p0 = model.from_rational(rf.num, rf.den)
         if p0 is not None and np.all(np.isfinite(p0)):
             out.append(p0)
@@ -403,11 +441,21 @@ def _info_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
 
 # -- the fit ---------------------------------------------------------------
 
+
 @_one_blas_thread
-def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[float, float] | None = None,
-              weighting: str = "auto", start: Mapping[str, float] | None = None, bounds_factor: float = 1e3,
-              confidence: float = 0.95, bootstrap: int = 0, seed: int | None = 0,
-              warn: bool = True) -> FitResult:
+def fit_model(
+    frf: FRF,
+    model: str | LumpedModel = "series",
+    *,
+    band_hz: tuple[float, float] | None = None,
+    weighting: str = "auto",
+    start: Mapping[str, float] | None = None,
+    bounds_factor: float = 1e3,
+    confidence: float = 0.95,
+    bootstrap: int = 0,
+    seed: int | None = 0,
+    warn: bool = True,
+) -> FitResult:
     """Fit a lumped model to an FRF (any kind; fitted as mobility).
 
     Parameters
@@ -444,8 +492,10 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     n = int(np.count_nonzero(keep))
     k = len(m.parameters)
     if 2 * n <= k + 1:
-        raise FitError(f"band {lo:g}-{hi:g} Hz holds {n} usable frequencies; model {m.name!r} with {k} "
-                       "parameters needs more: widen the band")
+        raise FitError(
+            f"band {lo:g}-{hi:g} Hz holds {n} usable frequencies; model {m.name!r} with {k} "
+            "parameters needs more: widen the band"
+        )
     fhz = f[keep]
     s = y_all.s[keep]
     y = y_all.values[keep]
@@ -462,8 +512,10 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     else:
         starts = _starts(m, s, y, 1.0 / sigma_data, fhz)
     if not starts:
-        raise FitError(f"no start values found for model {m.name!r} in {lo:g}-{hi:g} Hz; give start=... "
-                       "or choose a band that shows the model's features")
+        raise FitError(
+            f"no start values found for model {m.name!r} in {lo:g}-{hi:g} Hz; give start=... "
+            "or choose a band that shows the model's features"
+        )
     best = None
     for p0 in starts:
         x0 = prob.to_x(p0)
@@ -521,17 +573,25 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     notes += m.identifiability(p, (lo, hi))
     for i, e in enumerate(estimates):
         if m.parameters[i].positive and (x[i] - lb[i] < 1e-3 or ub[i] - x[i] < 1e-3):
-            notes.append(f"{m.name}: {e.name} reached its bound ({e.value:.4g} {e.unit}); it is not "
-                         "determined by the data in this band")
+            notes.append(
+                f"{m.name}: {e.name} reached its bound ({e.value:.4g} {e.unit}); it is not "
+                "determined by the data in this band"
+            )
         elif m.parameters[i].positive and sd[i] > REL_STD_WARN:
             notes.append(f"{m.name}: {e.name} is poorly identified (relative std {sd[i] * 100:.0f} %)")
     for i in range(k):
         for j in range(i + 1, k):
             # a strong correlation matters only when it leaves the pair poorly determined
-            if (abs(corr[i, j]) > 0.995 and m.parameters[i].positive and m.parameters[j].positive
-                    and max(sd[i], sd[j]) > 0.05):
-                notes.append(f"{m.name}: {m.param_names[i]} and {m.param_names[j]} are almost fully correlated "
-                             f"({corr[i, j]:+.3f}); only a combination of them is identified")
+            if (
+                abs(corr[i, j]) > 0.995
+                and m.parameters[i].positive
+                and m.parameters[j].positive
+                and max(sd[i], sd[j]) > 0.05
+            ):
+                notes.append(
+                    f"{m.name}: {m.param_names[i]} and {m.param_names[j]} are almost fully correlated "
+                    f"({corr[i, j]:+.3f}); only a combination of them is identified"
+                )
 
     fitted = m.evaluate(s, p)
     nrmse = float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2)))
@@ -542,11 +602,30 @@ def fit_model(frf: FRF, model: str | LumpedModel = "series", *, band_hz: tuple[f
     sw = frf.window_decay
     apparent = tuple(_shift_features(feats, sw))
     result = FitResult(
-        model=m, params=m.unpack(p), estimates=tuple(estimates), covariance_log=cov, correlation=corr,
-        freq=Frequency.from_hz(fhz), measured=y, fitted=fitted, sigma=sigma, residuals=(fitted - y) / sigma,
-        rss=rss, chi2_reduced=chi2, nrmse=nrmse, aic=aic,
-        bic=bic, band_hz=(lo, hi), weighting=used_weighting, window_decay=sw, confidence=confidence,
-        start=m.unpack(p0), features=feats, apparent_features=apparent, warnings=tuple(dict.fromkeys(notes)))
+        model=m,
+        params=m.unpack(p),
+        estimates=tuple(estimates),
+        covariance_log=cov,
+        correlation=corr,
+        freq=Frequency.from_hz(fhz),
+        measured=y,
+        fitted=fitted,
+        sigma=sigma,
+        residuals=(fitted - y) / sigma,
+        rss=rss,
+        chi2_reduced=chi2,
+        nrmse=nrmse,
+        aic=aic,
+        bic=bic,
+        band_hz=(lo, hi),
+        weighting=used_weighting,
+        window_decay=sw,
+        confidence=confidence,
+        start=m.unpack(p0),
+        features=feats,
+        apparent_features=apparent,
+        warnings=tuple(dict.fromkeys(notes)),
+    )
     if bootstrap:
         result = bootstrap_hits(result, frf, n_boot=bootstrap, seed=seed)
     if warn:
@@ -560,12 +639,20 @@ def _fit_quality_notes(m: LumpedModel, y: np.ndarray, chi2: float, nrmse: float,
     measured mobility that no passive driving point has."""
     notes = []
     if nrmse > NRMSE_WARN and (weighting == "uniform" or chi2 > CHI2_WARN):
-        noise = ("" if weighting == "uniform"
-                 else f" and chi2/dof = {chi2:.3g} (misfit {np.sqrt(chi2):.2g} times the random error)")
-        advice = ("try another model, a narrower band or the modes one by one" if m.driving_point
-                  else "the band may hold a second mode: narrow it")
-        notes.append(f"{m.name}: lack of fit: the model misses the measured FRF by {nrmse * 100:.0f} % rms{noise}; "
-                     f"it does not describe this FRF (see the residuals): {advice}")
+        noise = (
+            ""
+            if weighting == "uniform"
+            else f" and chi2/dof = {chi2:.3g} (misfit {np.sqrt(chi2):.2g} times the random error)"
+        )
+        advice = (
+            "try another model, a narrower band or the modes one by one"
+            if m.driving_point
+            else "the band may hold a second mode: narrow it"
+        )
+        notes.append(
+            f"{m.name}: lack of fit: the model misses the measured FRF by {nrmse * 100:.0f} % rms{noise}; "
+            f"it does not describe this FRF (see the residuals): {advice}"
+        )
     # the neighbours' median keeps noise (which flips the sign of a small
     # real part next to a large imaginary one) from counting
     re = _neighbour_median(np.real(y))
@@ -573,9 +660,11 @@ def _fit_quality_notes(m: LumpedModel, y: np.ndarray, chi2: float, nrmse: float,
     if m.driving_point and weight > 0:
         neg = float(np.sum(np.abs(re[re < 0]))) / weight
         if neg > NEGATIVE_REAL_WARN:
-            notes.append(f"{m.name}: {neg * 100:.0f} % of the measured mobility's real part is negative, which no "
-                         "passive driving-point mobility has (Re Y >= 0): a transfer FRF, or a response of inverted "
-                         "sign (transducer orientation); the lumped models describe driving points only")
+            notes.append(
+                f"{m.name}: {neg * 100:.0f} % of the measured mobility's real part is negative, which no "
+                "passive driving-point mobility has (Re Y >= 0): a transfer FRF, or a response of inverted "
+                "sign (transducer orientation); the lumped models describe driving points only"
+            )
     return notes
 
 
@@ -597,14 +686,16 @@ def _shift_features(feats: Sequence[Feature], sigma_w: float) -> list[Feature]:
 
 # -- bootstrap over hits ---------------------------------------------------------
 
+
 @_one_blas_thread
 def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int | None = 0) -> FitResult:
     """Add a bootstrap over hits to a fit: hits are resampled with
     replacement, the FRF re-estimated and the model refitted (from the fit,
     with its point weights).  Needs the per-hit spectra of a hit-averaged FRF."""
     if frf.spectra is None or frf.spectra.n < 3:
-        raise FitError("a bootstrap over hits needs an FRF estimated from three or more hits "
-                       "(per-hit spectra); this FRF has none")
+        raise FitError(
+            "a bootstrap over hits needs an FRF estimated from three or more hits (per-hit spectra); this FRF has none"
+        )
     m = result.model
     lo, hi = result.band_hz
     f = frf.freq.hz
@@ -648,13 +739,18 @@ def bootstrap_hits(result: FitResult, frf: FRF, *, n_boot: int = 200, seed: int 
     new = []
     for i, e in enumerate(result.estimates):
         lo_b, hi_b = np.quantile(S[:, i], [a, 1 - a])
-        new.append(dataclasses.replace(e, boot_std=float(np.std(S[:, i], ddof=1)), boot_ci_low=float(lo_b),
-                                       boot_ci_high=float(hi_b)))
-    return dataclasses.replace(result, estimates=tuple(new),
-                               bootstrap=BootstrapResult(samples=S, n_hits=nh, n_failed=failed))
+        new.append(
+            dataclasses.replace(
+                e, boot_std=float(np.std(S[:, i], ddof=1)), boot_ci_low=float(lo_b), boot_ci_high=float(hi_b)
+            )
+        )
+    return dataclasses.replace(
+        result, estimates=tuple(new), bootstrap=BootstrapResult(samples=S, n_hits=nh, n_failed=failed)
+    )
 
 
 # -- model choice ---------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class ModelSelection:
@@ -672,18 +768,34 @@ class ModelSelection:
     def table(self) -> list[dict]:
         rows = []
         for name, fr in self.fits.items():
-            rows.append({"model": name, "n_params": fr.n_params, "rss": fr.rss, "chi2_reduced": fr.chi2_reduced,
-                         "nrmse": fr.nrmse, "aic": fr.aic, "bic": fr.bic, "chosen": name == self.best,
-                         "warnings": len(fr.warnings)})
+            rows.append(
+                {
+                    "model": name,
+                    "n_params": fr.n_params,
+                    "rss": fr.rss,
+                    "chi2_reduced": fr.chi2_reduced,
+                    "nrmse": fr.nrmse,
+                    "aic": fr.aic,
+                    "bic": fr.bic,
+                    "chosen": name == self.best,
+                    "warnings": len(fr.warnings),
+                }
+            )
         for name, why in self.failed.items():
             rows.append({"model": name, "failed": why})
         return rows
 
 
 @_one_blas_thread
-def select_model(frf: FRF, models: Sequence[str | LumpedModel] = ("sdof", "series", "series-suspended", "2dof"),
-                 *, criterion: str = "bic", band_hz: tuple[float, float] | None = None, weighting: str = "auto",
-                 **kw) -> ModelSelection:
+def select_model(
+    frf: FRF,
+    models: Sequence[str | LumpedModel] = ("sdof", "series", "series-suspended", "2dof"),
+    *,
+    criterion: str = "bic",
+    band_hz: tuple[float, float] | None = None,
+    weighting: str = "auto",
+    **kw,
+) -> ModelSelection:
     """Fit each model on the same band and weights and choose the one with the
     lowest AIC or BIC."""
     if criterion not in ("aic", "bic"):
@@ -706,6 +818,7 @@ def select_model(frf: FRF, models: Sequence[str | LumpedModel] = ("sdof", "serie
 
 # -- mode by mode ---------------------------------------------------------------
 
+
 @dataclass(frozen=True, eq=False)
 class ModeFit:
     """One mode of a multi-mode FRF fitted with :class:`~slapsig.mobility.models.ModalSDOF`;
@@ -720,9 +833,16 @@ class ModeFit:
 
 
 @_one_blas_thread
-def fit_modes(frf: FRF, *, peaks_hz: Sequence[float] | None = None, band_hz: tuple[float, float] | None = None,
-              half_width: float = 0.3, prominence: float = 0.05, weighting: str = "auto",
-              warn: bool = False) -> list[ModeFit]:
+def fit_modes(
+    frf: FRF,
+    *,
+    peaks_hz: Sequence[float] | None = None,
+    band_hz: tuple[float, float] | None = None,
+    half_width: float = 0.3,
+    prominence: float = 0.05,
+    weighting: str = "auto",
+    warn: bool = False,
+) -> list[ModeFit]:
     """Fit a multi-mode FRF mode by mode.
 
     Peaks of |Y| are found (or given as ``peaks_hz``); each is fitted in the
@@ -771,12 +891,19 @@ def fit_modes(frf: FRF, *, peaks_hz: Sequence[float] | None = None, band_hz: tup
         ft = res[0] if res else Feature("resonance", float("nan"), float("nan"))
         # name the mode in its notes: "mode: ..." -> "mode at 812.3 Hz: ..."
         where = f"mode at {ft.freq_hz:.5g} Hz" + (" (negative modal constant)" if best.model.sign < 0 else "")
-        best = dataclasses.replace(best, warnings=tuple(
-            where + note[len(best.model.name):] if note.startswith(best.model.name + ":") else note
-            for note in best.warnings))
+        best = dataclasses.replace(
+            best,
+            warnings=tuple(
+                where + note[len(best.model.name) :] if note.startswith(best.model.name + ":") else note
+                for note in best.warnings
+            ),
+        )
         if warn:
             for note in best.warnings:
                 warnings.warn(note, MobilityFitWarning, stacklevel=2)
-        out.append(ModeFit(peak_hz=float(fp), freq_hz=ft.freq_hz, damping_ratio=ft.damping_ratio, fit=best,
-                           band_hz=(b_lo, b_hi)))
+        out.append(
+            ModeFit(
+                peak_hz=float(fp), freq_hz=ft.freq_hz, damping_ratio=ft.damping_ratio, fit=best, band_hz=(b_lo, b_hi)
+            )
+        )
     return out

@@ -63,8 +63,9 @@ def random_error_coherence(coherence: np.ndarray, n_averages: int) -> np.ndarray
     return np.sqrt(2.0) * (1.0 - g2) / (np.sqrt(g2) * np.sqrt(n_averages))
 
 
-def _from_sums(sff: np.ndarray, sxx: np.ndarray, sfx: np.ndarray, estimator: str,
-               noise_ratio: float | np.ndarray | None) -> np.ndarray:
+def _from_sums(
+    sff: np.ndarray, sxx: np.ndarray, sfx: np.ndarray, estimator: str, noise_ratio: float | np.ndarray | None
+) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         if estimator == "H1":
             return sfx / sff
@@ -87,8 +88,9 @@ def coherence_from_spectra(sff: np.ndarray, sxx: np.ndarray, sfx: np.ndarray) ->
     return np.where(np.isfinite(g), np.clip(g, 0.0, 1.0), np.nan)
 
 
-def estimate(F: np.ndarray, X: np.ndarray, *, estimator: str = "H1",
-             noise_ratio: float | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def estimate(
+    F: np.ndarray, X: np.ndarray, *, estimator: str = "H1", noise_ratio: float | np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """FRF and coherence from per-average force and response spectra.
 
     Parameters
@@ -223,12 +225,13 @@ class FRF:
             keep &= f <= hi_hz
         spectra = None if self.spectra is None else AverageSpectra(self.spectra.F[:, keep], self.spectra.X[:, keep])
         coh = None if self.coherence is None else self.coherence[keep]
-        return dataclasses.replace(self, freq=self.freq[keep], values=self.values[keep], coherence=coh,
-                                   spectra=spectra)
+        return dataclasses.replace(self, freq=self.freq[keep], values=self.values[keep], coherence=coh, spectra=spectra)
 
     def __repr__(self) -> str:
-        return (f"<FRF {self.kind} ({self.estimator}, {self.n_averages} averages) "
-                f"{len(self.freq)} points {self.freq.hz[0]:g}..{self.freq.hz[-1]:g} Hz>")
+        return (
+            f"<FRF {self.kind} ({self.estimator}, {self.n_averages} averages) "
+            f"{len(self.freq)} points {self.freq.hz[0]:g}..{self.freq.hz[-1]:g} Hz>"
+        )
 
 
 def _as_records(x, name: str) -> list[np.ndarray]:
@@ -242,9 +245,18 @@ def _as_records(x, name: str) -> list[np.ndarray]:
     return recs
 
 
-def welch_frf(force, response, fs: float, *, kind: str, nperseg: int = 4096,
-              noverlap: int | None = None, window: str = "hann", estimator: str = "H1",
-              block_segments: int = 256) -> FRF:
+def welch_frf(
+    force,
+    response,
+    fs: float,
+    *,
+    kind: str,
+    nperseg: int = 4096,
+    noverlap: int | None = None,
+    window: str = "hann",
+    estimator: str = "H1",
+    block_segments: int = 256,
+) -> FRF:
     """FRF by Welch averaging over overlapping segments (shaker, random or
     operational excitation).
 
@@ -265,7 +277,7 @@ def welch_frf(force, response, fs: float, *, kind: str, nperseg: int = 4096,
     """
     frecs = _as_records(force, "force")
     xrecs = _as_records(response, "response")
-    if len(frecs) != len(xrecs) or any(a.shape != b.shape for a, b in zip(frecs, xrecs)):
+    if len(frecs) != len(xrecs) or any(a.shape != b.shape for a, b in zip(frecs, xrecs, strict=True)):
         raise SignalError("force and response records must pair up with equal lengths")
     if estimator not in ESTIMATORS:
         raise SignalError(f"unknown FRF estimator {estimator!r}; expected one of {', '.join(ESTIMATORS)}")
@@ -283,11 +295,11 @@ def welch_frf(force, response, fs: float, *, kind: str, nperseg: int = 4096,
     sfx = np.zeros(nf, dtype=np.complex128)
     idx = np.arange(nperseg)
     n_seg = 0
-    for frc, rsp in zip(frecs, xrecs):
+    for frc, rsp in zip(frecs, xrecs, strict=True):
         starts = np.arange(0, frc.size - nperseg + 1, step)
         n_seg += starts.size
         for b in range(0, starts.size, block_segments):
-            rows = starts[b:b + block_segments, None] + idx
+            rows = starts[b : b + block_segments, None] + idx
             fseg = frc[rows]
             xseg = rsp[rows]
             fseg = (fseg - fseg.mean(axis=1, keepdims=True)) * win

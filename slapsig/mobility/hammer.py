@@ -86,6 +86,7 @@ class MeasuredFRF:
 
     def hits_summary(self) -> dict:
         """Hits used and rejected (with reasons), for JSON."""
+
         def row(h: Hit) -> dict:
             d = h.as_dict()
             del d["accepted"]
@@ -93,18 +94,34 @@ class MeasuredFRF:
                 del d["reason"]
             return d
 
-        return {"used": [row(h) for h in self.accepted], "rejected": [row(h) for h in self.rejected],
-                "record_s": self.record_samples / self.fs if self.fs else None,
-                "pretrigger_s": self.pretrigger_samples / self.fs if self.fs else None,
-                "force_window_s": self.force_window_stop / self.fs if self.fs else None,
-                "exponential_decay_1_s": self.decay_rate,
-                "threshold_n": [d.threshold for d in self.detections], "notes": list(self.notes)}
+        return {
+            "used": [row(h) for h in self.accepted],
+            "rejected": [row(h) for h in self.rejected],
+            "record_s": self.record_samples / self.fs if self.fs else None,
+            "pretrigger_s": self.pretrigger_samples / self.fs if self.fs else None,
+            "force_window_s": self.force_window_stop / self.fs if self.fs else None,
+            "exponential_decay_1_s": self.decay_rate,
+            "threshold_n": [d.threshold for d in self.detections],
+            "notes": list(self.notes),
+        }
 
 
-def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", exp_decay: float | str | None = "auto",
-               end_level: float = 0.01, force_window_s: float | None = None, nfft: int | None = None,
-               record_s: float | None = None, pretrigger_s: float | None = None, response_offset: str = "none",
-               **detect_kw) -> MeasuredFRF:
+def hammer_frf(
+    force,
+    response,
+    fs: float,
+    *,
+    kind: str,
+    estimator: str = "H1",
+    exp_decay: float | str | None = "auto",
+    end_level: float = 0.01,
+    force_window_s: float | None = None,
+    nfft: int | None = None,
+    record_s: float | None = None,
+    pretrigger_s: float | None = None,
+    response_offset: str = "none",
+    **detect_kw,
+) -> MeasuredFRF:
     """FRF averaged over detected hits.
 
     Parameters
@@ -151,13 +168,15 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     xrecs = _as_records(response, "response")
     if len(frecs) != len(xrecs):
         raise SignalError(f"{len(frecs)} force records but {len(xrecs)} response records")
-    for i, (a, b) in enumerate(zip(frecs, xrecs)):
+    for i, (a, b) in enumerate(zip(frecs, xrecs, strict=True)):
         if a.shape != b.shape:
             raise SignalError(f"record {i}: force has {a.size} samples, response {b.size}; they must match")
     # first pass: record length and pre-trigger common to all records
     if record_s is None or pretrigger_s is None:
-        first = [detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, **detect_kw)
-                 for f, x in zip(frecs, xrecs)]
+        first = [
+            detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, **detect_kw)
+            for f, x in zip(frecs, xrecs, strict=True)
+        ]
         withhits = [d for d in first if d.hits]
         if not withhits:
             raise SignalError(_no_hits_message(first))
@@ -167,9 +186,10 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
             pretrigger_s = min(d.pretrigger_samples for d in withhits) / fs
     dets = []
     number = 1
-    for r, (f, x) in enumerate(zip(frecs, xrecs)):
-        d = detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, record=r,
-                        first_number=number, **detect_kw)
+    for r, (f, x) in enumerate(zip(frecs, xrecs, strict=True)):
+        d = detect_hits(
+            f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, record=r, first_number=number, **detect_kw
+        )
         number += len(d.hits)
         dets.append(d)
     used = [(h, frecs[h.record], xrecs[h.record]) for d in dets for h in d.accepted]
@@ -189,8 +209,8 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     segs_f = np.empty((len(used), L))
     segs_x = np.empty((len(used), L))
     for i, (h, f, x) in enumerate(used):
-        fr = f[h.record_start:h.record_stop]
-        xr = x[h.record_start:h.record_stop]
+        fr = f[h.record_start : h.record_stop]
+        xr = x[h.record_start : h.record_stop]
         # the force's offset is its pre-trigger mean; the response's see
         # response_offset (the shift theorem and the conversions need records
         # that start at rest)
@@ -226,10 +246,28 @@ def hammer_frf(force, response, fs: float, *, kind: str, estimator: str = "H1", 
     X = np.fft.rfft(segs_x * ewin, n=nfft, axis=1)
     h, coh = estimate(F, X, estimator=estimator)
     freq = Frequency.from_hz(np.fft.rfftfreq(nfft, 1.0 / fs))
-    frf = FRF(freq, h, kind, estimator=estimator, coherence=coh, n_averages=len(used), window_decay=decay,
-              spectra=AverageSpectra(F, X), label=f"impact test, {len(used)} hits")
-    return MeasuredFRF(frf=frf, method="hits", detections=tuple(dets), fs=float(fs), record_samples=L,
-                       pretrigger_samples=pre, force_window_stop=fw_stop, decay_rate=decay, notes=tuple(notes))
+    frf = FRF(
+        freq,
+        h,
+        kind,
+        estimator=estimator,
+        coherence=coh,
+        n_averages=len(used),
+        window_decay=decay,
+        spectra=AverageSpectra(F, X),
+        label=f"impact test, {len(used)} hits",
+    )
+    return MeasuredFRF(
+        frf=frf,
+        method="hits",
+        detections=tuple(dets),
+        fs=float(fs),
+        record_samples=L,
+        pretrigger_samples=pre,
+        force_window_stop=fw_stop,
+        decay_rate=decay,
+        notes=tuple(notes),
+    )
 
 
 def _not_at_rest(segs_x: np.ndarray, pre: int, hits: Sequence[Hit]) -> list[str]:
@@ -242,20 +280,26 @@ def _not_at_rest(segs_x: np.ndarray, pre: int, hits: Sequence[Hit]) -> list[str]
     bad = (off > NOT_AT_REST) & (np.abs(mean) > 2 * np.std(segs_x[:, :pre], axis=1))
     if not np.any(bad):
         return []
-    which = ", ".join(str(h.number) for h, b in zip(hits, bad) if b)
+    which = ", ".join(str(h.number) for h, b in zip(hits, bad, strict=True) if b)
     worst = np.max(off[bad]) * 100
-    return [(f"the response is not at rest before hit(s) {which} (pre-trigger mean up to {worst:.0f} % "
-             "of the record's peak): a free structure still moving from an earlier hit, or an offset; the FRF "
-             "assumes records that start at rest: remove it with response_offset='pretrigger' "
-             "(--response-offset pretrigger) or 'channel'")]
+    return [
+        (
+            f"the response is not at rest before hit(s) {which} (pre-trigger mean up to {worst:.0f} % "
+            "of the record's peak): a free structure still moving from an earlier hit, or an offset; the FRF "
+            "assumes records that start at rest: remove it with response_offset='pretrigger' "
+            "(--response-offset pretrigger) or 'channel'"
+        )
+    ]
 
 
 def _no_hits_message(dets: Sequence[HitDetection]) -> str:
     hits = [h for d in dets for h in d.hits]
     if not hits:
         thr = ", ".join(f"{d.threshold:.4g}" for d in dets)
-        return (f"no hits found: the force never exceeds the trigger threshold ({thr} N above its baseline); "
-                "check the force channel or give threshold=")
+        return (
+            f"no hits found: the force never exceeds the trigger threshold ({thr} N above its baseline); "
+            "check the force channel or give threshold="
+        )
     reasons = "; ".join(f"hit {h.number}: {h.reason}" for h in hits[:5])
     more = f" (and {len(hits) - 5} more)" if len(hits) > 5 else ""
     return f"no usable hits: all {len(hits)} detected hits were rejected ({reasons}{more})"
@@ -268,19 +312,27 @@ def check_channels(rec, force: str, response: str):
     xch = rec[response]
     src = rec.meta.source_file or "recording"
     if not (fch.role == "force" or (fch.role == "other" and fch.unit == "N")):
-        raise ChannelError(f"{src}: channel {force!r} has role {fch.role!r}; the force channel must have role "
-                           "'force' (unit N): set role = \"force\" in the channel map")
+        raise ChannelError(
+            f"{src}: channel {force!r} has role {fch.role!r}; the force channel must have role "
+            "'force' (unit N): set role = \"force\" in the channel map"
+        )
     if xch.role == "force":
-        raise ChannelError(f"{src}: response channel {response!r} has role 'force'; the response must be an "
-                           "acceleration, velocity or displacement")
+        raise ChannelError(
+            f"{src}: response channel {response!r} has role 'force'; the response must be an "
+            "acceleration, velocity or displacement"
+        )
     kind = kind_for_response(xch.role, xch.unit)
     if fch.fs != xch.fs:
-        raise ChannelError(f"{src}: force {force!r} at {fch.fs:g} Hz and response {response!r} at {xch.fs:g} Hz "
-                           "differ in sample rate; record both at one rate")
+        raise ChannelError(
+            f"{src}: force {force!r} at {fch.fs:g} Hz and response {response!r} at {xch.fs:g} Hz "
+            "differ in sample rate; record both at one rate"
+        )
     if fch.n != xch.n or abs(fch.t0 - xch.t0) > 0.5 / fch.fs:
-        raise ChannelError(f"{src}: force {force!r} ({fch.n} samples from t = {fch.t0:g} s) and response "
-                           f"{response!r} ({xch.n} samples from t = {xch.t0:g} s) differ in length or start; "
-                           "they must cover the same samples")
+        raise ChannelError(
+            f"{src}: force {force!r} ({fch.n} samples from t = {fch.t0:g} s) and response "
+            f"{response!r} ({xch.n} samples from t = {xch.t0:g} s) differ in length or start; "
+            "they must cover the same samples"
+        )
     return fch, xch, kind
 
 
@@ -300,12 +352,14 @@ def measure_frf(recordings, *, force: str, response: str, method: str = "hits", 
     kinds = {p[2] for p in pairs}
     fs = fss[0]
     if any(abs(x - fs) > 1e-9 * fs for x in fss) or len(kinds) > 1:
-        raise ChannelError(f"the recordings differ in sample rate ({', '.join(f'{x:g}' for x in fss)} Hz) or "
-                           f"response kind ({', '.join(sorted(kinds))}); give records of one kind and rate")
+        raise ChannelError(
+            f"the recordings differ in sample rate ({', '.join(f'{x:g}' for x in fss)} Hz) or "
+            f"response kind ({', '.join(sorted(kinds))}); give records of one kind and rate"
+        )
     kind = kinds.pop()
     fdata = [p[0].data for p in pairs]
     xdata = [p[1].data for p in pairs]
-    for p, fd, xd in zip(pairs, fdata, xdata):
+    for p, fd, xd in zip(pairs, fdata, xdata, strict=True):
         for ch, d in ((p[0], fd), (p[1], xd)):
             if not np.all(np.isfinite(d)):
                 raise ChannelError(f"channel {ch.name!r} holds NaN or inf samples; repair or crop them first")

@@ -69,8 +69,15 @@ class Hit:
 
     def as_dict(self) -> dict:
         """Plain data for tables and JSON (``reason`` empty when accepted)."""
-        return {"hit": self.number, "record": self.record, "time_s": self.time_s, "peak_force_n": self.peak_force,
-                "width_ms": self.width_s * 1e3, "accepted": self.accepted, "reason": self.reason}
+        return {
+            "hit": self.number,
+            "record": self.record,
+            "time_s": self.time_s,
+            "peak_force_n": self.peak_force,
+            "width_ms": self.width_s * 1e3,
+            "accepted": self.accepted,
+            "reason": self.reason,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,17 +132,29 @@ def clipped_runs(x: np.ndarray, *, level: float | None = None, min_run: int = 3,
     for extreme in (np.max(x), np.min(x)):
         near = np.abs(x - extreme) <= rel_tol * span
         s, e = _runs(near)
-        for a, b in zip(s, e):
+        for a, b in zip(s, e, strict=True):
             if b - a + 1 >= min_run:
-                out[a:b + 1] = True
+                out[a : b + 1] = True
     return out
 
 
-def detect_hits(force: np.ndarray, fs: float, *, response: np.ndarray | None = None, threshold: float | None = None,
-                rel_threshold: float = 0.05, noise_sigmas: float = 8.0, pretrigger_s: float | None = None,
-                record_s: float | None = None, double_hit_s: float = 0.05, force_range: float | None = None,
-                response_range: float | None = None, clip_run: int = 3, record: int = 0,
-                first_number: int = 1) -> HitDetection:
+def detect_hits(
+    force: np.ndarray,
+    fs: float,
+    *,
+    response: np.ndarray | None = None,
+    threshold: float | None = None,
+    rel_threshold: float = 0.05,
+    noise_sigmas: float = 8.0,
+    pretrigger_s: float | None = None,
+    record_s: float | None = None,
+    double_hit_s: float = 0.05,
+    force_range: float | None = None,
+    response_range: float | None = None,
+    clip_run: int = 3,
+    record: int = 0,
+    first_number: int = 1,
+) -> HitDetection:
     """Find impact-hammer hits in a force signal.
 
     Parameters
@@ -209,7 +228,7 @@ def detect_hits(force: np.ndarray, fs: float, *, response: np.ndarray | None = N
         pre = max(8, L // 50)
         if 2 <= imp_start.min() < pre:
             pre = int(imp_start.min())
-    if L <= pre + 8:
+    if pre + 8 >= L:
         raise SignalError(f"record length {L / fs:g} s is too short for a pre-trigger of {pre} samples")
     force_clip = clipped_runs(f, level=force_range, min_run=clip_run)
     resp_clip = None if response is None else clipped_runs(response, level=response_range, min_run=clip_run)
@@ -217,29 +236,41 @@ def detect_hits(force: np.ndarray, fs: float, *, response: np.ndarray | None = N
     for j, g in enumerate(groups):
         i0 = g[0]
         s0, e0 = int(starts[i0]), int(ends[i0])
-        pk = s0 + int(np.argmax(np.abs(dev[s0:e0 + 1])))
+        pk = s0 + int(np.argmax(np.abs(dev[s0 : e0 + 1])))
         r0, r1 = s0 - pre, s0 - pre + L
         reason = ""
         if len(g) > 1:
             second = g[1]
             dt = (starts[second] - s0) / fs
-            ratio = np.max(np.abs(dev[starts[second]:ends[second] + 1])) / abs(dev[pk])
-            reason = (f"double hit: {len(g)} pulses, the second {dt * 1e3:.2f} ms after the first "
-                      f"at {ratio * 100:.0f} % of its peak")
+            ratio = np.max(np.abs(dev[starts[second] : ends[second] + 1])) / abs(dev[pk])
+            reason = (
+                f"double hit: {len(g)} pulses, the second {dt * 1e3:.2f} ms after the first "
+                f"at {ratio * 100:.0f} % of its peak"
+            )
         elif r0 < 0:
             reason = f"pre-trigger ({pre} samples) reaches before the start of the data"
         elif r1 > n:
-            reason = (f"record of {L / fs:.4g} s runs past the end of the data "
-                      f"({(n - r0) / fs:.4g} s available)")
+            reason = f"record of {L / fs:.4g} s runs past the end of the data ({(n - r0) / fs:.4g} s available)"
         elif j + 1 < len(groups) and imp_start[j + 1] - pre < r1:
-            reason = (f"next hit {(imp_start[j + 1] - s0) / fs:.4g} s later falls inside the "
-                      f"{L / fs:.4g} s record")
+            reason = f"next hit {(imp_start[j + 1] - s0) / fs:.4g} s later falls inside the {L / fs:.4g} s record"
         elif np.any(force_clip[r0:r1]):
             reason = f"force overload: {int(np.count_nonzero(force_clip[r0:r1]))} clipped samples"
         elif resp_clip is not None and np.any(resp_clip[r0:r1]):
             reason = f"response overload: {int(np.count_nonzero(resp_clip[r0:r1]))} clipped samples"
         ok = reason == ""
-        hits.append(Hit(number=first_number + j, record=record, start=s0, peak=pk, end=e0,
-                        peak_force=float(dev[pk]), accepted=ok, reason=reason,
-                        record_start=r0 if ok else -1, record_stop=r1 if ok else -1, fs=float(fs)))
+        hits.append(
+            Hit(
+                number=first_number + j,
+                record=record,
+                start=s0,
+                peak=pk,
+                end=e0,
+                peak_force=float(dev[pk]),
+                accepted=ok,
+                reason=reason,
+                record_start=r0 if ok else -1,
+                record_stop=r1 if ok else -1,
+                fs=float(fs),
+            )
+        )
     return HitDetection(tuple(hits), float(threshold), baseline, L, pre, float(fs))

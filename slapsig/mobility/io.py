@@ -95,8 +95,9 @@ def _parse_complex(token: str) -> complex | None:
         return None
 
 
-def read_frf_file(path: str | os.PathLike[str], *, df_hz: float | None = None, f0_hz: float = 0.0,
-                  kind: str | None = None) -> list[FRF]:
+def read_frf_file(
+    path: str | os.PathLike[str], *, df_hz: float | None = None, f0_hz: float = 0.0, kind: str | None = None
+) -> list[FRF]:
     """Read the FRFs of a UFF 58 or text file.
 
     Parameters
@@ -136,27 +137,38 @@ def _read_uff_frf(p: Path, kind: str | None) -> list[FRF]:
         k = UFF_KINDS.get(int(s.get("ordinate_spec_data_type", 0)), kind)
         den = int(s.get("orddenom_spec_data_type", 13))
         if k is None:
-            raise FileFormatError(f"{p}: FRF record {s.get('id1', '')!r} has ordinate type "
-                                  f"{s.get('ordinate_spec_data_type')}; give the kind (--kind accelerance|mobility|"
-                                  "receptance)")
+            raise FileFormatError(
+                f"{p}: FRF record {s.get('id1', '')!r} has ordinate type "
+                f"{s.get('ordinate_spec_data_type')}; give the kind (--kind accelerance|mobility|"
+                "receptance)"
+            )
         if den not in (0, 13):
             raise FileFormatError(f"{p}: FRF record {s.get('id1', '')!r} is not over force (denominator type {den})")
         x = np.asarray(s["x"], dtype=np.float64)
         y = np.asarray(s["data"], dtype=np.complex128)
         ok = np.isfinite(x) & np.isfinite(y)
-        out.append(FRF(Frequency.from_hz(x[ok]), y[ok], k, estimator="file",
-                       label=f"{p.name}: {s.get('id1', '')} (response node {s.get('rsp_node')}, "
-                             f"reference node {s.get('ref_node')})"))
+        out.append(
+            FRF(
+                Frequency.from_hz(x[ok]),
+                y[ok],
+                k,
+                estimator="file",
+                label=f"{p.name}: {s.get('id1', '')} (response node {s.get('rsp_node')}, "
+                f"reference node {s.get('ref_node')})",
+            )
+        )
     if not out:
-        raise FileFormatError(f"{p}: no FRF records (UFF 58 with function type 4); for time records use "
-                              "--force/--response")
+        raise FileFormatError(
+            f"{p}: no FRF records (UFF 58 with function type 4); for time records use --force/--response"
+        )
     return out
 
 
 def _read_text_frf(p: Path, *, df_hz: float | None, f0_hz: float, kind: str | None) -> FRF:
     if kind is None:
-        raise FileFormatError(f"{p}: a text FRF does not say what it is; give its kind (--kind accelerance, "
-                              "mobility or receptance)")
+        raise FileFormatError(
+            f"{p}: a text FRF does not say what it is; give its kind (--kind accelerance, mobility or receptance)"
+        )
     rows = []
     with open(p, encoding="utf-8", errors="replace") as fh:
         for n, line in enumerate(fh, 1):
@@ -175,8 +187,10 @@ def _read_text_frf(p: Path, *, df_hz: float | None, f0_hz: float, kind: str | No
                 raise FileFormatError(f"{p}, line {n}: {s[:40]!r} is not a complex number like (1.0-2.0j)")
             vals.append(v)
         if df_hz is None or not df_hz > 0:
-            raise FileFormatError(f"{p}: one complex value per line and no frequencies; give the frequency step "
-                                  "(--df-hz, and --f0-hz if the first line is not 0 Hz)")
+            raise FileFormatError(
+                f"{p}: one complex value per line and no frequencies; give the frequency step "
+                "(--df-hz, and --f0-hz if the first line is not 0 Hz)"
+            )
         y = np.array(vals, dtype=np.complex128)
         f = f0_hz + df_hz * np.arange(y.size)
     else:
@@ -213,8 +227,9 @@ def load_hit_array(path: str | os.PathLike[str], *, response_role: str = "accele
     except (ValueError, OSError, EOFError) as exc:
         raise FileFormatError(f"{p}: not a readable .npy array ({exc})") from None
     if arr.ndim != 2 or arr.shape[0] != 3 or arr.shape[1] < 16 or not np.issubdtype(arr.dtype, np.number):
-        raise FileFormatError(f"{p}: expected a numeric array of shape (3, N): time [s], force [N], response; "
-                              f"got {arr.dtype} {arr.shape}")
+        raise FileFormatError(
+            f"{p}: expected a numeric array of shape (3, N): time [s], force [N], response; got {arr.dtype} {arr.shape}"
+        )
     t = arr[0].astype(np.float64)
     dt = np.diff(t)
     if np.any(dt <= 0) or np.ptp(dt) > 1e-6 * np.mean(dt):
@@ -222,6 +237,8 @@ def load_hit_array(path: str | os.PathLike[str], *, response_role: str = "accele
     fs = float(f"{(t.size - 1) / (t[-1] - t[0]):.9g}")  # a time row in float32/64 carries rounding noise
     if response_role not in ("acceleration", "velocity"):
         raise FileFormatError(f"response role {response_role!r}: expected 'acceleration' or 'velocity'")
-    chans = (Channel.from_array(arr[1], fs, "force", role="force", t0=float(t[0]), source="row 1"),
-             Channel.from_array(arr[2], fs, response_role, role=response_role, t0=float(t[0]), source="row 2"))
+    chans = (
+        Channel.from_array(arr[1], fs, "force", role="force", t0=float(t[0]), source="row 1"),
+        Channel.from_array(arr[2], fs, response_role, role=response_role, t0=float(t[0]), source="row 2"),
+    )
     return Recording(chans, RecordingMeta(source_file=str(p), sha256=sha256_of(p)))

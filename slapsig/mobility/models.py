@@ -182,20 +182,27 @@ class LumpedModel:
     def pack(self, params: Mapping[str, float]) -> np.ndarray:
         missing = [n for n in self.param_names if n not in params]
         if missing:
-            raise FitError(f"model {self.name!r} needs parameters {', '.join(self.param_names)}; "
-                           f"missing {', '.join(missing)}")
+            raise FitError(
+                f"model {self.name!r} needs parameters {', '.join(self.param_names)}; missing {', '.join(missing)}"
+            )
         p = np.array([float(params[n]) for n in self.param_names])
-        bad = [n for n, v, par in zip(self.param_names, p, self.parameters) if par.positive and not v > 0]
+        bad = [n for n, v, par in zip(self.param_names, p, self.parameters, strict=True) if par.positive and not v > 0]
         if bad:
             raise FitError(f"model {self.name!r}: parameters {', '.join(bad)} must be positive")
         return p
 
     def unpack(self, p: np.ndarray) -> dict[str, float]:
-        return {n: float(v) for n, v in zip(self.param_names, p)}
+        return {n: float(v) for n, v in zip(self.param_names, p, strict=True)}
 
     # -- evaluation -----------------------------------------------------
-    def mobility(self, freq: Frequency | None = None, params: Mapping[str, float] | None = None, *,
-                 freq_hz: Sequence[float] | np.ndarray | None = None, window_decay: float = 0.0) -> np.ndarray:
+    def mobility(
+        self,
+        freq: Frequency | None = None,
+        params: Mapping[str, float] | None = None,
+        *,
+        freq_hz: Sequence[float] | np.ndarray | None = None,
+        window_decay: float = 0.0,
+    ) -> np.ndarray:
         """Mobility V/F in m/(N s) at ``freq`` (a Frequency, or ``freq_hz=``).
 
         ``window_decay`` (1/s) evaluates at s = sigma_w + j omega, which is
@@ -237,8 +244,10 @@ class LumpedModel:
         lo, hi = band_hz
         for feat in self.features(p):
             if feat.kind in ("resonance", "anti-resonance") and not (lo <= feat.freq_hz <= hi):
-                out.append(f"{self.name}: {feat.kind} at {feat.freq_hz:.4g} Hz lies outside the fitted band "
-                           f"{lo:.4g}-{hi:.4g} Hz; the parameters that set it rest on extrapolation")
+                out.append(
+                    f"{self.name}: {feat.kind} at {feat.freq_hz:.4g} Hz lies outside the fitted band "
+                    f"{lo:.4g}-{hi:.4g} Hz; the parameters that set it rest on extrapolation"
+                )
         return out
 
     def __repr__(self) -> str:
@@ -348,8 +357,10 @@ class SeriesMassSpringDamper(LumpedModel):
         out = super().identifiability(p, band_hz)
         zeta = self.damping_ratio(p)
         if zeta > 0.5:
-            out.append(f"series: zeta = C/(2 sqrt(KM)) = {zeta:.2f} > 0.5: the spring line is hidden under the "
-                       "mass and damper lines (no anti-resonance dip), so K is not identifiable from this FRF")
+            out.append(
+                f"series: zeta = C/(2 sqrt(KM)) = {zeta:.2f} > 0.5: the spring line is hidden under the "
+                "mass and damper lines (no anti-resonance dip), so K is not identifiable from this FRF"
+            )
         return out
 
 
@@ -407,8 +418,12 @@ class SuspendedSeries(LumpedModel):
 
     def asymptotes(self, p):
         M, K, C, md, ks, cs = p
-        return [Asymptote("suspension k_s", "spring", ks), Asymptote("total mass M+m_d", "mass", M + md),
-                Asymptote("spring K", "spring", K), Asymptote("drive-point mass m_d", "mass", md)]
+        return [
+            Asymptote("suspension k_s", "spring", ks),
+            Asymptote("total mass M+m_d", "mass", M + md),
+            Asymptote("spring K", "spring", K),
+            Asymptote("drive-point mass m_d", "mass", md),
+        ]
 
 
 class TwoDOF(LumpedModel):
@@ -437,9 +452,9 @@ class TwoDOF(LumpedModel):
         d = np.real(np.asarray(den[-5:], dtype=np.complex128))
         q = N[1:]
         # d = P * N - alpha * q^2 is linear in P's three coefficients and alpha.
-        A = np.column_stack([
-            np.polymul([1.0, 0.0, 0.0], N), _pad(np.polymul([1.0, 0.0], N), 5), _pad(N, 5),
-            -_pad(np.polymul(q, q), 5)])
+        A = np.column_stack(
+            [np.polymul([1.0, 0.0, 0.0], N), _pad(np.polymul([1.0, 0.0], N), 5), _pad(N, 5), -_pad(np.polymul(q, q), 5)]
+        )
         scale = np.abs(d) + 1e-300
         sol, *_ = np.linalg.lstsq(A / scale[:, None], d / scale, rcond=None)
         P0, P1, P2, alpha = sol
@@ -450,8 +465,11 @@ class TwoDOF(LumpedModel):
 
     def asymptotes(self, p):
         m1, k1, c1, m2, k2, c2 = p
-        return [Asymptote("spring k1", "spring", k1), Asymptote("total mass m1+m2", "mass", m1 + m2),
-                Asymptote("mass m1", "mass", m1)]
+        return [
+            Asymptote("spring k1", "spring", k1),
+            Asymptote("total mass m1+m2", "mass", m1 + m2),
+            Asymptote("mass m1", "mass", m1),
+        ]
 
 
 class ModalSDOF(LumpedModel):

@@ -66,16 +66,31 @@ class OperationalMobility:
     def to_frf(self, *, reliable_only: bool = True) -> FRF:
         """The order points as an FRF (kind mobility, estimator "operational")."""
         keep = self.reliable if reliable_only else np.ones(self.orders.shape, dtype=bool)
-        return FRF(self.freq[keep], self.mobility[keep], "mobility", estimator="operational",
-                   n_averages=self.n_cycles, label=self.label)
+        return FRF(
+            self.freq[keep],
+            self.mobility[keep],
+            "mobility",
+            estimator="operational",
+            n_averages=self.n_cycles,
+            label=self.label,
+        )
 
     def table(self):
         import pandas as pd
 
-        return pd.DataFrame({"order": self.orders, "freq_hz": self.freq.hz, "velocity_abs_m_s": np.abs(self.velocity),
-                             "force_abs_n": np.abs(self.force), "mobility_re": self.mobility.real,
-                             "mobility_im": self.mobility.imag, "mobility_abs": np.abs(self.mobility),
-                             "random_error": self.random_error, "reliable": self.reliable})
+        return pd.DataFrame(
+            {
+                "order": self.orders,
+                "freq_hz": self.freq.hz,
+                "velocity_abs_m_s": np.abs(self.velocity),
+                "force_abs_n": np.abs(self.force),
+                "mobility_re": self.mobility.real,
+                "mobility_im": self.mobility.imag,
+                "mobility_abs": np.abs(self.mobility),
+                "random_error": self.random_error,
+                "reliable": self.reliable,
+            }
+        )
 
 
 def order_coefficients(values: np.ndarray, n_per_cycle: int, harmonics: np.ndarray) -> np.ndarray:
@@ -90,12 +105,20 @@ def order_coefficients(values: np.ndarray, n_per_cycle: int, harmonics: np.ndarr
     return spec[:, harmonics]
 
 
-def operational_mobility(response: np.ndarray, *, crank_deg: np.ndarray,
-                         side_force: Callable[[np.ndarray], np.ndarray] | np.ndarray,
-                         side_force_crank_deg: np.ndarray | None = None, response_kind: str = "velocity",
-                         speed_rpm: np.ndarray | float | None = None, orders: Sequence[float] | None = None,
-                         max_order: float = 20.0, n_per_cycle: int = 1440, force_floor: float = 1e-3,
-                         time_s: np.ndarray | None = None) -> OperationalMobility:
+def operational_mobility(
+    response: np.ndarray,
+    *,
+    crank_deg: np.ndarray,
+    side_force: Callable[[np.ndarray], np.ndarray] | np.ndarray,
+    side_force_crank_deg: np.ndarray | None = None,
+    response_kind: str = "velocity",
+    speed_rpm: np.ndarray | float | None = None,
+    orders: Sequence[float] | None = None,
+    max_order: float = 20.0,
+    n_per_cycle: int = 1440,
+    force_floor: float = 1e-3,
+    time_s: np.ndarray | None = None,
+) -> OperationalMobility:
     """Block velocity over side force at engine orders.
 
     Parameters
@@ -175,6 +198,14 @@ def operational_mobility(response: np.ndarray, *, crank_deg: np.ndarray,
         mob = vm / Fc
     reliable = np.abs(Fc) >= force_floor * np.max(np.abs(Fc))
     rpm = float(np.mean(rpm_c))
-    return OperationalMobility(orders=harm / 2.0, freq=Frequency.from_hz(harm / 2.0 * rpm / 60.0), velocity=vm,
-                               force=Fc, mobility=mob, random_error=err, reliable=reliable, n_cycles=n_cyc,
-                               speed_rpm=rpm)
+    return OperationalMobility(
+        orders=harm / 2.0,
+        freq=Frequency.from_hz(harm / 2.0 * rpm / 60.0),
+        velocity=vm,
+        force=Fc,
+        mobility=mob,
+        random_error=err,
+        reliable=reliable,
+        n_cycles=n_cyc,
+        speed_rpm=rpm,
+    )

@@ -36,8 +36,14 @@ def _shade(ax, band_hz):
         ax.axvspan(band_hz[0], band_hz[1], color="0.92", zorder=0, label="fitted band")
 
 
-def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[str], title: str = "",
-             modes: Sequence | None = None) -> None:
+def plot_frf(
+    frf: FRF,
+    fit: FitResult | None = None,
+    *,
+    path: str | os.PathLike[str],
+    title: str = "",
+    modes: Sequence | None = None,
+) -> None:
     """|Y| (log-log) and phase of the measured mobility with the fit and its
     asymptotes, or with the modes of a mode-by-mode fit in their bands."""
     y = frf.to("mobility")
@@ -56,26 +62,39 @@ def plot_frf(frf: FRF, fit: FitResult | None = None, *, path: str | os.PathLike[
         axp.semilogx(f[ok], np.degrees(np.angle(yw)), color="C3", lw=1.2)
         if fit.window_decay:
             yp = fit.mobility(fm)
-            ax.loglog(f[ok], np.abs(yp), color="C3", lw=1, ls="--",
-                      label=f"{fit.model.name}: physical (window removed)")
+            ax.loglog(
+                f[ok], np.abs(yp), color="C3", lw=1, ls="--", label=f"{fit.model.name}: physical (window removed)"
+            )
         top = np.nanmax(np.abs(y.values[ok]))
         bottom = np.nanmin(np.abs(y.values[ok]))
         styles = {"mass": ":", "spring": "-.", "damper": "--"}
         for i, a in enumerate(fit.model.asymptotes(fit.model.pack(fit.params))):
             line = a.magnitude(fm)
             line = np.where((line > bottom / 10) & (line < top * 10), line, np.nan)
-            ax.loglog(f[ok], line, color=f"C{i % 3}", lw=0.9, ls=styles.get(a.kind, ":"),
-                      label=f"{a.label} = {a.value:.4g} {_KIND_UNITS[a.kind]}")
+            ax.loglog(
+                f[ok],
+                line,
+                color=f"C{i % 3}",
+                lw=0.9,
+                ls=styles.get(a.kind, ":"),
+                label=f"{a.label} = {a.value:.4g} {_KIND_UNITS[a.kind]}",
+            )
         for ft in fit.features:
             if ft.kind in ("resonance", "anti-resonance") and f[ok][0] <= ft.freq_hz <= f[ok][-1]:
                 ax.axvline(ft.freq_hz, color="0.5", lw=0.6, ls=":")
-                ax.annotate(f"{ft.kind}\n{ft.freq_hz:.4g} Hz, zeta {ft.damping_ratio:.3g}", (ft.freq_hz, top),
-                            fontsize=7, ha="center", va="top")
+                ax.annotate(
+                    f"{ft.kind}\n{ft.freq_hz:.4g} Hz, zeta {ft.damping_ratio:.3g}",
+                    (ft.freq_hz, top),
+                    fontsize=7,
+                    ha="center",
+                    va="top",
+                )
     fitted_modes = [md for md in modes or () if md.fit is not None]
     for i, md in enumerate(fitted_modes):
         fm = md.fit
-        ax.loglog(fm.freq.hz, np.abs(fm.fitted), color="C3", lw=1.3,
-                  label="modes fitted one by one" if i == 0 else None)
+        ax.loglog(
+            fm.freq.hz, np.abs(fm.fitted), color="C3", lw=1.3, label="modes fitted one by one" if i == 0 else None
+        )
         axp.semilogx(fm.freq.hz, np.degrees(np.angle(fm.fitted)), color="C3", lw=1.1)
         ax.axvline(md.freq_hz, color="0.5", lw=0.6, ls=":")
     ax.set_ylabel("|Y| [m/(N s)]")
@@ -99,7 +118,7 @@ def plot_modes(frf: FRF, modes, *, path: str | os.PathLike[str]) -> None:
     nrow = int(np.ceil(n / ncol))
     fig = Figure(figsize=(4 * ncol, 3 * nrow))
     axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
-    for ax, md in zip(axes, modes):
+    for ax, md in zip(axes, modes, strict=False):
         sel = (f >= md.band_hz[0]) & (f <= md.band_hz[1]) & np.isfinite(y.values)
         ax.semilogy(f[sel], np.abs(y.values[sel]), color="k", lw=1, label="measured")
         if md.fit is not None:
@@ -109,7 +128,7 @@ def plot_modes(frf: FRF, modes, *, path: str | os.PathLike[str]) -> None:
             ax.set_title(f"near {md.peak_hz:.5g} Hz: not fitted", fontsize=8, color="C3")
         ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
-    for ax in axes[len(modes):]:
+    for ax in axes[len(modes) :]:
         ax.set_visible(False)
     axes[0].legend(fontsize=7)
     fig.suptitle("modes fitted one by one (single mode + residual terms), |Y| [m/(N s)] against Hz", fontsize=9)
@@ -126,8 +145,13 @@ def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[flo
     if frf.coherence is not None:
         ax.semilogx(f[f > 0], frf.coherence[f > 0], color="k", lw=1)
     else:
-        ax.text(0.5, 0.5, f"no coherence: this FRF ({frf.estimator}) was not estimated from averages here",
-                transform=ax.transAxes, ha="center")
+        ax.text(
+            0.5,
+            0.5,
+            f"no coherence: this FRF ({frf.estimator}) was not estimated from averages here",
+            transform=ax.transAxes,
+            ha="center",
+        )
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("coherence")
     ax.set_title(f"coherence and random error ({frf.n_averages} averages)")
@@ -144,8 +168,13 @@ def plot_coherence(frf: FRF, *, path: str | os.PathLike[str], band_hz: tuple[flo
     save(fig, path)
 
 
-def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], chosen: str | None = None,
-                   failed: dict[str, str] | None = None) -> None:
+def plot_residuals(
+    fits: Sequence[FitResult],
+    *,
+    path: str | os.PathLike[str],
+    chosen: str | None = None,
+    failed: dict[str, str] | None = None,
+) -> None:
     """Normalised residuals (fitted - measured) / sigma of each model, one
     panel a model (fits on one band share the frequency axis; the modes of a
     mode-by-mode fit get a panel each in a grid); ``failed`` models are named
@@ -156,7 +185,7 @@ def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], c
     nrow = int(np.ceil(n / ncol))
     fig = Figure(figsize=(9 if ncol == 1 else 4 * ncol, 2.2 * nrow + 0.8 + 0.25 * len(failed or {})))
     axes = np.atleast_1d(fig.subplots(nrow, ncol, sharex=same_band)).ravel()
-    for ax, fr in zip(axes, fits):
+    for ax, fr in zip(axes, fits, strict=False):
         f = fr.freq.hz
         plot = ax.semilogx if same_band else ax.plot
         plot(f, fr.residuals.real, lw=0.8, label="real")
@@ -164,8 +193,10 @@ def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], c
         res = [ft for ft in fr.features if ft.kind == "resonance"]
         name = fr.model.name if same_band or not res else f"mode at {res[0].freq_hz:.5g} Hz"
         mark = " (chosen)" if fr.model.name == chosen else ""
-        ax.set_title(f"{name}{mark}: chi2/dof {fr.chi2_reduced:.3g}, AIC {fr.aic:.1f}, BIC {fr.bic:.1f}",
-                     fontsize=9 if ncol == 1 else 7)
+        ax.set_title(
+            f"{name}{mark}: chi2/dof {fr.chi2_reduced:.3g}, AIC {fr.aic:.1f}, BIC {fr.bic:.1f}",
+            fontsize=9 if ncol == 1 else 7,
+        )
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel("residual / sigma", fontsize=9 if ncol == 1 else 7)
         ax.tick_params(labelsize=7)
@@ -173,7 +204,7 @@ def plot_residuals(fits: Sequence[FitResult], *, path: str | os.PathLike[str], c
         ax.legend(fontsize=7)
         if not same_band:
             ax.set_xlabel("frequency [Hz]", fontsize=7)
-    for ax in axes[len(fits):]:
+    for ax in axes[len(fits) :]:
         ax.set_visible(False)
     if same_band:
         axes[-1].set_xlabel("frequency [Hz]")
@@ -188,12 +219,13 @@ _RESPONSE_UNITS = {"accelerance": "m/s^2", "mobility": "m/s", "receptance": "m"}
 
 
 def _short_reason(reason: str) -> str:
-    """"double hit: 2 pulses, ..." -> "double hit"."""
+    """ "double hit: 2 pulses, ..." -> "double hit"."""
     return reason.split(":", 1)[0]
 
 
-def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], response: Sequence[np.ndarray], *,
-                      path: str | os.PathLike[str]) -> None:
+def plot_time_records(
+    measured: MeasuredFRF, force: Sequence[np.ndarray], response: Sequence[np.ndarray], *, path: str | os.PathLike[str]
+) -> None:
     """Force and response records with accepted and rejected hits, and the
     windows of the first accepted hit."""
     fs = measured.fs
@@ -201,7 +233,7 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
     fig = Figure(figsize=(10, 8))
     ax_f, ax_x, ax_zf, ax_zx = fig.subplots(4, 1)
     offset = 0.0
-    for r, (fr, xr) in enumerate(zip(force, response)):
+    for r, (fr, xr) in enumerate(zip(force, response, strict=True)):
         t = offset + np.arange(fr.size) / fs
         ax_f.plot(*envelope(t, fr), color="k", lw=0.6)
         ax_x.plot(*envelope(t, xr), color="C0", lw=0.6)
@@ -214,20 +246,29 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
                     ax_f.axvline(th, color="C2", lw=0.8, zorder=0)
                 else:
                     ax_f.plot([th], [hit.peak_force], "x", color="C3", ms=8)
-                    ax_f.annotate(f"{hit.number}: {_short_reason(hit.reason)}", (th, hit.peak_force),
-                                  xytext=(4, -10), textcoords="offset points", fontsize=7, color="C3")
+                    ax_f.annotate(
+                        f"{hit.number}: {_short_reason(hit.reason)}",
+                        (th, hit.peak_force),
+                        xytext=(4, -10),
+                        textcoords="offset points",
+                        fontsize=7,
+                        color="C3",
+                    )
         offset += fr.size / fs
     ax_f.set_ylabel("force [N]")
     ax_f.margins(y=0.15)
-    ax_f.set_title(f"{len(measured.accepted)} hits used (green lines), {len(measured.rejected)} rejected "
-                   "(red x; reasons in hits.csv)", fontsize=10)
+    ax_f.set_title(
+        f"{len(measured.accepted)} hits used (green lines), {len(measured.rejected)} rejected "
+        "(red x; reasons in hits.csv)",
+        fontsize=10,
+    )
     ax_x.set_ylabel(f"{measured.response_name} [{unit}]")
     ax_x.set_xlabel("time over all records [s]")
     if measured.accepted:
         hit = measured.accepted[0]
         L = measured.record_samples
-        fr = force[hit.record][hit.record_start:hit.record_stop]
-        xr = response[hit.record][hit.record_start:hit.record_stop]
+        fr = force[hit.record][hit.record_start : hit.record_stop]
+        xr = response[hit.record][hit.record_start : hit.record_stop]
         t = np.arange(L) / fs * 1e3
         zoom = min(L, measured.force_window_stop * 4)
         fw = force_window(L, measured.force_window_stop)
@@ -238,8 +279,11 @@ def plot_time_records(measured: MeasuredFRF, force: Sequence[np.ndarray], respon
         ax_zf.legend(fontsize=7)
         ew = exponential_window(L, fs, decay_rate=measured.decay_rate, origin=measured.pretrigger_samples)
         ax_zx.plot(*envelope(t, xr), color="C0", lw=0.6, label=f"hit {hit.number} response")
-        label = (f"exponential window, decay {measured.decay_rate:.3g} 1/s (scaled)" if measured.decay_rate
-                 else "no exponential window (response decays within the record)")
+        label = (
+            f"exponential window, decay {measured.decay_rate:.3g} 1/s (scaled)"
+            if measured.decay_rate
+            else "no exponential window (response decays within the record)"
+        )
         ax_zx.plot(t, ew * np.max(np.abs(xr)), color="C1", lw=1, label=label)
         ax_zx.set_xlabel("time in record [ms]")
         ax_zx.set_ylabel(f"{measured.response_name} [{unit}]")

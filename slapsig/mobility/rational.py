@@ -32,9 +32,18 @@ class RationalFit:
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
 
-def rational_fit(s: np.ndarray, h: np.ndarray, *, num_degree: int, den_degree: int,
-                 num_zero: Sequence[int] = (), den_zero: Sequence[int] = (),
-                 weights: np.ndarray | None = None, iterations: int = 30, tol: float = 1e-10) -> RationalFit:
+def rational_fit(
+    s: np.ndarray,
+    h: np.ndarray,
+    *,
+    num_degree: int,
+    den_degree: int,
+    num_zero: Sequence[int] = (),
+    den_zero: Sequence[int] = (),
+    weights: np.ndarray | None = None,
+    iterations: int = 30,
+    tol: float = 1e-10,
+) -> RationalFit:
     """Fit N(s)/D(s) to ``h`` at complex ``s`` (rad/s) by Sanathanan-Koerner iterations.
 
     Parameters
@@ -69,7 +78,7 @@ def rational_fit(s: np.ndarray, h: np.ndarray, *, num_degree: int, den_degree: i
     x_prev = None
     converged = False
     it = 0
-    for it in range(1, iterations + 1):
+    for it in range(1, iterations + 1):  # noqa: B007 - the count is reported after the loop
         wk = w / np.abs(d_prev)
         A = A0 * wk[:, None]
         b = b0 * wk

@@ -29,8 +29,9 @@ __all__ = ["half_sine_pulses", "simulate_response", "simulate_hammer_test", "tra
 _RESPONSE_KIND = {"displacement": "receptance", "velocity": "mobility", "acceleration": "accelerance"}
 
 
-def half_sine_pulses(n: int, fs: float, *, times_s: Sequence[float], width_s: float | Sequence[float],
-                     peaks_n: float | Sequence[float]) -> np.ndarray:
+def half_sine_pulses(
+    n: int, fs: float, *, times_s: Sequence[float], width_s: float | Sequence[float], peaks_n: float | Sequence[float]
+) -> np.ndarray:
     """Force record of ``n`` samples with half-sine pulses starting at
     ``times_s``, of duration ``width_s`` and peak ``peaks_n`` (N)."""
     times = np.atleast_1d(np.asarray(times_s, dtype=np.float64))
@@ -38,7 +39,7 @@ def half_sine_pulses(n: int, fs: float, *, times_s: Sequence[float], width_s: fl
     peaks = np.broadcast_to(np.asarray(peaks_n, dtype=np.float64), times.shape)
     t = np.arange(n) / fs
     out = np.zeros(n)
-    for t0, w, a in zip(times, widths, peaks):
+    for t0, w, a in zip(times, widths, peaks, strict=True):
         i0 = max(int(np.floor(t0 * fs)), 0)
         i1 = min(int(np.ceil((t0 + w) * fs)) + 1, n)
         tt = t[i0:i1] - t0
@@ -62,8 +63,14 @@ def transfer_polynomials(model: str | LumpedModel, params: Mapping[str, float], 
     return np.trim_zeros(np.asarray(num, dtype=np.float64), "f"), np.trim_zeros(np.asarray(den, dtype=np.float64), "f")
 
 
-def simulate_response(model: str | LumpedModel, params: Mapping[str, float], force: np.ndarray, fs: float, *,
-                      response: str = "acceleration") -> np.ndarray:
+def simulate_response(
+    model: str | LumpedModel,
+    params: Mapping[str, float],
+    force: np.ndarray,
+    fs: float,
+    *,
+    response: str = "acceleration",
+) -> np.ndarray:
     """Response samples of ``model`` to ``force`` (N, sampled at ``fs``),
     starting at rest, exact for a force linear between samples.
 
@@ -75,8 +82,10 @@ def simulate_response(model: str | LumpedModel, params: Mapping[str, float], for
     """
     num, den = transfer_polynomials(model, params, response)
     if num.size > den.size:
-        raise SignalError(f"{response} of model {get_model(model).name!r} over force is improper "
-                          "(grows without bound with frequency); simulate a lower derivative")
+        raise SignalError(
+            f"{response} of model {get_model(model).name!r} over force is improper "
+            "(grows without bound with frequency); simulate a lower derivative"
+        )
     u = np.asarray(force, dtype=np.float64)
     # direct term and strictly proper remainder
     direct = 0.0
@@ -118,10 +127,18 @@ def _all_roots(den: np.ndarray) -> np.ndarray:
     return roots
 
 
-def simulate_hammer_test(model: str | LumpedModel, params: Mapping[str, float], *, fs: float, n: int,
-                         hit_times_s: Sequence[float], width_s: float | Sequence[float] = 0.3e-3,
-                         peaks_n: float | Sequence[float] = 100.0, response: str = "acceleration",
-                         oversample: int = 8) -> tuple[np.ndarray, np.ndarray]:
+def simulate_hammer_test(
+    model: str | LumpedModel,
+    params: Mapping[str, float],
+    *,
+    fs: float,
+    n: int,
+    hit_times_s: Sequence[float],
+    width_s: float | Sequence[float] = 0.3e-3,
+    peaks_n: float | Sequence[float] = 100.0,
+    response: str = "acceleration",
+    oversample: int = 8,
+) -> tuple[np.ndarray, np.ndarray]:
     """Force and response (noise-free) of an impact test as a DAQ at ``fs`` records it.
 
     Half-sine pulses (``width_s``, ``peaks_n``) at ``hit_times_s`` drive the

@@ -30,7 +30,7 @@ def force_window(n: int, stop: int, *, start: int = 0, taper: int = 4) -> np.nda
     w[start:stop] = 1.0
     t = min(taper, n - stop)
     if t > 0:
-        w[stop:stop + t] = 0.5 * (1 + np.cos(np.pi * (np.arange(1, t + 1)) / (t + 1)))
+        w[stop : stop + t] = 0.5 * (1 + np.cos(np.pi * (np.arange(1, t + 1)) / (t + 1)))
     return w
 
 

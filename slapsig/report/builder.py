@@ -62,7 +62,7 @@ def _fmt(v: Any, float_format: str) -> tuple[str, bool]:
         f = float(v)
         if math.isnan(f):
             return "", False
-        return float_format.format(f + 0.0), False  # + 0.0: no "-0" 
+        return float_format.format(f + 0.0), False  # + 0.0: no "-0"
     try:  # pandas NA and friends
         import pandas as pd
 
@@ -151,8 +151,10 @@ class Report:
                 cells.append(f"<td{cls}>{html.escape(text)}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
         if len(shown) < len(rows):
-            out.append(f'<tr><td class="text" colspan="{len(columns)}">... {len(rows) - len(shown)} more rows '
-                       "(see the CSV)</td></tr>")
+            out.append(
+                f'<tr><td class="text" colspan="{len(columns)}">... {len(rows) - len(shown)} more rows '
+                "(see the CSV)</td></tr>"
+            )
         out.append("</tbody></table>")
         self._parts.append("".join(out))
         return self
@@ -176,8 +178,14 @@ class Report:
             return cols, [[r.get(k) for k in cols] for r in rows]
         raise TypeError(f"add_table takes a DataFrame, a mapping or a sequence of mappings, not {type(data).__name__}")
 
-    def add_figure(self, path: str | os.PathLike[str], *, caption: str | None = None, embed: bool = True,
-                   relative_to: str | os.PathLike[str] | None = None) -> Report:
+    def add_figure(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        caption: str | None = None,
+        embed: bool = True,
+        relative_to: str | os.PathLike[str] | None = None,
+    ) -> Report:
         """A figure from an image file.
 
         Parameters
@@ -194,8 +202,9 @@ class Report:
             raise FileFormatError(f"figure {p} does not exist; write it before adding it to the report")
         alt = html.escape(caption or p.name)
         if embed:
-            mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
-                    ".svg": "image/svg+xml"}.get(p.suffix.lower(), "application/octet-stream")
+            mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}.get(
+                p.suffix.lower(), "application/octet-stream"
+            )
             src = f"data:{mime};base64," + base64.b64encode(p.read_bytes()).decode("ascii")
         else:
             base = Path(relative_to) if relative_to is not None else p.parent
@@ -209,8 +218,10 @@ class Report:
         """The page as a string."""
         t = html.escape(self.title)
         body = "\n".join(self._parts)
-        return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{t}</title>\n'
-                f"<style>{_STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n{body}\n</body>\n</html>\n")
+        return (
+            f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{t}</title>\n'
+            f"<style>{_STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n{body}\n</body>\n</html>\n"
+        )
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the page (UTF-8) and return its path."""

@@ -42,8 +42,15 @@ CRANK_LABEL = "crank angle (deg, 0 = firing TDC)"
 MAX_POINTS = 20000
 
 
-def figure(nrows: int = 1, ncols: int = 1, *, width: float = 11.0, row_height: float = 2.6,
-           sharex: bool | str = True, **kw: Any) -> tuple[Any, np.ndarray]:
+def figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    width: float = 11.0,
+    row_height: float = 2.6,
+    sharex: bool | str = True,
+    **kw: Any,
+) -> tuple[Any, np.ndarray]:
     """A new Agg figure and its axes (always a 2-D array)."""
     from matplotlib.figure import Figure
 
@@ -111,9 +118,18 @@ def cycle_marks(
     if label and marks:
         xs = np.array([m[0] for m in marks])
         rows = _stagger(xs, 0.04 * max(a1 - a0, 1e-9))
-        for (x, name, colour), r in zip(marks, rows):
-            ax.annotate(name, (x, 1.0), xycoords=trans, xytext=(0, 1 + 8 * int(r)), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7, color=colour)
+        for (x, name, colour), r in zip(marks, rows, strict=True):
+            ax.annotate(
+                name,
+                (x, 1.0),
+                xycoords=trans,
+                xytext=(0, 1 + 8 * int(r)),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color=colour,
+            )
         return int(rows.max()) + 1
     return 0
 
@@ -184,20 +200,27 @@ def plot_scalogram(
     f = np.asarray(sc.freqs, dtype=np.float64)
     lf = np.log(f)
     mid = np.exp(0.5 * (lf[1:] + lf[:-1])) if f.size > 1 else f
-    fe = np.concatenate([[f[0] ** 2 / mid[0] if f.size > 1 else f[0] * 0.9], mid,
-                         [f[-1] ** 2 / mid[-1] if f.size > 1 else f[0] * 1.1]])
+    fe = np.concatenate(
+        [[f[0] ** 2 / mid[0] if f.size > 1 else f[0] * 0.9], mid, [f[-1] ** 2 / mid[-1] if f.size > 1 else f[0] * 1.1]]
+    )
     order = np.argsort(f)
     if not np.all(order == np.arange(f.size)):  # pcolormesh needs increasing edges
         db = db[order]
         fe = np.sort(fe)
-    mesh = ax.pcolormesh(xe, fe, db, cmap=cmap, vmin=top - dynamic_range_db, vmax=top, shading="flat",
-                         rasterized=True)
+    mesh = ax.pcolormesh(xe, fe, db, cmap=cmap, vmin=top - dynamic_range_db, vmax=top, shading="flat", rasterized=True)
     coi = np.asarray(getattr(sc, "coi_frequency", np.full(p.shape[1], np.nan)), dtype=np.float64)
     xc = 0.5 * (xe[1:] + xe[:-1])
     inside = np.isfinite(coi)
     if np.any(inside):
-        ax.fill_between(xc, fe[0], np.clip(np.where(inside, coi, fe[-1]), fe[0], fe[-1]), color="w", alpha=0.35,
-                        lw=0, label="cone of influence")
+        ax.fill_between(
+            xc,
+            fe[0],
+            np.clip(np.where(inside, coi, fe[-1]), fe[0], fe[-1]),
+            color="w",
+            alpha=0.35,
+            lw=0,
+            label="cone of influence",
+        )
     ax.set_yscale("log")
     ax.set_ylim(fe[0], fe[-1])
     ax.set_ylabel("frequency (Hz)")
@@ -235,27 +258,57 @@ def mark_events(
         # labels closer than 2.5 % of the axis are stacked downwards
         lo, hi = ax.get_xlim()
         rows = _stagger(x, 0.025 * abs(hi - lo)) if x.size else np.zeros(0, dtype=np.int64)
-        for xi, yi, lab, r in zip(x, yy, labels, rows):
-            ax.annotate(str(lab), (xi, yi), xycoords=trans, xytext=(0, -9 - 7 * int(r)), textcoords="offset points",
-                        ha="center", va="top", fontsize=6, color="w",
-                        bbox={"boxstyle": "round,pad=0.1", "fc": "0.15", "ec": "none", "alpha": 0.6})
+        for xi, yi, lab, r in zip(x, yy, labels, rows, strict=True):
+            ax.annotate(
+                str(lab),
+                (xi, yi),
+                xycoords=trans,
+                xytext=(0, -9 - 7 * int(r)),
+                textcoords="offset points",
+                ha="center",
+                va="top",
+                fontsize=6,
+                color="w",
+                bbox={"boxstyle": "round,pad=0.1", "fc": "0.15", "ec": "none", "alpha": 0.6},
+            )
 
 
-def plot_levels(ax: Any, x: np.ndarray, level_db: np.ndarray, *, average_db: float | None = None,
-                label_va: str = "center", **kw: Any) -> Any:
+def plot_levels(
+    ax: Any,
+    x: np.ndarray,
+    level_db: np.ndarray,
+    *,
+    average_db: float | None = None,
+    label_va: str = "center",
+    **kw: Any,
+) -> Any:
     """A level history (dB) with its energy average as a horizontal line,
     its value written at the right (``label_va`` "bottom"/"top" puts it
     above/below the line, for two averages a few tenths of a dB apart)."""
     (line,) = ax.plot(x, level_db, lw=kw.pop("lw", 0.8), **kw)
     if average_db is not None and np.isfinite(average_db):
         ax.axhline(average_db, color=line.get_color(), ls="--", lw=0.8)
-        ax.text(1.0, average_db, f" {average_db:.1f} dB", transform=ax.get_yaxis_transform(), va=label_va,
-                ha="left", fontsize=7, color=line.get_color())
+        ax.text(
+            1.0,
+            average_db,
+            f" {average_db:.1f} dB",
+            transform=ax.get_yaxis_transform(),
+            va=label_va,
+            ha="left",
+            fontsize=7,
+            color=line.get_color(),
+        )
     return line
 
 
-def plot_event_raster(ax: Any, crank_deg: np.ndarray, cycle: np.ndarray, sides: Sequence[str], *,
-                      valves: Mapping[str, float] | None = None) -> None:
+def plot_event_raster(
+    ax: Any,
+    crank_deg: np.ndarray,
+    cycle: np.ndarray,
+    sides: Sequence[str],
+    *,
+    valves: Mapping[str, float] | None = None,
+) -> None:
     """Events as points of (angle in the cycle, cycle): a repeating event is
     a vertical column; valve timings as dashed lines."""
     a = np.mod(np.asarray(crank_deg, dtype=np.float64), 720.0)
@@ -264,8 +317,9 @@ def plot_event_raster(ax: Any, crank_deg: np.ndarray, cycle: np.ndarray, sides: 
     for side in ("TS", "ATS", ""):
         sel = np.array([s == side for s in sides], dtype=bool)
         if np.any(sel):
-            ax.scatter(a[sel], c[sel], s=14, c=SIDE_COLOURS[side], label=side or "no side", marker="o",
-                       edgecolors="none")
+            ax.scatter(
+                a[sel], c[sel], s=14, c=SIDE_COLOURS[side], label=side or "no side", marker="o", edgecolors="none"
+            )
     ax.set_xlim(0.0, 720.0)
     rows = cycle_marks(ax, (0.0, 720.0), valves=valves)
     ax.set_title(" ", pad=title_pad(rows))

@@ -127,9 +127,7 @@ def check_band(fs: float, low: float, high: float, *, what: str = "signal") -> N
     if not (np.isfinite(fs) and fs > 0):
         raise SignalError(f"{what}: sample rate {fs!r} Hz is not a positive number")
     if not (np.isfinite(low) and np.isfinite(high)) or low <= 0 or low >= high:
-        raise SignalError(
-            f"{what}: band {low:g}-{high:g} Hz is not a band; expected 0 < low < high (e.g. 450 3500)"
-        )
+        raise SignalError(f"{what}: band {low:g}-{high:g} Hz is not a band; expected 0 < low < high (e.g. 450 3500)")
     if high >= fs / 2:
         raise SignalError(
             f"{what}: band {low:g}-{high:g} Hz needs a sample rate above {2 * high:g} Hz "

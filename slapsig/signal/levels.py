@@ -118,8 +118,9 @@ def _db(mean_square: np.ndarray, ref: float) -> np.ndarray:
         return 10.0 * np.log10(mean_square / ref**2)
 
 
-def _window_sums(x2: Callable[[int, int], np.ndarray], n: int, i0: np.ndarray, i1: np.ndarray,
-                 group: int = 64) -> np.ndarray:
+def _window_sums(
+    x2: Callable[[int, int], np.ndarray], n: int, i0: np.ndarray, i1: np.ndarray, group: int = 64
+) -> np.ndarray:
     """Sums ``x2[i0:i1]`` for many windows in O(N + windows), of ``n`` values
     read ``group`` blocks at a time as ``x2(start, stop)``.
 
@@ -143,14 +144,14 @@ def _window_sums(x2: Callable[[int, int], np.ndarray], n: int, i0: np.ndarray, i
     order = np.argsort(b0, kind="stable")
     starts = np.searchsorted(b0[order], np.arange(0, nb + group, group))
     for g, k0 in enumerate(range(0, nb, group)):
-        w = order[starts[g]:starts[g + 1]]
+        w = order[starts[g] : starts[g + 1]]
         if w.size == 0:
             continue
         k1 = min(nb, k0 + group + 1)  # and the block after, where windows end that start in the last
         local = np.zeros((k1 - k0, b + 1))
         part = np.zeros((k1 - k0) * b)
         seg = x2(k0 * b, min(n, k1 * b))
-        part[:seg.size] = seg
+        part[: seg.size] = seg
         np.cumsum(part.reshape(k1 - k0, b), axis=1, out=local[:, 1:])
         r0, r1 = b0[w] - k0, b1[w] - k0
         out[w] = local[r1, j1[w]] - local[r0, j0[w]] + np.where(b1[w] > b0[w], local[r0, b], 0.0)

@@ -110,8 +110,10 @@ def remove_tones(
     if not np.all(np.isfinite(x)):
         raise SignalError("signal holds NaN or inf samples; repair or crop them before removing tones")
     if not (fs > 0 and frame_s > 0 and threshold_db > 0 and neighbourhood_hz > 0):
-        raise SignalError(f"sample rate {fs!r}, frame {frame_s!r} s, threshold {threshold_db!r} dB and "
-                          f"neighbourhood {neighbourhood_hz!r} Hz must be positive")
+        raise SignalError(
+            f"sample rate {fs!r}, frame {frame_s!r} s, threshold {threshold_db!r} dB and "
+            f"neighbourhood {neighbourhood_hz!r} Hz must be positive"
+        )
     n = x.size
     frame = int(2 ** max(6, int(round(np.log2(frame_s * fs)))))
     while frame > 64 and frame > n:
@@ -143,7 +145,7 @@ def remove_tones(
     pick = starts[:: max(1, starts.size // max_median_frames)]
     power = np.empty((pick.size, nbins))
     for a in range(0, pick.size, chunk_frames):
-        power[a:a + chunk_frames] = np.abs(spectra(pick[a:a + chunk_frames])) ** 2
+        power[a : a + chunk_frames] = np.abs(spectra(pick[a : a + chunk_frames])) ** 2
     med = np.median(power, axis=0, overwrite_input=True)
     del power
     k = max(3, int(round(neighbourhood_hz * frame / fs)) | 1)
@@ -166,7 +168,7 @@ def remove_tones(
     cols = np.flatnonzero(mask)
     out = np.zeros(n)
     for a in range(0, starts.size, chunk_frames):
-        s = starts[a:a + chunk_frames]
+        s = starts[a : a + chunk_frames]
         spec = spectra(s)
         spec[:, cols] = 0.0
         y = np.fft.irfft(spec, n=frame, axis=1) * win

@@ -83,18 +83,38 @@ def _fast_len(m: int) -> int:
 
 
 def make_plan(
-    n: int, fs: float, scales: np.ndarray, omega0: float, norm: str, cdtype: np.dtype, D: int,
+    n: int,
+    fs: float,
+    scales: np.ndarray,
+    omega0: float,
+    norm: str,
+    cdtype: np.dtype,
+    D: int,
     block: int | None,
 ) -> Plan:
     """The block geometry and wavelet spectra for a record of ``n`` samples
     (cached: repeated transforms of equal-length segments reuse it)."""
-    return _make_plan(int(n), float(fs), tuple(float(s) for s in scales), float(omega0), norm, np.dtype(cdtype),
-                      int(D), None if block is None else int(block))
+    return _make_plan(
+        int(n),
+        float(fs),
+        tuple(float(s) for s in scales),
+        float(omega0),
+        norm,
+        np.dtype(cdtype),
+        int(D),
+        None if block is None else int(block),
+    )
 
 
 @functools.lru_cache(maxsize=16)
 def _make_plan(
-    n: int, fs: float, scales_t: tuple[float, ...], omega0: float, norm: str, cdtype: np.dtype, D: int,
+    n: int,
+    fs: float,
+    scales_t: tuple[float, ...],
+    omega0: float,
+    norm: str,
+    cdtype: np.dtype,
+    D: int,
     block: int | None,
 ) -> Plan:
     scales = np.array(scales_t)
@@ -175,7 +195,8 @@ def run(
     the block's entire circular transform with ``q0 = a``.  With ``store``
     (complex, zeros, ``(J, >= (blocks - 1) H / D + L / D)``) the inverse FFTs
     run in place in ``store`` instead: each block's garbage tail is zeroed or
-    overwritten by the next block, whose other samples are still zero.  ``flush(a)`` runs after each block.  Scale batches are
+    overwritten by the next block, whose other samples are still zero.
+    ``flush(a)`` runs after each block.  Scale batches are
     shared among ``workers`` threads (numpy and pocketfft release the GIL),
     so sinks must only write rows ``j0:j1`` or lock.
     """

@@ -43,7 +43,7 @@ NORMS: tuple[str, ...] = ("torrence-compo", "l1")
 
 #: Relative level below which the wavelet is not computed, per output dtype.
 TOL = {np.dtype(np.complex64): 1e-8, np.dtype(np.complex128): 1e-14}
-_PI_M14 = math.pi ** -0.25
+_PI_M14 = math.pi**-0.25
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,9 @@ def scales_for(freqs: np.ndarray | Sequence[float], omega0: float = 8.0, norm: s
     return 1.0 / (np.asarray(freqs, dtype=np.float64) * _label_factor(omega0, norm))
 
 
-def frequencies_for(scales: np.ndarray | Sequence[float], omega0: float = 8.0, norm: str = "torrence-compo") -> np.ndarray:
+def frequencies_for(
+    scales: np.ndarray | Sequence[float], omega0: float = 8.0, norm: str = "torrence-compo"
+) -> np.ndarray:
     """Frequency labels in Hz (in the convention of ``norm``) of ``scales`` in s."""
     return 1.0 / (np.asarray(scales, dtype=np.float64) * _label_factor(omega0, norm))
 
@@ -197,7 +199,11 @@ def half_width(tol: float) -> float:
 
 
 def max_decimation(
-    fs: float, freqs: np.ndarray | Sequence[float], *, omega0: float = 8.0, norm: str = "torrence-compo",
+    fs: float,
+    freqs: np.ndarray | Sequence[float],
+    *,
+    omega0: float = 8.0,
+    norm: str = "torrence-compo",
     dtype: type | np.dtype = np.complex64,
 ) -> int:
     """Largest decimation whose samples carry the whole transform.
@@ -247,6 +253,7 @@ def resolve_frequencies(
             f"a band up to {np.nanmax(np.abs(f)):g} Hz needs fs > {2 * np.nanmax(np.abs(f)):g} Hz"
         )
     return f
+
 
 def band_weights(scales: np.ndarray, fs: float, omega0: float) -> np.ndarray:
     """Weights ``c_j`` with band power ``sum_j c_j |W_j|^2`` for

@@ -67,8 +67,15 @@ def plot_scalogram(
     lf = np.log(f)
     mid = 0.5 * (lf[1:] + lf[:-1])
     step = (lf[-1] - lf[0]) / max(len(f) - 1, 1) if len(f) > 1 else 0.05
-    fe = np.exp(np.concatenate([[lf[0] - (mid[0] - lf[0] if len(f) > 1 else step)], mid,
-                                [lf[-1] + (lf[-1] - mid[-1] if len(f) > 1 else step)]]))
+    fe = np.exp(
+        np.concatenate(
+            [
+                [lf[0] - (mid[0] - lf[0] if len(f) > 1 else step)],
+                mid,
+                [lf[-1] + (lf[-1] - mid[-1] if len(f) > 1 else step)],
+            ]
+        )
+    )
     if db:
         top = np.max(pw[np.isfinite(pw)]) if np.any(np.isfinite(pw) & (pw > 0)) else 1.0
         vals = 10 * np.log10(np.maximum(pw, top * 10 ** (-dynamic_range_db / 10)) / top)
@@ -84,7 +91,16 @@ def plot_scalogram(
     if coi:
         xc = 0.5 * (xe[1:] + xe[:-1])
         cf = np.minimum(sc.coi_frequency, fe[-1])
-        ax.fill_between(xc, fe[0], np.maximum(cf, fe[0]), where=cf > fe[0], facecolor="none", edgecolor="w",
-                        hatch="//", linewidth=0.0, alpha=0.6)
+        ax.fill_between(
+            xc,
+            fe[0],
+            np.maximum(cf, fe[0]),
+            where=cf > fe[0],
+            facecolor="none",
+            edgecolor="w",
+            hatch="//",
+            linewidth=0.0,
+            alpha=0.6,
+        )
     ax.figure.colorbar(mesh, ax=ax, label=label, pad=0.01)
     return mesh

@@ -36,7 +36,6 @@ if TYPE_CHECKING:
 __all__ = ["Significance", "BandSignificance", "fit_ar1", "significance", "band_significance"]
 
 
-
 @dataclass(frozen=True)
 class Significance:
     """Pointwise significance levels of wavelet power against an AR(1)
@@ -145,7 +144,9 @@ def _background_gram(
     return np.diag(gram).copy(), gram
 
 
-def _background(x: np.ndarray | Sequence[float] | None, ar1: float | str | None, variance: float | None) -> tuple[float, float]:
+def _background(
+    x: np.ndarray | Sequence[float] | None, ar1: float | str | None, variance: float | None
+) -> tuple[float, float]:
     if ar1 is None or ar1 == "fit" or variance is None:
         if x is None:
             raise SignalError("significance needs the signal (to fit its AR(1) background) or ar1 and variance")

@@ -85,8 +85,16 @@ from slapsig.signal.wavelets.morlet import (
     scales_for,
 )
 
-__all__ = ["CWTResult", "Scalogram", "cwt", "cwt_channel", "band_power", "band_power_channel",
-           "scalogram", "scalogram_channel"]
+__all__ = [
+    "CWTResult",
+    "Scalogram",
+    "cwt",
+    "cwt_channel",
+    "band_power",
+    "band_power_channel",
+    "scalogram",
+    "scalogram_channel",
+]
 
 
 # ------------------------------------------------------------------ results
@@ -187,8 +195,18 @@ class CWTResult:
 
     def pooled(self, width: int, reduce: str = "max") -> Scalogram:
         """Pool the power to ``width`` time pixels (max or mean) for plotting."""
-        pool = _Pooler(self.n_samples, self.decimate, width, reduce, self.freqs, self.scales, self.fs, self.t0,
-                       self.norm, self.omega0)
+        pool = _Pooler(
+            self.n_samples,
+            self.decimate,
+            width,
+            reduce,
+            self.freqs,
+            self.scales,
+            self.fs,
+            self.t0,
+            self.norm,
+            self.omega0,
+        )
         pool.add(0, self.power, 0)
         return pool.result()
 
@@ -238,8 +256,17 @@ class _Pooler:
     """Max/mean pooling of power along time into pixels, block by block."""
 
     def __init__(
-        self, n: int, D: int, width: int, reduce: str, freqs: np.ndarray, scales: np.ndarray, fs: float,
-        t0: float, norm: str, omega0: float,
+        self,
+        n: int,
+        D: int,
+        width: int,
+        reduce: str,
+        freqs: np.ndarray,
+        scales: np.ndarray,
+        fs: float,
+        t0: float,
+        norm: str,
+        omega0: float,
     ) -> None:
         if reduce not in ("max", "mean"):
             raise SignalError(f"pooling {reduce!r} is unknown; expected 'max' or 'mean'")
@@ -276,8 +303,9 @@ class _Pooler:
         pw = self.acc / np.diff(self.edges)[None, :] if self.reduce == "mean" else self.acc
         centres = 0.5 * (self.in_edges[1:] + self.in_edges[:-1])
         coi_f = _coi_frequency(np.minimum(centres, self.n - 1 - centres) / fs, omega0, norm)
-        return Scalogram(pw.astype(np.float32), freqs, scales, t0 + self.in_edges / fs, self.reduce, norm, omega0,
-                         coi_f)
+        return Scalogram(
+            pw.astype(np.float32), freqs, scales, t0 + self.in_edges / fs, self.reduce, norm, omega0, coi_f
+        )
 
 
 # ------------------------------------------------------------------ sources
@@ -373,9 +401,24 @@ def cwt(
         an unknown normalisation, dtype or output, or omega0 < 5.
     """
     arr = _as_signal(x, fs)
-    return _cwt(lambda a, b: arr[a:b], arr.size, fs, t0, freqs, omega0=omega0, norm=norm, fmin=fmin, fmax=fmax,
-                n_freqs=n_freqs, voices_per_octave=voices_per_octave, decimate=decimate, dtype=dtype, output=output,
-                block=block, workers=workers)
+    return _cwt(
+        lambda a, b: arr[a:b],
+        arr.size,
+        fs,
+        t0,
+        freqs,
+        omega0=omega0,
+        norm=norm,
+        fmin=fmin,
+        fmax=fmax,
+        n_freqs=n_freqs,
+        voices_per_octave=voices_per_octave,
+        decimate=decimate,
+        dtype=dtype,
+        output=output,
+        block=block,
+        workers=workers,
+    )
 
 
 def cwt_channel(channel: Channel, freqs: np.ndarray | Sequence[float] | None = None, **kwargs: Any) -> CWTResult:
@@ -385,10 +428,23 @@ def cwt_channel(channel: Channel, freqs: np.ndarray | Sequence[float] | None = N
 
 
 def _cwt(
-    read: Reader, n: int, fs: float, t0: float, freqs: np.ndarray | Sequence[float] | None, *,
-    omega0: float = 8.0, norm: str = "torrence-compo", fmin: float = 450.0, fmax: float = 3500.0,
-    n_freqs: int | None = None, voices_per_octave: float | None = None, decimate: int = 1,
-    dtype: Any = np.complex64, output: str = "coefs", block: int | None = None, workers: int | None = None,
+    read: Reader,
+    n: int,
+    fs: float,
+    t0: float,
+    freqs: np.ndarray | Sequence[float] | None,
+    *,
+    omega0: float = 8.0,
+    norm: str = "torrence-compo",
+    fmin: float = 450.0,
+    fmax: float = 3500.0,
+    n_freqs: int | None = None,
+    voices_per_octave: float | None = None,
+    decimate: int = 1,
+    dtype: Any = np.complex64,
+    output: str = "coefs",
+    block: int | None = None,
+    workers: int | None = None,
 ) -> CWTResult:
     cd = _check_options(dtype, decimate, block)
     check_norm(norm)
@@ -469,9 +525,20 @@ def band_power(
     ndarray, shape (ceil(n / decimate),)
     """
     arr = _as_signal(x, fs)
-    return _band_power(lambda a, b: arr[a:b], arr.size, fs, fmin, fmax, omega0=omega0,
-                       voices_per_octave=voices_per_octave, freqs=freqs, decimate=decimate, dtype=dtype, block=block,
-                       workers=workers)
+    return _band_power(
+        lambda a, b: arr[a:b],
+        arr.size,
+        fs,
+        fmin,
+        fmax,
+        omega0=omega0,
+        voices_per_octave=voices_per_octave,
+        freqs=freqs,
+        decimate=decimate,
+        dtype=dtype,
+        block=block,
+        workers=workers,
+    )
 
 
 def band_power_channel(channel: Channel, fmin: float = 450.0, fmax: float = 3500.0, **kwargs: Any) -> Channel:
@@ -480,14 +547,31 @@ def band_power_channel(channel: Channel, fmin: float = 450.0, fmax: float = 3500
     ``fs / decimate``); keyword arguments as for :func:`band_power`."""
     bp = _band_power(_channel_reader(channel), channel.n, channel.fs, fmin, fmax, **kwargs)
     unit = f"({channel.unit})^2" if channel.unit else ""
-    return Channel.from_array(bp, channel.fs / int(kwargs.get("decimate", 1)), f"{channel.name}_band_power",
-                              role="other", side=channel.side, unit=unit, t0=channel.t0)
+    return Channel.from_array(
+        bp,
+        channel.fs / int(kwargs.get("decimate", 1)),
+        f"{channel.name}_band_power",
+        role="other",
+        side=channel.side,
+        unit=unit,
+        t0=channel.t0,
+    )
 
 
 def _band_power(
-    read: Reader, n: int, fs: float, fmin: float, fmax: float, *, omega0: float = 8.0,
-    voices_per_octave: float = 8.0, freqs: np.ndarray | Sequence[float] | None = None, decimate: int = 1,
-    dtype: Any = np.float32, block: int | None = None, workers: int | None = None,
+    read: Reader,
+    n: int,
+    fs: float,
+    fmin: float,
+    fmax: float,
+    *,
+    omega0: float = 8.0,
+    voices_per_octave: float = 8.0,
+    freqs: np.ndarray | Sequence[float] | None = None,
+    decimate: int = 1,
+    dtype: Any = np.float32,
+    block: int | None = None,
+    workers: int | None = None,
 ) -> np.ndarray:
     rd = np.dtype(dtype)
     if rd not in (np.float32, np.float64):
@@ -559,9 +643,24 @@ def scalogram(
     carry the whole transform); other arguments as for :func:`cwt`.
     """
     arr = _as_signal(x, fs)
-    return _scalogram(lambda a, b: arr[a:b], arr.size, fs, t0, freqs, width=width, reduce=reduce, omega0=omega0,
-                      norm=norm, fmin=fmin, fmax=fmax, n_freqs=n_freqs, voices_per_octave=voices_per_octave,
-                      decimate=decimate, block=block, workers=workers)
+    return _scalogram(
+        lambda a, b: arr[a:b],
+        arr.size,
+        fs,
+        t0,
+        freqs,
+        width=width,
+        reduce=reduce,
+        omega0=omega0,
+        norm=norm,
+        fmin=fmin,
+        fmax=fmax,
+        n_freqs=n_freqs,
+        voices_per_octave=voices_per_octave,
+        decimate=decimate,
+        block=block,
+        workers=workers,
+    )
 
 
 def scalogram_channel(channel: Channel, freqs: np.ndarray | Sequence[float] | None = None, **kwargs: Any) -> Scalogram:
@@ -571,10 +670,23 @@ def scalogram_channel(channel: Channel, freqs: np.ndarray | Sequence[float] | No
 
 
 def _scalogram(
-    read: Reader, n: int, fs: float, t0: float, freqs: np.ndarray | Sequence[float] | None, *, width: int = 2000,
-    reduce: str = "max", omega0: float = 8.0, norm: str = "torrence-compo", fmin: float = 450.0,
-    fmax: float = 3500.0, n_freqs: int | None = None, voices_per_octave: float | None = None,
-    decimate: int | None = None, block: int | None = None, workers: int | None = None,
+    read: Reader,
+    n: int,
+    fs: float,
+    t0: float,
+    freqs: np.ndarray | Sequence[float] | None,
+    *,
+    width: int = 2000,
+    reduce: str = "max",
+    omega0: float = 8.0,
+    norm: str = "torrence-compo",
+    fmin: float = 450.0,
+    fmax: float = 3500.0,
+    n_freqs: int | None = None,
+    voices_per_octave: float | None = None,
+    decimate: int | None = None,
+    block: int | None = None,
+    workers: int | None = None,
 ) -> Scalogram:
     check_norm(norm)
     check_omega0(omega0)
