@@ -5,13 +5,15 @@ layer: ``slapsig`` imports ``model`` but ``model`` never imports ``slapsig``,
 and one root must catch errors from both.  ``slapsig.errors`` re-exports
 everything defined here.
 
+Warnings have one root too, :class:`SlapsigWarning`.
+
 The command line maps :class:`ModelError` to exit status 3 and every other
 :class:`SlapsigError` to exit status 2.
 """
 
 from __future__ import annotations
 
-__all__ = ["SlapsigError", "SpecError", "ModelError", "ModelInputError"]
+__all__ = ["SlapsigError", "SpecError", "ModelError", "ModelInputError", "SlapsigWarning", "ModelWarning"]
 
 
 class SlapsigError(Exception):
@@ -33,3 +35,16 @@ class ModelInputError(SlapsigError, ValueError):
 class ModelError(SlapsigError, RuntimeError):
     """The model failed to converge; the message says where (crank angle,
     time step, solver) and why.  CLI exit status 3."""
+
+
+class SlapsigWarning(UserWarning):
+    """Root of every warning issued on purpose by ``slapsig`` and ``model``:
+    something was assumed, repaired or left out, and the result may be off.
+    The command line prints each as one ``warning: ...`` line and records it
+    in ``summary.json``; ``warnings.simplefilter("error", SlapsigWarning)``
+    turns them into errors."""
+
+
+class ModelWarning(SlapsigWarning):
+    """The model ran, but a result is doubtful (not periodic yet, a setting
+    outside its tested range)."""

@@ -119,7 +119,7 @@ import numpy as np
 from numba import njit
 
 from model import acoustics
-from model.errors import ModelError, ModelInputError
+from model.errors import ModelError, ModelInputError, ModelWarning
 from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.lubricant import Rheology, _rho, rheology
 from model.quasistatic import quasi_static
@@ -1666,7 +1666,7 @@ def solve_transient(
             f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
             f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = "
             f"{tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
-            RuntimeWarning,
+            ModelWarning,
             stacklevel=2,
         )
     return TransientSolution(traces=traces, diagnostics=diag)

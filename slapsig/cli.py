@@ -43,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--debug", action="store_true", help="show tracebacks instead of one error line")
     common.add_argument("--no-progress", action="store_true", help="do not show progress bars")
     common.add_argument("-q", "--quiet", action="store_true", help="hide warnings")
+    common.add_argument("-v", "--verbose", action="store_true", help="log each processing step to stderr")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, module, help_ in COMMANDS:
         if importlib.util.find_spec(module) is None:  # command not yet built in this tree
@@ -71,6 +72,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from slapsig import progress
 
     progress.set_enabled(False if args.no_progress else None)
+    if args.verbose:
+        from slapsig.log import set_log_level
+
+        set_log_level("INFO")
     warnings.formatwarning = _format_warning
     if args.quiet:
         warnings.simplefilter("ignore")

@@ -1,13 +1,16 @@
-"""The exception hierarchy of slapsig: one root, specific subclasses.
+"""The exception and warning hierarchies of slapsig: one root each,
+specific subclasses.
 
 Every error raised on purpose derives from :class:`SlapsigError`; the
 command line prints it as one ``error: ...`` line and exits 2
-(:class:`ModelError`, a failed model convergence, exits 3).
+(:class:`ModelError`, a failed model convergence, exits 3).  Every warning
+issued on purpose derives from :class:`SlapsigWarning`; commands print each
+as one ``warning: ...`` line and list them in ``summary.json``.
 """
 
 from __future__ import annotations
 
-from model.errors import ModelError, ModelInputError, SlapsigError, SpecError
+from model.errors import ModelError, ModelInputError, ModelWarning, SlapsigError, SlapsigWarning, SpecError
 
 __all__ = [
     "SlapsigError",
@@ -21,6 +24,15 @@ __all__ = [
     "SignalError",
     "EncoderError",
     "FitError",
+    "SlapsigWarning",
+    "ModelWarning",
+    "DataWarning",
+    "ChannelGuessWarning",
+    "CrankAngleWarning",
+    "DetectionWarning",
+    "ValidationWarning",
+    "MobilityFitWarning",
+    "ImpactTestWarning",
 ]
 
 
@@ -55,3 +67,41 @@ class EncoderError(SignalError):
 
 class FitError(SlapsigError, ValueError):
     """A fit (mobility, FRF) is impossible with the data given."""
+
+
+# ------------------------------------------------------------------ warnings
+class DataWarning(SlapsigWarning):
+    """Something in a file or channel was skipped, patched or is suspect:
+    a truncated file read as far as it goes, non-finite samples bridged, a
+    channel left out, clipping, unpegged pressure."""
+
+
+class ChannelGuessWarning(DataWarning):
+    """A channel's role, side or unit was guessed from its name or unit
+    string (no channel map said it); the message says what was guessed."""
+
+
+class CrankAngleWarning(SlapsigWarning):
+    """The crank angle rests on an assumption or a repair: encoder pulses
+    repaired, firing TDC unknown or estimated with an assumed cranktrain, the
+    speed taken from the pressure or a nominal value."""
+
+
+class DetectionWarning(SlapsigWarning):
+    """Event detection ran with less than it needs: no vibration channel, no
+    firing TDC for valve labels, too few cycles for cycle statistics."""
+
+
+class ValidationWarning(SlapsigWarning):
+    """The comparison with the model is limited: no measured pressure, a
+    structure response assumed, too few matched events."""
+
+
+class MobilityFitWarning(SlapsigWarning):
+    """A mobility fit is doubtful: poorly identified parameters, a misfit
+    larger than the noise, damping below the frequency resolution."""
+
+
+class ImpactTestWarning(SlapsigWarning):
+    """A hammer hit was rejected (double hit, overload, too short), or the
+    test gives too few usable hits."""

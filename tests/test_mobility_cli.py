@@ -11,8 +11,8 @@ from nptdms import ChannelObject, TdmsWriter
 from test_mobility_models import TRUTH
 
 from slapsig.cli import main
+from slapsig.errors import ImpactTestWarning
 from slapsig.mobility import MODELS, Frequency, MobilityFitWarning
-from slapsig.mobility.hammer import ImpactTestWarning
 from slapsig.mobility.synthetic import simulate_hammer_test
 
 FS = 25600.0

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from model.cylinder_pressure import imep_from_torque, synthetic_pressure
-from model.errors import ModelError, ModelInputError
+from model.errors import ModelError, ModelInputError, ModelWarning
 from model.lubricant import Rheology
 from model.reynolds import solve
 from model.spec import load_engine
@@ -440,7 +440,7 @@ def mismatch_from_traces(tr, k, clearance, speed_rpm):
 def fixed_three():
     """Three cycles from the centred start, no run-in, an unreachable tolerance: a warning."""
     with pytest.warns(
-        RuntimeWarning,
+        ModelWarning,
         match=r"cycle 1 differs from the one before by [2-9]\.\d+ .* after 0 run-in "
         r"cycles \(run_in = 0\), tolerance periodicity_tol = 1e-09",
     ):

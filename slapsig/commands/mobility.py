@@ -189,8 +189,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _fit(frf, args, band):
+    from slapsig.errors import MobilityFitWarning
     from slapsig.mobility.asymptote import asymptote_bias, asymptote_method
-    from slapsig.mobility.fit import MobilityFitWarning, check_band, fit_model, fit_modes, select_model
+    from slapsig.mobility.fit import check_band, fit_model, fit_modes, select_model
 
     band = check_band(frf, band)
     nboot = args.bootstrap if (frf.spectra is not None and frf.spectra.n >= 3) else 0

@@ -49,7 +49,7 @@ from slapsig.crank.cycles import AngleGrid, channel_span, complete_cycles, cycle
 from slapsig.crank.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
 from slapsig.crank.indicating import TdcEstimate, estimate_tdc
 from slapsig.crank.timing import CrankAngle, from_knots, normalised
-from slapsig.errors import ChannelError, SignalError
+from slapsig.errors import ChannelError, CrankAngleWarning, SignalError
 from slapsig.io.recording import Channel, Recording
 
 __all__ = [
@@ -155,7 +155,7 @@ def _resolve_geometry(rec: Recording, spec: EngineSpec | Geometry | str | Path |
 
 def _warn(msgs: list[str], text: str) -> None:
     msgs.append(text)
-    warnings.warn(text, stacklevel=3)
+    warnings.warn(text, CrankAngleWarning, stacklevel=3)
 
 
 def _check_length(span: tuple[float, float], rpm: float, what: str) -> None:

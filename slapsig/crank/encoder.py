@@ -44,7 +44,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import median_filter
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from slapsig.errors import ChannelError, EncoderError
+from slapsig.errors import ChannelError, CrankAngleWarning, EncoderError
 from slapsig.io.recording import Channel
 
 __all__ = [
@@ -693,7 +693,7 @@ def decode(
             + f" at {_where(where)}"
         )
     for w in warn:
-        warnings.warn(w, stacklevel=2)
+        warnings.warn(w, CrankAngleWarning, stacklevel=2)
     return EncoderDecode(
         edge_times=e,
         position=pos - p_ref,

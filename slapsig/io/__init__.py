@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from slapsig.errors import FileFormatError
+from slapsig.errors import DataWarning, FileFormatError
 from slapsig.io.nonfinite import handle_nonfinite
 from slapsig.io.quality import ChannelQuality, quality
 from slapsig.io.raw import RangedSource, RawChannel, RawFile, check_file, sha256_of
@@ -120,11 +120,12 @@ def read(
     raw = read_raw(path, cmap, **options)
     if cmap is None:
         for src, why in raw.skipped.items():
-            warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", stacklevel=2)
+            warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", DataWarning, stacklevel=2)
         if raw.format == "wav":
             warnings.warn(
                 f"{raw.path.name}: WAV samples carry no units; read as fractions of full scale (unit FS, role "
                 "other): give a channel map with sensitivity (and full_scale in V) to calibrate them",
+                DataWarning,
                 stacklevel=2,
             )
         if not raw.channels:
@@ -134,6 +135,7 @@ def read(
         warnings.warn(
             f"channel map {cmap.origin}: [recording] time / sample_rate_hz apply to CSV files only; "
             f"{raw.path.name} has its own time base",
+            DataWarning,
             stacklevel=2,
         )
     pairs = build_channels(raw, cmap)

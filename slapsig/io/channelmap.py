@@ -46,7 +46,7 @@ from typing import Any
 
 from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
-from slapsig.errors import ChannelError, ChannelMapError
+from slapsig.errors import ChannelError, ChannelGuessWarning, ChannelMapError
 from slapsig.io.guess import SIDED_ROLES, guess_role
 from slapsig.io.raw import RawChannel, RawFile
 from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
@@ -578,7 +578,9 @@ def _guess_channels(raw: RawFile) -> list[tuple[ChannelInfo, RawChannel]]:
     for info, _ in out:
         if info.role == "other" and info.guessed.startswith("role other: neither"):
             continue  # nothing was guessed; ChannelInfo.guessed still says so
-        warnings.warn(f"{raw.path.name}: channel {info.name!r} guessed: {info.guessed}", stacklevel=4)
+        warnings.warn(
+            f"{raw.path.name}: channel {info.name!r} guessed: {info.guessed}", ChannelGuessWarning, stacklevel=4
+        )
     return out
 
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from slapsig.errors import FileFormatError
+from slapsig.errors import DataWarning, FileFormatError
 from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, nice_rate, plain_properties
 from slapsig.io.recording import ArraySource
 
@@ -96,7 +96,9 @@ def _check_truncation(path: Path, messages: list[str], allow: bool) -> None:
             f"{path}: truncated TDMS file (npTDMS: {hits[0].rstrip('.')}); "
             "pass allow_truncated=True to read the samples that are there"
         )
-    warnings.warn(f"{path.name}: truncated TDMS file, reading what is there (npTDMS: {hits[0]})", stacklevel=4)
+    warnings.warn(
+        f"{path.name}: truncated TDMS file, reading what is there (npTDMS: {hits[0]})", DataWarning, stacklevel=4
+    )
 
 
 def _open_tdms(path: str) -> Any:

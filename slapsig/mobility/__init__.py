@@ -17,11 +17,11 @@ biased method), ``operational`` (engine orders), ``simulate`` (impact tests
 in silico), ``io`` (FRF files, hit arrays), ``plots``.
 """
 
+from slapsig.errors import ImpactTestWarning, MobilityFitWarning
 from slapsig.mobility.asymptote import AsymptoteEstimate, asymptote_bias, asymptote_method
 from slapsig.mobility.conversions import convert, kind_for_response
 from slapsig.mobility.fit import (
     FitResult,
-    MobilityFitWarning,
     ModeFit,
     ModelSelection,
     ParameterEstimate,
@@ -32,7 +32,7 @@ from slapsig.mobility.fit import (
 )
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import FRF, AverageSpectra, estimate, welch_frf
-from slapsig.mobility.hammer import ImpactTestWarning, MeasuredFRF, hammer_frf, measure_frf
+from slapsig.mobility.hammer import MeasuredFRF, hammer_frf, measure_frf
 from slapsig.mobility.hits import Hit, HitDetection, detect_hits
 from slapsig.mobility.models import MODELS, Feature, LumpedModel, get_model
 from slapsig.mobility.operational import OperationalMobility, operational_mobility

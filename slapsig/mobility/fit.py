@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-from slapsig.errors import FitError
+from slapsig.errors import FitError, MobilityFitWarning
 from slapsig.mobility.conversions import convert
 from slapsig.mobility.frequency import Frequency, as_frequency
 from slapsig.mobility.frf import ESTIMATORS, FRF, estimate
@@ -91,10 +91,6 @@ def _one_blas_thread(func):
             return func(*args, **kwargs)
 
     return wrapper
-
-
-class MobilityFitWarning(UserWarning):
-    """A fitted parameter is not (well) identifiable from the data given."""
 
 
 @dataclass(frozen=True)

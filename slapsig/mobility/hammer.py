@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slapsig.errors import ChannelError, SignalError
+from slapsig.errors import ChannelError, ImpactTestWarning, SignalError
 from slapsig.mobility.conversions import kind_for_response
 from slapsig.mobility.frequency import Frequency
 from slapsig.mobility.frf import ESTIMATORS, FRF, AverageSpectra, _as_records, estimate, welch_frf
@@ -28,10 +28,6 @@ __all__ = ["ImpactTestWarning", "MeasuredFRF", "hammer_frf", "measure_frf", "che
 #: A response whose pre-trigger mean lies this far from zero (relative to the
 #: record's peak, and beyond twice the pre-trigger's scatter) is not at rest.
 NOT_AT_REST = 0.05
-
-
-class ImpactTestWarning(UserWarning):
-    """The impact test breaks an assumption of the FRF estimate (records that start at rest)."""
 
 
 @dataclass(frozen=True, eq=False)
