@@ -14,17 +14,12 @@ import importlib
 from typing import Any
 
 from slapsig import datasets
+from slapsig._version import __version__
 from slapsig.errors import SlapsigError
 from slapsig.io.recording import Channel, ChannelInfo, Recording
 
 __all__ = ["read", "Recording", "Channel", "ChannelInfo", "SlapsigError", "datasets", "__version__"]
 
-try:
-    from importlib.metadata import version as _v
-
-    __version__ = _v("slapsig")
-except Exception:  # pragma: no cover - source tree without metadata
-    __version__ = "0.0.0+unknown"
 
 # Heavier entry points load on first use so that ``import slapsig`` stays fast.
 _LAZY = {"read": ("slapsig.io", "read")}

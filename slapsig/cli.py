@@ -16,7 +16,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from slapsig import __version__
+from slapsig._version import __version__
 from slapsig.errors import ModelError, SlapsigError
 
 __all__ = ["main", "build_parser"]

@@ -73,11 +73,12 @@ _OUR_NAMES = _our_names()
 
 
 @contextlib.contextmanager
-def collect_warnings() -> Iterator[list[WarningRecord]]:
+def collect_warnings(*, reissue: bool = False) -> Iterator[list[WarningRecord]]:
     """Record every warning issued in the block (each once, in order).
 
-    The records are also re-issued after the block, so that a caller's own
-    filters (the command line's printing, ``pytest.warns``) still see them.
+    With ``reissue`` the warnings are issued again after the block, so that a
+    caller's own filters (``pytest.warns``, printing) see them too; without it
+    (default) they are only recorded: a command prints them from its summary.
     """
     records: list[WarningRecord] = []
     with warnings.catch_warnings(record=True) as caught:
@@ -91,13 +92,14 @@ def collect_warnings() -> Iterator[list[WarningRecord]]:
                 if key not in seen:
                     seen.add(key)
                     records.append(WarningRecord(*key))
-    for w in caught:
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    if reissue:
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
 
 
 def processing_note(step: str, **params: Any) -> str:
     """One entry of a processing history: ``"slapsig X.Y: step(k=v, ...)"``."""
-    from slapsig import __version__
+    from slapsig._version import __version__
 
     args = ", ".join(f"{k}={v!r}" for k, v in params.items())
     return f"slapsig {__version__}: {step}({args})"

@@ -11,12 +11,9 @@ import pytest
 
 def _find_real() -> Path:
     """The shared real-file folder: $SLAPSIG_REAL_DATA, else ../shared/real
-    beside the checkout, else /work/shared/real."""
+    beside the checkout."""
     if "SLAPSIG_REAL_DATA" in os.environ:
         return Path(os.environ["SLAPSIG_REAL_DATA"])
-    for cand in (Path(__file__).resolve().parents[2] / "shared" / "real", Path("/work/shared/real")):
-        if cand.is_dir():
-            return cand
     return Path(__file__).resolve().parents[2] / "shared" / "real"
 
 

@@ -274,15 +274,15 @@ def test_progress_bar_forced_on_advances_within_the_channels(tmp_path, capsys, m
     assert main(["analyse", "--out", str(tmp_path / "on")]) == 0
     err = capsys.readouterr().err
     # one bar: the crank angle, every step of the detection on the 4 event channels, the levels
-    # of the 2 microphones, the outputs
-    total = 1 + 4 * DetectSettings().progress_steps + 2 + 1
+    # of the 2 microphones
+    total = 1 + 4 * DetectSettings().progress_steps + 2
     done = [int(k) for k in re.findall(r"analyse: +\d+%\|[^|]*\| *(\d+)/" + str(total) + r"\b", err)]
     assert done and done[0] == 0 and max(done) > 1  # shown at the start, then moved on
     assert (tmp_path / "on" / "events.csv").exists()
 
 
 def test_write_float_table_equals_pandas(tmp_path):
-    from slapsig.commands.analyse import write_float_table
+    from slapsig.output import write_float_table
 
     rng = np.random.default_rng(0)
     df = pd.DataFrame(rng.normal(80, 20, (2500, 4)) * np.array([1, 1e-6, 1e6, 1]), columns=list("abcd"))

@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         records = ([r[args.force].data for r in recs], [r[args.response].data for r in recs])
     band = tuple(args.band) if args.band else None
     summary, fit, selection, modes = _fit(frf, args, band)
-    from slapsig import __version__
+    from slapsig._version import __version__
 
     summary = {
         "slapsig_version": __version__,

@@ -15,13 +15,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 
 from model.acoustics import P_REF_PA
 from slapsig.errors import SignalError
+from slapsig.progress import StepBar
+from slapsig.signal.filters import bandpass
+
+if TYPE_CHECKING:
+    from slapsig.crank.timing import CrankAngle
+    from slapsig.io.recording import Channel, Recording
 
 __all__ = [
+    "level_table",
+    "level_channels",
     "P_REF",
     "REFERENCES",
     "reference_for",
@@ -396,3 +406,81 @@ def energy_average_db(levels_db: np.ndarray, weights: np.ndarray | None = None) 
     # factor out the largest level so that 10^(L/10) cannot overflow
     p = np.where(finite, 10.0 ** ((lv - top) / 10.0), 0.0)
     return float(top + 10.0 * np.log10(np.sum(w * p) / np.sum(w)))
+
+
+# ---------------------------------------------------------------- a recording's level table
+def level_channels(rec: Recording) -> list[Channel]:
+    """The channels :func:`level_table` makes histories of: the microphones, else the accelerometers."""
+    return [c for c in rec if c.role == "sound_pressure"] or [c for c in rec if c.role == "acceleration"]
+
+
+def level_table(
+    rec: Recording,
+    ca: CrankAngle,
+    band: tuple[float, float],
+    *,
+    window_deg: float = 10.0,
+    hop_deg: float = 2.0,
+    on_step: Callable[[], None] | None = None,
+) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]]:
+    """Level histories against crank angle of the microphones (dB re 20 uPa),
+    or of the accelerometers when there are none (dB re 1 um/s^2), raw and
+    band-passed, and their energy averages (seed 004 section 8's "average
+    noise level" is that of the band-passed SPL).
+
+    Returns
+    -------
+    table : DataFrame
+        Columns crank_deg, time_s, then ``<channel>_raw_db`` and
+        ``<channel>_filtered_db`` per channel (rows: window centres common to
+        all channels).
+    levels : dict
+        Per channel: role, reference, window_deg, raw/filtered equivalent
+        level of the whole record and energy average of the history (dB).
+
+    ``on_step()`` is called after each channel (a caller's progress bar);
+    without it a bar of its own ("levels") counts the channels.
+    """
+    chans = level_channels(rec)
+    levels: dict[str, dict[str, Any]] = {}
+    cols: dict[str, pd.Series] = {}
+    bar = StepBar(len(chans), "levels") if on_step is None else None
+    for c in chans:
+        ref = reference_for(c.role)
+        x = c.read()
+        y = bandpass(x, c.fs, band[0], band[1])
+        # one set of windows for both, from the crank angle evaluated block by block
+        win = angle_windows(lambda a, b, c=c: ca.angle(c.times(a, b)), c.n, window_deg=window_deg, hop_deg=hop_deg)
+        raw = spl_history_angle(x, win, ref=ref, fs=c.fs, t0=c.t0)
+        fil = spl_history_angle(y, win, ref=ref, fs=c.fs, t0=c.t0)
+        key = np.round(raw.crank_deg / hop_deg).astype(np.int64)
+        cols[f"{c.name}_raw_db"] = pd.Series(raw.level_db, index=key)
+        cols[f"{c.name}_filtered_db"] = pd.Series(fil.level_db, index=key)
+        cols.setdefault("time_s", pd.Series(raw.times, index=key))
+        levels[c.name] = {
+            "role": c.role,
+            "side": c.side,
+            "reference": ref,
+            "unit": "dB re 20 uPa" if c.role == "sound_pressure" else "dB re 1 um/s^2",
+            "window_deg": window_deg,
+            "raw_leq_db": level_db(x, ref),
+            "filtered_leq_db": level_db(y, ref),
+            "raw_energy_average_db": raw.energy_average_db(),
+            "filtered_energy_average_db": fil.energy_average_db(),
+            "filtered_max_db": float(np.max(fil.level_db)),
+            "band_hz": [float(band[0]), float(band[1])],
+        }
+        (on_step or bar)()
+    if bar is not None:
+        bar.close()
+    if not cols:
+        return pd.DataFrame(columns=["crank_deg", "time_s"]), levels
+    keys = [v.index for v in cols.values()]
+    if all(k.equals(keys[0]) for k in keys[1:]):  # windows common to all channels: no alignment needed
+        tab = pd.DataFrame({k: v.to_numpy() for k, v in cols.items()}, index=keys[0]).dropna()
+    else:
+        tab = pd.DataFrame(cols).dropna()
+    tab.insert(0, "crank_deg", tab.index.to_numpy() * hop_deg)
+    time = tab.pop("time_s")
+    tab.insert(1, "time_s", time)
+    return tab.reset_index(drop=True), levels
