@@ -27,6 +27,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("analyse", "slapsig.commands.analyse", "band-pass, CWT and slap-event detection on a recording"),
     ("simulate", "slapsig.commands.simulate", "run the tribodynamic model for an engine and operating point"),
     ("mobility", "slapsig.commands.mobility", "FRFs and dynamic mass/stiffness/damping from hammer or shaker data"),
+    ("score", "slapsig.commands.score", "score detected events against reference events (one-to-one by crank angle)"),
 )
 
 EXIT_BAD_INPUT = 2
