@@ -11,10 +11,18 @@ and each mode it excites answers with the impulse response
 frequency; the signed modal amplitude ``a`` holds the mode shapes' product
 at source and sensor).  Sampled, the response is the impulse-invariant
 one-pole filter ``y[n] = x[n] + p y[n-1]`` with the complex pole
-``p = exp((-sigma + i omega_d) / fs)`` driven by ``x[k] = a f(t_k - t0) / fs``
-and read as ``Im y``: exact for the impulse response, and for the impact to
-the accuracy of the sampled convolution of a smooth pulse (10 samples or
-more per pulse at 51.2 kHz).  A whole record is one ``lfilter`` per sensor
+``p = exp(s / fs)``, ``s = -sigma + i omega_d``, driven by the sampled
+impact ``x[k] = a kappa f(t_k - t0) / fs`` and read as ``Im y``.  The
+complex factor ``kappa`` (within about ``(omega / fs)^2 / 12`` of 1) makes
+the sampled convolution equal the continuous one once the impact is over:
+
+    kappa = e^(s delta) I / sum_j f(t_j - t0) p^-j / fs,
+    I = int_0^T f(tau) e^(-s tau) dtau = (pi / (2 T)) b (1 + e^(-s T)) / (s^2 + b^2),  b = pi / T
+
+(``delta`` = first sample time minus ``t0``; the integral is the Laplace
+transform of the half-sine), so the ringing has exactly the mode's
+frequency, damping and amplitude, and during the impact the samples follow
+the continuous response to O((omega / fs)^2).  A whole record is one ``lfilter`` per sensor
 and mode, however many events overlap; the bursts of single events, for
 their peaks and SNRs, are the same sums on short windows
 (:func:`event_windows`).
@@ -140,26 +148,42 @@ def poles(f_hz: np.ndarray, zeta: np.ndarray, fs: float) -> np.ndarray:
     return np.exp((-z * wn + 1j * wn * np.sqrt(1.0 - z**2)) / fs)
 
 
+def _drive(exc: ModalExcitation, fs: float, t_start: float = 0.0):
+    """Pulse samples and complex weights ``coef kappa`` of each pair (module docstring)."""
+    k0, x = pulse_samples(exc.onset_s - t_start, exc.rise_s, fs)
+    pole = poles(exc.f_hz, exc.zeta, fs)
+    s = np.log(pole) * fs  # -sigma + i omega_d, 1/s
+    pw = pole[:, None] ** np.arange(x.shape[1])[None, :]
+    t_rise = exc.rise_s
+    b = np.pi / t_rise
+    exact = (np.pi / (2.0 * t_rise)) * b * (1.0 + np.exp(-s * t_rise)) / (s * s + b * b)
+    delta = k0 / fs - (exc.onset_s - t_start)
+    kappa = np.exp(s * delta) * exact / (x / pw).sum(axis=1)
+    return k0, x, pw, exc.coef * kappa
+
+
 def synthesise(exc: ModalExcitation, n: int, fs: float, t_start: float = 0.0) -> np.ndarray:
     """The sum of all bursts of ``exc`` on ``n`` samples from time ``t_start``."""
     out = np.zeros(n)
     if len(exc) == 0:
         return out
-    k0, x = pulse_samples(exc.onset_s - t_start, exc.rise_s, fs)
+    k0, x, _, weight = _drive(exc, fs, t_start)
     idx = k0[:, None] + np.arange(x.shape[1])[None, :]
-    w = x * exc.coef[:, None]
+    w = x * weight[:, None]
     for m in np.unique(exc.mode):
         sel = exc.mode == m
         ii, ww = idx[sel].ravel(), w[sel].ravel()
         keep = (ii >= 0) & (ii < n)
-        drive = np.bincount(ii[keep], weights=ww[keep], minlength=n)
-        first = int(ii[keep].min()) if keep.any() else n
-        if first >= n:
+        if not keep.any():
             continue
+        drive = np.bincount(ii[keep], weights=ww[keep].real, minlength=n) + 1j * np.bincount(
+            ii[keep], weights=ww[keep].imag, minlength=n
+        )
+        first = int(ii[keep].min())
         p = poles(exc.f_hz[sel][:1], exc.zeta[sel][:1], fs)[0]
         # impacts before the record's start ring into it: their pulses were cut, so those
         # events must start inside [t_start, ...) (the caller's pre-roll)
-        out[first:] += sps.lfilter([1.0], [1.0, -p], drive[first:].astype(np.complex128)).imag
+        out[first:] += sps.lfilter([1.0], [1.0, -p], drive[first:]).imag
     return out
 
 
@@ -167,23 +191,23 @@ def _decompose(exc: ModalExcitation, n_events: int, fs: float):
     """Each event's burst as ``Im(A @ P) + D``: per-mode powers ``P`` and corrections ``D`` of the pulse.
 
     For pair ``i`` (mode ``mu``, pole ``p``) with partial sums
-    ``S[j] = sum_{l <= j} x[l] p^-l`` of its ``K`` pulse samples, the response
-    ``m`` samples after the pulse's first sample is ``Im(c p^m S[min(m, K-1)])``:
-    ``Im(a P_mu[m])`` with ``a = c S[K-1]`` and ``P_mu[m] = p^m``, plus a
-    correction ``Im(c p^m (S[m] - S[K-1]))`` during the pulse (``m < K-1``).
+    ``S[j] = sum_{l <= j} x[l] p^-l`` of its ``K`` pulse samples and weight
+    ``c = coef kappa``, the response ``m`` samples after the pulse's first
+    sample is ``Im(c p^m S[min(m, K-1)])``: ``Im(a P_mu[m])`` with
+    ``a = c S[K-1]`` and ``P_mu[m] = p^m``, plus a correction
+    ``Im(c p^m (S[m] - S[K-1]))`` during the pulse (``m < K-1``).
     Returns ``A`` (n_events, n_modes) complex, ``D`` (n_events, K), the
     modes' poles (n_modes,) and each event's first pulse sample.
     """
-    k0, x = pulse_samples(exc.onset_s, exc.rise_s, fs)
+    k0, x, pw, weight = _drive(exc, fs)
     big_k = x.shape[1]
     uniq, mu = np.unique(exc.mode, return_inverse=True)
     first = np.zeros(uniq.size, dtype=np.int64)
     first[mu[::-1]] = np.arange(len(exc))[::-1]
     pole = poles(exc.f_hz[first], exc.zeta[first], fs)
-    pw = pole[mu][:, None] ** np.arange(big_k)[None, :]  # p^j, j < K
     partial = np.cumsum(x / pw, axis=1)
-    a_pair = exc.coef * partial[:, -1]
-    corr = (exc.coef[:, None] * pw * (partial - partial[:, -1:])).imag
+    a_pair = weight * partial[:, -1]
+    corr = (weight[:, None] * pw * (partial - partial[:, -1:])).imag
     a_mat = np.zeros((n_events, uniq.size), dtype=np.complex128)
     np.add.at(a_mat, (exc.event, mu), a_pair)
     d_mat = np.zeros((n_events, big_k))
