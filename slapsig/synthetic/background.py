@@ -68,13 +68,17 @@ def combustion_noise(
     drive = rng.standard_normal(n) * shape
     loud = shape[span] > 0.5
     drive_c = drive.astype(np.complex128)
-    per_mode = np.array([sps.lfilter([1.0], [1.0, -p], drive_c).imag for p in poles(block_f, block_zeta, spec.fs)])
-    out = {}
-    for side in ("TS", "ATS"):  # one source, two paths: each side its own modal weights
-        weights = rng.uniform(0.3, 1.0, block_f.size) * rng.choice([-1.0, 1.0], block_f.size)
-        y = weights @ per_mode
+    # one source, two paths: each side its own modal weights
+    weights = {s: rng.uniform(0.3, 1.0, block_f.size) * rng.choice([-1.0, 1.0], block_f.size) for s in ("TS", "ATS")}
+    out = {"TS": np.zeros(n), "ATS": np.zeros(n)}
+    for i, p in enumerate(poles(block_f, block_zeta, spec.fs)):
+        y = sps.lfilter([1.0], [1.0, -p], drive_c).imag
+        for side in out:
+            out[side] += weights[side][i] * y
+    for y in out.values():
         rms = float(np.sqrt(np.mean(y[span][loud] ** 2))) if loud.any() else 0.0
-        out[side] = y * (spec.combustion_noise / rms) if rms > 0 else y
+        if rms > 0:
+            y *= spec.combustion_noise / rms
     return out
 
 
@@ -119,14 +123,14 @@ def mains(spec: EngineSignalSpec, rng: np.random.Generator, t: np.ndarray, names
         return {nm: np.zeros(t.size) for nm in names}
     ks = [k for k in range(1, 10) if k * spec.mains_hz < spec.fs / 2.0]
     amp = np.array([spec.mains_v * ((1.0 / k) if k % 2 else (0.2 / k)) for k in ks])
+    coefs = {nm: amp * np.exp(1j * rng.uniform(0.0, 2.0 * np.pi, len(ks))) for nm in names}
     base = np.exp(2j * np.pi * spec.mains_hz * t)
-    harmonics = np.empty((len(ks), t.size), dtype=np.complex128)
-    harmonics[0] = base
-    for i in range(1, len(ks)):  # e^(i k w t) by products: one complex exponential for all harmonics
-        harmonics[i] = harmonics[i - 1] * base
-    sin_k, cos_k = np.ascontiguousarray(harmonics.imag), np.ascontiguousarray(harmonics.real)
-    out = {}
-    for nm in names:
-        coef = amp * np.exp(1j * rng.uniform(0.0, 2.0 * np.pi, len(ks)))
-        out[nm] = coef.real @ sin_k + coef.imag @ cos_k  # Im(coef e^(i k w t))
+    z = base.copy()
+    out = {nm: np.zeros(t.size) for nm in names}
+    for i in range(len(ks)):  # e^(i k w t) by products: one complex exponential for all harmonics
+        if i:
+            z *= base
+        for nm in names:
+            c = coefs[nm][i]
+            out[nm] += c.real * z.imag + c.imag * z.real  # Im(c e^(i k w t))
     return out

@@ -282,6 +282,122 @@ def _truth(spec, rec_events, start_deg, span_deg, knock_t, peak_bar, noise_rms, 
     }
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """The generator's time grid: the record (``rec``) inside a pre- and post-roll."""
+
+    fs: float
+    n: int  # samples of the record
+    t: np.ndarray  # times of the whole grid, s
+    rec: slice  # the record within it
+
+    @property
+    def duration(self) -> float:
+        return self.n / self.fs
+
+
+def _grid(spec: EngineSignalSpec) -> _Grid:
+    fs, n = spec.fs, int(round(spec.duration_s * spec.fs))
+    if n < 64:
+        raise SignalError(f"EngineSignalSpec.duration_s = {spec.duration_s!r}: fewer than 64 samples")
+    n_pre, n_post = int(round(PRE_S * fs)), int(round(POST_S * fs))
+    return _Grid(fs, n, (np.arange(n_pre + n + n_post) - n_pre) / fs, slice(n_pre, n_pre + n))
+
+
+def _scaled_events(spec, plan: EventPlan, grid: _Grid) -> tuple[dict[str, ModalExcitation], np.ndarray, float]:
+    """Impacts scaled to each event's amplitude, each event's in-band peak, and the noise's in-band RMS."""
+    n_ev = len(plan.table)
+    raw, inband = event_peaks(plan.source, n_ev, grid.fs, spec.band_hz)
+    scale = np.divide(plan.table["amplitude"].to_numpy(), raw, out=np.zeros(n_ev), where=raw > 0)
+    inband_peak = inband * scale
+    t_on = plan.table["time_s"].to_numpy()
+    in_rec = (t_on >= 0.0) & (t_on < grid.duration)
+    ref = inband_peak[in_rec] if in_rec.any() else inband_peak
+    noise_rms = float(np.median(ref) if ref.size else spec.slap_amplitude) / 10.0 ** (spec.snr_db / 20.0)
+    return {s: e.scaled(scale) for s, e in plan.sensors.items()}, inband_peak, noise_rms
+
+
+def _block(spec, rng, eng, plan, sensors, motion, theta, grid: _Grid, noise_rms: float):
+    """Pressure, and each block side's mechanical signal and its parts (with the sensor noise)."""
+    from model.cylinder_pressure import synthetic_pressure
+
+    ptrace = synthetic_pressure(
+        eng,
+        spec.rpm,
+        peak_pressure=None if spec.peak_pressure_bar is None else spec.peak_pressure_bar * 1e5,
+        step_deg=0.1,
+        cycles=int(np.floor(theta[-1] / 720.0) - np.floor(theta[0] / 720.0)) + 1,
+        cov_imep=spec.cov_imep,
+        seed=int(rng["pressure"].integers(2**31)),
+    )
+    p = ptrace.at(theta)
+    t, rec = grid.t, grid.rec
+    force = (p - eng.operating.crankcase_pressure) * np.pi * eng.geometry.bore**2 / 4.0
+    comb = bg.combustion(spec, force, rec)
+    cnoise = bg.combustion_noise(spec, rng["combustion"], p, plan.block.f_hz, plan.block.zeta, rec)
+    tones = bg.tones(spec, rng["tones"], t)
+    knock_t = _knock_onsets(spec, rng["knock"], motion, ptrace, (theta[0], theta[-1]), (t[0] + 0.005, t[-1]))
+    knock_acc, knock_p, _ = bg.knock(spec, rng["knock"], knock_t, t.size, float(t[0]))
+    mech, comps = {}, {}
+    for side, gain in (("TS", 1.0), ("ATS", ATS_COMBUSTION_GAIN)):
+        parts = {
+            "events": synthesise(sensors[side], t.size, grid.fs, float(t[0])),
+            "tones": tones[side],
+            "combustion": gain * comb,
+            "combustion_noise": cnoise[side],
+            "knock": knock_acc[side],
+        }
+        mech[side] = sum(parts.values())
+        parts["noise"] = scaled_noise(rng[f"noise_{side.lower()}"], t.size, grid.fs, spec.band_hz, noise_rms, rec)
+        comps[f"acc_{side.lower()}"] = {k: v[rec].copy() for k, v in parts.items()}
+    return p + knock_p, mech, comps, knock_t
+
+
+def _channels(spec, rng, eng, mech, comps, pressure, theta, grid: _Grid, noise_rms: float):
+    """The physical signal of every channel over the record, and the vibration channels' noise levels."""
+    rec, n = grid.rec, grid.n
+    st = eng.structure
+    paths = microphone_paths(
+        spec,
+        st.microphone_distance if spec.mic_distance_m is None else spec.mic_distance_m,
+        st.block_diameter,
+        st.air_density,
+        st.radiation_efficiency,
+    )
+    mics = radiate(spec, mech, paths)
+    si = {f"acc_{s.lower()}": mech[s][rec] + comps[f"acc_{s.lower()}"]["noise"] for s in ("TS", "ATS")}
+    noise_inband = {"acc_ts": noise_rms, "acc_ats": noise_rms}
+    for side in ("TS", "ATS"):
+        name = f"mic_{side.lower()}"
+        mic_rms = paths[side][0][2] * noise_rms * 10.0 ** (spec.mic_noise_db / 20.0)
+        si[name] = mics[side][rec] + scaled_noise(rng[name], n, grid.fs, spec.band_hz, mic_rms, slice(0, n))
+        noise_inband[name] = mic_rms
+    si["pressure"] = pressure[rec] + rng["pressure"].normal(0.0, spec.pressure_noise_bar * 1e5, n)
+    si["encoder"] = encoder_signal(spec, rng["encoder"], theta[rec])
+    if spec.has_index:
+        si["index"] = index_signal(spec, rng["index"], theta[rec])
+    return si, noise_inband
+
+
+def _volts(spec, rng, si: dict[str, np.ndarray], t: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """Stored float32 volts (sensitivity x SI + mains pickup) and the sensitivities, mV per SI unit (bar)."""
+    sens = {
+        "acc_ts": spec.acc_sensitivity_mv[0],
+        "acc_ats": spec.acc_sensitivity_mv[1],
+        "mic_ts": spec.mic_sensitivity_mv[0],
+        "mic_ats": spec.mic_sensitivity_mv[1],
+        "pressure": spec.pressure_sensitivity_mv,
+    }
+    pickup = bg.mains(spec, rng["mains"], t, list(sens))
+    volts = {}
+    for name, x in si.items():
+        if name in sens:
+            per_si = sens[name] * 1e-3 * (1e-5 if name == "pressure" else 1.0)  # V per SI unit (pressure: mV/bar)
+            x = x * per_si + pickup[name]
+        volts[name] = x.astype(np.float32)
+    return volts, sens
+
+
 def generate(spec: EngineSignalSpec | None = None, events: pd.DataFrame | None = None) -> SyntheticRecording:
     """Make a synthetic recording (module docstring; the physics in each step's module).
 
@@ -307,114 +423,32 @@ def generate(spec: EngineSignalSpec | None = None, events: pd.DataFrame | None =
     SpecError
         An unknown engine.
     """
-    from model.cylinder_pressure import synthetic_pressure
     from model.spec import load_engine
 
     spec = EngineSignalSpec() if spec is None else spec
     rng = _streams(spec.seed)
     eng = load_engine(spec.engine)
     timing = eng.valves.as_dict()
-    fs, n = spec.fs, int(round(spec.duration_s * spec.fs))
-    n_pre, n_post = int(round(PRE_S * fs)), int(round(POST_S * fs))
-    if n < 64:
-        raise SignalError(f"EngineSignalSpec.duration_s = {spec.duration_s!r}: fewer than 64 samples")
-    t_ext = (np.arange(n_pre + n + n_post) - n_pre) / fs
-    rec = slice(n_pre, n_pre + n)
+    grid = _grid(spec)
     start_deg = float(rng["start"].uniform(0.0, 720.0)) if spec.start_deg is None else float(spec.start_deg)
-    motion = shaft_motion(spec, rng["motion"], start_deg, float(t_ext[0]), float(t_ext[-1]))
-    theta = motion.angle(t_ext)
-
-    plan = plan_events(spec, rng["plan"], motion, timing, (float(t_ext[0]) + 0.005, n / fs), events)
-    n_ev = len(plan.table)
-    raw, inband = event_peaks(plan.source, n_ev, fs, spec.band_hz)
-    scale = np.divide(plan.table["amplitude"].to_numpy(), raw, out=np.zeros(n_ev), where=raw > 0)
-    inband_peak = inband * scale
-    sensors = {s: e.scaled(scale) for s, e in plan.sensors.items()}
-    t_on = plan.table["time_s"].to_numpy()
-    in_rec = (t_on >= 0.0) & (t_on < n / fs)
-    ref = inband_peak[in_rec] if in_rec.any() else inband_peak
-    noise_rms = float(np.median(ref) if ref.size else spec.slap_amplitude) / 10.0 ** (spec.snr_db / 20.0)
-
-    ptrace = synthetic_pressure(
-        eng,
-        spec.rpm,
-        peak_pressure=None if spec.peak_pressure_bar is None else spec.peak_pressure_bar * 1e5,
-        step_deg=0.1,
-        cycles=int(np.floor(theta[-1] / 720.0) - np.floor(theta[0] / 720.0)) + 1,
-        cov_imep=spec.cov_imep,
-        seed=int(rng["pressure"].integers(2**31)),
-    )
-    p = ptrace.at(theta)
-    force = (p - eng.operating.crankcase_pressure) * np.pi * eng.geometry.bore**2 / 4.0
-    comb = bg.combustion(spec, force, rec)
-    cnoise = bg.combustion_noise(spec, rng["combustion"], p, plan.block.f_hz, plan.block.zeta, rec)
-    tones = bg.tones(spec, rng["tones"], t_ext)
-    knock_t = _knock_onsets(spec, rng["knock"], motion, ptrace, (theta[0], theta[-1]), (t_ext[0] + 0.005, t_ext[-1]))
-    knock_acc, knock_p, _ = bg.knock(spec, rng["knock"], knock_t, t_ext.size, float(t_ext[0]))
-
-    mech, comps, noise_inband = {}, {}, {}
-    for side, gain in (("TS", 1.0), ("ATS", ATS_COMBUSTION_GAIN)):
-        parts = {
-            "events": synthesise(sensors[side], t_ext.size, fs, float(t_ext[0])),
-            "tones": tones[side],
-            "combustion": gain * comb,
-            "combustion_noise": cnoise[side],
-            "knock": knock_acc[side],
-        }
-        mech[side] = sum(parts.values())
-        parts["noise"] = scaled_noise(rng[f"noise_{side.lower()}"], t_ext.size, fs, spec.band_hz, noise_rms, rec)
-        comps[f"acc_{side.lower()}"] = {k: v[rec].copy() for k, v in parts.items()}
-        noise_inband[f"acc_{side.lower()}"] = noise_rms
-
-    st = eng.structure
-    paths = microphone_paths(
-        spec,
-        st.microphone_distance if spec.mic_distance_m is None else spec.mic_distance_m,
-        st.block_diameter,
-        st.air_density,
-        st.radiation_efficiency,
-    )
-    mics = radiate(spec, mech, paths)
-    si = {
-        "acc_ts": mech["TS"][rec] + comps["acc_ts"]["noise"],
-        "acc_ats": mech["ATS"][rec] + comps["acc_ats"]["noise"],
-    }
-    for side in ("TS", "ATS"):
-        name = f"mic_{side.lower()}"
-        mic_rms = paths[side][0][2] * noise_rms * 10.0 ** (spec.mic_noise_db / 20.0)
-        si[name] = mics[side][rec] + scaled_noise(rng[name], n, fs, spec.band_hz, mic_rms, slice(0, n))
-        noise_inband[name] = mic_rms
-    si["pressure"] = p[rec] + knock_p[rec] + rng["pressure"].normal(0.0, spec.pressure_noise_bar * 1e5, n)
-    theta_rec = theta[rec]
-    si["encoder"] = encoder_signal(spec, rng["encoder"], theta_rec)
-    if spec.has_index:
-        si["index"] = index_signal(spec, rng["index"], theta_rec)
-
-    sens = {
-        "acc_ts": spec.acc_sensitivity_mv[0],
-        "acc_ats": spec.acc_sensitivity_mv[1],
-        "mic_ts": spec.mic_sensitivity_mv[0],
-        "mic_ats": spec.mic_sensitivity_mv[1],
-        "pressure": spec.pressure_sensitivity_mv,
-    }
-    pickup = bg.mains(spec, rng["mains"], t_ext[rec], list(sens))
-    volts = {}
-    for name, x in si.items():
-        if name in sens:
-            per_si = sens[name] * 1e-3 * (1e-5 if name == "pressure" else 1.0)  # V per SI unit (pressure: mV/bar)
-            x = x * per_si + pickup[name]
-        volts[name] = x.astype(np.float32)
-
-    ev_tab, modes = _event_tables(spec, plan, sensors, inband_peak, noise_rms, n / fs)
+    motion = shaft_motion(spec, rng["motion"], start_deg, float(grid.t[0]), float(grid.t[-1]))
+    theta = motion.angle(grid.t)
+    plan = plan_events(spec, rng["plan"], motion, timing, (float(grid.t[0]) + 0.005, grid.duration), events)
+    sensors, inband_peak, noise_rms = _scaled_events(spec, plan, grid)
+    pressure, mech, comps, knock_t = _block(spec, rng, eng, plan, sensors, motion, theta, grid, noise_rms)
+    si, noise_inband = _channels(spec, rng, eng, mech, comps, pressure, theta, grid, noise_rms)
+    volts, sens = _volts(spec, rng, si, grid.t[grid.rec])
+    ev_tab, modes = _event_tables(spec, plan, sensors, inband_peak, noise_rms, grid.duration)
+    theta_rec = theta[grid.rec]
     truth = _truth(
         spec,
         ev_tab,
         start_deg,
         float(theta_rec[-1] - theta_rec[0]),
-        knock_t[(knock_t >= 0) & (knock_t < n / fs)],
-        float((p[rec] + knock_p[rec]).max() / 1e5),
+        knock_t[(knock_t >= 0) & (knock_t < grid.duration)],
+        float(pressure[grid.rec].max() / 1e5),
         noise_inband,
         timing,
-        n / fs,
+        grid.duration,
     )
     return SyntheticRecording(spec, volts, si, comps, theta_rec, ev_tab, modes, truth, motion, noise_inband, sens)

@@ -297,6 +297,8 @@ class EngineSignalSpec:
             raise SignalError(f"EngineSignalSpec.seed = {self.seed!r}: expected a whole number >= 0")
         if self.start_deg is not None:
             _between("start_deg", self.start_deg, 0.0, 720.0)
+            if self.start_deg == 720.0:
+                raise SignalError("EngineSignalSpec.start_deg = 720: expected an angle in [0, 720)")
         _between("rpm", self.rpm, 100.0, 20000.0)
         _between("speed_fluctuation", self.speed_fluctuation, 0.0, 0.2)
         _between("firing_fluctuation", self.firing_fluctuation, -0.2, 0.2)
