@@ -34,7 +34,7 @@ from slapsig.log import collect_warnings, logger, processing_note
 if TYPE_CHECKING:
     from model.spec import EngineSpec
     from slapsig.crank.timing import CrankAngle
-    from slapsig.events.detector import EventsResult
+    from slapsig.events import EventsResult
     from slapsig.io.recording import Recording
 
 __all__ = ["Analysis", "analyse", "write_analysis", "TABLES"]

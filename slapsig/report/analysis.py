@@ -34,7 +34,7 @@ from slapsig.signal.wavelets import scalogram
 
 if TYPE_CHECKING:
     from slapsig.crank.timing import CrankAngle
-    from slapsig.events.detector import EventsResult
+    from slapsig.events import EventsResult
     from slapsig.io.recording import Recording
 
 __all__ = ["N_CYCLES_PLOTTED", "write_figures", "write_report"]
