@@ -84,10 +84,12 @@ class ChannelSignals:
         return int(self.y.size)
 
 
-def robust_sigma(x: np.ndarray) -> float:
+def robust_sigma(x: np.ndarray, *, stride: int = 7) -> float:
     """1.4826 times the median absolute deviation: the standard deviation of
-    Gaussian noise, unmoved by the events on top of it."""
-    x = np.asarray(x)
+    Gaussian noise, unmoved by the events on top of it (of every
+    ``stride``-th sample: a median of a million samples is as good as of
+    all, and a record can hold hundreds of millions)."""
+    x = np.asarray(x)[:: max(1, int(stride))]
     med = np.median(x)
     return float(1.4826 * np.median(np.abs(x - med)))
 
@@ -148,8 +150,10 @@ def band_noise_rms(y: np.ndarray, fs: float, *, quantile: float = 0.1, smooth_s:
     events and tones' removal) estimates ``2 s^2``.  In a busy record every
     stretch holds some ringing, so this is an upper bound of the noise.
     """
-    env = envelope_power(y)
-    w = max(1.0, smooth_s * fs)
+    # the band ends below a quarter of the rate: every 4th sample carries the envelope
+    d = max(1, int(fs // (4.0 * 3500.0)))
+    env = envelope_power(np.asarray(y[::d], dtype=np.float64))
+    w = max(1.0, smooth_s * fs / d)
     sm = ndimage.uniform_filter1d(env, int(w), mode="nearest")
     q = float(np.quantile(sm[:: max(1, int(w) // 4)], quantile))
     return float(np.sqrt(max(q, 0.0) / 2.0))

@@ -38,6 +38,7 @@ them by angle in the cycle per side.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -54,6 +55,7 @@ __all__ = [
     "CycleGrid",
     "cycle_grid",
     "cycle_average",
+    "cycle_noise",
     "Candidate",
     "class_candidates",
     "ClassFit",
@@ -108,6 +110,18 @@ class CycleGrid:
         """Grid points in ``seconds`` at the mean speed."""
         return max(1, int(round(seconds * self.deg_per_s / self.step)))
 
+    @functools.cached_property
+    def _weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Of the positions inside the record: sample below, fraction to the
+        next, grid column; and the count of cycles per column."""
+        flat = self.pos.ravel()
+        ok = np.flatnonzero(np.isfinite(flat))
+        p = flat[ok]
+        i = np.floor(p).astype(np.int64)
+        col = (ok % self.theta.size).astype(np.int64)
+        cnt = np.bincount(col, minlength=self.theta.size)
+        return i, (p - i).astype(np.float32), col, cnt
+
 
 def cycle_grid(
     time_of: Callable[[np.ndarray], np.ndarray],
@@ -121,31 +135,49 @@ def cycle_grid(
     """The :class:`CycleGrid` of a record of ``n`` samples at ``fs`` from
     ``t0``, whose unwrapped crank angle runs over ``angle_span``;
     ``time_of`` maps unwrapped angles (deg) to times (s).  The grid step is
-    one sample at the mean speed."""
+    at most one sample at the mean speed (a power of two of points)."""
     a0, a1 = angle_span
     dps = (a1 - a0) / ((n - 1) / fs)
-    m = int(2 ** np.ceil(np.log2(720.0 / (dps / fs))))  # a power of two at least one point per sample
+    m = int(2 ** np.ceil(np.log2(720.0 / (dps / fs))))
     theta = np.arange(m) * (720.0 / m)
     k = np.arange(int(np.floor(a0 / 720.0)), int(np.floor(a1 / 720.0)) + 1)
     ang = 720.0 * k[:, None] + theta[None, :]
     inside = (ang >= a0) & (ang <= a1)
     pos = np.full(ang.shape, np.nan)
     pos[inside] = (np.asarray(time_of(ang[inside]), dtype=np.float64) - t0) * fs
-    pos[(pos < edge) | (pos > n - 1 - edge)] = np.nan
+    pos[(pos < edge) | (pos > n - 2 - edge)] = np.nan
     return CycleGrid(theta, k, pos, float(dps), float(fs))
 
 
 def cycle_average(x: np.ndarray, grid: CycleGrid) -> tuple[np.ndarray, np.ndarray]:
     """Mean over cycles of ``x`` at the grid's angles (linear interpolation
     between samples) and the number of cycles at each angle."""
-    x = np.asarray(x, dtype=np.float64)
-    ok = np.isfinite(grid.pos)
-    i = np.floor(np.where(ok, grid.pos, 0.0)).astype(np.int64)
-    i = np.clip(i, 0, x.size - 2)
-    fr = np.where(ok, grid.pos - i, 0.0)
-    v = np.where(ok, x[i] * (1.0 - fr) + x[i + 1] * fr, 0.0)
-    cnt = ok.sum(axis=0)
-    return v.sum(axis=0) / np.maximum(cnt, 1), cnt
+    i, fr, col, cnt = grid._weights
+    x = np.asarray(x)
+    a = x[i]
+    v = a + fr * (x[i + 1] - a)
+    return np.bincount(col, weights=v, minlength=grid.theta.size) / np.maximum(cnt, 1), cnt
+
+
+def cycle_noise(x: np.ndarray, grid: CycleGrid, band: tuple[float, float]) -> float:
+    """Variance of the noise of the band-passed cycle average of ``x``: half
+    the difference of the averages of the odd and of the even cycles holds no
+    repeating part, and its variance is that of the full average's noise
+    (median over the angles, robust to the events' cycle-to-cycle scatter)."""
+    i, fr, col, cnt = grid._weights
+    x = np.asarray(x)
+    a = x[i]
+    v = a + fr * (x[i + 1] - a)
+    row = (np.flatnonzero(np.isfinite(grid.pos.ravel())) // grid.theta.size) % 2
+    m = grid.theta.size
+    odd = np.bincount(col[row == 1], weights=v[row == 1], minlength=m) / np.maximum(
+        np.bincount(col[row == 1], minlength=m), 1
+    )
+    even = np.bincount(col[row == 0], weights=v[row == 0], minlength=m) / np.maximum(
+        np.bincount(col[row == 0], minlength=m), 1
+    )
+    d = _periodic_bandpass(0.5 * (odd - even), grid.deg_per_s / grid.step, band)
+    return float(np.median(d * d) / 0.4549)  # the median of chi-square(1) is 0.4549 of its mean
 
 
 def _periodic_bandpass(x: np.ndarray, fs: float, band: tuple[float, float]) -> np.ndarray:
@@ -167,6 +199,7 @@ class Candidate:
 
 def class_candidates(
     averages: dict[str, np.ndarray],
+    noise: dict[str, float],
     grid: CycleGrid,
     band: tuple[float, float],
     *,
@@ -181,7 +214,10 @@ def class_candidates(
     back_frac: float = 0.1,
 ) -> list[Candidate]:
     """Candidate class onsets from the cycle averages of the channels'
-    prediction errors (module notes, step 2), sorted by angle; candidates
+    prediction errors (module notes, step 2), sorted by angle: maxima of the
+    squared envelope of the band-passed average that stand ``z`` above its
+    noise (``noise``: variance of the band-passed average's noise,
+    :func:`cycle_noise`); candidates
     of several channels closer than ``separation_s`` are one (the
     strongest: the far side sees an event later and weaker)."""
     fs_g = grid.deg_per_s / grid.step  # grid points per second
@@ -189,10 +225,11 @@ def class_candidates(
     for ch, avg in averages.items():
         eb = _periodic_bandpass(avg, fs_g, band)
         env = envelope_power(np.tile(eb, 3))[eb.size : 2 * eb.size]
-        med = float(np.median(env))
-        if not med > 0:
+        # the squared envelope of the noise has the mean twice its variance
+        ref = 2.0 * noise[ch]
+        if not ref > 0:
             continue
-        zz = env / med
+        zz = env / ref
         sep = grid.samples(0.4e-3)
         pk, _ = signal.find_peaks(np.concatenate([zz, zz[: 2 * sep]]), height=z, distance=sep)
         pk = np.unique(pk % zz.size)
@@ -206,7 +243,7 @@ def class_candidates(
             while j > p - look and zz[(j - 1) % zz.size] > back_frac * zz[p]:
                 j -= 1
             idx = np.arange(j - polish, j + polish) % eb.size
-            on = int(idx[int(np.argmin(aic(eb[idx])))])
+            on = int(idx[int(np.argmin(aic(avg[idx])))])
             found.append(Candidate(float(grid.theta[on]), ch, float(zz[p])))
     if y_averages is not None and min_rise > 0:
         found = [c for c in found if _envelope_rise(y_averages, grid, c.theta, rise_s) >= min_rise]

@@ -156,8 +156,8 @@ class DetectSettings:
     min_cycles : int
         Fewest complete cycles for classes.
     candidate_z : float
-        A class candidate's envelope over the median of the averaged
-        prediction error (:func:`slapsig.events.classes.class_candidates`).
+        A class candidate's squared envelope over that of the noise of the
+        averaged prediction error (:func:`slapsig.events.classes.class_candidates`).
     look_s, class_separation_s
         Window of a candidate's onset before its maximum; candidates of
         several channels closer than this are one.
@@ -199,7 +199,7 @@ class DetectSettings:
     edge_s: float = 0.01
     classes: bool = True
     min_cycles: int = 3
-    candidate_z: float = 6.0
+    candidate_z: float = 20.0
     look_s: float = 0.6e-3
     class_separation_s: float = 0.25e-3
     min_rise: float = 2.0
@@ -213,7 +213,7 @@ class DetectSettings:
     ghost_amplitude_corr: float = 0.8
     ghost_lag_corr: float = 0.5
     free: bool = True
-    free_z: float = 30.0
+    free_z: float = 20.0
     free_rise: float = 3.0
     free_exclude_s: float = 1e-3
     coincidence_s: float = 0.5e-3
@@ -408,7 +408,7 @@ def _class_stage(sigs, ca, st, delays):
         return [], None, {}
     grid = _cl.cycle_grid(ca.time, span, ref.n, ref.fs, ref.t0, edge=edge)
     y_avg = {n: _cl.cycle_average(s.y, grid)[0] for n, s in same.items()}
-    e_avg = {n: _cl.cycle_average(s.e, grid)[0] for n, s in same.items()}
+    e_avg = {n: _cl.cycle_average(s.e, grid)[0] for n, s in same.items() if n in acc}
     step_s = grid.step / grid.deg_per_s
     acc_env = np.sum([envelope_power(np.tile(y_avg[n], 3))[grid.theta.size : 2 * grid.theta.size] for n in acc], axis=0)
     for n, s in same.items():
@@ -419,6 +419,7 @@ def _class_stage(sigs, ca, st, delays):
             delays[n] = acoustic_delay(env, acc_env, step_s)
     cands = _cl.class_candidates(
         {n: e_avg[n] for n in acc},
+        {n: _cl.cycle_noise(same[n].e, grid, st.band) for n in acc},
         grid,
         st.band,
         z=st.candidate_z,
@@ -505,7 +506,9 @@ def _add_class_events(ev: _Events, fits, sigs, st, y_avg, grid) -> None:
 def _add_free_events(ev: _Events, sigs, st, delays) -> None:
     taken = np.sort(np.asarray(ev.time_s, dtype=np.float64))
     rows = []
-    for n, s in sigs.items():
+    pickers = [n for n, s in sigs.items() if s.role == "acceleration"] or list(sigs)
+    for n in pickers:
+        s = sigs[n]
         p = free_picks(s.e, s.fs, z=st.free_z, rise=st.free_rise, edge=int(round(st.edge_s * s.fs)))
         t = s.t0 + p.onset / s.fs
         t_al = t - delays.get(n, 0.0)

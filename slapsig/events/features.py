@@ -27,7 +27,7 @@ def peak_frequencies(
     band: tuple[float, float] = (450.0, 3500.0),
     omega0: float = 8.0,
     voices_per_octave: float = 12.0,
-    chunk: int = 128,
+    chunk: int = 512,
 ) -> np.ndarray:
     """Frequency of the largest CWT power of the events at sample indices
     ``centres``, above each scale's background.

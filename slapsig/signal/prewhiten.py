@@ -61,6 +61,8 @@ def _autocorr(x: np.ndarray, lags: int) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     x = x - np.mean(x)
     n = x.size
+    if lags <= 64:  # a few dot products cost less than two FFTs of the record
+        return np.array([x[: n - k] @ x[k:] for k in range(lags + 1)]) / n
     nfft = 1 << int(np.ceil(np.log2(2 * n - 1)))
     f = np.fft.rfft(x, nfft)
     r = np.fft.irfft(f.real**2 + f.imag**2, nfft)[: lags + 1]
@@ -183,8 +185,9 @@ def prewhiten(
     y, d, f_lp = lowpassed(x, fs, band_high, highpass_hz)
     a = ar_fit(y[::d], order, load=load)
     e = lpc_residual(y, a, d)
-    med = np.median(e)
-    sigma = float(1.4826 * np.median(np.abs(e - med)))
+    sub = e[::7]  # a median of every 7th sample: as good, and a seventh of the work
+    med = np.median(sub)
+    sigma = float(1.4826 * np.median(np.abs(sub - med)))
     return Whitened(e, a, d, f_lp, sigma)
 
 
