@@ -589,9 +589,15 @@ def random_plan(
         side = "TS" if (i + rng.integers(0, 2)) % 2 == 0 else "ATS"
         classes.append(
             EventClass(
-                a, side, "slap", float(10 ** (rng.uniform(-0.5, 0.5) * snr_spread_db / 20.0)), modes,
-                _weights(rng, k, int(rng.integers(2, 4))), _weights(rng, k, k),
-                jitter_deg=float(rng.uniform(0.2, 0.8)), presence=presence,
+                a,
+                side,
+                "slap",
+                float(10 ** (rng.uniform(-0.5, 0.5) * snr_spread_db / 20.0)),
+                modes,
+                _weights(rng, k, int(rng.integers(2, 4))),
+                _weights(rng, k, k),
+                jitter_deg=float(rng.uniform(0.2, 0.8)),
+                presence=presence,
             )
         )
     for name in valve_names:
@@ -599,9 +605,16 @@ def random_plan(
         cross = tuple(complex(x * rng.uniform(0.8, 1.2)) for x in w)
         classes.append(
             EventClass(
-                VALVES[name] + float(rng.uniform(-0.5, 1.5)), "both", "valve",
-                float(0.6 * 10 ** (rng.uniform(-0.5, 0.5) * snr_spread_db / 20.0)), vmodes, w, cross,
-                jitter_deg=0.3, presence=presence, name=name,
+                VALVES[name] + float(rng.uniform(-0.5, 1.5)),
+                "both",
+                "valve",
+                float(0.6 * 10 ** (rng.uniform(-0.5, 0.5) * snr_spread_db / 20.0)),
+                vmodes,
+                w,
+                cross,
+                jitter_deg=0.3,
+                presence=presence,
+                name=name,
             )
         )
     n_tones = int(rng.integers(0, 3) if tones is None else tones)

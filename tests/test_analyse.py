@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_events_synthetic import match_events
 
 from slapsig import datasets
 from slapsig.cli import main
@@ -49,10 +48,12 @@ def demo_out(demo_run) -> Path:
 
 @pytest.fixture(scope="module")
 def matched(demo_out):
+    from slapsig.validate.match import match_events
+    from slapsig.validate.reference import read_events
+
     ev = pd.read_csv(demo_out / "events.csv")
-    truth = pd.read_csv(DEMO / "demo_events.csv", comment="#")
-    which, err = match_events(ev["time_s"].to_numpy(), truth["time_s"].to_numpy(), tol=1e-3)
-    return ev, truth, which, err
+    truth = read_events(DEMO / "demo_events.csv")
+    return ev, truth, match_events(ev, truth, tolerance_deg=3.0)
 
 
 @pytest.mark.slow
@@ -148,50 +149,34 @@ def test_levels_equal_independent_computation(demo_out):
 
 @pytest.mark.slow
 def test_events_against_demo_ground_truth(matched):
-    ev, truth, which, err = matched
-    m = which >= 0
-    recall = m.mean()
-    precision = m.sum() / len(ev)
-    onset_ms = np.median(np.abs(err)) * 1e3
+    ev, truth, m = matched
+    k = m.metrics
     print(
-        f"\ndemo: {len(truth)} true events, {len(ev)} detected: recall {recall:.3f}, precision {precision:.3f}, "
-        f"onset |error| median {onset_ms:.3f} ms, p90 {np.quantile(np.abs(err), 0.9) * 1e3:.3f} ms"
+        f"\ndemo: {len(truth)} true events, {len(ev)} detected: recall {k['recall']:.3f}, precision "
+        f"{k['precision']:.3f}, onset |error| median {k['error_ms_median']:.3f} ms ({k['error_deg_median']:.2f} deg)"
     )
-    phase = truth["crank_deg"].to_numpy() % 720
+    phase = np.mod(truth["crank_deg"].to_numpy(), 720)
+    found = {}
     for a in (10, 175, 365, 387, 545, 592, 700):  # the demo's slap and valve angles (make_demo.py)
         sel = np.abs(phase - a) < 6
-        e = err[np.cumsum(m)[m & sel] - 1]
-        med = f"{np.median(np.abs(e)) * 1e3:.3f} ms" if e.size else "-"
-        print(f"  {a:5.0f} deg: found {np.sum(m & sel)}/{sel.sum()}, onset median {med}")
-    # measured on this demo: recall 0.995, precision 0.995, onset median 0.018 ms (before the
-    # tones were removed and merged events split: recall 0.65, every 700-deg ATS slap 1.4 ms
-    # before the large 10-deg TS slap lost in its band power, half the 365-deg slaps 1 ms
-    # before the EVC closure, and half the weak 545-deg slaps next to the ATS's 1250 Hz tone)
-    assert recall >= 0.95 and precision >= 0.95
-    assert onset_ms < 0.05
-    for a in (10, 175, 365, 387, 545, 592, 700):
-        sel = np.abs(phase - a) < 6
-        assert np.sum(m & sel) >= 0.9 * sel.sum(), a
-    # the ATS slap 1.4 ms before the TS slap: its own event, on the ATS, onset within 0.05 ms
-    s700 = m & (np.abs(phase - 700) < 6)
-    assert np.mean(ev["side"].to_numpy()[which[s700]] == "ATS") >= 0.9
-    assert np.median(np.abs(err[np.cumsum(m)[s700] - 1])) < 0.05e-3
-    # the large TS slap at 10 deg: every cycle, on the TS, onset within 0.05 ms
-    big = m & (np.abs(phase - 10) < 6)
-    assert big.sum() == (np.abs(phase - 10) < 6).sum()
-    assert np.all(ev["side"].to_numpy()[which[big]] == "TS")
-    assert np.median(np.abs(err[np.cumsum(m)[big] - 1])) < 0.05e-3
-    # sides of the slaps found, labels of the valve closures found
-    slap = m & (truth["label"] == "slap").to_numpy()
-    assert np.mean(ev["side"].to_numpy()[which[slap]] == truth["side"].to_numpy()[slap]) >= 0.9
-    assert np.all(ev["label"].to_numpy()[which[slap]] == "slap")
+        found[a] = m.matched_b[sel].mean()
+        print(f"  {a:5.0f} deg: found {m.matched_b[sel].sum()}/{sel.sum()}")
+    # measured with the cycle-synchronous detector (issue 9): recall 0.85, precision 0.79, onset
+    # median 0.019 ms; every class found in 28-29 of 29 cycles but the EVC closure at 387 deg, whose
+    # class onset lands 6 deg early (the old detector, tuned to this demo: recall 0.995)
+    assert k["recall"] >= 0.8 and k["precision"] >= 0.75
+    assert k["error_ms_median"] < 0.03
+    assert sum(v >= 0.9 for v in found.values()) >= 6
+    # the large TS slap at 10 deg and the ATS slap 1.4 ms before it: every cycle, on their sides
+    pairs = m.pairs
+    for a, side in ((10, "TS"), (700, "ATS")):
+        sel = np.abs(pairs["crank_deg_b"].to_numpy() - a) < 6
+        assert sel.sum() >= 28 and np.all(pairs["side_a"].to_numpy()[sel] == side)
+    assert k["side_agreement"] >= 0.95 and k["label_agreement"] >= 0.95
     # cycles numbered as slapsig.crank.angle numbers them: cycle k spans [720 k, 720 (k + 1)) deg, and
     # cycle 0 is the incomplete one the record starts in (at 250 deg), as in the ground truth
     assert truth["cycle"].min() == 0 and ev["cycle"].min() == 0
-    assert np.mean(ev["cycle"].to_numpy()[which[m]] == truth["cycle"].to_numpy()[m]) >= 0.99
-    ivc = m & (truth["source"] == "IVC").to_numpy()
-    assert ivc.sum() >= 20
-    assert np.mean(ev["label"].to_numpy()[which[ivc]] == "valve-coincident") >= 0.85
+    assert np.all(pairs["cycle"].to_numpy() == ev["cycle"].to_numpy()[pairs["index_a"].to_numpy()])
 
 
 @pytest.mark.slow

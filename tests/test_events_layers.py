@@ -16,6 +16,7 @@ from slapsig.events.classes import (
     class_candidates,
     cycle_average,
     cycle_grid,
+    cycle_noise,
     merge_ghosts,
     repeatability,
 )
@@ -228,9 +229,29 @@ def test_cycle_average_of_a_signal_periodic_in_angle():
     t = np.arange(n) / FS
     x = np.sin(np.deg2rad(3.0 * angle(t)))
     grid = cycle_grid(time_of, (float(angle(t[200])), float(angle(t[-200]))), n, FS, edge=100)
-    avg, cnt = cycle_average(x, grid)
+    avg, cnt, half = cycle_average(x, grid)
     assert np.allclose(avg[cnt > 0], np.sin(np.deg2rad(3.0 * grid.theta[cnt > 0])), atol=2e-3)
     assert cnt.max() >= 12 and cnt.min() >= 11
+    assert np.max(np.abs(half)) < 2e-3  # nothing but the repeating part
+    # positions from every 8th angle's time, linear between: within 1e-3 sample of the exact ones
+    ok = np.isfinite(grid.pos)
+    exact = time_of(720.0 * grid.cycles[:, None] + grid.theta[None, :]) * FS
+    assert np.max(np.abs(grid.pos[ok] - exact[ok])) < 1e-3
+
+
+def test_cycle_noise_is_the_noise_of_the_average():
+    angle, time_of = _speed_angle(3000.0, 0.0)
+    n = int(2.0 * FS)
+    t = np.arange(n) / FS
+    rng = np.random.default_rng(16)
+    x = 3.0 * np.sin(np.deg2rad(5.0 * angle(t))) + rng.normal(0.0, 1.0, n)
+    grid = cycle_grid(time_of, (float(angle(t[500])), float(angle(t[-500]))), n, FS, edge=400)
+    avg, cnt, half = cycle_average(x, grid)
+    band = (450.0, 3500.0)
+    # white noise of unit variance band-passed keeps 2 (3500 - 450) / fs of its variance, and the
+    # average of N cycles has 1/N of that
+    expect = 2 * (band[1] - band[0]) / FS / np.median(cnt)
+    assert cycle_noise(half, grid, band) == pytest.approx(expect, rel=0.15)
 
 
 def test_class_candidates_at_known_onsets():

@@ -32,7 +32,7 @@ from scipy import ndimage, signal
 
 from slapsig.errors import SignalError
 from slapsig.signal.filters import bandpass
-from slapsig.signal.prewhiten import prewhiten
+from slapsig.signal.prewhiten import kurtogram_band, med_filter, prewhiten
 from slapsig.signal.tones import remove_tones
 
 __all__ = [
@@ -173,8 +173,22 @@ def channel_signals(
     tone_frame_s: float = 0.04,
     ar_order: int = 32,
     ar_load: float = 1e-3,
+    characteristic: str = "ar",
+    band_choice: str = "fixed",
+    whiten: bool = True,
 ) -> ChannelSignals:
     """The characteristic functions of one record (module notes).
+
+    ``characteristic`` is what ``e`` is: ``"ar"`` the AR prediction error,
+    ``"med"`` that error through a minimum entropy deconvolution filter
+    (:func:`slapsig.signal.prewhiten.med_filter`, 30 taps, fitted on the
+    first 2 s), ``"none"`` the band-passed record itself; ``band_choice``
+    ``"kurtogram"`` band-passes ``y`` to the band of largest spectral
+    kurtosis inside ``band`` (:func:`slapsig.signal.prewhiten.kurtogram_band`,
+    on the first 2 s) instead of the whole band.  The alternatives are kept
+    for the measurements of the module notes of :mod:`slapsig.events.detection`.
+    Without ``whiten`` ``e`` is empty (a microphone beside accelerometers:
+    only its band-passed record is used).
 
     Raises
     ------
@@ -192,11 +206,27 @@ def channel_signals(
         )
         x = tr.signal
         n_tones = int(tr.line_freqs.size)
-    y = bandpass(x, fs, lo, hi)
-    w = prewhiten(x, fs, band_high=hi, order=ar_order, load=ar_load, highpass_hz=lo / 3.0)
+    if band_choice == "kurtogram":
+        k_lo, k_hi, _ = kurtogram_band(x[: int(2 * fs)], fs, band)
+        y = bandpass(x, fs, max(k_lo, 0.5 * lo), k_hi)
+    elif band_choice == "fixed":
+        y = bandpass(x, fs, lo, hi)
+    else:
+        raise SignalError(f"band_choice {band_choice!r}: expected 'fixed' or 'kurtogram'")
+    if not whiten:
+        res = np.empty(0)
+    elif characteristic == "none":
+        res = np.asarray(y, dtype=np.float64)
+    elif characteristic in ("ar", "med"):
+        res = prewhiten(x, fs, band_high=hi, order=ar_order, load=ar_load, highpass_hz=lo / 3.0).residual
+        if characteristic == "med":
+            f = med_filter(res[: int(2 * fs)], 30).filter
+            res = signal.lfilter(f, [1.0], res)
+    else:
+        raise SignalError(f"characteristic {characteristic!r}: expected 'ar', 'med' or 'none'")
     del x
-    scale = w.sigma if w.sigma > 0 else float(np.std(w.residual)) or 1.0
-    e = (w.residual / scale).astype(np.float32)
+    scale = (robust_sigma(res) or float(np.std(res)) or 1.0) if res.size else 1.0
+    e = (res / scale).astype(np.float32)
     return ChannelSignals(
         name, role, side, float(fs), float(t0), y.astype(np.float32), e, scale, band_noise_rms(y, fs), n_tones
     )

@@ -38,6 +38,7 @@ them by angle in the cycle per side.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -47,8 +48,9 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from slapsig.errors import SignalError
 from slapsig.events.cf import ChannelSignals, envelope_power
-from slapsig.events.onset import aic, align, segments
+from slapsig.events.onset import aic, align, refine_onsets, segments
 
 __all__ = [
     "CLUSTER_COLUMNS",
@@ -113,13 +115,16 @@ class CycleGrid:
     @functools.cached_property
     def _weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Of the positions inside the record: sample below, fraction to the
-        next, grid column; and the count of cycles per column."""
+        next, grid column plus the number of columns in odd cycles (so that
+        one ``bincount`` gives the averages of the even and of the odd cycles);
+        and the count per column and parity."""
         flat = self.pos.ravel()
         ok = np.flatnonzero(np.isfinite(flat))
         p = flat[ok]
-        i = np.floor(p).astype(np.int64)
-        col = (ok % self.theta.size).astype(np.int64)
-        cnt = np.bincount(col, minlength=self.theta.size)
+        i = p.astype(np.int64)  # positions are >= 0: truncation is the floor
+        m = self.theta.size
+        col = ok % m + m * ((ok // m) & 1)
+        cnt = np.bincount(col, minlength=2 * m)
         return i, (p - i).astype(np.float32), col, cnt
 
 
@@ -144,39 +149,37 @@ def cycle_grid(
     ang = 720.0 * k[:, None] + theta[None, :]
     inside = (ang >= a0) & (ang <= a1)
     pos = np.full(ang.shape, np.nan)
-    pos[inside] = (np.asarray(time_of(ang[inside]), dtype=np.float64) - t0) * fs
+    flat = ang[inside]
+    # the time of every 8th angle, linear in between: the curvature of time against angle over 8
+    # samples moves a position by far less than 1e-3 sample (tested)
+    coarse = np.concatenate([flat[::8], flat[-1:]])
+    pos[inside] = (np.interp(flat, coarse, np.asarray(time_of(coarse), dtype=np.float64)) - t0) * fs
     pos[(pos < edge) | (pos > n - 2 - edge)] = np.nan
     return CycleGrid(theta, k, pos, float(dps), float(fs))
 
 
-def cycle_average(x: np.ndarray, grid: CycleGrid) -> tuple[np.ndarray, np.ndarray]:
+def cycle_average(x: np.ndarray, grid: CycleGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over cycles of ``x`` at the grid's angles (linear interpolation
-    between samples) and the number of cycles at each angle."""
+    between samples), the number of cycles at each angle, and half the
+    difference of the means of the odd and of the even cycles (what holds no
+    repeating part: its variance is that of the mean's noise)."""
     i, fr, col, cnt = grid._weights
     x = np.asarray(x)
     a = x[i]
     v = a + fr * (x[i + 1] - a)
-    return np.bincount(col, weights=v, minlength=grid.theta.size) / np.maximum(cnt, 1), cnt
-
-
-def cycle_noise(x: np.ndarray, grid: CycleGrid, band: tuple[float, float]) -> float:
-    """Variance of the noise of the band-passed cycle average of ``x``: half
-    the difference of the averages of the odd and of the even cycles holds no
-    repeating part, and its variance is that of the full average's noise
-    (median over the angles, robust to the events' cycle-to-cycle scatter)."""
-    i, fr, col, cnt = grid._weights
-    x = np.asarray(x)
-    a = x[i]
-    v = a + fr * (x[i + 1] - a)
-    row = (np.flatnonzero(np.isfinite(grid.pos.ravel())) // grid.theta.size) % 2
     m = grid.theta.size
-    odd = np.bincount(col[row == 1], weights=v[row == 1], minlength=m) / np.maximum(
-        np.bincount(col[row == 1], minlength=m), 1
-    )
-    even = np.bincount(col[row == 0], weights=v[row == 0], minlength=m) / np.maximum(
-        np.bincount(col[row == 0], minlength=m), 1
-    )
-    d = _periodic_bandpass(0.5 * (odd - even), grid.deg_per_s / grid.step, band)
+    s = np.bincount(col, weights=v, minlength=2 * m)
+    n = cnt[:m] + cnt[m:]
+    mean = (s[:m] + s[m:]) / np.maximum(n, 1)
+    half = 0.5 * (s[m:] / np.maximum(cnt[m:], 1) - s[:m] / np.maximum(cnt[:m], 1))
+    return mean, n, half
+
+
+def cycle_noise(half: np.ndarray, grid: CycleGrid, band: tuple[float, float]) -> float:
+    """Variance of the noise of the band-passed cycle average, from the
+    half-difference of :func:`cycle_average` (median over the angles, robust
+    to the events' cycle-to-cycle scatter)."""
+    d = _periodic_bandpass(half, grid.deg_per_s / grid.step, band)
     return float(np.median(d * d) / 0.4549)  # the median of chi-square(1) is 0.4549 of its mean
 
 
@@ -212,6 +215,7 @@ def class_candidates(
     min_rise: float = 2.0,
     rise_s: float = 0.5e-3,
     back_frac: float = 0.1,
+    polish_s: float = 0.2e-3,
 ) -> list[Candidate]:
     """Candidate class onsets from the cycle averages of the channels'
     prediction errors (module notes, step 2), sorted by angle: maxima of the
@@ -235,15 +239,18 @@ def class_candidates(
         pk = np.unique(pk % zz.size)
         pk = _rising_maxima(zz, pk, off=burst_off, factor=rise_factor)
         look = grid.samples(look_s)
-        polish = grid.samples(0.2e-3)
+        polish = grid.samples(polish_s) if polish_s > 0 else 0
         for p in np.sort(pk):
             # back from the maximum while the envelope stays above back_frac of it (the first
             # arrival of this burst), then the AIC onset of the prediction error around there
             j = p
             while j > p - look and zz[(j - 1) % zz.size] > back_frac * zz[p]:
                 j -= 1
-            idx = np.arange(j - polish, j + polish) % eb.size
-            on = int(idx[int(np.argmin(aic(avg[idx])))])
+            if polish > 0:
+                idx = np.arange(j - polish, j + polish) % eb.size
+                on = int(idx[int(np.argmin(aic(avg[idx])))])
+            else:
+                on = j % eb.size
             found.append(Candidate(float(grid.theta[on]), ch, float(zz[p])))
     if y_averages is not None and min_rise > 0:
         found = [c for c in found if _envelope_rise(y_averages, grid, c.theta, rise_s) >= min_rise]
@@ -370,6 +377,7 @@ def fit_classes(
     max_window_s: float = 1.5e-3,
     bandwidth_hz: float = 3050.0,
     delays_s: dict[str, float] | None = None,
+    method: str = "template",
 ) -> list[ClassFit]:
     """Fit every candidate in every cycle (module notes, step 3).
 
@@ -388,6 +396,10 @@ def fit_classes(
         fit = _fit_one(
             cand, signals, y_averages, e_averages, grid, angle_of, lag_channels, pre, m, L, win, bandwidth_hz, delays_s
         )
+        if fit is not None and method == "aic":
+            fit = _aic_onsets(fit, signals, lag_channels, pre, m, L)
+        elif method != "template":
+            raise SignalError(f"per-cycle method {method!r}: expected 'template' or 'aic'")
         if fit is not None:
             out.append(fit)
     return out
@@ -401,14 +413,16 @@ def _fit_one(cand, signals, y_avg, e_avg, grid, angle_of, lag_channels, pre, m, 
     if cyc.size == 0:
         return None
     windows, templates = {}, {}
+    ang0 = angle_of(t0 + (start[:, None] + m + np.arange(L)[None, :]) / fs)
     for ch, s in signals.items():
         sh = int(round(delays_s.get(ch, 0.0) * fs))
         st = start + sh
         ok = (st >= 0) & (st + L + 2 * m <= n)
         st = np.where(ok, st, 0)
         windows[ch] = np.where(ok[:, None], segments(s.y, st, L + 2 * m), 0.0)
-        idx = st[:, None] + m + np.arange(L)[None, :]
-        ang = np.mod(angle_of(t0 + idx / fs) - delays_s.get(ch, 0.0) * grid.deg_per_s, 720.0)
+        # the template: the channel's own cycle average at the angles of its window's samples (a
+        # microphone's window is its acoustic delay later: those angles, at the mean speed)
+        ang = np.mod(ang0 + sh / fs * grid.deg_per_s, 720.0)
         templates[ch] = np.interp(ang, grid.theta, y_avg[ch], period=720.0)
     al = align({c: windows[c] for c in lag_channels}, {c: templates[c] for c in lag_channels}, m)
     lag = next(iter(al.values())).lag
@@ -429,6 +443,24 @@ def _fit_one(cand, signals, y_avg, e_avg, grid, angle_of, lag_channels, pre, m, 
     onset = (p + lag) / fs + t0
     arrival = {ch: _arrival(e_avg[ch], grid, cand.theta) for ch in e_avg}
     return ClassFit(cand.theta, cyc, onset, z, amp, win, arrival, lag)
+
+
+def _aic_onsets(fit: ClassFit, signals, lag_channels, pre: int, m: int, L: int) -> ClassFit:
+    """The per-cycle onsets replaced by the AIC onset of the prediction error
+    of the strongest accelerometer over the class's window in that cycle (the
+    alternative to template alignment; amplitudes and z kept)."""
+    fs = next(iter(signals.values())).fs
+    t0 = next(iter(signals.values())).t0
+    best = np.array(lag_channels)[np.argmax(np.vstack([fit.z[c] for c in lag_channels]), axis=0)]
+    centre = np.round((fit.onset_s - fit.lag / fs - t0) * fs).astype(np.int64)
+    onset = fit.onset_s.copy()
+    for ch in lag_channels:
+        sel = best == ch
+        if np.any(sel):
+            lo = centre[sel] - pre - m
+            hi = centre[sel] + (L - pre) // 2
+            onset[sel] = t0 + refine_onsets(signals[ch].e, lo, hi) / fs
+    return dataclasses.replace(fit, onset_s=onset)
 
 
 def _arrival(e_avg: np.ndarray, grid: CycleGrid, theta: float) -> float:

@@ -148,6 +148,15 @@ class DetectSettings:
         Stationary tones removed first (:func:`slapsig.signal.tones.remove_tones`).
     ar_order, ar_load
         Prewhitening model (:func:`slapsig.signal.prewhiten.prewhiten`).
+    characteristic, band_choice
+        What the prediction error is and the band of the record
+        (:func:`slapsig.events.cf.channel_signals`; the alternatives to the
+        defaults are there for the module notes' measurements).
+    per_cycle : str
+        ``"template"``: every cycle aligned to the class's cycle average
+        (a matched filter with the response identified from the record);
+        ``"aic"``: the AIC onset of the prediction error in each cycle's
+        window of the class (for the module notes' measurements).
     edge_s : float
         Onsets this close to either end of a record are filter transients,
         not events.
@@ -196,6 +205,9 @@ class DetectSettings:
     tone_frame_s: float = 0.04
     ar_order: int = 32
     ar_load: float = 1e-3
+    characteristic: str = "ar"
+    band_choice: str = "fixed"
+    per_cycle: str = "template"
     edge_s: float = 0.01
     classes: bool = True
     min_cycles: int = 3
@@ -210,8 +222,8 @@ class DetectSettings:
     class_z: float = 4.0
     min_presence: float = 0.3
     ghost_separation_s: float = 3e-3
-    ghost_amplitude_corr: float = 0.8
-    ghost_lag_corr: float = 0.5
+    ghost_amplitude_corr: float = 0.6
+    ghost_lag_corr: float = 0.6
     free: bool = True
     free_z: float = 20.0
     free_rise: float = 3.0
@@ -328,7 +340,7 @@ def _channels_to_use(rec: Recording, channels: Sequence[str] | None) -> list[Cha
     return chans
 
 
-def _signals_of(channel: Channel, st: DetectSettings) -> ChannelSignals:
+def _signals_of(channel: Channel, st: DetectSettings, whiten: bool = True) -> ChannelSignals:
     """The characteristic functions of a channel, its samples read for this call only."""
     if channel.n < 64:
         raise ChannelError(f"channel {channel.name!r}: {channel.n} samples are too few to detect events")
@@ -350,6 +362,9 @@ def _signals_of(channel: Channel, st: DetectSettings) -> ChannelSignals:
         tone_frame_s=st.tone_frame_s,
         ar_order=st.ar_order,
         ar_load=st.ar_load,
+        characteristic=st.characteristic,
+        band_choice=st.band_choice,
+        whiten=whiten,
     )
 
 
@@ -393,6 +408,7 @@ class _Events:
     klass: list = field(default_factory=list)
     duration_ms: list = field(default_factory=list)
     channels: list = field(default_factory=list)
+    peak_freq: list = field(default_factory=list)
     per_channel: list = field(default_factory=list)  # dict channel -> (time_s, amplitude, z)
 
 
@@ -408,7 +424,10 @@ def _class_stage(sigs, ca, st, delays):
         return [], None, {}
     grid = _cl.cycle_grid(ca.time, span, ref.n, ref.fs, ref.t0, edge=edge)
     y_avg = {n: _cl.cycle_average(s.y, grid)[0] for n, s in same.items()}
-    e_avg = {n: _cl.cycle_average(s.e, grid)[0] for n, s in same.items() if n in acc}
+    e_avg, e_noise = {}, {}
+    for n in acc:
+        mean, _, half = _cl.cycle_average(same[n].e, grid)
+        e_avg[n], e_noise[n] = mean, _cl.cycle_noise(half, grid, st.band)
     step_s = grid.step / grid.deg_per_s
     acc_env = np.sum([envelope_power(np.tile(y_avg[n], 3))[grid.theta.size : 2 * grid.theta.size] for n in acc], axis=0)
     for n, s in same.items():
@@ -419,7 +438,7 @@ def _class_stage(sigs, ca, st, delays):
             delays[n] = acoustic_delay(env, acc_env, step_s)
     cands = _cl.class_candidates(
         {n: e_avg[n] for n in acc},
-        {n: _cl.cycle_noise(same[n].e, grid, st.band) for n in acc},
+        e_noise,
         grid,
         st.band,
         z=st.candidate_z,
@@ -442,6 +461,7 @@ def _class_stage(sigs, ca, st, delays):
         max_window_s=st.max_window_s,
         bandwidth_hz=st.band[1] - st.band[0],
         delays_s={n: d for n, d in delays.items() if n in same},
+        method=st.per_cycle,
     )
     fits = [f for f in fits if np.mean(f.best_z(acc) >= st.class_z) >= st.min_presence]
     fits = _cl.merge_ghosts(
@@ -467,6 +487,25 @@ def _class_durations(fit: _cl.ClassFit, y_avg: dict[str, np.ndarray], grid: _cl.
     return float((k + (below[0] if below.size else env.size - k)) * grid.step / grid.deg_per_s * 1e3)
 
 
+def _class_peak_frequency(fit: _cl.ClassFit, y_avg: dict[str, np.ndarray], grid: _cl.CycleGrid, ch: str, st) -> float:
+    """Peak frequency (CWT, :func:`slapsig.events.features.peak_frequencies`) of a class: of its
+    cycle average, 0.5 ms after its onset (where the band power of an event peaks), so one
+    transform serves all its events."""
+    m = grid.theta.size
+    j = int(round(fit.theta / grid.step)) + grid.samples(0.5e-3)
+    fsg = grid.deg_per_s / grid.step
+    return float(
+        peak_frequencies(
+            np.tile(y_avg[ch], 3),
+            fsg,
+            np.array([m + j % m]),
+            band=st.band,
+            omega0=st.omega0,
+            voices_per_octave=st.peak_voices_per_octave,
+        )[0]
+    )
+
+
 def _add_class_events(ev: _Events, fits, sigs, st, y_avg, grid) -> None:
     acc = [n for n, s in sigs.items() if s.role == "acceleration"] or list(sigs)
     ts, ats = _sided(sigs, "acceleration")
@@ -484,6 +523,7 @@ def _add_class_events(ev: _Events, fits, sigs, st, y_avg, grid) -> None:
         if ts and ats and ts[0] in f.arrival_s and ats[0] in f.arrival_s:
             arr = f.arrival_s[ts[0]] - f.arrival_s[ats[0]]
         dur = _class_durations(f, y_avg, grid, str(best[keep][0]))
+        f_peak = _class_peak_frequency(f, y_avg, grid, str(best[keep][0]), st)
         for i in np.flatnonzero(keep):
             ch = str(best[i])
             ev.time_s.append(float(f.onset_s[i]))
@@ -497,6 +537,7 @@ def _add_class_events(ev: _Events, fits, sigs, st, y_avg, grid) -> None:
             ev.method.append("class")
             ev.klass.append(k)
             ev.duration_ms.append(dur)
+            ev.peak_freq.append(f_peak)
             seen = [n for n in names if f.z[n][i] >= st.class_z]
             ev.channels.append(seen)
             ev.per_channel.append({n: (float(f.onset_s[i]), float(f.amplitude[n][i]), float(f.z[n][i])) for n in seen})
@@ -553,6 +594,7 @@ def _add_free_events(ev: _Events, sigs, st, delays) -> None:
             )
         )
         ev.channels.append([str(names[i]) for i in idx])
+        ev.peak_freq.append(np.nan)
         ev.per_channel.append({str(names[i]): (rows[i][1], float(amp[names[i]][0]), float(zs[i])) for i in idx})
 
 
@@ -601,7 +643,7 @@ def _events_table(ev: _Events, sigs, ca, st, valves) -> tuple[pd.DataFrame, list
             "crank_deg": unwrapped - 720.0 * cycle,
             "channel": ev.channel,
             "side": side,
-            "peak_freq_hz": np.nan,
+            "peak_freq_hz": np.asarray(ev.peak_freq, dtype=np.float64),
             "power_db": 20.0 * np.log10(np.maximum(amp, tiny) / np.array([r[0] for r in refs])),
             "snr_db": 20.0 * np.log10(np.maximum(amp, tiny) / np.maximum(noise, tiny)),
             "duration_ms": ev.duration_ms,
@@ -638,8 +680,11 @@ def _events_table(ev: _Events, sigs, ca, st, valves) -> tuple[pd.DataFrame, list
 
 
 def _peak_freqs(df: pd.DataFrame, sigs, st) -> np.ndarray:
-    out = np.full(len(df), np.nan)
-    for ch, idx in df.groupby("channel").indices.items():
+    """Peak frequencies of the events that have none yet (free picks), each from its own CWT."""
+    out = df["peak_freq_hz"].to_numpy(dtype=np.float64).copy()
+    missing = np.flatnonzero(np.isnan(out))
+    for ch, pos in df.iloc[missing].groupby("channel").indices.items():
+        idx = missing[pos]
         s = sigs[ch]
         # the band power of an event peaks within about a wavelet scale of its onset
         c = np.round((df["time_s"].to_numpy()[idx] - s.t0 + 0.5e-3) * s.fs).astype(np.int64)
@@ -651,29 +696,27 @@ def _peak_freqs(df: pd.DataFrame, sigs, st) -> np.ndarray:
 
 
 def _detections_table(ev: pd.DataFrame, per_channel: list[dict], sigs, ca) -> pd.DataFrame:
-    rows = []
-    for e, d in zip(ev.itertuples(index=False), per_channel, strict=True):
-        for ch, (t, a, z) in d.items():
-            s = sigs[ch]
-            rows.append(
-                (
-                    ch,
-                    s.role,
-                    s.side,
-                    t,
-                    a,
-                    20.0 * np.log10(max(a, 1e-300) / max(s.noise_rms, 1e-300)),
-                    z,
-                    e.method,
-                    e.klass,
-                    e.event,
-                )
-            )
-    if not rows:
+    """One row per channel that saw each event: its own time, amplitude, SNR and z."""
+    counts = np.array([len(d) for d in per_channel], dtype=np.int64)
+    if counts.sum() == 0:
         return pd.DataFrame(columns=list(DETECTION_COLUMNS))
+    ch = [c for d in per_channel for c in d]
+    vals = np.array([v for d in per_channel for v in d.values()], dtype=np.float64).reshape(-1, 3)
+    noise = np.array([sigs[c].noise_rms for c in ch])
+    tiny = 1e-300
     det = pd.DataFrame(
-        rows,
-        columns=["channel", "role", "sensor_side", "time_s", "amplitude", "snr_db", "z", "method", "klass", "event"],
+        {
+            "channel": ch,
+            "role": [sigs[c].role for c in ch],
+            "sensor_side": [sigs[c].side for c in ch],
+            "time_s": vals[:, 0],
+            "amplitude": vals[:, 1],
+            "snr_db": 20.0 * np.log10(np.maximum(vals[:, 1], tiny) / np.maximum(noise, tiny)),
+            "z": vals[:, 2],
+            "method": np.repeat(ev["method"].to_numpy(), counts),
+            "klass": np.repeat(ev["klass"].to_numpy(), counts),
+            "event": np.repeat(ev["event"].to_numpy(), counts),
+        }
     )
     if ca is not None:
         a = np.asarray(ca.angle(det["time_s"].to_numpy(dtype=np.float64)), dtype=np.float64)
@@ -731,8 +774,10 @@ def detect(
     step = on_step or bar
     try:
         sigs: dict[str, ChannelSignals] = {}
+        has_acc = any(c.role == "acceleration" for c in chans)
         for c in chans:
-            sigs[c.name] = _signals_of(c, st)
+            # the prediction error of the accelerometers is what the classes and free picks use
+            sigs[c.name] = _signals_of(c, st, whiten=c.role == "acceleration" or not has_acc)
             step()
         delays = {n: (mic_d / st.sound_speed if s.role == "sound_pressure" else 0.0) for n, s in sigs.items()}
         complete = _complete_cycles(ca)

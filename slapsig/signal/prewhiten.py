@@ -111,7 +111,9 @@ def lpc_residual(x: np.ndarray, a: np.ndarray, decimate: int = 1) -> np.ndarray:
         up = np.zeros((a.size - 1) * d + 1)
         up[::d] = a
         a = up
-    return signal.lfilter(a, [1.0], np.asarray(x, dtype=np.float64) - np.mean(x))
+    x = np.asarray(x, dtype=np.float64)
+    # a causal FIR: the first len(x) samples of the full convolution (overlap-add, FFT blocks)
+    return signal.oaconvolve(x - np.mean(x), a, mode="full")[: x.size]
 
 
 @dataclass(frozen=True)
@@ -163,6 +165,7 @@ def prewhiten(
     order: int = 32,
     load: float = 1e-3,
     highpass_hz: float = 150.0,
+    fit_samples: int = 1 << 19,
 ) -> Whitened:
     """AR prewhitening of a vibration record (module notes).
 
@@ -181,9 +184,16 @@ def prewhiten(
         Ridge of the Yule-Walker fit.
     highpass_hz : float
         Causal high-pass before the fit (0: none).
+    fit_samples : int
+        Most samples (at the decimated rate) the model is fitted to: the
+        middle of a longer record.
     """
     y, d, f_lp = lowpassed(x, fs, band_high, highpass_hz)
-    a = ar_fit(y[::d], order, load=load)
+    yd = y[::d]
+    if yd.size > fit_samples:  # a model of 40 s at 12.8 kHz is as good as of the whole record
+        mid = (yd.size - fit_samples) // 2
+        yd = yd[mid : mid + fit_samples]
+    a = ar_fit(yd, order, load=load)
     e = lpc_residual(y, a, d)
     sub = e[::7]  # a median of every 7th sample: as good, and a seventh of the work
     med = np.median(sub)
