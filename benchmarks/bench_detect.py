@@ -371,7 +371,7 @@ def case_table(results: dict[str, dict[str, dict]], cases: list[Case]) -> str:
                 lines.append(
                     f"{c.name:<34} {det:<17} {label:>7} {b['n']:>5} {b['tp']:>5} {_fmt(b['recall']):>6} "
                     f"{_fmt(b['precision']):>6} {_fmt(b['f1']):>6} {_fmt(b['median_err_deg'], '.2f'):>8} "
-                    f"{_fmt(s['side_agreement']) if label == 'all' else '':>5}"
+                    f"{_fmt(s['side_agreement']) if label == 'all' else '':>5}".rstrip()
                 )
         lines.append("")
     return "\n".join(lines)
