@@ -278,8 +278,12 @@ def test_written_case_round_trips(tmp_path):
     for name, (_, _, source) in slapsig.synthetic.CHANNELS.items():
         np.testing.assert_array_equal(tdms["Measurement"][source][:], rec.volts[name])
     read = slapsig.read(paths["recording"], paths["channels"])
+    memory = rec.recording()  # the same recording without files
+    assert [c.name for c in memory] == [c.name for c in read]
+    assert memory["encoder"].info.encoder == read["encoder"].info.encoder
     for ch in read:
         np.testing.assert_allclose(ch.read(), rec.calibrated(ch.name), rtol=1e-12, atol=0)
+        np.testing.assert_array_equal(memory[ch.name].read(), rec.calibrated(ch.name))
         assert ch.role == slapsig.synthetic.CHANNELS[ch.name][0]
         assert ch.side == slapsig.synthetic.CHANNELS[ch.name][1]
     # calibrated SI = the physical signal plus the mains pickup (float32 volts)
