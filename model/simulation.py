@@ -29,7 +29,16 @@ from model.errors import ModelInputError
 from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.quasistatic import quasi_static
 from model.result import MODES, SimulationResult
-from model.slap_events import predict_events
+from model.slap_events import (
+    MERGE_TOL_DEG,
+    METHODS,
+    POWER_WINDOW_DEG,
+    REVERSAL_QS,
+    add_power,
+    find_events,
+    found_by,
+    merge_events,
+)
 from model.spec import EngineSpec, apply_overrides, load_engine
 
 __all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SETTINGS"]
@@ -49,6 +58,8 @@ SETTINGS = {
     "max_step": "lumped mode: largest solver step, s (default 2e-5)",
     "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
     "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
+    "merge_tol_deg": "events: near-duplicates within this angle on one side are one event, deg (default 2)",
+    "power_window_deg": "events: half width of the window of an event's sound power level, deg (default 5)",
     "skip_deg": "transient mode: start-up left out of the model's events and acoustic averages, deg "
     "(default 0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
 }
@@ -151,6 +162,8 @@ _NUMERIC_SETTINGS = (
     "max_step",
     "hysteresis_frac",
     "prominence_frac",
+    "merge_tol_deg",
+    "power_window_deg",
     "skip_deg",
 )
 
@@ -302,16 +315,17 @@ def simulate(
             lumped_info = lres.info
     ev_kw = {k: float(settings[k]) for k in ("hysteresis_frac", "prominence_frac") if k in settings}
     t_first = float(traces["time_s"].iloc[0])
-    events = predict_events(pd.concat([pre, traces], ignore_index=True), spec, impacts=impacts, **ev_kw)
+    all_traces = pd.concat([pre, traces], ignore_index=True)
+    events = find_events(all_traces, impacts=impacts, **ev_kw)
     events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
     if transient_info is not None and len(events):
         # a transient run reported from its initial state (no run-in): its own traces' events during the
         # start-up are artefacts of that start (the quasi-static ones are not)
         th0 = float(traces["crank_deg"].iloc[0])
-        start_up = (events["crank_deg"] + 720.0 * events["cycle"] < th0 + skip_deg) & (
-            events["channel"] != "side_force_qs_n"
-        )
+        start_up = (events["crank_deg_unwrapped"] < th0 + skip_deg) & (events["channel"] != "side_force_qs_n")
         events = events[~start_up].reset_index(drop=True)
+    events = merge_events(events, float(settings.get("merge_tol_deg", MERGE_TOL_DEG)))
+    events = add_power(events, all_traces, float(settings.get("power_window_deg", POWER_WINDOW_DEG)))
     summary = _summary(
         spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings, overrides, lumped_info
     )
@@ -410,9 +424,7 @@ def _summary(
             "side_force_qs_max_ts_n": max(0.0, float(rows["side_force_qs_n"].max())) if len(rows) else None,
             "side_force_qs_max_ats_n": max(0.0, float(-rows["side_force_qs_n"].min())) if len(rows) else None,
             "events": {m: int((ev["method"] == m).sum()) for m in sorted(set(events["method"]))},
-            "force_reversals_qs": int(
-                ((ev["method"] == "lateral-force reversal") & (ev["channel"] == "side_force_qs_n")).sum()
-            ),
+            "force_reversals_qs": int(found_by(ev, REVERSAL_QS).sum()),
         }
         if impacts is not None:
             imp = impacts[impacts["cycle"] == k]
@@ -445,6 +457,7 @@ def _summary(
         "settings": plain_settings,
         "sign_convention": "lateral quantities positive towards the thrust side (TS); see model.spec",
         "events_by_method": {m: int((events["method"] == m).sum()) for m in sorted(set(events["method"]))},
+        "events_found_by_method": {m: int(found_by(events, m).sum()) for m in METHODS if found_by(events, m).any()},
         "per_cycle": per_cycle,
         "columns": list(traces.columns),
     }

@@ -11,6 +11,7 @@ from scipy.linalg import eigh
 from model.errors import ModelInputError
 from model.lumped import LumpedSystem, integrate, restitution_linear, run_lumped
 from model.simulation import simulate
+from model.slap_events import REVERSAL_QS, found_by
 from model.spec import load_engine
 
 
@@ -137,7 +138,8 @@ def crf():
 
 def test_crf450r_slaps_follow_the_force_reversals(crf):
     ev = crf.events
-    rev = ev[(ev["method"] == "lateral-force reversal")]
+    rev = ev[found_by(ev, REVERSAL_QS)]
+    assert len(rev) == 12  # six a cycle, two cycles
     slaps = ev[ev["method"] == "impact"]
     c = crf.spec.piston.clearance
     # every reversal is followed by a slap on the side the force now points to

@@ -13,6 +13,7 @@ from model.cylinder_pressure import PressureTrace, synthetic_pressure
 from model.errors import ModelInputError, SpecError
 from model.kinematics import crank_time
 from model.simulation import simulate
+from model.slap_events import REVERSAL_QS, REVERSAL_TRANSIENT, found_by
 from model.spec import load_engine
 
 
@@ -135,8 +136,20 @@ def test_transient_mode_dispatches_to_solve_transient(monkeypatch):
         "honda-crf450r", 3500, mode="transient", cycles=2, settings={"dt": 1e-5, "grid": (10, 6), "skip_deg": 0.0}
     )
     assert calls == {"speed": 3500.0, "cycles": 2, "dt": 1e-5, "kw": {}, "n_cycles": 1}
-    methods = set(r.events["method"])
-    assert {"lateral-force reversal", "minimum film thickness", "squeeze-velocity sign change"} <= methods
+    found = r.summary["events_found_by_method"]
+    assert {REVERSAL_QS, REVERSAL_TRANSIENT, "minimum film thickness", "squeeze-velocity sign change"} <= set(found)
+    # the made-up transient side force sin(theta) reverses at 0 and 360 deg to TS, at 180 and 540 deg to ATS; the
+    # quasi-static one at 0 (TS), 180 (ATS), 286 (TS), 360 (ATS), 435 (TS) and 540 (ATS): one event where both
+    # reverse to the same side, found by both; at 360 deg the sides differ and they stay two (the first cycle's
+    # transient traces start at 0 deg, too late to see a reversal there)
+    for k, same in ((0, [180, 540]), (1, [0, 180, 540])):
+        ev = r.events[r.events["cycle"] == k]
+        assert found_by(ev, REVERSAL_QS).sum() == 6
+        both = ev[found_by(ev, REVERSAL_QS) & found_by(ev, REVERSAL_TRANSIENT)]
+        np.testing.assert_allclose(both["crank_deg"], same, atol=0.5)
+        alone = ev[found_by(ev, REVERSAL_TRANSIENT) & ~found_by(ev, REVERSAL_QS)]
+        assert alone["crank_deg"].tolist() == pytest.approx([360.0], abs=0.5) and alone["side"].tolist() == ["TS"]
+        assert set(both["method"]) == {REVERSAL_TRANSIENT}
     assert "side_force_qs_n" in r.traces and "cycle" in r.traces
     assert r.summary["per_cycle"][1]["force_reversals_qs"] == 6
     assert r.summary["transient"] == {"steps": 2880, "grid": [10, 6], "wall_time_s": 0.5}
@@ -152,12 +165,12 @@ def test_transient_mode_dispatches_to_solve_transient(monkeypatch):
     # the start-up of the transient traces: their events before skip_deg are dropped, not the quasi-static ones
     def start_up(res, channel):
         ev = res.events
-        return set(ev[(ev["crank_deg"] + 720 * ev["cycle"] < 250.0) & (ev["channel"] == channel)]["method"])
+        return set(ev[(ev["crank_deg"] + 720 * ev["cycle"] < 250.0) & (ev["channel"] == channel)]["methods"])
 
     early = simulate("honda-crf450r", 3500, mode="transient", cycles=2, settings={"skip_deg": 250.0})
     for channel in ("side_force_n", "h_min_ts_m"):
         assert start_up(r, channel) and not start_up(early, channel)
-    assert start_up(early, "side_force_qs_n") == start_up(r, "side_force_qs_n") == {"lateral-force reversal"}
+    assert start_up(early, "side_force_qs_n") == {REVERSAL_QS}
 
 
 def test_transient_mode_unavailable_is_an_input_error(monkeypatch):
@@ -255,3 +268,18 @@ def test_transient_run_continues_from_a_previous_result():
         # periodic to within the tolerance: the continued cycle retraces the first run's
         np.testing.assert_allclose(more.traces[col], first.traces[col], atol=0.05 * 50e-6)
     json.dumps(more.summary)
+
+
+def test_merge_tolerance_setting_reaches_the_events():
+    """Lumped slaps follow the quasi-static reversals by 7-39 deg at 3500 rpm: the default 2 deg keeps them
+    apart, a 45 deg tolerance makes each pair one event with the impact as its primary."""
+    kw = dict(mode="lumped", cycles=1)
+    apart = simulate("honda-crf450r", 3500, settings={"step_deg": 0.5}, **kw)
+    assert apart.summary["events_by_method"] == {REVERSAL_QS: 6, "impact": 6}
+    joined = simulate("honda-crf450r", 3500, settings={"step_deg": 0.5, "merge_tol_deg": 45.0}, **kw)
+    ev = joined.events
+    assert ev["method"].tolist() == ["impact"] * 6 and set(ev["methods"]) == {f"impact; {REVERSAL_QS}"}
+    np.testing.assert_allclose(ev["crank_deg"], apart.events[apart.events["method"] == "impact"]["crank_deg"])
+    assert joined.summary["per_cycle"][0]["force_reversals_qs"] == 6
+    with pytest.raises(ModelInputError, match="merge_tol_deg"):
+        simulate("honda-crf450r", 3500, settings={"merge_tol_deg": "wide"}, **kw)

@@ -48,7 +48,8 @@ def test_simulate_writes_summary_tables_and_figures(tmp_path, capsys):
     tr = pd.read_csv(out / "traces.csv")
     assert len(tr) == 2 * 1440 and tr["e_t_m"].abs().max() < 40e-6 + 30e-6
     ev = pd.read_csv(out / "predicted_events.csv")
-    assert {"lateral-force reversal", "impact"} <= set(ev["method"])
+    assert {"lateral-force reversal (quasi-static)", "impact"} <= set(ev["method"])
+    assert ((ev["crank_deg"] >= 0) & (ev["crank_deg"] < 720)).all() and set(ev["source"]) == {"predicted"}
     assert "reversals" in capsys.readouterr().out
 
 

@@ -103,6 +103,7 @@ def write_figures(result, folder: Path) -> list[str]:
     """Figures against crank angle of what the mode computed; returns the file names."""
     import numpy as np
 
+    from model.slap_events import REVERSAL_QS, found_by
     from slapsig.report import figures as F
 
     tr = result.traces
@@ -136,7 +137,7 @@ def write_figures(result, folder: Path) -> list[str]:
             label="lumped contact force (TS - ATS)",
         )
     ev = result.events
-    rev = ev[(ev["method"] == "lateral-force reversal") & (ev["channel"] == "side_force_qs_n")]
+    rev = ev[found_by(ev, REVERSAL_QS)]
     if len(rev):
         ax.plot(rev["crank_deg"] + 720.0 * rev["cycle"], np.zeros(len(rev)), "ko", ms=4, label="reversals")
     finish(fig, ax, "side_force.png", "side force (kN)")
