@@ -18,6 +18,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from model.errors import ModelInputError
 from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.quasistatic import quasi_static
 from model.result import MODES, SimulationResult
+from model.settings import accepted, check_fields, is_number, is_whole, setting
 from model.slap_events import (
     MERGE_TOL_DEG,
     METHODS,
@@ -39,30 +41,73 @@ from model.slap_events import (
     found_by,
     merge_events,
 )
-from model.spec import EngineSpec, apply_overrides, load_engine
+from model.spec import EngineSpec, Lumped, apply_overrides, load_engine
 
-__all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SETTINGS"]
+__all__ = ["simulate", "quasi_static_traces", "acoustic_summary", "SimulationSettings", "SETTINGS"]
 
-#: Settings of the quasi-static and lumped modes and of the result (the
-#: transient mode passes the others to ``model.transient.solve_transient``).
-SETTINGS = {
-    "step_deg": (
-        "output crank-angle step of the quasi-static and lumped modes, deg (default 0.25; 720 must be a multiple)"
-    ),
-    "peak_pressure": "synthetic pressure: absolute peak, Pa",
-    "imep": "synthetic pressure: net IMEP, Pa",
-    "cov_imep": "synthetic pressure: cycle-to-cycle COV of the heat release (default 0)",
-    "seed": "synthetic pressure: random seed of the cycle-to-cycle variation",
-    "lumped": "lumped mode: a model.spec.Lumped or a mapping of its fields replacing the spec's [lumped]",
-    "rtol": "lumped mode: relative tolerance of solve_ivp (default 1e-6)",
-    "max_step": "lumped mode: largest solver step, s (default 2e-5)",
-    "hysteresis_frac": "events: sign-change hysteresis as a fraction of the peak (default 0.005)",
-    "prominence_frac": "events: extremum prominence as a fraction of the range (default 0.1)",
-    "merge_tol_deg": "events: near-duplicates within this angle on one side are one event, deg (default 2)",
-    "power_window_deg": "events: half width of the window of an event's sound power level, deg (default 5)",
-    "skip_deg": "transient mode: start-up left out of the model's events and acoustic averages, deg "
-    "(default 0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
-}
+
+def _step_ok(v) -> bool:
+    return is_number(v) and v > 0 and abs(720.0 / v - round(720.0 / v)) < 1e-9
+
+
+def _at_least_zero(v) -> bool:
+    return is_number(v) and v >= 0
+
+
+def _lumped_ok(v) -> bool:
+    return v is None or isinstance(v, (Lumped, Mapping))
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Settings of the quasi-static and lumped modes and of the result (the
+    transient mode passes the other keys to
+    :class:`model.transient.TransientSettings`), checked when made: a bad
+    value raises :class:`ModelInputError` naming it and what is accepted."""
+
+    step_deg: float = setting(
+        0.25, "an output crank-angle step > 0 deg of the quasi-static and lumped modes that divides 720", _step_ok
+    )
+    peak_pressure: float | None = setting(
+        None, "synthetic pressure: an absolute peak > 0 Pa, or None", lambda v: v is None or (is_number(v) and v > 0)
+    )
+    imep: float | None = setting(
+        None, "synthetic pressure: a net IMEP in Pa, or None", lambda v: v is None or is_number(v)
+    )
+    cov_imep: float = setting(0.0, "synthetic pressure: a cycle-to-cycle COV of the heat release >= 0", _at_least_zero)
+    seed: int | None = setting(
+        None,
+        "synthetic pressure: a whole number >= 0 seeding the cycle-to-cycle variation, or None",
+        lambda v: v is None or is_whole(v, 0),
+    )
+    lumped: Any = setting(None, "lumped mode: a model.spec.Lumped or a mapping of its fields, or None", _lumped_ok)
+    rtol: float = setting(1e-6, "lumped mode: a relative tolerance > 0 of solve_ivp", lambda v: is_number(v) and v > 0)
+    max_step: float = setting(2e-5, "lumped mode: a largest solver step > 0 s", lambda v: is_number(v) and v > 0)
+    hysteresis_frac: float = setting(
+        0.005, "events: a sign-change hysteresis >= 0 (fraction of the peak)", _at_least_zero
+    )
+    prominence_frac: float = setting(0.1, "events: an extremum prominence >= 0 (fraction of the range)", _at_least_zero)
+    merge_tol_deg: float = setting(
+        MERGE_TOL_DEG,
+        "events: an angle >= 0 deg within which near-duplicates on one side are one event",
+        _at_least_zero,
+    )
+    power_window_deg: float = setting(
+        POWER_WINDOW_DEG, "events: a half width >= 0 deg of the window of an event's sound power level", _at_least_zero
+    )
+    skip_deg: float | None = setting(
+        None,
+        "transient mode: a start-up >= 0 deg left out of the model's events and acoustic averages, or None "
+        "(0 after a run-in, else 20 as seed 004 section 8.1 discounts the first 20 deg)",
+        lambda v: v is None or _at_least_zero(v),
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self, "simulation")
+
+
+#: Setting name -> what it accepts (:class:`SimulationSettings`).
+SETTINGS = accepted(SimulationSettings)
 _SKIP_DEG = 20.0
 _PRE_ROLL_DEG = 30.0
 
@@ -74,7 +119,7 @@ def _spec(engine: str | Path | EngineSpec, overrides: Mapping[str, Any] | None) 
 
 
 def _pressure(
-    spec: EngineSpec, pressure, speed_rpm: float, torque_nm, settings, cycles: int
+    spec: EngineSpec, pressure, speed_rpm: float, torque_nm, settings: SimulationSettings, cycles: int
 ) -> tuple[PressureTrace, str]:
     if pressure is not None:
         if isinstance(pressure, PressureTrace):
@@ -84,14 +129,14 @@ def _pressure(
             return tr, f"measured: {pressure}"
         raise ModelInputError(f"pressure {type(pressure).__name__}: expected a PressureTrace or a CSV path")
     kw: dict[str, Any] = {"step_deg": 0.25}
-    cov = float(settings.get("cov_imep", 0.0))
+    cov = float(settings.cov_imep)
     if cov:
-        kw.update(cycles=cycles, cov_imep=cov, seed=settings.get("seed"))
-    if settings.get("peak_pressure") is not None:
-        tr = synthetic_pressure(spec, speed_rpm, peak_pressure=float(settings["peak_pressure"]), **kw)
+        kw.update(cycles=cycles, cov_imep=cov, seed=settings.seed)
+    if settings.peak_pressure is not None:
+        tr = synthetic_pressure(spec, speed_rpm, peak_pressure=float(settings.peak_pressure), **kw)
         why = "settings peak_pressure"
-    elif settings.get("imep") is not None:
-        tr = synthetic_pressure(spec, speed_rpm, imep=float(settings["imep"]), **kw)
+    elif settings.imep is not None:
+        tr = synthetic_pressure(spec, speed_rpm, imep=float(settings.imep), **kw)
         why = "settings imep"
     elif torque_nm is not None:
         tr = synthetic_pressure(spec, speed_rpm, imep=imep_from_torque(spec, torque_nm, speed_rpm), **kw)
@@ -153,40 +198,17 @@ def _pre_rolled(
     return qs_all.iloc[n_pre:].reset_index(drop=True), pre
 
 
-_NUMERIC_SETTINGS = (
-    "step_deg",
-    "peak_pressure",
-    "imep",
-    "cov_imep",
-    "rtol",
-    "max_step",
-    "hysteresis_frac",
-    "prominence_frac",
-    "merge_tol_deg",
-    "power_window_deg",
-    "skip_deg",
-)
-
-
-def _check_settings(mode: str, settings: Mapping[str, Any]) -> None:
-    for key in _NUMERIC_SETTINGS:
-        v = settings.get(key)
-        if v is not None and (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float, np.integer, np.floating))
-            or not math.isfinite(float(v))
-        ):
-            raise ModelInputError(f"setting {key} = {v!r}: expected a number ({SETTINGS[key]})")
-    seed = settings.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-        raise ModelInputError(f"setting seed = {seed!r}: expected a whole number >= 0")
-    if mode == "transient":
-        return  # the others are model.transient's, checked there
-    unknown = sorted(set(settings) - set(SETTINGS))
-    if unknown:
+def _split_settings(mode: str, settings: Mapping[str, Any] | None) -> tuple[SimulationSettings, dict[str, Any]]:
+    """The simulation's own settings and the rest (the transient mode's,
+    checked by model.transient; refused in the other modes)."""
+    given = dict(settings or {})
+    own = {k: v for k, v in given.items() if k in SETTINGS}
+    rest = {k: v for k, v in given.items() if k not in SETTINGS}
+    if rest and mode != "transient":
         raise ModelInputError(
-            f"unknown setting(s) {', '.join(unknown)} for mode {mode!r}; known: {', '.join(SETTINGS)}"
+            f"unknown setting(s) {', '.join(sorted(rest))} for mode {mode!r}; accepted: {', '.join(SETTINGS)}"
         )
+    return SimulationSettings(**own), rest
 
 
 def simulate(
@@ -246,22 +268,20 @@ def simulate(
     if isinstance(cycles, bool) or int(cycles) != cycles or cycles < 1:
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
     cycles = int(cycles)
-    settings = dict(settings or {})
-    _check_settings(mode, settings)
+    given = dict(settings or {})
+    ss, tr_kw = _split_settings(mode, given)
     spec = _spec(engine, overrides)
     speed = float(spec.operating.speed_rpm if speed_rpm is None else speed_rpm)
     if not (math.isfinite(speed) and speed > 0):
         raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a positive number")
     if torque_nm is not None and not math.isfinite(float(torque_nm)):
         raise ModelInputError(f"torque_nm = {torque_nm!r}: expected a number")
-    trace, p_source = _pressure(spec, pressure, speed, torque_nm, settings, cycles)
+    trace, p_source = _pressure(spec, pressure, speed, torque_nm, ss, cycles)
 
     impacts = None
     lumped_info: dict[str, Any] = {}
     transient_info: dict[str, Any] | None = None
-    skip_deg = float(settings.get("skip_deg", _SKIP_DEG))
-    if not (math.isfinite(skip_deg) and skip_deg >= 0):
-        raise ModelInputError(f"skip_deg = {settings.get('skip_deg')!r}: expected an angle >= 0 deg")
+    skip_deg = float(_SKIP_DEG if ss.skip_deg is None else ss.skip_deg)
     if mode == "transient":
         try:
             transient = importlib.import_module("model.transient")
@@ -272,11 +292,10 @@ def simulate(
                 "transient mode not available: model.transient is not built in this installation; "
                 "use --mode quasi-static or lumped"
             ) from None
-        tr_kw = {k: v for k, v in settings.items() if k not in SETTINGS}
         sol = transient.solve_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
         transient_info = sol.diagnostics
         per = transient_info.get("periodicity") or {}
-        if "skip_deg" not in settings and (per.get("run_in_cycles") or per.get("compared_with_previous_run")):
+        if ss.skip_deg is None and (per.get("run_in_cycles") or per.get("compared_with_previous_run")):
             skip_deg = 0.0  # the reported cycles follow a run-in: no start-up in them to discount
         traces = pd.DataFrame({k: np.asarray(v) for k, v in sol.traces.items()})
         if "crank_deg" not in traces or "time_s" not in traces:
@@ -289,10 +308,8 @@ def simulate(
             if col not in traces.columns:
                 traces[col] = qs[col].to_numpy()
     else:
-        step = float(settings.get("step_deg", 0.25))
+        step = float(ss.step_deg)
         n_per = 720.0 / step
-        if not (step > 0 and abs(n_per - round(n_per)) < 1e-9):
-            raise ModelInputError(f"step_deg = {step!r}: 720 must be a whole multiple of the step")
         qs, pre = _pre_rolled(spec, trace, speed, np.arange(int(round(n_per)) * cycles) * step, step, 0.0)
         th = qs["crank_deg"].to_numpy()
         traces = qs.drop(columns=["tilt_moment_nm", "speed_rpm"])
@@ -305,18 +322,22 @@ def simulate(
                 th,
                 qs["side_force_qs_n"].to_numpy(),
                 qs["tilt_moment_nm"].to_numpy(),
-                lumped=settings.get("lumped"),
-                rtol=float(settings.get("rtol", 1e-6)),
-                max_step=float(settings.get("max_step", 2e-5)),
+                lumped=ss.lumped,
+                rtol=float(ss.rtol),
+                max_step=float(ss.max_step),
             )
             for k, v in lres.traces.items():
                 traces[k] = v
             impacts = lres.impacts
             lumped_info = lres.info
-    ev_kw = {k: float(settings[k]) for k in ("hysteresis_frac", "prominence_frac") if k in settings}
     t_first = float(traces["time_s"].iloc[0])
     all_traces = pd.concat([pre, traces], ignore_index=True)
-    events = find_events(all_traces, impacts=impacts, **ev_kw)
+    events = find_events(
+        all_traces,
+        impacts=impacts,
+        hysteresis_frac=float(ss.hysteresis_frac),
+        prominence_frac=float(ss.prominence_frac),
+    )
     events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
     if transient_info is not None and len(events):
         # a transient run reported from its initial state (no run-in): its own traces' events during the
@@ -324,10 +345,10 @@ def simulate(
         th0 = float(traces["crank_deg"].iloc[0])
         start_up = (events["crank_deg_unwrapped"] < th0 + skip_deg) & (events["channel"] != "side_force_qs_n")
         events = events[~start_up].reset_index(drop=True)
-    events = merge_events(events, float(settings.get("merge_tol_deg", MERGE_TOL_DEG)))
-    events = add_power(events, all_traces, float(settings.get("power_window_deg", POWER_WINDOW_DEG)))
+    events = merge_events(events, float(ss.merge_tol_deg))
+    events = add_power(events, all_traces, float(ss.power_window_deg))
     summary = _summary(
-        spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, settings, overrides, lumped_info
+        spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, given, overrides, lumped_info
     )
     if transient_info is not None:
         summary["transient"] = _plain(transient_info)

@@ -112,7 +112,8 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -124,6 +125,7 @@ from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.lubricant import Rheology, _rho, rheology
 from model.quasistatic import quasi_static
 from model.reynolds import _check_cavitation, _jfo_psor, _linear_sor, _psor, optimal_omega, solve_reference
+from model.settings import accepted, check_fields, from_mapping, is_number, is_whole, setting
 from model.spec import EngineSpec
 
 __all__ = [
@@ -135,7 +137,8 @@ __all__ = [
     "solve_transient",
     "run_transient",
     "TRACE_COLUMNS",
-    "DEFAULT_SETTINGS",
+    "TransientSettings",
+    "transient_settings",
 ]
 
 TRACE_COLUMNS = (
@@ -171,36 +174,133 @@ TRACE_COLUMNS = (
     "predicted_signal_ats",
 )
 
-#: Settings of :func:`solve_transient` and their defaults.
-DEFAULT_SETTINGS: dict[str, Any] = {
-    "start_deg": 0.0,  # crank angle at t = 0 (0 = firing TDC)
-    "out_deg": 0.2,  # output resolution, crank degrees (whole number of steps)
-    "tol": 1e-3,  # Newton: residual / acting forces
-    "max_newton": 12,
-    "reynolds_tol": 1e-5,  # SOR: sum|dp| / sum|p| per sweep
-    "sensitivity_tol": 1e-3,
-    "max_sweeps": 4000,
-    "refresh": 4,  # sweeps between evaluations of the lubricant laws
-    "omega": None,  # SOR factor; None: optimal for the grid
-    "piezoviscous": True,  # Roelands (seed 004 eq 5)
-    "compressible": True,  # Dowson-Higginson (seed 004 eq 4)
-    "film_temperature": None,  # K; None: the liner temperature (seed 004 section 3)
-    "cavitation": "reynolds",  # Swift-Stieber, or "jfo" (mass conserving, model.reynolds)
-    "p_cav": 0.0,  # Pa gauge, Swift-Stieber cavitation pressure
-    "h_floor": 5e-8,  # m; a film thinner than this is contact: ModelError
-    "scheme": "bdf2",  # or "euler"
-    "field_factor": 2.0,  # s0 of seed 004 eq 16 (hemispherical, as the paper)
-    "signal_modes_hz": (700.0, 1300.0, 2100.0, 3000.0),
-    "signal_damping": 0.08,
-    "signal_seed": 0,
-    "backend": "numba",  # or "reference" (numpy/scipy Reynolds, for benchmarks)
-    "periodicity_tol": 0.05,  # a cycle matches the previous one: max(|de|/C, |de'|/(C omega)) (solve_transient)
-    "run_in": "periodic",  # cycles before the reported ones: until periodic, or a whole number (fixed)
-    "max_cycles": None,  # most cycles integrated, run-in included; None: cycles + 8
-    "initial_state": "rest",  # centred at rest; or e_t, e_b, e_t', e_b' at the start; or a previous run (its end)
-    "pre_roll_deg": 360.0,  # a start at rest begins this far before the first cycle (gas-exchange TDC)
-    "max_steps": None,  # stop after this many steps, without run-in (tests, benchmarks)
-}
+
+def _positive(v) -> bool:
+    return is_number(v) and v > 0
+
+
+def _positive_or_none(v) -> bool:
+    return v is None or _positive(v)
+
+
+def _whole_or_none(v) -> bool:
+    return v is None or is_whole(v, 1)
+
+
+def _run_in(v) -> bool:
+    return v == "periodic" or is_whole(v, 0)
+
+
+def _initial_state(v) -> bool:
+    if isinstance(v, str):
+        return v == "rest"
+    if isinstance(v, (tuple, list, np.ndarray)):
+        return len(v) == 4 and all(is_number(x) for x in v)
+    return hasattr(v, "traces") or isinstance(v, Mapping) or hasattr(v, "columns")  # a previous run: _previous_run
+
+
+def _numbers(v) -> bool:
+    return isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(is_number(x) for x in v)
+
+
+def _grid_ok(v) -> bool:
+    return isinstance(v, (tuple, list, np.ndarray)) and len(v) == 2 and all(is_whole(g, 5) for g in v)
+
+
+def _int_or_none(v):
+    return None if v is None else int(v)
+
+
+@dataclass(frozen=True)
+class TransientSettings:
+    """Settings of :func:`solve_transient`, checked when made.
+
+    A bad value raises :class:`~model.errors.ModelInputError` naming the
+    field, the value and what is accepted; :meth:`from_mapping` builds one
+    from plain keys (``slapsig simulate --set KEY=VALUE``,
+    ``model.simulation.simulate(settings={...})``) and refuses unknown ones.
+    """
+
+    dt: float = setting(5e-6, "a time step 0 < dt <= 1e-3 s (seed 004: 5 us)", lambda v: _positive(v) and v <= 1e-3)
+    grid: tuple[int, int] = setting(
+        (40, 20),
+        "two whole numbers >= 5 (axial, circumferential nodes per pad), e.g. 40,20",
+        _grid_ok,
+        lambda v: (int(v[0]), int(v[1])),
+    )
+    start_deg: float = setting(0.0, "a crank angle, deg (0 = firing TDC): where t = 0", is_number)
+    out_deg: float = setting(0.2, "an output resolution > 0 deg (a whole number of steps)", _positive)
+    tol: float = setting(1e-3, "a Newton tolerance > 0 (residual over the acting forces)", _positive)
+    max_newton: int = setting(12, "a whole number >= 1 of Newton iterations", lambda v: is_whole(v, 1), int)
+    reynolds_tol: float = setting(1e-5, "an SOR tolerance > 0 (sum|dp| / sum|p| per sweep)", _positive)
+    sensitivity_tol: float = setting(1e-3, "a tolerance > 0 of the linearised film problem", _positive)
+    max_sweeps: int = setting(4000, "a whole number >= 1 of SOR sweeps", lambda v: is_whole(v, 1), int)
+    refresh: int = setting(
+        4, "a whole number >= 1 of sweeps between evaluations of the lubricant laws", lambda v: is_whole(v, 1), int
+    )
+    omega: float | None = setting(None, "an SOR factor > 0, or None for the optimum of the grid", _positive_or_none)
+    piezoviscous: bool = setting(
+        True, "true or false (Roelands, seed 004 eq 5)", lambda v: isinstance(v, (bool, np.bool_)), bool
+    )
+    compressible: bool = setting(
+        True, "true or false (Dowson-Higginson, seed 004 eq 4)", lambda v: isinstance(v, (bool, np.bool_)), bool
+    )
+    film_temperature: float | None = setting(
+        None, "a temperature > 0 K, or None for the liner temperature (seed 004 section 3)", _positive_or_none
+    )
+    cavitation: str = setting(
+        "reynolds",
+        "'reynolds' (Swift-Stieber) or 'jfo' (mass conserving, model.reynolds)",
+        lambda v: v in ("reynolds", "jfo"),
+    )
+    p_cav: float = setting(0.0, "a cavitation pressure, Pa gauge (Swift-Stieber)", is_number)
+    h_floor: float = setting(5e-8, "a film thickness > 0 m below which the film is contact", _positive)
+    scheme: str = setting("bdf2", "'bdf2' or 'euler'", lambda v: v in ("bdf2", "euler"))
+    field_factor: float = setting(2.0, "the field factor s0 of seed 004 eq 16 (2: hemispherical)", is_number)
+    signal_modes_hz: tuple[float, ...] = setting(
+        (700.0, 1300.0, 2100.0, 3000.0),
+        "a list of numbers, Hz (CLI: comma-separated)",
+        _numbers,
+        lambda v: tuple(float(x) for x in v),
+    )
+    signal_damping: float = setting(0.08, "a damping ratio (a number)", is_number)
+    signal_seed: int = setting(0, "a whole number >= 0", lambda v: is_whole(v, 0), int)
+    backend: str = setting(
+        "numba", "'numba' or 'reference' (numpy/scipy Reynolds, for benchmarks)", lambda v: v in ("numba", "reference")
+    )
+    periodicity_tol: float = setting(
+        0.05, "a number > 0 (a fraction of the clearance: solve_transient, Notes)", _positive
+    )
+    run_in: int | str = setting(
+        "periodic",
+        "'periodic' or a whole number of cycles >= 0",
+        _run_in,
+        lambda v: v if v == "periodic" else int(v),
+    )
+    max_cycles: int | None = setting(
+        None, "a whole number >= 1 of cycles, run-in included, or None for cycles + 8", _whole_or_none, _int_or_none
+    )
+    initial_state: Any = setting(
+        "rest",
+        "4 numbers e_t, e_b, e_t', e_b' (CLI: comma-separated), 'rest' or a previous transient run",
+        _initial_state,
+    )
+    pre_roll_deg: float = setting(
+        360.0,
+        "an angle 0 <= deg < 720 before the first cycle of a start at rest",
+        lambda v: is_number(v) and 0 <= v < 720,
+    )
+    max_steps: int | None = setting(
+        None, "a whole number >= 1 of steps (a truncated run, no run-in), or None", _whole_or_none, _int_or_none
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self, "transient")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any] | None) -> TransientSettings:
+        """From plain keys; unknown ones refused with the accepted list."""
+        return from_mapping(cls, mapping, "transient")
 
 
 # --------------------------------------------------------------------------- mechanics
@@ -324,9 +424,9 @@ class SkirtPad:
 def skirt_pads(spec: EngineSpec, grid: tuple[int, int] = (40, 20)) -> tuple[SkirtPad, SkirtPad]:
     """The TS and ATS pads of the spec's skirt on a grid of ``grid = (n_axial,
     n_circumferential)`` nodes each (edges included)."""
-    nx, ny = _grid(grid)
-    if nx < 5 or ny < 5:
-        raise ModelInputError(f"grid = {grid!r}: expected at least 5 x 5 nodes per pad")
+    if not _grid_ok(grid):
+        raise ModelInputError(f"grid = {grid!r}: expected {accepted(TransientSettings)['grid']}")
+    nx, ny = int(grid[0]), int(grid[1])
     pis = spec.piston
     L = pis.skirt_length
     xi = np.linspace(0.0, L, nx)
@@ -536,89 +636,6 @@ class TransientSolution:
 
     traces: dict[str, np.ndarray]
     diagnostics: dict[str, Any]
-
-
-def _settings(settings: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(set(settings) - set(DEFAULT_SETTINGS))
-    if unknown:
-        raise ModelInputError(
-            f"unknown transient setting(s) {', '.join(unknown)}; accepted: {', '.join(sorted(DEFAULT_SETTINGS))}"
-        )
-    s = dict(DEFAULT_SETTINGS)
-    s.update(settings)
-    if s["scheme"] not in ("bdf2", "euler"):
-        raise ModelInputError(f"scheme = {s['scheme']!r}: expected 'bdf2' or 'euler'")
-    if s["backend"] not in ("numba", "reference"):
-        raise ModelInputError(f"backend = {s['backend']!r}: expected 'numba' or 'reference'")
-    for key in ("tol", "reynolds_tol", "sensitivity_tol", "out_deg", "h_floor"):
-        if not (_is_number(s[key]) and s[key] > 0):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0")
-    for key in ("start_deg", "p_cav", "field_factor", "signal_damping"):
-        if not _is_number(s[key]):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number")
-    for key in ("omega", "film_temperature"):
-        if s[key] is not None and not (_is_number(s[key]) and s[key] > 0):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0 (or None for the default)")
-    if not (_is_number(s["pre_roll_deg"]) and 0 <= s["pre_roll_deg"] < 720):
-        raise ModelInputError(f"setting pre_roll_deg = {s['pre_roll_deg']!r}: expected an angle 0 <= deg < 720")
-    if not (_is_number(s["periodicity_tol"]) and s["periodicity_tol"] > 0):
-        raise ModelInputError(
-            f"setting periodicity_tol = {s['periodicity_tol']!r}: expected a number > 0 (a fraction of the clearance)"
-        )
-    for key, low in (
-        ("max_newton", 1),
-        ("max_sweeps", 1),
-        ("refresh", 1),
-        ("signal_seed", 0),
-        ("max_steps", 1),
-        ("max_cycles", 1),
-    ):
-        v = s[key]
-        if not (v is None and key in ("max_steps", "max_cycles")) and not (
-            _is_number(v) and float(v).is_integer() and v >= low
-        ):
-            raise ModelInputError(f"setting {key} = {v!r}: expected a whole number >= {low}")
-    run_in = s["run_in"]
-    if run_in != "periodic" and not (_is_number(run_in) and float(run_in).is_integer() and run_in >= 0):
-        raise ModelInputError(f"setting run_in = {run_in!r}: expected 'periodic' or a whole number of cycles >= 0")
-    s["run_in"] = run_in if run_in == "periodic" else int(run_in)
-    for key in ("piezoviscous", "compressible"):
-        if not isinstance(s[key], (bool, np.bool_)):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected true or false")
-    init = s["initial_state"]
-    if (
-        isinstance(init, str)
-        and init != "rest"
-        or isinstance(init, (tuple, list, np.ndarray))
-        and not (len(init) == 4 and all(_is_number(x) for x in init))
-    ):
-        raise ModelInputError(
-            f"setting initial_state = {init!r}: expected 4 numbers e_t, e_b, e_t', e_b' "
-            "(CLI: comma-separated), 'rest' or a previous transient run"
-        )
-    v = s["signal_modes_hz"]
-    if not (isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)):
-        raise ModelInputError(f"setting signal_modes_hz = {v!r}: expected a list of numbers (CLI: comma-separated)")
-    return s
-
-
-def _is_number(v) -> bool:
-    return (
-        isinstance(v, (int, float, np.integer, np.floating))
-        and not isinstance(v, (bool, np.bool_))
-        and math.isfinite(float(v))
-    )
-
-
-def _grid(grid) -> tuple[int, int]:
-    ok = (
-        isinstance(grid, (tuple, list, np.ndarray))
-        and len(grid) == 2
-        and all(_is_number(g) and float(g).is_integer() for g in grid)
-    )
-    if not ok:
-        raise ModelInputError(f"grid = {grid!r}: expected two whole numbers (axial, circumferential), e.g. 40,20")
-    return int(grid[0]), int(grid[1])
 
 
 class SkirtFilm:
@@ -1128,7 +1145,7 @@ class _Integrator:
         structure = self.spec.structure
         for n in range(1, stop + 1):
             # backward Euler to start, and where the step changes (cycles of different durations)
-            first = self.dt_prev is None or s["scheme"] == "euler" or abs(dt - self.dt_prev) > 1e-9 * dt
+            first = self.dt_prev is None or s.scheme == "euler" or abs(dt - self.dt_prev) > 1e-9 * dt
             k_ext = mech.external_stiffness(f.accel[n])
             result = None
             for scheme in ("euler",) if first else ("bdf2", "euler"):
@@ -1150,9 +1167,9 @@ class _Integrator:
                     self.mass,
                     f.ext[n],
                     k_ext,
-                    tol=s["tol"],
-                    max_newton=s["max_newton"],
-                    h_floor=s["h_floor"],
+                    tol=s.tol,
+                    max_newton=s.max_newton,
+                    h_floor=s.h_floor,
                 )
                 if result.ok:
                     break
@@ -1270,16 +1287,27 @@ def _steps_per_cycle(durations: list[float], dt: float, out_deg: float) -> tuple
     return n_out * k_out, k_out
 
 
+def transient_settings(settings: TransientSettings | Mapping[str, Any] | None = None, **overrides: Any):
+    """A :class:`TransientSettings` from a settings object or mapping and
+    keyword overrides (the edge where plain keys become the dataclass)."""
+    if isinstance(settings, TransientSettings):
+        return replace(settings, **overrides) if overrides else settings
+    if settings is not None and not isinstance(settings, Mapping):
+        raise ModelInputError(
+            f"transient settings {type(settings).__name__}: expected a TransientSettings or a mapping of its fields"
+        )
+    return TransientSettings.from_mapping({**(settings or {}), **overrides})
+
+
 def solve_transient(
     spec: EngineSpec,
     speed_rpm: float,
     pressure,
     *,
-    dt: float = 5e-6,
+    settings: TransientSettings | Mapping[str, Any] | None = None,
     cycles: int = 3,
-    grid: tuple[int, int] = (40, 20),
     progress: bool = False,
-    **settings: Any,
+    **overrides: Any,
 ) -> TransientSolution:
     """Run the transient EHL model until its motion repeats and return the
     traces of the last cycles and diagnostics.
@@ -1292,17 +1320,18 @@ def solve_transient(
     pressure : model.cylinder_pressure.PressureTrace
         Absolute cylinder pressure; reported cycle k uses its cycle k
         modulo its number of cycles (run-in cycles: their mean, see below).
-    dt : float
-        Largest time step, s (seed 004: 5 us); shortened to a whole number
-        of output samples per cycle (``diagnostics["dt_s"]``).
+    settings : TransientSettings or mapping, optional
+        :class:`TransientSettings` (or a mapping of its fields); among them
+        ``dt``, the largest time step, s (seed 004: 5 us), shortened to a
+        whole number of output samples per cycle (``diagnostics["dt_s"]``),
+        and ``grid``, the nodes per pad (axial, circumferential).
     cycles : int
         Engine cycles reported (seed 004: three), after the run-in.
-    grid : (int, int)
-        Nodes per pad, (axial, circumferential).
     progress : bool
         Show a tqdm progress bar.
-    **settings
-        See :data:`DEFAULT_SETTINGS`.
+    **overrides
+        Fields of :class:`TransientSettings` replacing those of ``settings``
+        (e.g. ``dt=1e-5, grid=(12, 8)``).
 
     Notes
     -----
@@ -1387,36 +1416,34 @@ def solve_transient(
     ModelInputError
         Bad settings or inputs.
     """
-    s = _settings(settings)
-    if not (_is_number(speed_rpm) and speed_rpm > 0):
+    s = transient_settings(settings, **overrides)
+    if not (is_number(speed_rpm) and speed_rpm > 0):
         raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a speed > 0")
-    if not (_is_number(dt) and 0 < dt <= 1e-3):
-        raise ModelInputError(f"dt = {dt!r} s: expected 0 < dt <= 1 ms")
-    if not (_is_number(cycles) and float(cycles).is_integer() and cycles >= 1):
+    if not is_whole(cycles, 1):
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
     n_report = int(cycles)
-    grid = _grid(grid)
-    start_deg = float(s["start_deg"])
+    dt, grid = s.dt, s.grid
+    start_deg = float(s.start_deg)
     wall0 = time.perf_counter()
     mech = PistonMechanics.from_spec(spec)
     pads = skirt_pads(spec, grid)
-    temp = s["film_temperature"] or spec.operating.liner_temperature
-    rheo = rheology(spec.lubricant, temp, piezoviscous=s["piezoviscous"], compressible=s["compressible"])
+    temp = s.film_temperature or spec.operating.liner_temperature
+    rheo = rheology(spec.lubricant, temp, piezoviscous=s.piezoviscous, compressible=s.compressible)
     film = SkirtFilm(
         pads,
         rheo,
-        omega=s["omega"],
-        p_cav=s["p_cav"],
-        reynolds_tol=s["reynolds_tol"],
-        sensitivity_tol=s["sensitivity_tol"],
-        max_sweeps=s["max_sweeps"],
-        refresh=s["refresh"],
-        backend=s["backend"],
-        cavitation=s["cavitation"],
+        omega=s.omega,
+        p_cav=s.p_cav,
+        reynolds_tol=s.reynolds_tol,
+        sensitivity_tol=s.sensitivity_tol,
+        max_sweeps=s.max_sweeps,
+        refresh=s.refresh,
+        backend=s.backend,
+        cavitation=s.cavitation,
     )
     acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
 
-    init = s["initial_state"]
+    init = s.initial_state
     if isinstance(init, str):
         state, reference, init_kind = (0.0, 0.0, 0.0, 0.0), None, "rest"
     elif isinstance(init, (tuple, list, np.ndarray)):
@@ -1424,15 +1451,15 @@ def solve_transient(
     else:
         state, reference = _previous_run(init, start_deg)
         init_kind = "previous run"
-    max_steps = s["max_steps"]
-    run_in = 0 if (max_steps is not None and s["run_in"] == "periodic") else s["run_in"]
+    max_steps = s.max_steps
+    run_in = 0 if (max_steps is not None and s.run_in == "periodic") else s.run_in
     if max_steps is not None and run_in != 0:
         raise ModelInputError(
             f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, not {run_in!r}"
         )
     periodic = run_in == "periodic"
     multi = pressure.n_cycles > 1  # cycle-to-cycle variation: run-in with the mean cycle, then the trace
-    max_cycles = n_report + 8 if s["max_cycles"] is None else int(s["max_cycles"])
+    max_cycles = n_report + 8 if s.max_cycles is None else int(s.max_cycles)
     if multi:
         least = n_report + (1 if reference is not None else 2)
     else:
@@ -1442,7 +1469,7 @@ def solve_transient(
             f"max_cycles = {max_cycles} with cycles = {n_report}: too few to compare a cycle with the one before; "
             f"expected max_cycles >= {least}"
         )
-    tol = float(s["periodicity_tol"])
+    tol = float(s.periodicity_tol)
     clearance = spec.piston.clearance
 
     run_in_trace = pressure.mean() if multi else pressure
@@ -1451,11 +1478,11 @@ def solve_transient(
         durations += [
             _cycle_duration(pressure, speed_rpm, start_deg + 720.0 * k) for k in range(min(n_report, pressure.n_cycles))
         ]
-    n_cycle, k_out = _steps_per_cycle(durations, dt, s["out_deg"])
+    n_cycle, k_out = _steps_per_cycle(durations, dt, s.out_deg)
     f_run_in = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg, start_deg + 720.0, n_cycle)
     omega = 4.0 * math.pi / f_run_in.duration  # mean crank angular speed, rad/s (two revolutions a cycle)
     # a start at rest begins pre_roll_deg before the first cycle (a whole number of steps)
-    n_pre = round(s["pre_roll_deg"] / 720.0 * n_cycle) if (init_kind == "rest" and max_steps is None) else 0
+    n_pre = round(s.pre_roll_deg / 720.0 * n_cycle) if (init_kind == "rest" and max_steps is None) else 0
     f_pre = None
     if n_pre:
         f_pre = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg - 720.0 * n_pre / n_cycle, start_deg, n_pre)
@@ -1578,13 +1605,13 @@ def solve_transient(
         np.divide(p_v, v2_out[k], out=z, where=radiating)
         rec[f"impedance_{key}_n_s_m"] = z
         rec[f"lw_{key}_db"] = acoustics.sound_power_level(pa_out[k])
-        rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s["field_factor"])
+        rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s.field_factor)
         rec[f"predicted_signal_{key}"] = acoustics.predicted_signal(
             acoustics.mean_square_pressure(rec[f"spl_{key}_db"]),
             fs_out,
-            modes_hz=s["signal_modes_hz"],
-            damping=s["signal_damping"],
-            seed=int(s["signal_seed"]) + k,
+            modes_hz=s.signal_modes_hz,
+            damping=s.signal_damping,
+            seed=int(s.signal_seed) + k,
         )
     traces = {name: rec[name] for name in TRACE_COLUMNS}
 
@@ -1650,7 +1677,7 @@ def solve_transient(
         "omega": film.omega,
         "film_temperature_k": temp,
         "viscosity_pa_s": rheo.eta_t,
-        "backend": s["backend"],
+        "backend": s.backend,
         "film_energy_signed_j": book["film_energy_signed_j"].tolist(),
         "film_work_on_piston_j": book["film_work_on_piston_j"],
         "external_work_j": book["external_work_j"],
@@ -1699,11 +1726,10 @@ def run_transient(
     speed_rpm: float,
     pressure,
     *,
-    dt: float = 5e-6,
+    settings: TransientSettings | Mapping[str, Any] | None = None,
     cycles: int = 3,
-    grid: tuple[int, int] = (40, 20),
     progress: bool = False,
-    **settings: Any,
+    **overrides: Any,
 ) -> dict[str, np.ndarray]:
     """Transient EHL traces keyed by the traces column names (CONTRACTS).
 
@@ -1711,5 +1737,5 @@ def run_transient(
     only ``solution.traces``.
     """
     return solve_transient(
-        spec, speed_rpm, pressure, dt=dt, cycles=cycles, grid=grid, progress=progress, **settings
+        spec, speed_rpm, pressure, settings=settings, cycles=cycles, progress=progress, **overrides
     ).traces

@@ -283,3 +283,28 @@ def test_merge_tolerance_setting_reaches_the_events():
     assert joined.summary["per_cycle"][0]["force_reversals_qs"] == 6
     with pytest.raises(ModelInputError, match="merge_tol_deg"):
         simulate("honda-crf450r", 3500, settings={"merge_tol_deg": "wide"}, **kw)
+
+
+def test_simulation_settings_dataclass_and_the_settings_mapping():
+    import dataclasses
+
+    from model.simulation import SETTINGS, SimulationSettings
+
+    s = SimulationSettings(step_deg=0.5, seed=3)
+    assert s.step_deg == 0.5 and s.skip_deg is None and s.merge_tol_deg == 2.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.step_deg = 1.0  # type: ignore[misc]
+    with pytest.raises(ModelInputError) as info:
+        SimulationSettings(step_deg=0.7)
+    assert str(info.value) == (
+        "simulation setting step_deg = 0.7: expected an output crank-angle step > 0 deg of the quasi-static and "
+        "lumped modes that divides 720"
+    )
+    with pytest.raises(ModelInputError, match=r"simulation setting seed = -1: expected .*whole number >= 0"):
+        SimulationSettings(seed=-1)
+    with pytest.raises(ModelInputError, match=r"simulation setting rtol = True: expected"):
+        SimulationSettings(rtol=True)
+    assert set(SETTINGS) == {f.name for f in dataclasses.fields(SimulationSettings)}
+    # unknown keys outside the transient mode: refused with the accepted ones
+    with pytest.raises(ModelInputError, match=r"unknown setting\(s\) grid for mode 'lumped'; accepted: step_deg, "):
+        simulate("honda-crf450r", 3500, mode="lumped", settings={"grid": (10, 6)})

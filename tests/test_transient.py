@@ -568,3 +568,46 @@ def check_acoustic_columns(tr, diag, grid):
         # every element approaches at most at max(|e_t'|, |e_b'|): P_a <= ratio A_pad u_max^2 (eqs 9-13)
         assert pa[ok].max() <= ratio * pad.xi.size * pad.psi.size * pad.area * u_max**2
         np.testing.assert_allclose(tr[f"spl_{key}_db"][ok], lw[ok] + 10 * np.log10(2 / (4 * np.pi)), rtol=1e-12)
+
+
+def test_transient_settings_dataclass_checks_each_field_in_one_line():
+    import dataclasses
+
+    from model.transient import TransientSettings, transient_settings
+
+    s = TransientSettings(grid=[12.0, 8], max_newton=6.0, run_in=2.0, signal_modes_hz=[700, 1300])
+    assert s.grid == (12, 8) and isinstance(s.grid[0], int) and s.max_newton == 6 and s.run_in == 2
+    assert s.signal_modes_hz == (700.0, 1300.0) and s.dt == 5e-6 and s.cavitation == "reynolds"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.dt = 1e-5  # type: ignore[misc]
+    for kw, text in (
+        ({"dt": 2e-3}, "transient setting dt = 0.002: expected a time step 0 < dt <= 1e-3 s"),
+        ({"grid": (40, 3)}, "transient setting grid = (40, 3): expected two whole numbers >= 5"),
+        ({"cavitation": "half"}, "transient setting cavitation = 'half': expected 'reynolds' (Swift-Stieber) or 'jfo'"),
+        ({"max_newton": 0}, "transient setting max_newton = 0: expected a whole number >= 1"),
+        ({"piezoviscous": "yes"}, "transient setting piezoviscous = 'yes': expected true or false"),
+        ({"pre_roll_deg": float("nan")}, "transient setting pre_roll_deg = nan: expected an angle 0 <= deg < 720"),
+    ):
+        with pytest.raises(ModelInputError) as info:
+            TransientSettings(**kw)
+        assert str(info.value).startswith(text) and "\n" not in str(info.value)
+    with pytest.raises(ModelInputError, match=r"unknown transient setting\(s\) jfo; accepted: backend, cavitation"):
+        TransientSettings.from_mapping({"jfo": True, "dt": 1e-5})
+    # the edge: a mapping, a TransientSettings and keyword overrides give the same settings
+    base = TransientSettings(dt=1e-5, grid=(10, 6))
+    assert transient_settings({"dt": 1e-5, "grid": (10, 6)}) == base
+    assert transient_settings(base, max_steps=5) == dataclasses.replace(base, max_steps=5)
+    with pytest.raises(ModelInputError, match="expected a TransientSettings or a mapping"):
+        transient_settings([("dt", 1e-5)])
+
+
+def test_solve_transient_takes_the_settings_object_or_keywords_alike():
+    from model.transient import TransientSettings
+
+    kw = dict(grid=(10, 6), dt=2e-5, max_steps=30)
+    a = solve_transient(SPEC, 3500, PRESSURE, cycles=1, **kw)
+    b = solve_transient(SPEC, 3500, PRESSURE, cycles=1, settings=TransientSettings(**kw))
+    c = solve_transient(SPEC, 3500, PRESSURE, cycles=1, settings={"grid": (10, 6)}, dt=2e-5, max_steps=30)
+    for other in (b, c):
+        for key in ("e_t_m", "e_b_m", "side_force_n"):
+            np.testing.assert_array_equal(other.traces[key], a.traces[key])
