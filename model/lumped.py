@@ -34,7 +34,7 @@ piece is integrated with the RHS of its contact state.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -197,6 +197,10 @@ def integrate(
     """Integrate the lumped model over ``t_grid`` with side force and tilting
     moment given on it (linear interpolation in between).
 
+    Steps: the equations of motion and contact stops (:func:`_dynamics`),
+    smooth pieces between contact switches (:func:`_pieces`), and the
+    pieces sampled on the grid (:func:`_sample_pieces`).
+
     Returns
     -------
     state : ndarray (n, 6)
@@ -216,19 +220,45 @@ def integrate(
     if force.shape != t_grid.shape or moment.shape != t_grid.shape:
         raise ModelInputError("lumped model: force and moment must have the time grid's shape")
     s = system
-    fm = _forcing(t_grid, force, moment)
-    det = s.m_p * s.i_p - s.m_c * s.m_c
-    inv00, inv01, inv11 = s.i_p / det, -s.m_c / det, s.m_p / det
-    lev = (s.a, s.a - s.length)  # lever arms of the top and bottom contact points about the pin
-    cl, kc, cc = s.clearance, s.k_c, s.c_c
-    tol_d = 1e-9 * cl
+    dyn = _dynamics(s, _forcing(t_grid, force, moment))
+    cl = s.clearance
     if atol is None:
         atol_v = np.array([1e-3 * cl, 1e-3 * cl / max(s.length, 1e-3), 1e-3 * cl, 1e-4, 1e-4, 1e-4])
     else:
         atol_v = atol
+    q = np.zeros(6) if y0 is None else np.asarray(y0, dtype=float).copy()
+    solver = dict(method=method, rtol=rtol, atol=atol_v, max_step=max_step)
+    segments, impacts = _pieces(dyn, q, float(t_grid[0]), float(t_grid[-1]), solver, max_events)
+    state, acc, contact = _sample_pieces(dyn, segments, t_grid, force, moment)
+    return state, acc, contact, impacts
 
-    # the pieces below work on scalars (the solver's RHS and events) and on
-    # arrays (sampling the pieces on the output grid) alike
+
+@dataclass(frozen=True)
+class _Dynamics:
+    """The model's pieces as closures (:func:`_dynamics`); they work on
+    scalars (the solver's RHS and events) and on arrays (sampling the
+    pieces on the output grid) alike."""
+
+    gap: Callable  # (q, p) -> displacement and velocity of contact point p (0 top, 1 bottom) rel. to the liner
+    stop_force: Callable  # (side, u, du) -> compressive stop force, negative once it would pull
+    accelerations: Callable  # (f_t, m_s, q, ny, nb) -> y'', beta'', x_b''
+    make_rhs: Callable  # contact states -> solve_ivp right-hand side
+    onset_event: Callable  # (p, side) -> terminal event: point p reaches the stop on side
+    release_event: Callable  # (p, side) -> terminal event: the stop force reaches zero
+    lev: tuple[float, float]
+    clearance: float
+    k_c: float
+    c_c: float
+
+
+def _dynamics(s: LumpedSystem, fm: Callable) -> _Dynamics:
+    """Equations of motion and contact stops of the module docstring as
+    closures over the parameters (local lookups: the RHS is the hot path)."""
+    det = s.m_p * s.i_p - s.m_c * s.m_c
+    inv00, inv01, inv11 = s.i_p / det, -s.m_c / det, s.m_p / det
+    lev = (s.a, s.a - s.length)  # lever arms of the top and bottom contact points about the pin
+    cl, kc, cc = s.clearance, s.k_c, s.c_c
+
     def gap(q, p):
         """Displacement and velocity of contact point ``p`` (0 top, 1 bottom) relative to the liner."""
         return q[0] + lev[p] * q[1] - q[2], q[3] + lev[p] * q[4] - q[5]
@@ -273,103 +303,131 @@ def integrate(
             d = side * u - cl
             return min(d, d + (cc / kc) * side * du)
 
-        g.terminal = True
-        g.direction = 1.0
+        g.terminal = True  # type: ignore[attr-defined]
+        g.direction = 1.0  # type: ignore[attr-defined]
         return g
 
     def release_event(p, side):
         def g(t, q):
             return stop_force(side, *gap(q, p))
 
-        g.terminal = True
-        g.direction = -1.0
+        g.terminal = True  # type: ignore[attr-defined]
+        g.direction = -1.0  # type: ignore[attr-defined]
         return g
 
-    q = np.zeros(6) if y0 is None else np.asarray(y0, dtype=float).copy()
-    states = [0, 0]
-    for p in (0, 1):
-        u, _ = gap(q, p)
-        if abs(u) > cl:
-            states[p] = 1 if u > 0 else -1
-    t0, t_end = float(t_grid[0]), float(t_grid[-1])
-    segments: list[tuple[float, float, tuple[int, int], Any]] = []
-    impacts: list[dict] = []
-    open_contact: dict[int, dict] = {}
-    n_events = 0
-    while True:
+    return _Dynamics(gap, stop_force, accelerations, make_rhs, onset_event, release_event, lev, cl, kc, cc)
+
+
+class _ContactBook:
+    """Contact state of the top and bottom points (0 free, +1 on TS, -1 on
+    ATS) and the impacts: opened at onset, closed at release."""
+
+    def __init__(self, dyn: _Dynamics, q: np.ndarray):
+        self.dyn = dyn
+        self.states = [0, 0]
+        for p in (0, 1):
+            u, _ = dyn.gap(q, p)
+            if abs(u) > dyn.clearance:
+                self.states[p] = 1 if u > 0 else -1
+        self.open: dict[int, dict] = {}
+        self.impacts: list[dict] = []
+
+    def events(self) -> tuple[list, list]:
+        """The event functions of the next piece and their (kind, point, side) tags."""
         evs, tags = [], []
         for p in (0, 1):
-            if states[p] == 0:
+            if self.states[p] == 0:
                 for side in (1, -1):
-                    evs.append(onset_event(p, side))
+                    evs.append(self.dyn.onset_event(p, side))
                     tags.append(("on", p, side))
             else:
-                evs.append(release_event(p, states[p]))
-                tags.append(("off", p, states[p]))
-        sol = solve_ivp(
-            make_rhs(tuple(states)),
-            (t0, t_end),
-            q,
-            method=method,
-            rtol=rtol,
-            atol=atol_v,
-            max_step=max_step,
-            events=evs,
-            dense_output=True,
-        )
-        if sol.status < 0:
-            raise ModelError(f"lumped model: solve_ivp failed at t = {sol.t[-1]:.6g} s ({sol.message})")
-        t1 = float(sol.t[-1])
-        segments.append((t0, t1, tuple(states), sol.sol))
-        # peak contact forces of open contacts over this piece (solver steps)
-        for p, rec in open_contact.items():
-            f = stop_force(states[p], *gap(sol.y, p))
+                evs.append(self.dyn.release_event(p, self.states[p]))
+                tags.append(("off", p, self.states[p]))
+        return evs, tags
+
+    def peak_forces(self, y: np.ndarray) -> None:
+        """Peak contact forces of open contacts over a piece (its solver steps)."""
+        for p, rec in self.open.items():
+            f = self.dyn.stop_force(self.states[p], *self.dyn.gap(y, p))
             rec["peak_force_n"] = max(rec["peak_force_n"], float(np.max(f)))
-        if sol.status != 1:
-            break
-        hit = [(float(te[0]), i) for i, te in enumerate(sol.t_events) if len(te)]
-        te, i = min(hit)
-        kind, p, side = tags[i]
-        q = np.array(sol.y_events[i][0], dtype=float)
 
-        def switch(kind: str, p: int, side: int, q: np.ndarray = q, te: float = te) -> None:
-            _, du = gap(q, p)
-            if kind == "on":
-                states[p] = side
-                open_contact[p] = {
-                    "time_s": te,
-                    "side": "TS" if side > 0 else "ATS",
-                    "location": "top" if p == 0 else "bottom",
-                    "impact_velocity_m_s": float(side * du),
-                    "peak_force_n": 0.0,
-                }
-            else:
-                states[p] = 0
-                rec = open_contact.pop(p, None)
-                if rec is not None:
-                    rec["duration_s"] = te - rec["time_s"]
-                    v_in = rec["impact_velocity_m_s"]
-                    rec["restitution"] = float(-side * du / v_in) if v_in > 0 else float("nan")
-                    impacts.append(rec)
+    def switch(self, kind: str, p: int, side: int, q: np.ndarray, te: float) -> None:
+        _, du = self.dyn.gap(q, p)
+        if kind == "on":
+            self.states[p] = side
+            self.open[p] = {
+                "time_s": te,
+                "side": "TS" if side > 0 else "ATS",
+                "location": "top" if p == 0 else "bottom",
+                "impact_velocity_m_s": float(side * du),
+                "peak_force_n": 0.0,
+            }
+        else:
+            self.states[p] = 0
+            rec = self.open.pop(p, None)
+            if rec is not None:
+                rec["duration_s"] = te - rec["time_s"]
+                v_in = rec["impact_velocity_m_s"]
+                rec["restitution"] = float(-side * du / v_in) if v_in > 0 else float("nan")
+                self.impacts.append(rec)
 
-        switch(kind, p, side)
-        # a second point reaching its switch at the same instant (e.g. pure
-        # translation: top and bottom land together) would start a piece with
-        # its event function at zero and be missed; switch it here
+    def switch_the_other(self, p: int, q: np.ndarray, te: float) -> None:
+        """A second point reaching its switch at the same instant (e.g. pure
+        translation: top and bottom land together) would start a piece with
+        its event function at zero and be missed; switch it here."""
+        dyn = self.dyn
+        cl, kc, cc = dyn.clearance, dyn.k_c, dyn.c_c
+        tol_d = 1e-9 * cl
         for p2 in (0, 1):
             if p2 == p:
                 continue
-            u, du = gap(q, p2)
-            if states[p2] == 0:
+            u, du = dyn.gap(q, p2)
+            if self.states[p2] == 0:
                 for side2 in (1, -1):
                     d = side2 * u - cl
                     if min(d, d + (cc / kc) * side2 * du) >= -tol_d and side2 * du > 0:
-                        switch("on", p2, side2)
+                        self.switch("on", p2, side2, q, te)
                         break
             else:
-                st = states[p2]
-                if stop_force(st, u, du) <= tol_d * kc and st * du < 0:
-                    switch("off", p2, st)
+                st = self.states[p2]
+                if dyn.stop_force(st, u, du) <= tol_d * kc and st * du < 0:
+                    self.switch("off", p2, st, q, te)
+
+    def close(self, t_end: float) -> list[dict]:
+        """Contacts still closed at the end; the impacts in time order."""
+        for rec in self.open.values():
+            rec["duration_s"] = t_end - rec["time_s"]
+            rec["restitution"] = float("nan")
+            self.impacts.append(rec)
+        self.impacts.sort(key=lambda r: r["time_s"])
+        return self.impacts
+
+
+def _pieces(
+    dyn: _Dynamics, q: np.ndarray, t0: float, t_end: float, solver: dict, max_events: int
+) -> tuple[list[tuple[float, float, tuple[int, int], Any]], list[dict]]:
+    """Integrate from ``t0`` to ``t_end`` in smooth pieces, each with the RHS
+    of its contact state, restarted at every contact onset and release
+    located by the event functions.  Returns the pieces (start, end, contact
+    states, dense output) and the impacts."""
+    book = _ContactBook(dyn, q)
+    segments: list[tuple[float, float, tuple[int, int], Any]] = []
+    n_events = 0
+    while True:
+        evs, tags = book.events()
+        states = (book.states[0], book.states[1])
+        sol = solve_ivp(dyn.make_rhs(states), (t0, t_end), q, events=evs, dense_output=True, **solver)
+        if sol.status < 0:
+            raise ModelError(f"lumped model: solve_ivp failed at t = {sol.t[-1]:.6g} s ({sol.message})")
+        segments.append((t0, float(sol.t[-1]), states, sol.sol))
+        book.peak_forces(sol.y)
+        if sol.status != 1:
+            break
+        te, i = min((float(te[0]), i) for i, te in enumerate(sol.t_events) if len(te))
+        kind, p, side = tags[i]
+        q = np.array(sol.y_events[i][0], dtype=float)
+        book.switch(kind, p, side, q, te)
+        book.switch_the_other(p, q, te)
         t0 = te
         n_events += 1
         if n_events > max_events:
@@ -379,20 +437,20 @@ def integrate(
             )
         if t0 >= t_end:
             break
-    for rec in open_contact.values():  # contacts still closed at the end
-        rec["duration_s"] = t_end - rec["time_s"]
-        rec["restitution"] = float("nan")
-        impacts.append(rec)
-    impacts.sort(key=lambda r: r["time_s"])
+    return segments, book.close(t_end)
 
-    # sample every piece on the output grid (vectorised RHS)
+
+def _sample_pieces(
+    dyn: _Dynamics, segments: list, t_grid: np.ndarray, force: np.ndarray, moment: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State, accelerations and wall contact forces of every piece on the
+    output grid (vectorised RHS)."""
     n = t_grid.size
     state = np.empty((n, 6))
     acc = np.empty((n, 3))
     contact = np.zeros((n, 2))
     starts = np.array([seg[0] for seg in segments])
     which = np.clip(np.searchsorted(starts, t_grid, side="right") - 1, 0, len(segments) - 1)
-    f_all, m_all = force, moment
     for j in np.unique(which):
         idx = np.flatnonzero(which == j)
         _, _, st, dense = segments[j]
@@ -401,13 +459,13 @@ def integrate(
         nb = np.zeros(idx.size)
         for p in (0, 1):
             if st[p]:
-                f = np.maximum(stop_force(st[p], *gap(Y, p)), 0.0)
+                f = np.maximum(dyn.stop_force(st[p], *dyn.gap(Y, p)), 0.0)
                 ny += -st[p] * f
-                nb += lev[p] * (-st[p] * f)
+                nb += dyn.lev[p] * (-st[p] * f)
                 contact[idx, 0 if st[p] > 0 else 1] += f
         state[idx] = Y.T
-        acc[idx] = np.column_stack(accelerations(f_all[idx], m_all[idx], Y, ny, nb))
-    return state, acc, contact, impacts
+        acc[idx] = np.column_stack(dyn.accelerations(force[idx], moment[idx], Y, ny, nb))
+    return state, acc, contact
 
 
 def run_lumped(

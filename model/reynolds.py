@@ -382,6 +382,10 @@ def _jfo_psor(
 
     full film (theta = 1): solved for p (SOR), cavitated (p = 0): for theta.
     Nodes outside the domain are flooded (theta = 1, p = 0)."""
+    # Kept whole on purpose: the sweep below is the transient model's hot loop.  Its node update reads and
+    # writes p and theta in place, switches between the pressure and the content unknown and accumulates
+    # three convergence sums; a per-node helper would have to return all of them (a tuple per node that
+    # numba does not always keep in registers) and be called 10^8 times a run.
     nx, ny = p.shape
     variable = (k != 0.0) or (a != 0.0)
     zero = np.zeros((nx, ny))
@@ -567,43 +571,58 @@ def solve(
     if not (0.0 < omega < 2.0):
         raise ModelInputError(f"omega = {omega!r}: the SOR factor must lie in (0, 2)")
     coef = np.zeros((6,) + h.shape)
+    sor = (float(omega), float(tol), int(max_sweeps), int(refresh))
     if jfo:
         theta, c0, hist = _jfo_inputs(h.shape, theta0, content_rate, free)
-        sweeps, change, ok = _jfo_psor(
-            p,
-            theta,
-            coef,
-            free,
-            float(omega),
-            float(tol),
-            int(max_sweeps),
-            int(refresh),
-            h,
-            hist,
-            c0,
-            float(dx),
-            float(dy),
-            float(u_mean),
-            *rheology.as_tuple(),
-            frac,
-        )
-        return ReynoldsResult(
-            p=p,
-            load=float(p.sum() * dx * dy),
-            sweeps=int(sweeps),
-            change=float(change),
-            converged=bool(ok),
-            theta=theta,
-        )
+        return _solve_jfo(p, theta, coef, free, sor, h, hist, c0, dx, dy, u_mean, rheology, frac)
+    return _solve_swift_stieber(p, coef, free, sor, p_cav, h, ht, rh, c0, dx, dy, u_mean, rheology, frac)
+
+
+def _solve_jfo(p, theta, coef, free, sor, h, hist, c0, dx, dy, u_mean, rheology: Rheology, frac) -> ReynoldsResult:
+    """The mass-conserving solve of :func:`solve` (``sor``: omega, tol, max_sweeps, refresh)."""
+    omega, tol, max_sweeps, refresh = sor
+    sweeps, change, ok = _jfo_psor(
+        p,
+        theta,
+        coef,
+        free,
+        omega,
+        tol,
+        max_sweeps,
+        refresh,
+        h,
+        hist,
+        c0,
+        float(dx),
+        float(dy),
+        float(u_mean),
+        *rheology.as_tuple(),
+        frac,
+    )
+    return ReynoldsResult(
+        p=p,
+        load=float(p.sum() * dx * dy),
+        sweeps=int(sweeps),
+        change=float(change),
+        converged=bool(ok),
+        theta=theta,
+    )
+
+
+def _solve_swift_stieber(
+    p, coef, free, sor, p_cav, h, ht, rh, c0, dx, dy, u_mean, rheology: Rheology, frac
+) -> ReynoldsResult:
+    """The Swift-Stieber solve of :func:`solve` (``sor``: omega, tol, max_sweeps, refresh)."""
+    omega, tol, max_sweeps, refresh = sor
     sweeps, change, ok = _psor(
         p,
         coef,
         free,
-        float(omega),
+        omega,
         float(p_cav),
-        float(tol),
-        int(max_sweeps),
-        int(refresh),
+        tol,
+        max_sweeps,
+        refresh,
         h,
         ht,
         rh,

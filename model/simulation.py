@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -277,86 +277,138 @@ def simulate(
     if torque_nm is not None and not math.isfinite(float(torque_nm)):
         raise ModelInputError(f"torque_nm = {torque_nm!r}: expected a number")
     trace, p_source = _pressure(spec, pressure, speed, torque_nm, ss, cycles)
-
-    impacts = None
-    lumped_info: dict[str, Any] = {}
-    transient_info: dict[str, Any] | None = None
-    skip_deg = float(_SKIP_DEG if ss.skip_deg is None else ss.skip_deg)
     if mode == "transient":
-        try:
-            transient = importlib.import_module("model.transient")
-        except ModuleNotFoundError as exc:
-            if exc.name != "model.transient":
-                raise
-            raise ModelInputError(
-                "transient mode not available: model.transient is not built in this installation; "
-                "use --mode quasi-static or lumped"
-            ) from None
-        sol = transient.solve_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
-        transient_info = sol.diagnostics
-        per = transient_info.get("periodicity") or {}
-        if ss.skip_deg is None and (per.get("run_in_cycles") or per.get("compared_with_previous_run")):
-            skip_deg = 0.0  # the reported cycles follow a run-in: no start-up in them to discount
-        traces = pd.DataFrame({k: np.asarray(v) for k, v in sol.traces.items()})
-        if "crank_deg" not in traces or "time_s" not in traces:
-            raise ModelInputError("model.transient.solve_transient returned no crank_deg/time_s columns")
-        th = traces["crank_deg"].to_numpy(float)
-        step = float(np.median(np.diff(th))) if th.size > 1 else 0.25
-        qs, pre = _pre_rolled(spec, trace, speed, th, step, float(traces["time_s"].iloc[0]))
-        traces["cycle"] = qs["cycle"].to_numpy()
-        for col in ("pressure_pa", "gas_force_n", "side_force_qs_n"):
-            if col not in traces.columns:
-                traces[col] = qs[col].to_numpy()
+        run = _transient_run(spec, speed, trace, cycles, ss, tr_kw, progress)
     else:
-        step = float(ss.step_deg)
-        n_per = 720.0 / step
-        qs, pre = _pre_rolled(spec, trace, speed, np.arange(int(round(n_per)) * cycles) * step, step, 0.0)
-        th = qs["crank_deg"].to_numpy()
-        traces = qs.drop(columns=["tilt_moment_nm", "speed_rpm"])
-        if mode == "lumped":
-            from model.lumped import run_lumped
+        run = _crank_run(spec, speed, trace, cycles, ss, mode)
+    events = _events(run, ss)
+    summary = _summary(
+        spec,
+        mode,
+        speed,
+        torque_nm,
+        cycles,
+        trace,
+        p_source,
+        run.traces,
+        events,
+        run.impacts,
+        given,
+        overrides,
+        run.lumped_info,
+    )
+    if run.transient_info is not None:
+        summary["transient"] = _plain(run.transient_info)
+        if {"lw_ts_db", "lw_ats_db"} <= set(run.traces.columns):
+            summary["acoustics"] = acoustic_summary(run.traces, run.skip_deg)
+    return SimulationResult(
+        traces=run.traces, events=events, summary=summary, spec=spec, mode=mode, impacts=run.impacts, pressure=trace
+    )
 
-            lres = run_lumped(
-                spec,
-                qs["time_s"].to_numpy(),
-                th,
-                qs["side_force_qs_n"].to_numpy(),
-                qs["tilt_moment_nm"].to_numpy(),
-                lumped=ss.lumped,
-                rtol=float(ss.rtol),
-                max_step=float(ss.max_step),
-            )
-            for k, v in lres.traces.items():
-                traces[k] = v
-            impacts = lres.impacts
-            lumped_info = lres.info
+
+@dataclass
+class _Run:
+    """A mode's traces before the events: the reported traces, the
+    quasi-static pre-roll before them, and what the mode adds."""
+
+    traces: pd.DataFrame
+    pre: pd.DataFrame
+    skip_deg: float = _SKIP_DEG
+    impacts: pd.DataFrame | None = None
+    lumped_info: dict[str, Any] = field(default_factory=dict)
+    transient_info: dict[str, Any] | None = None
+
+
+def _transient_run(
+    spec: EngineSpec,
+    speed: float,
+    trace: PressureTrace,
+    cycles: int,
+    ss: SimulationSettings,
+    tr_kw: dict[str, Any],
+    progress: bool,
+) -> _Run:
+    """The transient mode (model.transient), with the quasi-static columns
+    beside its own and the start-up to discount."""
+    try:
+        transient = importlib.import_module("model.transient")
+    except ModuleNotFoundError as exc:
+        if exc.name != "model.transient":
+            raise
+        raise ModelInputError(
+            "transient mode not available: model.transient is not built in this installation; "
+            "use --mode quasi-static or lumped"
+        ) from None
+    sol = transient.solve_transient(spec, speed, trace, cycles=cycles, progress=progress, **tr_kw)
+    info = sol.diagnostics
+    per = info.get("periodicity") or {}
+    skip_deg = float(_SKIP_DEG if ss.skip_deg is None else ss.skip_deg)
+    if ss.skip_deg is None and (per.get("run_in_cycles") or per.get("compared_with_previous_run")):
+        skip_deg = 0.0  # the reported cycles follow a run-in: no start-up in them to discount
+    traces = pd.DataFrame({k: np.asarray(v) for k, v in sol.traces.items()})
+    if "crank_deg" not in traces or "time_s" not in traces:
+        raise ModelInputError("model.transient.solve_transient returned no crank_deg/time_s columns")
+    th = traces["crank_deg"].to_numpy(float)
+    step = float(np.median(np.diff(th))) if th.size > 1 else 0.25
+    qs, pre = _pre_rolled(spec, trace, speed, th, step, float(traces["time_s"].iloc[0]))
+    traces["cycle"] = qs["cycle"].to_numpy()
+    for col in ("pressure_pa", "gas_force_n", "side_force_qs_n"):
+        if col not in traces.columns:
+            traces[col] = qs[col].to_numpy()
+    return _Run(traces=traces, pre=pre, skip_deg=skip_deg, transient_info=info)
+
+
+def _crank_run(
+    spec: EngineSpec, speed: float, trace: PressureTrace, cycles: int, ss: SimulationSettings, mode: str
+) -> _Run:
+    """The quasi-static mode on the ``step_deg`` grid, and the lumped model on it."""
+    step = float(ss.step_deg)
+    n_per = 720.0 / step
+    qs, pre = _pre_rolled(spec, trace, speed, np.arange(int(round(n_per)) * cycles) * step, step, 0.0)
+    run = _Run(traces=qs.drop(columns=["tilt_moment_nm", "speed_rpm"]), pre=pre)
+    if mode == "lumped":
+        from model.lumped import run_lumped
+
+        lres = run_lumped(
+            spec,
+            qs["time_s"].to_numpy(),
+            qs["crank_deg"].to_numpy(),
+            qs["side_force_qs_n"].to_numpy(),
+            qs["tilt_moment_nm"].to_numpy(),
+            lumped=ss.lumped,
+            rtol=float(ss.rtol),
+            max_step=float(ss.max_step),
+        )
+        for k, v in lres.traces.items():
+            run.traces[k] = v
+        run.impacts = lres.impacts
+        run.lumped_info = lres.info
+    return run
+
+
+def _events(run: _Run, ss: SimulationSettings) -> pd.DataFrame:
+    """Predicted events of a run (model.slap_events): every method on the
+    pre-roll and the traces, those before the traces dropped, and in
+    transient mode those of its own traces in the start-up; then merged
+    and given their power."""
+    traces = run.traces
     t_first = float(traces["time_s"].iloc[0])
-    all_traces = pd.concat([pre, traces], ignore_index=True)
+    all_traces = pd.concat([run.pre, traces], ignore_index=True)
     events = find_events(
         all_traces,
-        impacts=impacts,
+        impacts=run.impacts,
         hysteresis_frac=float(ss.hysteresis_frac),
         prominence_frac=float(ss.prominence_frac),
     )
     events = events[events["time_s"] >= t_first - 1e-12].reset_index(drop=True)
-    if transient_info is not None and len(events):
+    if run.transient_info is not None and len(events):
         # a transient run reported from its initial state (no run-in): its own traces' events during the
         # start-up are artefacts of that start (the quasi-static ones are not)
         th0 = float(traces["crank_deg"].iloc[0])
-        start_up = (events["crank_deg_unwrapped"] < th0 + skip_deg) & (events["channel"] != "side_force_qs_n")
+        start_up = (events["crank_deg_unwrapped"] < th0 + run.skip_deg) & (events["channel"] != "side_force_qs_n")
         events = events[~start_up].reset_index(drop=True)
     events = merge_events(events, float(ss.merge_tol_deg))
-    events = add_power(events, all_traces, float(ss.power_window_deg))
-    summary = _summary(
-        spec, mode, speed, torque_nm, cycles, trace, p_source, traces, events, impacts, given, overrides, lumped_info
-    )
-    if transient_info is not None:
-        summary["transient"] = _plain(transient_info)
-        if {"lw_ts_db", "lw_ats_db"} <= set(traces.columns):
-            summary["acoustics"] = acoustic_summary(traces, skip_deg)
-    return SimulationResult(
-        traces=traces, events=events, summary=summary, spec=spec, mode=mode, impacts=impacts, pressure=trace
-    )
+    return add_power(events, all_traces, float(ss.power_window_deg))
 
 
 def _setting_text(value: Any) -> Any:

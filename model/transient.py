@@ -511,20 +511,9 @@ def _pad_solve(
     theta,
 ):
     """Film, Reynolds solve (``rh``: density-rate history, or the content
-    history for JFO) and the pad's (force, moment about the pin)."""
-    nx, ny = h.shape
-    hmin = 1e300
-    for i in range(nx):
-        w = xi[i] / length
-        ei = e_t + (e_b - e_t) * w
-        ui = u_t + (u_b - u_t) * w
-        for j in range(ny):
-            c = cospsi[j]
-            hh = clearance + prof[i] - sign * ei * c  # seed 004 eq 6
-            h[i, j] = hh
-            ht[i, j] = -sign * ui * c
-            if hh < hmin:
-                hmin = hh
+    history for JFO) and the pad's (force, moment about the pin): the steps
+    :func:`_pad_film`, the SOR kernel, :func:`_pad_load`."""
+    hmin = _pad_film(h, ht, xi, cospsi, prof, clearance, sign, length, e_t, e_b, u_t, u_b)
     if hmin <= 0.0:
         return 0.0, 0.0, hmin, 0, np.inf, False
     if jfo:
@@ -578,6 +567,35 @@ def _pad_solve(
             rb,
             frac,
         )
+    f, m = _pad_load(p, xi, cospsi, sign, a_pin, dx, dy)
+    return f, m, hmin, sweeps, change, ok
+
+
+@njit(cache=True)
+def _pad_film(h, ht, xi, cospsi, prof, clearance, sign, length, e_t, e_b, u_t, u_b):
+    """Fill a pad's film thickness ``h`` (seed 004 eq 6, rigid skirt) and its
+    rate ``ht`` for eccentricities ``e_t, e_b`` and their rates; returns the
+    thinnest film."""
+    nx, ny = h.shape
+    hmin = 1e300
+    for i in range(nx):
+        w = xi[i] / length
+        ei = e_t + (e_b - e_t) * w
+        ui = u_t + (u_b - u_t) * w
+        for j in range(ny):
+            c = cospsi[j]
+            hh = clearance + prof[i] - sign * ei * c  # seed 004 eq 6
+            h[i, j] = hh
+            ht[i, j] = -sign * ui * c
+            if hh < hmin:
+                hmin = hh
+    return hmin
+
+
+@njit(cache=True)
+def _pad_load(p, xi, cospsi, sign, a_pin, dx, dy):
+    """Lateral force of a pad's pressure on the piston and its moment about the pin."""
+    nx, ny = p.shape
     f = 0.0
     m = 0.0
     for i in range(nx):
@@ -587,7 +605,7 @@ def _pad_solve(
         fi *= -sign * dx * dy
         f += fi
         m += (a_pin - xi[i]) * fi
-    return f, m, hmin, sweeps, change, ok
+    return f, m
 
 
 @njit(cache=True)
@@ -1421,10 +1439,92 @@ def solve_transient(
         raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a speed > 0")
     if not is_whole(cycles, 1):
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
-    n_report = int(cycles)
+    wall0 = time.perf_counter()
+    plan = _plan(spec, speed_rpm, pressure, s, int(cycles))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=plan.total_steps, desc="transient EHL", leave=False)
+    integ = _Integrator(spec, plan.mech, plan.pads, plan.film, s, plan.state, plan.k_out, bar)
+    run = _CycleRun(plan, integ, bar)
+    first = integ.initial(plan.f_pre or plan.f_run_in)
+    try:
+        report = run.until_reported()
+    finally:
+        if bar is not None:
+            bar.close()
+    history = run.history
+    n_run_in = len(history) - len(report)
+    before = history[n_run_in - 1][0] if n_run_in > 0 else first
+    traces = _reported_traces(spec, s, plan, report, before)
+    periodicity = _periodicity(plan, history, report, n_run_in)
+    diag = _diagnostics(s, plan, integ, report, before, wall0, periodicity)
+    if periodicity["reached"] is False and not plan.periodic:
+        _warn_not_periodic(plan, history, report, n_run_in, periodicity)
+    return TransientSolution(traces=traces, diagnostics=diag)
+
+
+@dataclass
+class _Plan:
+    """What a run is set up with: the model's parts, the initial state, the
+    run-in rule and the forcing of its cycles (from :func:`_plan`)."""
+
+    spec: EngineSpec
+    speed_rpm: float
+    pressure: Any
+    n_report: int
+    grid: tuple[int, int]
+    mech: PistonMechanics
+    pads: tuple[SkirtPad, SkirtPad]
+    temp: float
+    rheo: Rheology
+    film: SkirtFilm
+    state: tuple[float, float, float, float]
+    reference: _CycleRecord | None
+    init_kind: str
+    max_steps: int | None
+    run_in: int | str
+    periodic: bool
+    multi: bool
+    max_cycles: int
+    tol: float
+    clearance: float
+    start_deg: float
+    n_cycle: int
+    k_out: int
+    f_run_in: _Forcing
+    omega: float
+    n_pre: int
+    f_pre: _Forcing | None
+    total_steps: int
+
+    @property
+    def window(self) -> int:
+        """Reported cycles each matching its neighbour (single-cycle forcing:
+        the first the second, ..., the last the one before it; a single one
+        the run-in cycle before it)."""
+        return max(self.n_report - 1, 1)
+
+    def trace_cycle(self, k: int) -> _Forcing:
+        """Reported cycle ``k`` with the pressure trace's own cycle (cycle-to-cycle variation)."""
+        return _forcing(
+            self.spec,
+            self.mech,
+            self.pressure,
+            self.speed_rpm,
+            self.start_deg + 720.0 * k,
+            self.start_deg + 720.0 * (k + 1),
+            self.n_cycle,
+        )
+
+
+def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_report: int) -> _Plan:
+    """Set a run up: mechanics, pads, lubricant and films; the initial state
+    and run-in rule; the steps per cycle and the forcing of the run-in
+    cycle and of the pre-roll."""
     dt, grid = s.dt, s.grid
     start_deg = float(s.start_deg)
-    wall0 = time.perf_counter()
     mech = PistonMechanics.from_spec(spec)
     pads = skirt_pads(spec, grid)
     temp = s.film_temperature or spec.operating.liner_temperature
@@ -1469,8 +1569,6 @@ def solve_transient(
             f"max_cycles = {max_cycles} with cycles = {n_report}: too few to compare a cycle with the one before; "
             f"expected max_cycles >= {least}"
         )
-    tol = float(s.periodicity_tol)
-    clearance = spec.piston.clearance
 
     run_in_trace = pressure.mean() if multi else pressure
     durations = [_cycle_duration(run_in_trace, speed_rpm, start_deg)]
@@ -1494,90 +1592,123 @@ def solve_transient(
     else:
         expected = run_in + n_report
     total_steps = n_pre + expected * n_cycle if max_steps is None else min(int(max_steps), expected * n_cycle)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    return _Plan(
+        spec=spec,
+        speed_rpm=speed_rpm,
+        pressure=pressure,
+        n_report=n_report,
+        grid=grid,
+        mech=mech,
+        pads=pads,
+        temp=temp,
+        rheo=rheo,
+        film=film,
+        state=state,
+        reference=reference,
+        init_kind=init_kind,
+        max_steps=max_steps,
+        run_in=run_in,
+        periodic=periodic,
+        multi=multi,
+        max_cycles=max_cycles,
+        tol=float(s.periodicity_tol),
+        clearance=spec.piston.clearance,
+        start_deg=start_deg,
+        n_cycle=n_cycle,
+        k_out=k_out,
+        f_run_in=f_run_in,
+        omega=omega,
+        n_pre=n_pre,
+        f_pre=f_pre,
+        total_steps=total_steps,
+    )
 
-        bar = tqdm(total=total_steps, desc="transient EHL", leave=False)
-    integ = _Integrator(spec, mech, pads, film, s, state, k_out, bar)
-    history: list[tuple[_CycleRecord, tuple | None]] = []  # every integrated cycle and its mismatch
-    first = integ.initial(f_pre or f_run_in)
 
-    def run_cycle(f: _Forcing, stop: int | None = None) -> _CycleRecord:
-        prev = history[-1][0] if history else reference
-        need = integ.steps + (f.t.size - 1 if stop is None else stop)
+class _CycleRun:
+    """Cycles integrated one after another, each compared with the one
+    before (or the previous run's last), until the run-in rule of the plan
+    has its reported cycles."""
+
+    def __init__(self, plan: _Plan, integ: _Integrator, bar=None):
+        self.plan, self.integ, self.bar = plan, integ, bar
+        self.history: list[tuple[_CycleRecord, tuple | None]] = []  # every integrated cycle and its mismatch
+
+    def cycle(self, f: _Forcing, stop: int | None = None) -> _CycleRecord:
+        """Integrate one cycle (its first ``stop`` steps) and record its mismatch."""
+        prev = self.history[-1][0] if self.history else self.plan.reference
+        need = self.integ.steps + (f.t.size - 1 if stop is None else stop)
+        bar = self.bar
         if bar is not None and need > bar.total:
             bar.total = need
             bar.refresh()
-        rec = integ.cycle(f, stop)
-        m = _mismatch(prev, rec, clearance, omega)
-        history.append((rec, m))
+        rec = self.integ.cycle(f, stop)
+        m = _mismatch(prev, rec, self.plan.clearance, self.plan.omega)
+        self.history.append((rec, m))
         if bar is not None and m is not None:
             bar.set_postfix_str(f"mismatch {max(m):.2g}")
         return rec
 
-    def trace_cycle(k: int) -> _Forcing:
-        """Reported cycle ``k`` with the pressure trace's own cycle (cycle-to-cycle variation)."""
-        return _forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k, start_deg + 720.0 * (k + 1), n_cycle)
+    def full(self) -> int:
+        """Complete cycles integrated."""
+        return sum(r.complete for r, _ in self.history)
 
-    def full() -> int:
-        return sum(r.complete for r, _ in history)
+    def matched(self, window: int) -> bool:
+        """The last ``window`` cycles each within the tolerance of the one before."""
+        last = [m for _, m in self.history[-window:]]
+        return len(last) == window and all(m is not None and max(m) <= self.plan.tol for m in last)
 
-    def matched(window: int) -> bool:
-        last = [m for _, m in history[-window:]]
-        return len(last) == window and all(m is not None and max(m) <= tol for m in last)
-
-    def not_periodic() -> ModelError:
-        ms = [f"{max(m):.2g}" if m is not None else "-" for r, m in history if r.complete]
-        m = history[-1][1]
+    def not_periodic(self) -> ModelError:
+        ms = [f"{max(m):.2g}" if m is not None else "-" for r, m in self.history if r.complete]
+        m = self.history[-1][1]
         parts = f" (positions {m[0]:.2g}, velocities {m[1]:.2g})" if m is not None else ""
         return ModelError(
-            f"transient EHL: the motion is not periodic after {full()} cycles (max_cycles = {max_cycles}): "
-            f"the last cycle differs from the one before by {max(m) if m else float('nan'):.2g}{parts} "
-            f"(mismatch per cycle: {', '.join(ms)}), tolerance periodicity_tol = {tol:g}; raise max_cycles or "
-            "periodicity_tol, or give a fixed run-in (run_in = N cycles: a warning instead)"
+            f"transient EHL: the motion is not periodic after {self.full()} cycles (max_cycles = "
+            f"{self.plan.max_cycles}): the last cycle differs from the one before by "
+            f"{max(m) if m else float('nan'):.2g}{parts} (mismatch per cycle: {', '.join(ms)}), tolerance "
+            f"periodicity_tol = {self.plan.tol:g}; raise max_cycles or periodicity_tol, or give a fixed run-in "
+            "(run_in = N cycles: a warning instead)"
         )
 
-    # single-cycle forcing: the reported cycles are the run's last ones, each matching its neighbour (the
-    # first the second, ..., the last the one before it; a single one the run-in cycle before it)
-    window = max(n_report - 1, 1)
-    try:
-        if max_steps is not None:  # a truncated run from the initial state (tests, benchmarks)
-            remaining = int(max_steps)
+    def until_reported(self) -> list[_CycleRecord]:
+        """Run the plan; return the reported cycles' records."""
+        plan = self.plan
+        n_report = plan.n_report
+        if plan.max_steps is not None:  # a truncated run from the initial state (tests, benchmarks)
+            remaining = int(plan.max_steps)
             k = 0
             while remaining > 0 and k < n_report:
-                f = f_run_in if not multi else trace_cycle(k)
-                run_cycle(f, min(remaining, n_cycle))
-                remaining -= n_cycle
+                f = plan.f_run_in if not plan.multi else plan.trace_cycle(k)
+                self.cycle(f, min(remaining, plan.n_cycle))
+                remaining -= plan.n_cycle
                 k += 1
-            report = [r for r, _ in history]
-        else:
-            if f_pre is not None:
-                run_cycle(f_pre)
-            if not multi:
-                while True:
-                    run_cycle(f_run_in)
-                    if periodic:
-                        if full() >= n_report and matched(window):
-                            break
-                        if full() >= max_cycles:
-                            raise not_periodic()
-                    elif full() >= run_in + n_report:
-                        break
-                report = [r for r, _ in history[-n_report:]]
-            else:
-                while not (matched(1) if periodic else full() >= run_in):
-                    if periodic and full() >= max_cycles - n_report:
-                        raise not_periodic()
-                    run_cycle(f_run_in)
-                report = [run_cycle(trace_cycle(k)) for k in range(n_report)]
-    finally:
-        if bar is not None:
-            bar.close()
+            return [r for r, _ in self.history]
+        if plan.f_pre is not None:
+            self.cycle(plan.f_pre)
+        if plan.multi:
+            while not (self.matched(1) if plan.periodic else self.full() >= plan.run_in):
+                if plan.periodic and self.full() >= plan.max_cycles - n_report:
+                    raise self.not_periodic()
+                self.cycle(plan.f_run_in)
+            return [self.cycle(plan.trace_cycle(k)) for k in range(n_report)]
+        while True:
+            self.cycle(plan.f_run_in)
+            if plan.periodic:
+                if self.full() >= n_report and self.matched(plan.window):
+                    break
+                if self.full() >= plan.max_cycles:
+                    raise self.not_periodic()
+            elif self.full() >= plan.run_in + n_report:
+                break
+        return [r for r, _ in self.history[-n_report:]]
 
-    n_run_in = len(history) - len(report)
-    before = history[n_run_in - 1][0] if n_run_in > 0 else first
-    # the reported cycles relabelled: the first starts at start_deg and t = 0
+
+def _reported_traces(
+    spec: EngineSpec, s: TransientSettings, plan: _Plan, report: list[_CycleRecord], before: _CycleRecord
+) -> dict[str, np.ndarray]:
+    """The reported cycles' samples relabelled (the first starting at
+    ``start_deg`` and t = 0, opened by the closing sample of the cycle
+    before), with the acoustic columns of seed 004 eqs 8-16."""
+    start_deg = plan.start_deg
     pieces = [_relabel(before, -1, start_deg, 0.0, last_only=True)]
     t0 = 0.0
     for j, r in enumerate(report):
@@ -1591,7 +1722,7 @@ def solve_transient(
 
     # seed 004 eqs 15-16 per side; the predicted microphone signal
     distance = spec.structure.microphone_distance
-    fs_out = 1.0 / (k_out * f_run_in.dt)
+    fs_out = 1.0 / (plan.k_out * plan.f_run_in.dt)
     for k, key in enumerate(("ts", "ats")):
         # eq 8 per side and interval, and the impedance for which eq 13 holds for the side (where no
         # element is capped at eta = 1): the mean of the elements' Z = F/v_v (eq 14) weighted by
@@ -1613,12 +1744,11 @@ def solve_transient(
             damping=s.signal_damping,
             seed=int(s.signal_seed) + k,
         )
-    traces = {name: rec[name] for name in TRACE_COLUMNS}
+    return {name: rec[name] for name in TRACE_COLUMNS}
 
-    book = _empty_book()
-    for r in report:
-        for key in book:
-            book[key] = book[key] + r.book[key]
+
+def _periodicity(plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int) -> dict[str, Any]:
+    """``diagnostics["periodicity"]`` of a run (solve_transient, Returns)."""
     per_cycle = []
     for i, (r, m) in enumerate(history):
         span = 720.0 if r.complete else (float(r.phase[-1]) if r.phase.size else 0.0)
@@ -1632,51 +1762,72 @@ def solve_transient(
             }
         )
     last = history[-1][1]
-    # the comparisons periodicity rests on (indices into history)
-    if max_steps is not None:
-        checked = [len(history) - 1]
-    elif multi:
-        checked = [n_run_in - 1] if n_run_in else []
-    else:
-        checked = list(range(len(history) - min(window, len(report)), len(history)))
+    checked = _checked(plan, history, report, n_run_in)
     if not checked or any(history[i][1] is None for i in checked):
         reached = None
     else:
-        reached = all(max(history[i][1]) <= tol for i in checked)
+        reached = all(max(history[i][1]) <= plan.tol for i in checked)
     spans = sum(p["span_deg"] for p in per_cycle) / 720.0
-    periodicity = {
-        "tolerance": tol,
+    return {
+        "tolerance": plan.tol,
         "measure": "max(|de|/C, |de'|/(C omega)) against the previous cycle at the same crank angles",
-        "run_in": run_in,
+        "run_in": plan.run_in,
         "reached": reached,
         "cycles_run": spans,
         "run_in_cycles": sum(p["span_deg"] for p in per_cycle[:n_run_in]) / 720.0,
         "cycles_reported": len(report),
-        "max_cycles": max_cycles if periodic else None,
-        "initial_state": init_kind,
-        "pre_roll_deg": 720.0 * n_pre / n_cycle,
-        "compared_with_previous_run": reference is not None and history[0][1] is not None,
-        "run_in_pressure": "mean of the trace's cycles" if multi else "the trace",
+        "max_cycles": plan.max_cycles if plan.periodic else None,
+        "initial_state": plan.init_kind,
+        "pre_roll_deg": 720.0 * plan.n_pre / plan.n_cycle,
+        "compared_with_previous_run": plan.reference is not None and history[0][1] is not None,
+        "run_in_pressure": "mean of the trace's cycles" if plan.multi else "the trace",
         "last": None if last is None else max(last),
         "per_cycle": per_cycle,
     }
-    diag = {
+
+
+def _checked(plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int) -> list[int]:
+    """The comparisons periodicity rests on (indices into history)."""
+    if plan.max_steps is not None:
+        return [len(history) - 1]
+    if plan.multi:
+        return [n_run_in - 1] if n_run_in else []
+    return list(range(len(history) - min(plan.window, len(report)), len(history)))
+
+
+def _diagnostics(
+    s: TransientSettings,
+    plan: _Plan,
+    integ: _Integrator,
+    report: list[_CycleRecord],
+    before: _CycleRecord,
+    wall0: float,
+    periodicity: dict[str, Any],
+) -> dict[str, Any]:
+    """``diagnostics`` of a run: counts, the energy books of the reported
+    cycles, the final state and the periodicity (solve_transient, Returns)."""
+    book = _empty_book()
+    for r in report:
+        for key in book:
+            book[key] = book[key] + r.book[key]
+    film = plan.film
+    return {
         "steps": integ.steps,
-        "steps_per_cycle": n_cycle,
-        "dt_s": f_run_in.dt,
-        "dt_requested_s": float(dt),
-        "output_every_steps": k_out,
-        "output_sample_rate_hz": fs_out,
+        "steps_per_cycle": plan.n_cycle,
+        "dt_s": plan.f_run_in.dt,
+        "dt_requested_s": float(s.dt),
+        "output_every_steps": plan.k_out,
+        "output_sample_rate_hz": 1.0 / (plan.k_out * plan.f_run_in.dt),
         "reynolds_solves": film.solves,
         "sor_sweeps": film.sweeps,
         "sensitivity_sweeps": film.sens_sweeps,
         "newton_iterations": integ.newton,
         "euler_fallbacks": integ.fallbacks,
         "wall_time_s": time.perf_counter() - wall0,
-        "grid": tuple(grid),
+        "grid": tuple(plan.grid),
         "omega": film.omega,
-        "film_temperature_k": temp,
-        "viscosity_pa_s": rheo.eta_t,
+        "film_temperature_k": plan.temp,
+        "viscosity_pa_s": plan.rheo.eta_t,
         "backend": s.backend,
         "film_energy_signed_j": book["film_energy_signed_j"].tolist(),
         "film_work_on_piston_j": book["film_work_on_piston_j"],
@@ -1685,18 +1836,23 @@ def solve_transient(
         "final_state": [float(x) for x in (*integ.e, *integ.v)],
         "periodicity": periodicity,
     }
-    if reached is False and not periodic:
-        worst = max(checked, key=lambda i: max(history[i][1]))
-        m = history[worst][1]
-        warnings.warn(
-            f"transient EHL: cycle {worst - n_run_in} differs from the one before by {max(m):.3g} (positions "
-            f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
-            f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = "
-            f"{tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
-            ModelWarning,
-            stacklevel=2,
-        )
-    return TransientSolution(traces=traces, diagnostics=diag)
+
+
+def _warn_not_periodic(
+    plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int, periodicity: dict[str, Any]
+) -> None:
+    """A fixed run-in whose reported cycles still differ: a ModelWarning."""
+    checked = _checked(plan, history, report, n_run_in)
+    worst = max(checked, key=lambda i: max(history[i][1]))
+    m = history[worst][1]
+    warnings.warn(
+        f"transient EHL: cycle {worst - n_run_in} differs from the one before by {max(m):.3g} (positions "
+        f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
+        f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {plan.run_in}), tolerance periodicity_tol = "
+        f"{plan.tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
+        ModelWarning,
+        stacklevel=3,
+    )
 
 
 def _relabel(r: _CycleRecord, j: int, start_deg: float, t0: float, last_only: bool = False) -> dict[str, np.ndarray]:
