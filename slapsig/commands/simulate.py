@@ -32,7 +32,6 @@ from typing import Any
 __all__ = [
     "add_arguments",
     "run",
-    "write_figures",
     "parse_sets",
     "filtered_levels",
     "periodicity_line",
@@ -97,116 +96,6 @@ def parse_sets(items: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
         else:
             settings[key] = _value(val)
     return overrides, settings
-
-
-def write_figures(result, folder: Path) -> list[str]:
-    """Figures against crank angle of what the mode computed; returns the file names."""
-    import numpy as np
-
-    from model.slap_events import REVERSAL_QS, found_by
-    from slapsig.report import figures as F
-
-    tr = result.traces
-    th = tr["crank_deg"].to_numpy()
-    written: list[str] = []
-    title = f"{result.spec.name}, {result.summary['speed_rpm']:g} rpm, {result.mode}"
-
-    def new() -> tuple:
-        fig, axes = F.figure(1, 1, width=10.0, row_height=4.0)
-        return fig, axes[0, 0]
-
-    def finish(fig, ax, name: str, ylabel: str) -> None:
-        ax.set_xlabel(F.CRANK_LABEL)
-        ax.set_ylabel(ylabel)
-        ax.set_title(title)
-        F.cycle_marks(ax, (th[0], th[-1]), label=False)  # firing (solid) and gas-exchange (dotted) TDCs
-        ax.set_xlim(th[0], th[-1])
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        written.append(F.save(fig, folder / name, dpi=120).name)
-
-    fig, ax = new()
-    ax.plot(th, tr["side_force_qs_n"] / 1e3, label="quasi-static (+ towards TS)")
-    if "side_force_n" in tr:
-        ax.plot(th, tr["side_force_n"] / 1e3, label="transient", lw=0.9)
-    if "contact_force_ts_n" in tr:
-        ax.plot(
-            th,
-            (tr["contact_force_ts_n"] - tr["contact_force_ats_n"]) / 1e3,
-            lw=0.8,
-            label="lumped contact force (TS - ATS)",
-        )
-    ev = result.events
-    rev = ev[found_by(ev, REVERSAL_QS)]
-    if len(rev):
-        ax.plot(rev["crank_deg"] + 720.0 * rev["cycle"], np.zeros(len(rev)), "ko", ms=4, label="reversals")
-    finish(fig, ax, "side_force.png", "side force (kN)")
-
-    if "e_t_m" in tr:
-        fig, ax = new()
-        ax.plot(th, tr["e_t_m"] * 1e6, label="e_t (skirt top)")
-        ax.plot(th, tr["e_b_m"] * 1e6, label="e_b (skirt bottom)")
-        c = result.spec.piston.clearance * 1e6
-        ax.axhline(c, color="k", ls="--", lw=0.8, label="clearance (TS +, ATS -)")
-        ax.axhline(-c, color="k", ls="--", lw=0.8)
-        finish(fig, ax, "eccentricity.png", "eccentricity (um, + towards TS)")
-    if "e_t_dot_m_s" in tr and result.mode == "transient":  # seed 004 Fig 10
-        fig, ax = new()
-        ax.plot(th, tr["e_t_dot_m_s"], label="de_t/dt (skirt top)")
-        ax.plot(th, tr["e_b_dot_m_s"], label="de_b/dt (skirt bottom)", alpha=0.8)
-        ax.axhline(0.0, color="k", lw=0.6)
-        finish(fig, ax, "eccentricity_velocity.png", "eccentricity velocity (m/s, + towards TS)")
-    if "h_min_ts_m" in tr:
-        fig, ax = new()
-        ax.plot(th, tr["h_min_ts_m"] * 1e6, label="TS")
-        ax.plot(th, tr["h_min_ats_m"] * 1e6, label="ATS")
-        mins = ev[ev["method"] == "minimum film thickness"]
-        for side, colour in (("TS", "C0"), ("ATS", "C1")):
-            m = mins[mins["side"] == side]
-            if len(m):
-                at = m["crank_deg"].to_numpy(float) + 720.0 * m["cycle"].to_numpy(float)
-                ax.plot(
-                    at,
-                    np.interp(at, th, tr[f"h_min_{side.lower()}_m"]) * 1e6,
-                    "v",
-                    color=colour,
-                    ms=4,
-                    label=f"{side} film minima (events)",
-                )
-        finish(fig, ax, "film_thickness.png", "minimum film thickness (um)")
-    if "lw_ts_db" in tr:
-        fig, ax = new()
-        ax.plot(th, tr["lw_ts_db"], label="TS")
-        ax.plot(th, tr["lw_ats_db"], label="ATS", alpha=0.8)
-        finish(fig, ax, "sound_power.png", "sound power level (dB re 1e-12 W)")
-    if "spl_ts_db" in tr:  # seed 004 Figs 13-14: SPL at the microphone, both sources combined (eq 17)
-        from model.acoustics import combine_levels
-
-        fig, ax = new()
-        ax.plot(th, tr["spl_ts_db"], lw=0.8, label="TS source")
-        ax.plot(th, tr["spl_ats_db"], lw=0.8, label="ATS source", alpha=0.8)
-        ax.plot(
-            th, combine_levels(tr["spl_ts_db"].to_numpy(), tr["spl_ats_db"].to_numpy()), "k", lw=0.6, label="combined"
-        )
-        ac = result.summary.get("acoustics", {})
-        if ac.get("filtered_spl_energy_average_db") is not None:
-            ax.axhline(
-                ac["filtered_spl_energy_average_db"],
-                color="r",
-                ls="--",
-                lw=0.8,
-                label=f"filtered energy average {ac['filtered_spl_energy_average_db']:.1f} dB",
-            )
-        d = result.spec.structure.microphone_distance
-        finish(fig, ax, "spl.png", f"SPL at {d:g} m (dB re 20 uPa)")
-    if "block_accel_ts_m_s2" in tr:
-        fig, ax = new()
-        ax.plot(th, tr["block_accel_ts_m_s2"], lw=0.7, label="TS accelerometer")
-        imp = result.events[result.events["method"] == "impact"]
-        if len(imp):
-            ax.plot(imp["crank_deg"] + 720.0 * imp["cycle"], np.zeros(len(imp)), "rv", ms=5, label="slaps")
-        finish(fig, ax, "block_acceleration.png", "block acceleration (m/s^2)")
-    return written
 
 
 def filtered_levels(traces, fs: float, skip_deg: float, band: tuple[float, float] = (450.0, 3500.0)) -> dict[str, Any]:
@@ -286,6 +175,7 @@ def run(args: argparse.Namespace) -> int:
     from model.spec import engine_path
     from slapsig.output import atomic_dir, write_json
     from slapsig.progress import enabled as progress_enabled
+    from slapsig.report.simulation_figures import write_figures
 
     overrides, settings = parse_sets(args.sets)
     inputs: list[str] = []

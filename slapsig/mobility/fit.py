@@ -481,6 +481,86 @@ def fit_model(
         Band outside the data, too few points, no start found, or no converged fit.
     """
     m = get_model(model)
+    d = _fit_data(frf, m, band_hz, weighting)
+    lo, hi = d.band
+    prob = d.problem
+    starts = [m.pack(start)] if start is not None else _starts(m, d.s, d.y, 1.0 / d.sigma_data, d.fhz)
+    if not starts:
+        raise FitError(
+            f"no start values found for model {m.name!r} in {lo:g}-{hi:g} Hz; give start=... "
+            "or choose a band that shows the model's features"
+        )
+    sol, lb, ub, p0, sigma = _best_solution(m, d, starts, bounds_factor)
+    x = sol.x
+    p = prob.to_p(x)
+    r = prob.residual(x, sigma)
+    rss = float(r @ r)
+    chi2 = rss / max(2 * d.n - d.k, 1)
+    cov, sd, corr, notes = _covariance(m, prob, x, sigma, chi2)
+    estimates = _estimates(m, p, sd, d.scale_lin, confidence)
+    notes += m.identifiability(p, (lo, hi))
+    notes += _identifiability_notes(m, estimates, x, lb, ub, sd, corr)
+    fitted = m.evaluate(d.s, p)
+    y = d.y
+    nrmse = float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2)))
+    notes += _fit_quality_notes(m, y, chi2, nrmse, d.weighting)
+    rd = (fitted - y) / d.sigma_data
+    aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * d.n, d.k)
+    feats = tuple(m.features(p))
+    sw = frf.window_decay
+    result = FitResult(
+        model=m,
+        params=m.unpack(p),
+        estimates=tuple(estimates),
+        covariance_log=cov,
+        correlation=corr,
+        freq=Frequency.from_hz(d.fhz),
+        measured=y,
+        fitted=fitted,
+        sigma=sigma,
+        residuals=(fitted - y) / sigma,
+        rss=rss,
+        chi2_reduced=chi2,
+        nrmse=nrmse,
+        aic=aic,
+        bic=bic,
+        band_hz=(lo, hi),
+        weighting=d.weighting,
+        window_decay=sw,
+        confidence=confidence,
+        start=m.unpack(p0),
+        features=feats,
+        apparent_features=tuple(_shift_features(feats, sw)),
+        warnings=tuple(dict.fromkeys(notes)),
+    )
+    if bootstrap:
+        result = bootstrap_hits(result, frf, n_boot=bootstrap, seed=seed)
+    if warn:
+        for note in result.warnings:
+            warnings.warn(note, MobilityFitWarning, stacklevel=2)
+    return result
+
+
+@dataclass(frozen=True)
+class _FitData:
+    """The points a fit uses: the band's mobility, its noise and the scaled problem."""
+
+    band: tuple[float, float]
+    fhz: np.ndarray
+    s: np.ndarray
+    y: np.ndarray
+    n: int
+    k: int
+    sigma_abs: np.ndarray | None
+    sigma_data: np.ndarray
+    weighting: str
+    scale_lin: np.ndarray
+    problem: _Problem
+
+
+def _fit_data(frf: FRF, m: LumpedModel, band_hz, weighting: str) -> _FitData:
+    """Mobility in the band (finite, non-zero lines above 0 Hz), the noise of
+    each point (:func:`_point_sigma`) and the problem's parameter scales."""
     lo, hi = check_band(frf, band_hz)
     y_all = frf.to("mobility")
     f = y_all.freq.hz
@@ -492,54 +572,60 @@ def fit_model(
             f"band {lo:g}-{hi:g} Hz holds {n} usable frequencies; model {m.name!r} with {k} "
             "parameters needs more: widen the band"
         )
-    fhz = f[keep]
     s = y_all.s[keep]
     y = y_all.values[keep]
     sigma_abs, used_weighting = _point_sigma(frf, y_all.values, keep, weighting)
-    sigma_data = np.abs(y) if sigma_abs is None else sigma_abs
     scale_lin = np.full(k, float(np.median(np.abs(y))))
     for i, par in enumerate(m.parameters):
         if not par.positive:  # residual terms: scale by the typical |Y| times the band's s
             scale_lin[i] *= float(np.median(np.abs(s))) ** (1 if par.unit == "1/kg" else -1)
-    prob = _Problem(m, s, y, scale_lin)
+    return _FitData(
+        band=(lo, hi),
+        fhz=f[keep],
+        s=s,
+        y=y,
+        n=n,
+        k=k,
+        sigma_abs=sigma_abs,
+        sigma_data=np.abs(y) if sigma_abs is None else sigma_abs,
+        weighting=used_weighting,
+        scale_lin=scale_lin,
+        problem=_Problem(m, s, y, scale_lin),
+    )
 
-    if start is not None:
-        starts = [m.pack(start)]
-    else:
-        starts = _starts(m, s, y, 1.0 / sigma_data, fhz)
-    if not starts:
-        raise FitError(
-            f"no start values found for model {m.name!r} in {lo:g}-{hi:g} Hz; give start=... "
-            "or choose a band that shows the model's features"
-        )
+
+def _best_solution(m: LumpedModel, d: _FitData, starts: list[np.ndarray], bounds_factor: float):
+    """The least-squares solution of the best start (lowest cost) with its
+    bounds and start, and the point sigmas of the final pass."""
+    prob = d.problem
     best = None
     for p0 in starts:
         x0 = prob.to_x(p0)
         width = np.where(prob.pos, np.log(bounds_factor), np.inf)
         lb, ub = x0 - width, x0 + width
         try:
-            sol = _solve(prob, x0, sigma_data, lb, ub)
+            sol = _solve(prob, x0, d.sigma_data, lb, ub)
         except (ValueError, FloatingPointError):
             continue
         if np.all(np.isfinite(sol.fun)) and (best is None or sol.cost < best[0].cost):
             best = (sol, lb, ub, p0)
     if best is None:
-        raise FitError(f"the fit of model {m.name!r} in {lo:g}-{hi:g} Hz did not converge")
+        raise FitError(f"the fit of model {m.name!r} in {d.band[0]:g}-{d.band[1]:g} Hz did not converge")
     sol, lb, ub, p0 = best
-    sigma = sigma_data
-    if sigma_abs is None:
+    sigma = d.sigma_data
+    if d.sigma_abs is None:
         # relative errors: a second pass with sigma from the fitted |Y| instead
         # of the noisy |Y_k| (which would favour points that noise made small)
-        sigma = np.abs(m.evaluate(s, prob.to_p(sol.x)))
+        sigma = np.abs(m.evaluate(d.s, prob.to_p(sol.x)))
         sol2 = _solve(prob, sol.x, sigma, lb, ub)
         if np.all(np.isfinite(sol2.fun)):
             sol = sol2
-    x = sol.x
-    p = prob.to_p(x)
-    r = prob.residual(x, sigma)
-    rss = float(r @ r)
-    dof = max(2 * n - k, 1)
-    chi2 = rss / dof
+    return sol, lb, ub, p0, sigma
+
+
+def _covariance(m: LumpedModel, prob: _Problem, x: np.ndarray, sigma: np.ndarray, chi2: float):
+    """Covariance of the optimiser's variables from the Jacobian, their
+    standard deviations and correlations, and a note where it is singular."""
     J = prob.jacobian(x, sigma)
     jtj = J.T @ J
     notes: list[str] = []
@@ -553,6 +639,12 @@ def fit_model(
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
+    return cov, sd, corr, notes
+
+
+def _estimates(m: LumpedModel, p: np.ndarray, sd: np.ndarray, scale_lin: np.ndarray, confidence: float):
+    """Values, standard deviations and confidence intervals (log-normal for
+    positive parameters, whose variables are logarithms)."""
     z = float(stats.norm.ppf(0.5 + confidence / 2))
     estimates = []
     for i, par in enumerate(m.parameters):
@@ -564,9 +656,13 @@ def fit_model(
             std = sd[i] * scale_lin[i]
             ci = (p[i] - z * std, p[i] + z * std)
         estimates.append(ParameterEstimate(par.name, par.unit, float(p[i]), float(std), float(ci[0]), float(ci[1])))
+    return estimates
 
-    # identifiability
-    notes += m.identifiability(p, (lo, hi))
+
+def _identifiability_notes(m: LumpedModel, estimates, x, lb, ub, sd, corr) -> list[str]:
+    """Parameters at their bounds, poorly identified or fully correlated."""
+    notes = []
+    k = len(m.parameters)
     for i, e in enumerate(estimates):
         if m.parameters[i].positive and (x[i] - lb[i] < 1e-3 or ub[i] - x[i] < 1e-3):
             notes.append(
@@ -588,46 +684,7 @@ def fit_model(
                     f"{m.name}: {m.param_names[i]} and {m.param_names[j]} are almost fully correlated "
                     f"({corr[i, j]:+.3f}); only a combination of them is identified"
                 )
-
-    fitted = m.evaluate(s, p)
-    nrmse = float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2)))
-    notes += _fit_quality_notes(m, y, chi2, nrmse, used_weighting)
-    rd = (fitted - y) / sigma_data
-    aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * n, k)
-    feats = tuple(m.features(p))
-    sw = frf.window_decay
-    apparent = tuple(_shift_features(feats, sw))
-    result = FitResult(
-        model=m,
-        params=m.unpack(p),
-        estimates=tuple(estimates),
-        covariance_log=cov,
-        correlation=corr,
-        freq=Frequency.from_hz(fhz),
-        measured=y,
-        fitted=fitted,
-        sigma=sigma,
-        residuals=(fitted - y) / sigma,
-        rss=rss,
-        chi2_reduced=chi2,
-        nrmse=nrmse,
-        aic=aic,
-        bic=bic,
-        band_hz=(lo, hi),
-        weighting=used_weighting,
-        window_decay=sw,
-        confidence=confidence,
-        start=m.unpack(p0),
-        features=feats,
-        apparent_features=apparent,
-        warnings=tuple(dict.fromkeys(notes)),
-    )
-    if bootstrap:
-        result = bootstrap_hits(result, frf, n_boot=bootstrap, seed=seed)
-    if warn:
-        for note in result.warnings:
-            warnings.warn(note, MobilityFitWarning, stacklevel=2)
-    return result
+    return notes
 
 
 def _fit_quality_notes(m: LumpedModel, y: np.ndarray, chi2: float, nrmse: float, weighting: str) -> list[str]:

@@ -160,34 +160,8 @@ def hammer_frf(
         raise SignalError(f"unknown FRF estimator {estimator!r}; expected one of {', '.join(ESTIMATORS)}")
     if response_offset not in ("channel", "pretrigger", "none"):
         raise SignalError(f"response_offset {response_offset!r}: expected 'channel', 'pretrigger' or 'none'")
-    frecs = _as_records(force, "force")
-    xrecs = _as_records(response, "response")
-    if len(frecs) != len(xrecs):
-        raise SignalError(f"{len(frecs)} force records but {len(xrecs)} response records")
-    for i, (a, b) in enumerate(zip(frecs, xrecs, strict=True)):
-        if a.shape != b.shape:
-            raise SignalError(f"record {i}: force has {a.size} samples, response {b.size}; they must match")
-    # first pass: record length and pre-trigger common to all records
-    if record_s is None or pretrigger_s is None:
-        first = [
-            detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, **detect_kw)
-            for f, x in zip(frecs, xrecs, strict=True)
-        ]
-        withhits = [d for d in first if d.hits]
-        if not withhits:
-            raise SignalError(_no_hits_message(first))
-        if record_s is None:
-            record_s = min(d.record_samples for d in withhits) / fs
-        if pretrigger_s is None:
-            pretrigger_s = min(d.pretrigger_samples for d in withhits) / fs
-    dets = []
-    number = 1
-    for r, (f, x) in enumerate(zip(frecs, xrecs, strict=True)):
-        d = detect_hits(
-            f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, record=r, first_number=number, **detect_kw
-        )
-        number += len(d.hits)
-        dets.append(d)
+    frecs, xrecs = _paired_records(force, response)
+    dets = _detections(frecs, xrecs, fs, record_s, pretrigger_s, detect_kw)
     used = [(h, frecs[h.record], xrecs[h.record]) for d in dets for h in d.accepted]
     if not used:
         raise SignalError(_no_hits_message(dets))
@@ -195,55 +169,25 @@ def hammer_frf(
     pre = dets[0].pretrigger_samples
     if response_offset == "pretrigger" and pre < 4:
         raise SignalError(f"response_offset='pretrigger' needs a pre-trigger of 4 or more samples; it has {pre}")
-    base_x = [float(np.median(x)) if response_offset == "channel" else 0.0 for x in xrecs]
     if force_window_s is None:
         widest = max(h.end - h.start + 1 for h, _, _ in used)
         fw_stop = min(L, pre + 2 * widest + 2)
     else:
         fw_stop = min(L, max(pre + 1, int(round(force_window_s * fs))))
-    fwin = force_window(L, fw_stop)
-    segs_f = np.empty((len(used), L))
-    segs_x = np.empty((len(used), L))
-    for i, (h, f, x) in enumerate(used):
-        fr = f[h.record_start : h.record_stop]
-        xr = x[h.record_start : h.record_stop]
-        # the force's offset is its pre-trigger mean; the response's see
-        # response_offset (the shift theorem and the conversions need records
-        # that start at rest)
-        base_f = np.mean(fr[:pre]) if pre >= 4 else dets[h.record].baseline
-        segs_f[i] = fr - base_f
-        segs_x[i] = xr - (np.mean(xr[:pre]) if response_offset == "pretrigger" else base_x[h.record])
+    segs_f, segs_x = _hit_records(used, xrecs, dets, L, pre, response_offset)
     notes = _not_at_rest(segs_x, pre, [h for h, _, _ in used]) if response_offset == "none" else []
     for note in notes:
         warnings.warn(note, ImpactTestWarning, stacklevel=2)
-    if exp_decay == "auto":
-        # has the response decayed by the end of the record, to end_level of
-        # its peak or into the noise (the pre-trigger's level)?
-        # (no mean removed: the constant velocity of a free structure is a
-        # response that has not decayed)
-        tail = max(1, L // 10)
-        x0 = segs_x
-        tail_rms = np.sqrt(np.mean(x0[:, -tail:] ** 2, axis=1))
-        floor = end_level * np.max(np.abs(x0), axis=1)
-        if pre >= 8:
-            floor = np.maximum(floor, 1.5 * np.sqrt(np.mean(x0[:, :pre] ** 2, axis=1)))
-        decay = exponential_decay_for_end_level((L - pre) / fs, end_level) if np.any(tail_rms > floor) else 0.0
-    elif exp_decay is None:
-        decay = 0.0
-    else:
-        decay = float(exp_decay)
-        if not (np.isfinite(decay) and decay >= 0):
-            raise SignalError(f"exponential window decay {exp_decay!r} 1/s must be >= 0")
+    decay = _decay_rate(exp_decay, segs_x, L, pre, fs, end_level)
     ewin = exponential_window(L, fs, decay_rate=decay, origin=pre)
     nfft = L if nfft is None else int(nfft)
     if nfft < L:
         raise SignalError(f"nfft {nfft} is shorter than the record ({L} samples)")
-    F = np.fft.rfft(segs_f * (fwin * ewin), n=nfft, axis=1)
+    F = np.fft.rfft(segs_f * (force_window(L, fw_stop) * ewin), n=nfft, axis=1)
     X = np.fft.rfft(segs_x * ewin, n=nfft, axis=1)
     h, coh = estimate(F, X, estimator=estimator)
-    freq = Frequency.from_hz(np.fft.rfftfreq(nfft, 1.0 / fs))
     frf = FRF(
-        freq,
+        Frequency.from_hz(np.fft.rfftfreq(nfft, 1.0 / fs)),
         h,
         kind,
         estimator=estimator,
@@ -264,6 +208,83 @@ def hammer_frf(
         decay_rate=decay,
         notes=tuple(notes),
     )
+
+
+def _paired_records(force, response) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Force and response records, as many of each and of equal lengths."""
+    frecs = _as_records(force, "force")
+    xrecs = _as_records(response, "response")
+    if len(frecs) != len(xrecs):
+        raise SignalError(f"{len(frecs)} force records but {len(xrecs)} response records")
+    for i, (a, b) in enumerate(zip(frecs, xrecs, strict=True)):
+        if a.shape != b.shape:
+            raise SignalError(f"record {i}: force has {a.size} samples, response {b.size}; they must match")
+    return frecs, xrecs
+
+
+def _detections(frecs, xrecs, fs: float, record_s, pretrigger_s, detect_kw: dict) -> list[HitDetection]:
+    """Hits of every record with one record length and pre-trigger for all
+    (where not given: the shortest of a first pass over the records), hits
+    numbered through the records."""
+    if record_s is None or pretrigger_s is None:
+        first = [
+            detect_hits(f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, **detect_kw)
+            for f, x in zip(frecs, xrecs, strict=True)
+        ]
+        withhits = [d for d in first if d.hits]
+        if not withhits:
+            raise SignalError(_no_hits_message(first))
+        if record_s is None:
+            record_s = min(d.record_samples for d in withhits) / fs
+        if pretrigger_s is None:
+            pretrigger_s = min(d.pretrigger_samples for d in withhits) / fs
+    dets = []
+    number = 1
+    for r, (f, x) in enumerate(zip(frecs, xrecs, strict=True)):
+        d = detect_hits(
+            f, fs, response=x, record_s=record_s, pretrigger_s=pretrigger_s, record=r, first_number=number, **detect_kw
+        )
+        number += len(d.hits)
+        dets.append(d)
+    return dets
+
+
+def _hit_records(used, xrecs, dets, L: int, pre: int, response_offset: str) -> tuple[np.ndarray, np.ndarray]:
+    """Force and response records of the accepted hits with their offsets
+    removed: the force's is its pre-trigger mean; the response's see
+    ``response_offset`` (the shift theorem and the conversions need records
+    that start at rest)."""
+    base_x = [float(np.median(x)) if response_offset == "channel" else 0.0 for x in xrecs]
+    segs_f = np.empty((len(used), L))
+    segs_x = np.empty((len(used), L))
+    for i, (h, f, x) in enumerate(used):
+        fr = f[h.record_start : h.record_stop]
+        xr = x[h.record_start : h.record_stop]
+        base_f = np.mean(fr[:pre]) if pre >= 4 else dets[h.record].baseline
+        segs_f[i] = fr - base_f
+        segs_x[i] = xr - (np.mean(xr[:pre]) if response_offset == "pretrigger" else base_x[h.record])
+    return segs_f, segs_x
+
+
+def _decay_rate(exp_decay, segs_x: np.ndarray, L: int, pre: int, fs: float, end_level: float) -> float:
+    """Decay rate of the exponential window, 1/s (see :func:`hammer_frf`)."""
+    if exp_decay == "auto":
+        # has the response decayed by the end of the record, to end_level of
+        # its peak or into the noise (the pre-trigger's level)?
+        # (no mean removed: the constant velocity of a free structure is a
+        # response that has not decayed)
+        tail = max(1, L // 10)
+        tail_rms = np.sqrt(np.mean(segs_x[:, -tail:] ** 2, axis=1))
+        floor = end_level * np.max(np.abs(segs_x), axis=1)
+        if pre >= 8:
+            floor = np.maximum(floor, 1.5 * np.sqrt(np.mean(segs_x[:, :pre] ** 2, axis=1)))
+        return exponential_decay_for_end_level((L - pre) / fs, end_level) if np.any(tail_rms > floor) else 0.0
+    if exp_decay is None:
+        return 0.0
+    decay = float(exp_decay)
+    if not (np.isfinite(decay) and decay >= 0):
+        raise SignalError(f"exponential window decay {exp_decay!r} 1/s must be >= 0")
+    return decay
 
 
 def _not_at_rest(segs_x: np.ndarray, pre: int, hits: Sequence[Hit]) -> list[str]:

@@ -200,63 +200,22 @@ def detect_hits(
         threshold = max(noise_sigmas * noise, rel_threshold * peak)
     if not threshold > 0:
         return HitDetection((), 0.0, baseline, 0, 0, fs)
-    above = np.abs(dev) > threshold
-    starts, ends = _runs(above)
+    starts, ends = _runs(np.abs(dev) > threshold)
     if starts.size == 0:
         return HitDetection((), float(threshold), baseline, 0, 0, fs)
-    # group pulses into impacts
-    gap = int(round(double_hit_s * fs))
-    groups: list[list[int]] = [[0]]
-    for i in range(1, starts.size):
-        if starts[i] - ends[groups[-1][-1]] <= gap:
-            groups[-1].append(i)
-        else:
-            groups.append([i])
+    groups = _impacts(starts, ends, int(round(double_hit_s * fs)))
     imp_start = np.array([starts[g[0]] for g in groups])
-    n = f.size
-    spacing = np.append(np.diff(imp_start), n - imp_start[-1]).astype(np.int64)
-    if record_s is not None:
-        L = int(round(record_s * fs))
-    else:
-        med = float(np.median(spacing))
-        L = int(spacing[spacing >= 0.5 * med].min())
-    if pretrigger_s is not None:
-        pre = int(round(pretrigger_s * fs))
-    else:
-        # 2 % of the record, but no more than the data holds before the first
-        # hit (DAQ files often start a few samples before the trigger)
-        pre = max(8, L // 50)
-        if 2 <= imp_start.min() < pre:
-            pre = int(imp_start.min())
-    if pre + 8 >= L:
-        raise SignalError(f"record length {L / fs:g} s is too short for a pre-trigger of {pre} samples")
-    force_clip = clipped_runs(f, level=force_range, min_run=clip_run)
-    resp_clip = None if response is None else clipped_runs(response, level=response_range, min_run=clip_run)
+    L, pre = _record_layout(imp_start, f.size, fs, record_s, pretrigger_s)
+    clips = (
+        clipped_runs(f, level=force_range, min_run=clip_run),
+        None if response is None else clipped_runs(response, level=response_range, min_run=clip_run),
+    )
     hits = []
     for j, g in enumerate(groups):
-        i0 = g[0]
-        s0, e0 = int(starts[i0]), int(ends[i0])
+        s0, e0 = int(starts[g[0]]), int(ends[g[0]])
         pk = s0 + int(np.argmax(np.abs(dev[s0 : e0 + 1])))
         r0, r1 = s0 - pre, s0 - pre + L
-        reason = ""
-        if len(g) > 1:
-            second = g[1]
-            dt = (starts[second] - s0) / fs
-            ratio = np.max(np.abs(dev[starts[second] : ends[second] + 1])) / abs(dev[pk])
-            reason = (
-                f"double hit: {len(g)} pulses, the second {dt * 1e3:.2f} ms after the first "
-                f"at {ratio * 100:.0f} % of its peak"
-            )
-        elif r0 < 0:
-            reason = f"pre-trigger ({pre} samples) reaches before the start of the data"
-        elif r1 > n:
-            reason = f"record of {L / fs:.4g} s runs past the end of the data ({(n - r0) / fs:.4g} s available)"
-        elif j + 1 < len(groups) and imp_start[j + 1] - pre < r1:
-            reason = f"next hit {(imp_start[j + 1] - s0) / fs:.4g} s later falls inside the {L / fs:.4g} s record"
-        elif np.any(force_clip[r0:r1]):
-            reason = f"force overload: {int(np.count_nonzero(force_clip[r0:r1]))} clipped samples"
-        elif resp_clip is not None and np.any(resp_clip[r0:r1]):
-            reason = f"response overload: {int(np.count_nonzero(resp_clip[r0:r1]))} clipped samples"
+        reason = _rejection(j, g, starts, ends, dev, pk, imp_start, (L, pre, r0, r1), f.size, fs, clips)
         ok = reason == ""
         hits.append(
             Hit(
@@ -274,3 +233,63 @@ def detect_hits(
             )
         )
     return HitDetection(tuple(hits), float(threshold), baseline, L, pre, float(fs))
+
+
+def _impacts(starts: np.ndarray, ends: np.ndarray, gap: int) -> list[list[int]]:
+    """Pulses (indices into ``starts``/``ends``) grouped into impacts: a
+    pulse starting within ``gap`` samples of the previous one's end joins it."""
+    groups: list[list[int]] = [[0]]
+    for i in range(1, starts.size):
+        if starts[i] - ends[groups[-1][-1]] <= gap:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    return groups
+
+
+def _record_layout(imp_start: np.ndarray, n: int, fs: float, record_s, pretrigger_s) -> tuple[int, int]:
+    """Record length and pre-trigger in samples (see :func:`detect_hits`)."""
+    spacing = np.append(np.diff(imp_start), n - imp_start[-1]).astype(np.int64)
+    if record_s is not None:
+        L = int(round(record_s * fs))
+    else:
+        med = float(np.median(spacing))
+        L = int(spacing[spacing >= 0.5 * med].min())
+    if pretrigger_s is not None:
+        pre = int(round(pretrigger_s * fs))
+    else:
+        # 2 % of the record, but no more than the data holds before the first
+        # hit (DAQ files often start a few samples before the trigger)
+        pre = max(8, L // 50)
+        if 2 <= imp_start.min() < pre:
+            pre = int(imp_start.min())
+    if pre + 8 >= L:
+        raise SignalError(f"record length {L / fs:g} s is too short for a pre-trigger of {pre} samples")
+    return L, pre
+
+
+def _rejection(j, g, starts, ends, dev, pk, imp_start, layout, n, fs, clips) -> str:
+    """Why impact ``j`` (pulses ``g``) cannot be used, or "" when it can;
+    ``layout``: record length, pre-trigger, record start and stop."""
+    L, pre, r0, r1 = layout
+    force_clip, resp_clip = clips
+    s0 = int(starts[g[0]])
+    if len(g) > 1:
+        second = g[1]
+        dt = (starts[second] - s0) / fs
+        ratio = np.max(np.abs(dev[starts[second] : ends[second] + 1])) / abs(dev[pk])
+        return (
+            f"double hit: {len(g)} pulses, the second {dt * 1e3:.2f} ms after the first "
+            f"at {ratio * 100:.0f} % of its peak"
+        )
+    if r0 < 0:
+        return f"pre-trigger ({pre} samples) reaches before the start of the data"
+    if r1 > n:
+        return f"record of {L / fs:.4g} s runs past the end of the data ({(n - r0) / fs:.4g} s available)"
+    if j + 1 < len(imp_start) and imp_start[j + 1] - pre < r1:
+        return f"next hit {(imp_start[j + 1] - s0) / fs:.4g} s later falls inside the {L / fs:.4g} s record"
+    if np.any(force_clip[r0:r1]):
+        return f"force overload: {int(np.count_nonzero(force_clip[r0:r1]))} clipped samples"
+    if resp_clip is not None and np.any(resp_clip[r0:r1]):
+        return f"response overload: {int(np.count_nonzero(resp_clip[r0:r1]))} clipped samples"
+    return ""

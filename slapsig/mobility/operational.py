@@ -105,6 +105,47 @@ def order_coefficients(values: np.ndarray, n_per_cycle: int, harmonics: np.ndarr
     return spec[:, harmonics]
 
 
+def _harmonics(orders, max_order: float, n_per_cycle: int) -> np.ndarray:
+    """Harmonics of the 720 deg cycle (engine order h/2) of the orders asked for."""
+    if orders is None:
+        harm = np.arange(1, int(round(2 * max_order)) + 1)
+    else:
+        o = np.asarray(orders, dtype=np.float64)
+        harm = np.round(2 * o).astype(int)
+        if np.any(np.abs(2 * o - harm) > 1e-9) or np.any(harm < 1):
+            raise SignalError("engine orders must be positive multiples of 0.5 for a four-stroke cycle")
+    if n_per_cycle % 2 or harm.max() >= n_per_cycle // 2:
+        raise SignalError(f"n_per_cycle {n_per_cycle} must be even and above 4 * the highest order")
+    return harm
+
+
+def _cycle_speeds(th: np.ndarray, k0: int, k1: int, speed_rpm, time_s) -> np.ndarray:
+    """Speed of each complete cycle k0..k1-1, rpm: given, or from the times of its ends."""
+    if speed_rpm is not None:
+        return np.broadcast_to(np.asarray(speed_rpm, dtype=np.float64).mean(), (k1 - k0,))
+    if time_s is None:
+        raise SignalError("give speed_rpm or time_s so that orders get frequencies")
+    t = np.asarray(time_s, dtype=np.float64)
+    tc = np.interp(720.0 * np.arange(k0, k1 + 1), th, t)
+    return 720.0 / np.diff(tc) / 360.0 * 60.0  # per cycle: 2 revolutions per 720 deg
+
+
+def _force_over_cycle(side_force, side_force_crank_deg, n_per_cycle: int) -> np.ndarray:
+    """The side force on the cycle's angle grid, N."""
+    ang = np.arange(n_per_cycle) * (720.0 / n_per_cycle)
+    if callable(side_force):
+        fg = np.asarray(side_force(ang), dtype=np.float64)
+    else:
+        if side_force_crank_deg is None:
+            raise SignalError("side_force given as an array needs side_force_crank_deg (one cycle, deg)")
+        fa = np.asarray(side_force_crank_deg, dtype=np.float64) % 720.0
+        order_ = np.argsort(fa)
+        fg = np.interp(ang, fa[order_], np.asarray(side_force, dtype=np.float64)[order_], period=720.0)
+    if fg.shape != ang.shape or not np.all(np.isfinite(fg)):
+        raise SignalError("the side force must give finite values in N over the cycle")
+    return fg
+
+
 def operational_mobility(
     response: np.ndarray,
     *,
@@ -154,42 +195,16 @@ def operational_mobility(
     n_cyc = k1 - k0
     if n_cyc < 1:
         raise SignalError(f"the crank angle spans {th[0]:.1f}..{th[-1]:.1f} deg: no complete 720 deg cycle")
-    if orders is None:
-        harm = np.arange(1, int(round(2 * max_order)) + 1)
-    else:
-        o = np.asarray(orders, dtype=np.float64)
-        harm = np.round(2 * o).astype(int)
-        if np.any(np.abs(2 * o - harm) > 1e-9) or np.any(harm < 1):
-            raise SignalError("engine orders must be positive multiples of 0.5 for a four-stroke cycle")
-    if n_per_cycle % 2 or harm.max() >= n_per_cycle // 2:
-        raise SignalError(f"n_per_cycle {n_per_cycle} must be even and above 4 * the highest order")
+    harm = _harmonics(orders, max_order, n_per_cycle)
     grid = 720.0 * k0 + np.arange(n_cyc * n_per_cycle) * (720.0 / n_per_cycle)
     # cubic interpolation: linear would attenuate order 40 at 3000 rpm sampled at
     # 25.6 kHz by (w T)^2 / 8 = 3 %, the cubic spline by ~(w T)^4 / 384 = 1e-4
-    xg = CubicSpline(th, x)(grid)
-    vc = order_coefficients(xg, n_per_cycle, harm)
-    if speed_rpm is None:
-        if time_s is None:
-            raise SignalError("give speed_rpm or time_s so that orders get frequencies")
-        t = np.asarray(time_s, dtype=np.float64)
-        tc = np.interp(720.0 * np.arange(k0, k1 + 1), th, t)
-        rpm_c = 720.0 / np.diff(tc) / 360.0 * 60.0  # per cycle: 2 revolutions per 720 deg
-    else:
-        rpm_c = np.broadcast_to(np.asarray(speed_rpm, dtype=np.float64).mean(), (n_cyc,))
-    w_c = 2 * np.pi * (harm[None, :] / 2.0) * (rpm_c[:, None] / 60.0)
+    vc = order_coefficients(CubicSpline(th, x)(grid), n_per_cycle, harm)
+    rpm_c = _cycle_speeds(th, k0, k1, speed_rpm, time_s)
     if response_kind == "acceleration":
+        w_c = 2 * np.pi * (harm[None, :] / 2.0) * (rpm_c[:, None] / 60.0)
         vc = vc / (1j * w_c)  # frequency domain, per cycle (see conversions)
-    ang = np.arange(n_per_cycle) * (720.0 / n_per_cycle)
-    if callable(side_force):
-        fg = np.asarray(side_force(ang), dtype=np.float64)
-    else:
-        if side_force_crank_deg is None:
-            raise SignalError("side_force given as an array needs side_force_crank_deg (one cycle, deg)")
-        fa = np.asarray(side_force_crank_deg, dtype=np.float64) % 720.0
-        order_ = np.argsort(fa)
-        fg = np.interp(ang, fa[order_], np.asarray(side_force, dtype=np.float64)[order_], period=720.0)
-    if fg.shape != ang.shape or not np.all(np.isfinite(fg)):
-        raise SignalError("the side force must give finite values in N over the cycle")
+    fg = _force_over_cycle(side_force, side_force_crank_deg, n_per_cycle)
     Fc = order_coefficients(fg, n_per_cycle, harm)[0]
     vm = vc.mean(axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
