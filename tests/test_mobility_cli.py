@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import warnings
 
 import numpy as np
@@ -474,3 +475,107 @@ def test_time_record_figure_keeps_every_peak():
     assert xe.max() == 80.0 and xe.min() == -60.0 and xe[-1] == 70.0
     assert te[np.argmax(xe)] == t[1_234_567]
     assert x[:: x.size // _MAX_POINTS].max() < 80.0  # what plain decimation would have drawn
+
+
+def _three_modes_text(path):
+    """A text FRF (freq_hz, re, im) of three well separated modes: none of the lumped models describes it."""
+    from slapsig.mobility.models import ModalSDOF
+
+    f = np.arange(20.0, 2000.0, 2.0)
+    s = 2j * np.pi * f
+    y = sum(
+        ModalSDOF().evaluate(s, np.array([m, m * (2 * np.pi * fn) ** 2, 2 * 0.02 * m * 2 * np.pi * fn, 0.0, 0.0]))
+        for m, fn in ((1.0, 150.0), (0.5, 600.0), (0.3, 1400.0))
+    )
+    with open(path, "w") as fh:
+        fh.write("freq_hz,re,im\n")
+        for a, b in zip(f, y, strict=True):
+            fh.write(f"{a:.6g},{b.real:.10g},{b.imag:.10g}\n")
+    return path
+
+
+def test_cli_auto_picks_no_model_when_none_fits(tmp_path, capsys):
+    path = _three_modes_text(tmp_path / "three.csv")
+    out = tmp_path / "auto"
+    rc, stdout, err = _run([path, "--kind", "mobility", "--model", "auto", "--out", out, "-q"], capsys)
+    assert rc == 2 and not out.exists()
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert "no model describes this FRF in 20-1998 Hz" in line and "--model modes" in line
+    misfits = re.findall(r"([\w-]+) (\d+) % rms", line)
+    assert len(misfits) >= 3 and all(int(pct) > 100 for _, pct in misfits)
+    unfitted = re.search(r"not fitted: ([\w, -]+)\)", line)
+    named = {m for m, _ in misfits} | set(unfitted.group(1).split(", ") if unfitted else ())
+    assert named == set(MODELS)  # every model: its misfit, or that it could not be fitted
+    # named explicitly, the model is fitted and reported, its misfit first
+    rc, stdout, err = _run([path, "--kind", "mobility", "--model", "sdof", "--out", out, "-q"], capsys)
+    assert rc == 0, err
+    first = stdout.splitlines()[0]
+    assert first.startswith("model sdof in 20-1998 Hz: DOES NOT FIT, misses the FRF by ") and "% rms" in first
+    assert json.loads((out / "mobility.json").read_text())["lack_of_fit"] is True
+    # the modes one by one do describe it
+    rc, stdout, err = _run([path, "--kind", "mobility", "--model", "modes", "--out", tmp_path / "m", "-q"], capsys)
+    assert rc == 0, err
+    fn = [m["freq_hz"] for m in json.loads((tmp_path / "m" / "mobility.json").read_text())["modes"]]
+    np.testing.assert_allclose(fn, [150.0, 600.0, 1400.0], rtol=1e-3)
+
+
+def test_cli_modes_bootstrap_over_hits(hammer_file, tmp_path, capsys):
+    out = tmp_path / "modes"
+    args = [hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", "--force", "hammer"]
+    args += ["--response", "acc", "--model", "modes", "--band", 20, 2000, "--bootstrap", 30, "--out", out, "-q"]
+    rc, stdout, err = _run(args, capsys)
+    assert rc == 0, err
+    js = json.loads((out / "mobility.json").read_text())
+    assert js["bootstrap_resamples"] == 30
+    fitted = [m for m in js["modes"] if m["fit"] is not None]
+    assert fitted
+    for m in fitted:
+        assert m["fit"]["bootstrap"]["n_resamples"] + m["fit"]["bootstrap"]["n_failed"] == 30
+        assert m["fit"]["bootstrap"]["n_hits"] == 8  # the clean hits
+        assert np.isfinite(m["fit"]["parameters"]["k"]["bootstrap_std"])
+        assert 0 < m["damping_ratio_bootstrap_std"] < m["damping_ratio"]
+    assert "bootstrap +-" in stdout
+
+
+def test_cli_prints_simulate_commands_that_run(hammer_file, tmp_path, capsys):
+    import shlex
+
+    out = tmp_path / "sdof"
+    args = [hammer_file / "hammer.tdms", "--channels", hammer_file / "map.toml", "--force", "hammer"]
+    args += ["--response", "acc", "--model", "sdof", "--band", 20, 2000, "--bootstrap", 0, "--out", out, "-q"]
+    rc, stdout, err = _run(args, capsys)
+    assert rc == 0, err
+    lines = stdout.splitlines()
+    cmd = lines[lines.index("the lumped model with this structure as the engine's block:") + 1].strip()
+    assert "PART" not in stdout and cmd.startswith("slapsig simulate --engine honda-crf450r --rpm 3500 --mode lumped")
+    fit = json.loads((out / "mobility.json").read_text())["fit"]["parameters"]
+    words = shlex.split(cmd)
+    sets = dict(words[i + 1].split("=") for i, w in enumerate(words) if w == "--set")
+    assert set(sets) == {"lumped.block_mass", "lumped.block_stiffness", "lumped.block_damping"}
+    assert float(sets["lumped.block_mass"]) == pytest.approx(fit["m"]["value"], rel=1e-5)
+    assert float(sets["lumped.block_stiffness"]) == pytest.approx(fit["k"]["value"], rel=1e-5)
+    # pasted as printed (plus a short run and an output folder), it runs
+    sim = tmp_path / "sim"
+    assert main([*words[1:], "--cycles", "1", "--set", "step_deg=1", "--out", str(sim), "--no-progress"]) == 0
+    summary = json.loads((sim / "summary.json").read_text())
+    assert summary["overrides"] == {k: v for k, v in sets.items()}
+    capsys.readouterr()
+
+
+def test_cli_refuses_complex_hit_arrays(tmp_path, capsys):
+    t = np.arange(2048) / FS
+    f = np.zeros(t.size)
+    f[100:106] = 50.0
+    x = np.sin(2 * np.pi * 900 * t) * (t > 100 / FS)
+    bad = tmp_path / "complex.npy"
+    np.save(bad, np.array([t, f, x + 0.3j * x]))
+    rc, _, err = _run([bad, "--force", "force", "--response", "acceleration", "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and not (tmp_path / "o").exists()
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert "complex values" in line and "row 2" in line and "imaginary" in line and "freq_hz, re, im" in line
+    from slapsig.mobility.io import load_hit_array
+
+    real_stored = tmp_path / "real_in_complex.npy"
+    np.save(real_stored, np.array([t, f, x], dtype=np.complex128))
+    rec = load_hit_array(real_stored)  # complex storage of real samples: nothing to lose
+    np.testing.assert_array_equal(rec["acceleration"].data, x)

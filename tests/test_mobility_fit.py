@@ -228,3 +228,38 @@ def test_block_fit_drives_the_lumped_simulation():
     f_peak = f[sel][np.argmax(spec[sel])]
     fn = np.sqrt(fit.params["k"] / fit.params["m"]) / (2 * np.pi)
     assert f_peak == pytest.approx(fn, rel=0.03)  # the spec's own block rings at ~1.0 kHz
+
+
+def _one_mode(zeta, df_hz=1.0, fn=460.4, seed=0):
+    """A mode at ``fn`` (modal mass 2 kg) on lines ``df_hz`` apart, 0.5 % noise."""
+    from slapsig.mobility.models import ModalSDOF
+
+    freq = Frequency.from_hz(np.arange(300.0, 620.0, df_hz))
+    m, k = 2.0, 2.0 * (2 * np.pi * fn) ** 2
+    c = 2 * zeta * np.sqrt(k * m)
+    y = ModalSDOF().evaluate(1j * freq.rad_s, np.array([m, k, c, 0.0, 0.0]))
+    rng = np.random.default_rng(seed)
+    return FRF(freq, y * (1 + 0.005 * rng.standard_normal(y.size)), "mobility", estimator="synthetic"), c
+
+
+def test_damping_below_the_frequency_step_is_flagged_and_its_interval_widened():
+    # half-power bandwidth 2 zeta fn = 0.2 Hz on 1 Hz lines (the UFF files): not resolved
+    frf, c_true = _one_mode(zeta=0.2 / (2 * 460.4))
+    (md,) = fit_modes(frf)
+    assert md.fit is not None and not md.damping_resolved
+    note = [w for w in md.fit.warnings if "half-power bandwidth" in w]
+    assert len(note) == 1 and note[0].startswith("mode at 460.4 Hz") and "under 3 frequency lines" in note[0]
+    c = md.fit.estimate("c")
+    c_res = c.value * 3 * 1.0 / (2 * md.damping_ratio * md.freq_hz)  # the damping of a 3-line bandwidth
+    assert c.ci_low == 0.0 and c.ci_high >= c_res * (1 - 1e-9) and c.std >= c_res / np.sqrt(12) * (1 - 1e-9)
+    assert c.ci_low <= c_true <= c.ci_high
+    assert md.damping_ratio_ci[0] == 0.0 and md.damping_ratio_ci[1] >= 3 * 1.0 / (2 * md.freq_hz) * (1 - 1e-9)
+    # the same mode on lines 0.02 Hz apart (10 lines in the bandwidth): resolved, no note, a narrow interval
+    fine, _ = _one_mode(zeta=0.2 / (2 * 460.4), df_hz=0.02)
+    (ok,) = fit_modes(fine, band_hz=(455, 466))
+    assert ok.damping_resolved and not any("half-power bandwidth" in w for w in ok.fit.warnings)
+    assert ok.damping_ratio == pytest.approx(0.2 / (2 * 460.4), rel=0.02)
+    assert ok.fit.estimate("c").rel_std < 0.05 and ok.damping_ratio_ci[0] > 0
+    # fit_model alone warns too
+    with pytest.warns(MobilityFitWarning, match="half-power bandwidth of 0.2"):
+        fit_model(frf, "sdof", band_hz=(440, 480))

@@ -49,7 +49,7 @@ def test_pyfrf_five_hits_consistent_frf(pyfrf):
 
 
 def test_pyfrf_modes_fitted_and_repeatable(pyfrf):
-    modes = fit_modes(pyfrf.frf, band_hz=(300, 5000), prominence=0.1)
+    modes = fit_modes(pyfrf.frf, band_hz=(300, 5000))
     for f0 in PYFRF_MODES:
         md = _nearest(modes, f0)
         assert md.fit is not None and abs(md.freq_hz / f0 - 1) < 0.005, (f0, md.freq_hz)
@@ -76,9 +76,11 @@ def _uff_modes(point):
 def test_uff_measured_accelerances_fitted_mode_by_mode(point):
     frf, modes = _uff_modes(point)
     assert len(frf.freq) == 1001 and frf.freq.hz[-1] == 1000.0
-    # every mode the README lists is found at this point, except where the point sits near a node
-    expected = set(UFF_PEAKS) - ({460} if point == 2 else set())
-    for q in expected:
+    # every mode the README lists is found at every point, 460 Hz at point 2 too (36 dB above its floor, though
+    # at 5 % of the largest peak on a linear scale: a relative threshold there missed it), and nothing else
+    found = sorted(round(md.peak_hz) for md in modes)
+    assert found == list(UFF_PEAKS), found
+    for q in UFF_PEAKS:
         md = min(modes, key=lambda m: abs(m.peak_hz - q))
         assert abs(md.peak_hz - q) <= 1
         assert md.fit is not None
@@ -107,3 +109,16 @@ def test_uff_time_record_is_not_an_frf_file():
     assert not is_frf_file(real_file("uff", "Sample_UFF58_ascii.uff"))
     with pytest.raises(FileFormatError, match="no FRF records"):
         read_frf_file(real_file("uff", "Sample_UFF58_ascii.uff"))
+
+
+@pytest.mark.parametrize("point", [1, 2, 3])
+def test_uff_damping_below_the_1_hz_step_is_flagged(point):
+    """The measured modes' half-power bandwidths (0.01-0.3 Hz) are under 3 of the file's 1 Hz lines: each
+    mode says its damping is not resolved, and its interval reaches the 3-line bound."""
+    _, modes = _uff_modes(point)
+    for md in modes:
+        bw = 2 * md.damping_ratio * md.freq_hz
+        assert bw < 3.0 and not md.damping_resolved, (md.freq_hz, bw)
+        assert any("under 3 frequency lines" in w for w in md.fit.warnings)
+        assert md.damping_ratio_ci[0] == 0.0 and md.damping_ratio_ci[1] >= 3.0 / (2 * md.freq_hz) * (1 - 1e-9)
+        assert md.fit.estimate("c").rel_std > 1.0  # not the +-3-18 % the unresolved fit alone claims

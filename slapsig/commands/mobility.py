@@ -5,9 +5,15 @@ time, force, response) give an FRF averaged over detected hits (or Welch
 segments); FRF files (UFF 58 FRF records, text files of complex values) are
 fitted directly.  A lumped model is fitted (linear rational start, complex
 nonlinear least squares weighted by coherence), with uncertainties from the
-Jacobian and a bootstrap over hits; --model auto chooses among the models by
-BIC.  The seeds' asymptote method is reported beside it as a biased
-comparison.
+Jacobian and a bootstrap over hits; --model auto chooses by BIC among the
+models that describe the FRF and, when none does, exits 2 naming each one's
+misfit (a model named with --model is fitted anyway, its misfit on the first
+line).  --model modes fits peak by peak (peaks on the log magnitude, with a
+bootstrap over hits per mode), and flags damping whose half-power bandwidth
+is under 3 frequency lines.  The seeds' asymptote method is reported beside
+it as a biased comparison.  An sdof or series fit ends with `slapsig
+simulate` commands, ready to paste, that run --engine's lumped model with
+the fitted parameters.
 
 Writes mobility.json, frf.csv, hits.csv and figures into --out.
 
@@ -32,6 +38,8 @@ from slapsig.errors import ChannelError, FitError, SignalError
 from slapsig.output import atomic_dir, write_json
 
 MODEL_CHOICES = ("auto", "sdof", "series", "series-suspended", "2dof", "modes")
+#: The engine of the follow-up `slapsig simulate` command when --engine is not given (the bundled demo's).
+DEFAULT_ENGINE = "honda-crf450r"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -85,6 +93,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--df-hz", type=float, help="frequency step of a text FRF holding only complex values")
     p.add_argument("--f0-hz", type=float, default=0.0, help="first frequency of such a file (default 0)")
     p.add_argument("--frf-index", type=int, default=0, help="which FRF record of a UFF file to fit")
+    p.add_argument(
+        "--engine",
+        default=DEFAULT_ENGINE,
+        metavar="NAME|TOML",
+        help="engine whose lumped model the fitted sdof/series parameters are offered to, in a ready-to-paste "
+        "`slapsig simulate` command (default %(default)s)",
+    )
     p.add_argument(
         "--response-role",
         choices=("acceleration", "velocity"),
@@ -177,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
             "exp_decay": args.exp_decay,
             "record_s": args.record_s,
             "response_offset": args.response_offset,
+            "engine": args.engine,
         },
         **summary,
         "hits": None if measured is None or measured.method != "hits" else measured.hits_summary(),
@@ -211,13 +227,17 @@ def _fit(frf, args, band):
         "band_hz": list(band),
     }
     if args.model == "modes":
-        modes = fit_modes(frf, band_hz=band, warn=True)
+        modes = fit_modes(frf, band_hz=band, bootstrap=nboot, warn=True)
         summary["model"] = "modes"
+        summary["bootstrap_resamples"] = nboot
         summary["modes"] = [
             {
                 "peak_hz": md.peak_hz,
                 "freq_hz": md.freq_hz,
                 "damping_ratio": md.damping_ratio,
+                "damping_ratio_ci": list(md.damping_ratio_ci),
+                "damping_resolved": md.damping_resolved,
+                "damping_ratio_bootstrap_std": md.damping_ratio_boot_std,
                 "band_hz": list(md.band_hz),
                 "error": md.error,
                 "fit": None if md.fit is None else md.fit.summary(),
@@ -243,9 +263,11 @@ def _fit(frf, args, band):
         fit = fit_model(frf, args.model, band_hz=band, bootstrap=nboot)
     summary["model"] = fit.model.name
     summary["fit"] = fit.summary()
+    summary["lack_of_fit"] = fit.lack_of_fit
     if fit.model.name in ("sdof", "series"):
         # for `slapsig simulate --mode lumped --set KEY=VALUE` (see FitResult.lumped_overrides)
         summary["lumped_overrides"] = {part: fit.lumped_overrides(part) for part in ("skirt", "block")}
+        summary["simulate_commands"] = simulate_commands(summary["lumped_overrides"], args.engine)
     try:
         a = asymptote_method(frf, band_hz=band)
         ref = None
@@ -260,6 +282,27 @@ def _fit(frf, args, band):
     except FitError as exc:
         summary["asymptote_method"] = {"not_applicable": str(exc)}
     return summary, fit, selection, modes
+
+
+def simulate_commands(overrides: dict[str, dict[str, float]], engine: str) -> dict[str, str]:
+    """Per part ("block", "skirt"): a `slapsig simulate` command line, ready to
+    paste, running the lumped model of ``engine`` at its own operating speed
+    with the fitted mass, stiffness and damping.  The keys are checked against
+    the engine spec (a SpecError names a wrong one)."""
+    import shlex
+
+    from model.spec import apply_overrides, load_engine
+
+    spec = load_engine(engine)
+    out = {}
+    for part, ov in overrides.items():
+        apply_overrides(spec, ov)  # the dotted keys exist and the values are valid for this engine
+        sets = " ".join(f"--set {k}={v:.6g}" for k, v in ov.items())
+        out[part] = (
+            f"slapsig simulate --engine {shlex.quote(str(engine))} --rpm {spec.operating.speed_rpm:g} "
+            f"--mode lumped {sets}"
+        )
+    return out
 
 
 def _write(tmp: Path, frf, fit, selection, modes, measured, records, summary) -> None:
@@ -363,23 +406,43 @@ def _print(summary: dict, out: Path) -> None:
         for md in summary["modes"]:
             if md["fit"] is None:
                 lines.append(f"mode near {md['peak_hz']:.5g} Hz: {md['error']}")
-            else:
-                lines.append(f"mode {md['freq_hz']:.5g} Hz, zeta {md['damping_ratio']:.3g}")
+                continue
+            lo, hi = md["damping_ratio_ci"]
+            boot = (
+                f", bootstrap +- {md['damping_ratio_bootstrap_std']:.2g}"
+                if np.isfinite(md["damping_ratio_bootstrap_std"])
+                else ""
+            )
+            state = "" if md["damping_resolved"] else "; damping NOT resolved (bandwidth under 3 lines)"
+            lines.append(
+                f"mode {md['freq_hz']:.5g} Hz, zeta {md['damping_ratio']:.3g} (95 % {lo:.3g}..{hi:.3g}{boot}){state}"
+            )
     elif "fit" in summary:
         fs = summary["fit"]
-        lines.append(
-            f"model {fs['model']} in {fs['band_hz'][0]:.4g}-{fs['band_hz'][1]:.4g} Hz "
-            f"(chi2/dof {fs['fit_quality']['chi2_reduced']:.3g})"
+        q = fs["fit_quality"]
+        verdict = (
+            f": DOES NOT FIT, misses the FRF by {q['nrmse'] * 100:.0f} % rms"
+            if summary.get("lack_of_fit")
+            else f", misfit {q['nrmse'] * 100:.2g} % rms"
         )
+        model_line = (
+            f"model {fs['model']} in {fs['band_hz'][0]:.4g}-{fs['band_hz'][1]:.4g} Hz{verdict} "
+            f"(chi2/dof {q['chi2_reduced']:.3g})"
+        )
+        # a fit that does not describe the data says so first
+        if summary.get("lack_of_fit"):
+            lines.insert(0, model_line)
+        else:
+            lines.append(model_line)
         for name, p in fs["parameters"].items():
             ci = next(v for k, v in p.items() if k.startswith("ci"))
             boot = f", bootstrap +- {p['bootstrap_std']:.2g}" if np.isfinite(p["bootstrap_std"]) else ""
             lines.append(
                 f"  {name} = {p['value']:.5g} {p['unit']} +- {p['std']:.2g} (95 % {ci[0]:.5g}..{ci[1]:.5g}{boot})"
             )
-    if summary.get("lumped_overrides"):
-        ov = summary["lumped_overrides"]["block"]
-        sets = " ".join(f"--set {k.replace('block', 'PART', 1)}={v:.6g}" for k, v in ov.items())
-        lines.append(f"lumped model: slapsig simulate --mode lumped {sets} (PART = skirt or block)")
+    if summary.get("simulate_commands"):
+        cmds = summary["simulate_commands"]
+        lines.append(f"the lumped model with this structure as the engine's block:\n  {cmds['block']}")
+        lines.append(f"or as its skirt:\n  {cmds['skirt']}")
     lines.append(f"wrote {out}")
     print("\n".join(lines), file=sys.stdout)

@@ -13,7 +13,7 @@ bare arrays.  Modules: ``frequency`` (units), ``frf`` (FRF type, H1/H2/Hv,
 Welch), ``hits`` (hit detection), ``windows``, ``hammer`` (hits -> FRF),
 ``conversions``, ``models``, ``rational`` (linear start), ``fit`` (nonlinear
 fit, uncertainty, model choice, mode by mode), ``asymptote`` (the seeds'
-biased method), ``operational`` (engine orders), ``simulate`` (impact tests
+biased method), ``operational`` (engine orders), ``synthetic`` (impact tests
 in silico), ``io`` (FRF files, hit arrays), ``plots``.
 """
 
@@ -28,6 +28,7 @@ from slapsig.mobility.fit import (
     bootstrap_hits,
     fit_model,
     fit_modes,
+    mode_peaks,
     select_model,
 )
 from slapsig.mobility.frequency import Frequency
@@ -67,6 +68,7 @@ __all__ = [
     "fit_model",
     "select_model",
     "fit_modes",
+    "mode_peaks",
     "bootstrap_hits",
     "AsymptoteEstimate",
     "asymptote_method",

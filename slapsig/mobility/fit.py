@@ -58,7 +58,9 @@ __all__ = [
     "check_band",
     "bootstrap_hits",
     "fit_modes",
+    "mode_peaks",
     "ModeFit",
+    "RESOLVED_LINES",
 ]
 
 #: Floor on the normalised random error so that points of coherence ~1 do not dominate.
@@ -69,6 +71,12 @@ REL_STD_WARN = 0.25
 #: random error or more) together with an rms relative misfit above NRMSE_WARN.
 CHI2_WARN = 4.0
 NRMSE_WARN = 0.25
+#: A resonance whose half-power bandwidth 2 zeta f_n spans fewer frequency
+#: lines than this has its damping unresolved: the lines sample the peak too
+#: coarsely for its width (the magnitude of a line then depends on where it
+#: falls on the peak, not on the damping); three lines are the fewest that
+#: put one on each flank and one near the top.
+RESOLVED_LINES = 3.0
 #: Share of the measured mobility's real part (weighted by |Re Y|, each line the
 #: median of its neighbours) that may be negative before the FRF is called no
 #: passive driving-point mobility (2 % noise on a lightly damped series model: ~0.12).
@@ -194,6 +202,11 @@ class FitResult:
     apparent_features: tuple[Feature, ...]
     warnings: tuple[str, ...] = ()
     bootstrap: BootstrapResult | None = field(default=None, repr=False)
+
+    @property
+    def lack_of_fit(self) -> bool:
+        """The model misses the FRF beyond its noise (the lack-of-fit note)."""
+        return _lacks_fit(self.nrmse, self.chi2_reduced, self.weighting)
 
     @property
     def n_points(self) -> int:
@@ -500,13 +513,15 @@ def fit_model(
     estimates = _estimates(m, p, sd, d.scale_lin, confidence)
     notes += m.identifiability(p, (lo, hi))
     notes += _identifiability_notes(m, estimates, x, lb, ub, sd, corr)
+    feats = tuple(m.features(p))
+    unresolved, estimates = _unresolved_damping(m, feats, estimates, d.fhz)
+    notes += unresolved
     fitted = m.evaluate(d.s, p)
     y = d.y
     nrmse = float(np.sqrt(np.mean(np.abs((fitted - y) / y) ** 2)))
     notes += _fit_quality_notes(m, y, chi2, nrmse, d.weighting)
     rd = (fitted - y) / d.sigma_data
     aic, bic = _info_criteria(float(np.sum(rd.real**2 + rd.imag**2)), 2 * d.n, d.k)
-    feats = tuple(m.features(p))
     sw = frf.window_decay
     result = FitResult(
         model=m,
@@ -659,6 +674,49 @@ def _estimates(m: LumpedModel, p: np.ndarray, sd: np.ndarray, scale_lin: np.ndar
     return estimates
 
 
+def line_spacing(fhz: np.ndarray, at_hz: float) -> float:
+    """Spacing of the frequency lines ``fhz`` near ``at_hz``, Hz (NaN for fewer than two lines)."""
+    if fhz.size < 2:
+        return float("nan")
+    mid = 0.5 * (fhz[1:] + fhz[:-1])
+    return float(np.interp(at_hz, mid, np.diff(fhz)))
+
+
+def _unresolved_damping(m: LumpedModel, feats, estimates: list, fhz: np.ndarray) -> tuple[list[str], list]:
+    """Notes on resonances whose half-power bandwidth spans fewer than
+    :data:`RESOLVED_LINES` frequency lines, and the estimates with the
+    damping's uncertainty widened where the model has one resonance and one
+    damping parameter (``c`` or ``C``, proportional to the bandwidth at a
+    given mass): the data then bound the damping only from above, by the
+    damping of a bandwidth of that many lines, ``c_res``, so its interval
+    becomes [0, max(c_res, upper limit)] and its standard deviation at least
+    that of a uniform distribution on [0, c_res], ``c_res / sqrt(12)``."""
+    res = [ft for ft in feats if ft.kind == "resonance" and np.isfinite(ft.damping_ratio)]
+    notes = []
+    narrow = []
+    for ft in res:
+        bw = 2.0 * ft.damping_ratio * ft.freq_hz  # half-power bandwidth, Hz
+        df = line_spacing(fhz, ft.freq_hz)
+        if np.isfinite(df) and bw < RESOLVED_LINES * df:
+            narrow.append((ft, bw))
+            notes.append(
+                f"{m.name}: the resonance at {ft.freq_hz:.5g} Hz has a half-power bandwidth of {bw:.3g} Hz, under "
+                f"{RESOLVED_LINES:g} frequency lines ({df:.3g} Hz apart): its damping is not resolved, only bounded "
+                f"(zeta <= {RESOLVED_LINES * df / (2.0 * ft.freq_hz):.3g}); its uncertainty is widened to that bound; "
+                "measure with a finer frequency step (longer records) to resolve it"
+            )
+    damping = [i for i, e in enumerate(estimates) if e.name in ("c", "C")]
+    if len(res) != 1 or len(narrow) != 1 or len(damping) != 1:
+        return notes, estimates
+    ft, bw = narrow[0]
+    i = damping[0]
+    e = estimates[i]
+    c_res = e.value * RESOLVED_LINES * line_spacing(fhz, ft.freq_hz) / bw
+    out = list(estimates)
+    out[i] = dataclasses.replace(e, std=max(e.std, c_res / np.sqrt(12.0)), ci_low=0.0, ci_high=max(e.ci_high, c_res))
+    return notes, out
+
+
 def _identifiability_notes(m: LumpedModel, estimates, x, lb, ub, sd, corr) -> list[str]:
     """Parameters at their bounds, poorly identified or fully correlated."""
     notes = []
@@ -687,11 +745,17 @@ def _identifiability_notes(m: LumpedModel, estimates, x, lb, ub, sd, corr) -> li
     return notes
 
 
+def _lacks_fit(nrmse: float, chi2: float, weighting: str) -> bool:
+    """An rms relative misfit above NRMSE_WARN that the noise does not explain
+    (chi2/dof above CHI2_WARN; with uniform weights there is no noise level)."""
+    return bool(nrmse > NRMSE_WARN and (weighting == "uniform" or chi2 > CHI2_WARN))
+
+
 def _fit_quality_notes(m: LumpedModel, y: np.ndarray, chi2: float, nrmse: float, weighting: str) -> list[str]:
     """Warnings where the model does not describe the FRF: lack of fit, and a
     measured mobility that no passive driving point has."""
     notes = []
-    if nrmse > NRMSE_WARN and (weighting == "uniform" or chi2 > CHI2_WARN):
+    if _lacks_fit(nrmse, chi2, weighting):
         noise = (
             ""
             if weighting == "uniform"
@@ -849,8 +913,17 @@ def select_model(
     weighting: str = "auto",
     **kw,
 ) -> ModelSelection:
-    """Fit each model on the same band and weights and choose the one with the
-    lowest AIC or BIC."""
+    """Fit each model on the same band and weights and choose, among those
+    that describe the FRF (no lack of fit: :attr:`FitResult.lack_of_fit`),
+    the one with the lowest AIC or BIC.
+
+    Raises
+    ------
+    FitError
+        No model could be fitted, or none describes the FRF (the message
+        gives each one's misfit): a model that misses the data by hundreds of
+        per cent is no identification, whatever its information criterion.
+    """
     if criterion not in ("aic", "bic"):
         raise FitError(f"criterion {criterion!r}: expected 'aic' or 'bic'")
     fits: dict[str, FitResult] = {}
@@ -865,7 +938,20 @@ def select_model(
             failed[mm.name] = str(exc)
     if not fits:
         raise FitError("no model could be fitted: " + "; ".join(f"{k}: {v}" for k, v in failed.items()))
-    best = min(fits, key=lambda nm: getattr(fits[nm], criterion))
+    describing = [nm for nm in fits if not fits[nm].lack_of_fit]
+    if not describing:
+        ranked = sorted(fits, key=lambda nm: getattr(fits[nm], criterion))
+        lo, hi = fits[ranked[0]].band_hz
+        misfits = ", ".join(
+            f"{nm} {fits[nm].nrmse * 100:.0f} % rms (chi2/dof {fits[nm].chi2_reduced:.3g})" for nm in ranked
+        )
+        unfitted = f"; not fitted: {', '.join(failed)}" if failed else ""
+        raise FitError(
+            f"no model describes this FRF in {lo:.4g}-{hi:.4g} Hz: every fit misses it beyond its noise "
+            f"({misfits}{unfitted}); fit the modes one by one (--model modes), narrow the band, or name a model "
+            "(--model NAME) to see its fit"
+        )
+    best = min(describing, key=lambda nm: getattr(fits[nm], criterion))
     return ModelSelection(fits=fits, failed=failed, criterion=criterion, best=best)
 
 
@@ -883,6 +969,12 @@ class ModeFit:
     fit: FitResult | None
     band_hz: tuple[float, float]
     error: str = ""
+    #: the damping ratio's confidence interval (from the fit's ``c``; widened where not resolved)
+    damping_ratio_ci: tuple[float, float] = (float("nan"), float("nan"))
+    #: False where the half-power bandwidth spans fewer than RESOLVED_LINES frequency lines
+    damping_resolved: bool = True
+    #: standard deviation of the damping ratio over the bootstrap resamples (NaN without)
+    damping_ratio_boot_std: float = float("nan")
 
 
 @_one_blas_thread
@@ -892,28 +984,28 @@ def fit_modes(
     peaks_hz: Sequence[float] | None = None,
     band_hz: tuple[float, float] | None = None,
     half_width: float = 0.3,
-    prominence: float = 0.05,
+    prominence_db: float = 20.0,
+    floor_db: float = 10.0,
     weighting: str = "auto",
+    bootstrap: int = 0,
+    seed: int | None = 0,
     warn: bool = False,
 ) -> list[ModeFit]:
     """Fit a multi-mode FRF mode by mode.
 
-    Peaks of |Y| are found (or given as ``peaks_hz``); each is fitted in the
-    band reaching ``half_width`` of the way to its neighbours (at most
-    ``half_width`` times its frequency) with one mode plus mass- and
-    spring-like residuals, trying both signs of the modal constant (transfer
-    FRFs have negative ones).
+    Peaks of |Y| are found (:func:`mode_peaks`, or given as ``peaks_hz``);
+    each is fitted in the band reaching ``half_width`` of the way to its
+    neighbours (at most ``half_width`` times its frequency) with one mode
+    plus mass- and spring-like residuals, trying both signs of the modal
+    constant (transfer FRFs have negative ones).  A mode whose half-power
+    bandwidth spans fewer than :data:`RESOLVED_LINES` lines has
+    ``damping_resolved`` False, a note, and its damping interval widened.
+    ``bootstrap`` resamples over hits (:func:`bootstrap_hits`) are drawn for
+    every mode fitted (an FRF of three or more hits with per-hit spectra).
     """
-    from scipy.signal import find_peaks
-
     lo, hi = check_band(frf, band_hz)
-    y = frf.to("mobility")
-    f = y.freq.hz
-    ok = (f >= lo) & (f <= hi) & np.isfinite(y.values) & (f > 0)
-    mag = np.where(ok, np.abs(y.values), 0.0)
     if peaks_hz is None:
-        idx, _ = find_peaks(mag, prominence=prominence * np.max(mag))
-        peaks = f[idx]
+        peaks = mode_peaks(frf, band_hz=(lo, hi), prominence_db=prominence_db, floor_db=floor_db)
     else:
         peaks = np.asarray(sorted(peaks_hz), dtype=np.float64)
     if peaks.size == 0:
@@ -951,12 +1043,66 @@ def fit_modes(
                 for note in best.warnings
             ),
         )
+        if bootstrap:
+            best = bootstrap_hits(best, frf, n_boot=bootstrap, seed=seed)
         if warn:
             for note in best.warnings:
                 warnings.warn(note, MobilityFitWarning, stacklevel=2)
+        c = best.estimate("c")
+        per_c = ft.damping_ratio / c.value if c.value > 0 else float("nan")
+        df = line_spacing(best.freq.hz, ft.freq_hz)
         out.append(
             ModeFit(
-                peak_hz=float(fp), freq_hz=ft.freq_hz, damping_ratio=ft.damping_ratio, fit=best, band_hz=(b_lo, b_hi)
+                peak_hz=float(fp),
+                freq_hz=ft.freq_hz,
+                damping_ratio=ft.damping_ratio,
+                fit=best,
+                band_hz=(b_lo, b_hi),
+                damping_ratio_ci=(c.ci_low * per_c, c.ci_high * per_c),
+                damping_resolved=not (2.0 * ft.damping_ratio * ft.freq_hz < RESOLVED_LINES * df),
+                damping_ratio_boot_std=_boot_damping_std(best),
             )
         )
     return out
+
+
+def _boot_damping_std(fit: FitResult) -> float:
+    """Standard deviation of zeta = c / (2 sqrt(k m)) over a mode fit's bootstrap samples."""
+    if fit.bootstrap is None or fit.bootstrap.samples.shape[0] < 2:
+        return float("nan")
+    m, k, c = fit.bootstrap.samples[:, 0], fit.bootstrap.samples[:, 1], fit.bootstrap.samples[:, 2]
+    return float(np.std(c / (2.0 * np.sqrt(k * m)), ddof=1))
+
+
+def mode_peaks(
+    frf: FRF, *, band_hz: tuple[float, float] | None = None, prominence_db: float = 20.0, floor_db: float = 10.0
+) -> np.ndarray:
+    """Frequencies (Hz) of the peaks of |Y| that look like modes.
+
+    On the log magnitude: a local maximum whose prominence is at least
+    ``prominence_db`` and which stands at least ``floor_db`` above the local
+    floor, the median level within +-20 % of its frequency.  The log scale
+    judges each peak against its own surroundings: a threshold relative to
+    the largest peak on a linear scale misses a clear mode far below the
+    strongest one (meas_point_2 of pyuff: 460 Hz stands 36 dB above its
+    floor at 5 % of the 142 Hz peak), and the floor keeps a bump inside a
+    deep anti-resonance, prominent only against the notch, out.
+    """
+    from scipy.signal import find_peaks
+
+    lo, hi = check_band(frf, band_hz)
+    y = frf.to("mobility")
+    f = y.freq.hz
+    ok = (f >= lo) & (f <= hi) & np.isfinite(y.values) & (f > 0) & (np.abs(y.values) > 0)
+    if not ok.any():
+        return np.empty(0)
+    db = np.full(f.shape, np.nan)
+    db[ok] = 20.0 * np.log10(np.abs(y.values[ok]))
+    # outside the band: the band's lowest level, so that a band edge is no peak of its own
+    idx, props = find_peaks(np.where(ok, db, np.nanmin(db)), prominence=prominence_db)
+    keep = []
+    for i in idx:
+        near = ok & (f >= 0.8 * f[i]) & (f <= 1.2 * f[i])
+        if db[i] - np.median(db[near]) >= floor_db:
+            keep.append(i)
+    return f[np.asarray(keep, dtype=np.int64)]

@@ -230,6 +230,17 @@ def load_hit_array(path: str | os.PathLike[str], *, response_role: str = "accele
         raise FileFormatError(
             f"{p}: expected a numeric array of shape (3, N): time [s], force [N], response; got {arr.dtype} {arr.shape}"
         )
+    if np.iscomplexobj(arr):
+        imag = np.abs(arr.imag)
+        if np.any(imag > 0):
+            row = int(np.argmax(imag.max(axis=1)))
+            raise FileFormatError(
+                f"{p}: complex values ({arr.dtype}; row {row} has imaginary parts up to {imag[row].max():.3g}): a hit "
+                "array holds real time samples (time [s], force [N], response); converting would drop the imaginary "
+                "part.  A complex FRF goes in a text file (one complex value per line, with --df-hz, or columns "
+                "freq_hz, re, im) or a UFF 58 file"
+            )
+        arr = arr.real  # complex storage of real samples: nothing is lost
     t = arr[0].astype(np.float64)
     dt = np.diff(t)
     if np.any(dt <= 0) or np.ptp(dt) > 1e-6 * np.mean(dt):
