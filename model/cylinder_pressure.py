@@ -326,31 +326,29 @@ def synthetic_pressure(
     if motored:
         q = 0.0
         what = "motored"
+    elif imep is not None:  # peak_pressure is None (both given was refused above)
+        # one cycle of pressure: imep() gives a float
+        i_b = float(imep_fn(th, pb, spec.geometry, imep_kind))
+        i_u = float(imep_fn(th, pu, spec.geometry, imep_kind))
+        q = (imep - i_b) / i_u  # IMEP is linear in the heat released
+        if not (np.isfinite(q) and q >= 0):
+            raise ModelInputError(
+                f"imep = {imep:g} Pa is below the motored IMEP {i_b:g} Pa ({imep_kind}); give a larger one"
+            )
+        what = f"{imep_kind} IMEP {imep / 1e5:.4g} bar"
     else:
-        if peak_pressure is None and imep is None:
+        if peak_pressure is None:
             peak_pressure = spec.operating.peak_pressure
             if peak_pressure is None:
                 raise ModelInputError(
                     f"{spec.name}: no peak_pressure or imep for the synthetic pressure and none in "
                     "the spec's [operating]; give one (or a torque)"
                 )
-        if peak_pressure is not None:
-            if not (np.isfinite(peak_pressure) and peak_pressure > pb.max()):
-                raise ModelInputError(
-                    f"peak_pressure = {peak_pressure:g} Pa must exceed the motored peak {pb.max():g} Pa"
-                )
-            pos = pu > 0
-            q = float(np.min((peak_pressure - pb[pos]) / pu[pos]))  # exact closed form
-            what = f"peak {peak_pressure / 1e5:.4g} bar"
-        else:
-            i_b = imep_fn(th, pb, spec.geometry, imep_kind)
-            i_u = imep_fn(th, pu, spec.geometry, imep_kind)
-            q = (imep - i_b) / i_u  # IMEP is linear in the heat released
-            if not (np.isfinite(q) and q >= 0):
-                raise ModelInputError(
-                    f"imep = {imep:g} Pa is below the motored IMEP {i_b:g} Pa ({imep_kind}); give a larger one"
-                )
-            what = f"{imep_kind} IMEP {imep / 1e5:.4g} bar"
+        if not (np.isfinite(peak_pressure) and peak_pressure > pb.max()):
+            raise ModelInputError(f"peak_pressure = {peak_pressure:g} Pa must exceed the motored peak {pb.max():g} Pa")
+        pos = pu > 0
+        q = float(np.min((peak_pressure - pb[pos]) / pu[pos]))  # exact closed form
+        what = f"peak {peak_pressure / 1e5:.4g} bar"
     rng = np.random.default_rng(seed)
     scale = np.ones(int(cycles))
     if cov_imep and cycles > 1:
@@ -401,7 +399,8 @@ def load_pressure(path: str | Path) -> PressureTrace:
         raise ModelInputError(
             f"{p}: no 'crank_deg' column (columns: {', '.join(cols)}); expected crank_deg, pressure_pa[, ...]"
         )
-    pcols = [c for c in cols if _PRESSURE_COL.match(c)]
+    pmatch = {c: m for c in cols if (m := _PRESSURE_COL.match(c))}
+    pcols = list(pmatch)
     if not pcols:
         raise ModelInputError(f"{p}: no pressure column; name it pressure_pa (or pressure_bar, pressure_kpa ...)")
     scols = [c for c in cols if _SPEED_COL.match(c)]
@@ -409,7 +408,7 @@ def load_pressure(path: str | Path) -> PressureTrace:
         th = pd.to_numeric(df[cols["crank_deg"]], errors="raise").to_numpy(float)
         ps = []
         for c in pcols:
-            unit = _UNIT_OF[(_PRESSURE_COL.match(c).group(1) or "pa").lower()]
+            unit = _UNIT_OF[(pmatch[c].group(1) or "pa").lower()]
             ps.append(to_si(pd.to_numeric(df[cols[c]], errors="raise").to_numpy(float), unit, "pressure"))
         sp = [pd.to_numeric(df[cols[c]], errors="raise").to_numpy(float) for c in scols]
     except (ValueError, TypeError) as exc:
@@ -456,9 +455,9 @@ def load_pressure(path: str | Path) -> PressureTrace:
     for arr in ps:
         a = arr[order][keep]
         rows.append(np.interp(grid, ph, a, period=_CYCLE))
-    srows = None
+    speed = None
     if sp:
-        srows = np.array([np.interp(grid, ph, s[order][keep], period=_CYCLE) for s in sp])
-        if srows.shape[0] == 1 and len(rows) > 1:
-            srows = np.repeat(srows, len(rows), axis=0)
-    return PressureTrace(grid, np.array(rows), srows, str(p))
+        speed = np.array([np.interp(grid, ph, s[order][keep], period=_CYCLE) for s in sp])
+        if speed.shape[0] == 1 and len(rows) > 1:
+            speed = np.repeat(speed, len(rows), axis=0)
+    return PressureTrace(grid, np.array(rows), speed, str(p))

@@ -222,6 +222,7 @@ def integrate(
     s = system
     dyn = _dynamics(s, _forcing(t_grid, force, moment))
     cl = s.clearance
+    atol_v: float | np.ndarray
     if atol is None:
         atol_v = np.array([1e-3 * cl, 1e-3 * cl / max(s.length, 1e-3), 1e-3 * cl, 1e-4, 1e-4, 1e-4])
     else:
@@ -303,6 +304,7 @@ def _dynamics(s: LumpedSystem, fm: Callable) -> _Dynamics:
             d = side * u - cl
             return min(d, d + (cc / kc) * side * du)
 
+        # solve_ivp reads an event's options from attributes of the function, which mypy does not model
         g.terminal = True  # type: ignore[attr-defined]
         g.direction = 1.0  # type: ignore[attr-defined]
         return g
@@ -311,6 +313,7 @@ def _dynamics(s: LumpedSystem, fm: Callable) -> _Dynamics:
         def g(t, q):
             return stop_force(side, *gap(q, p))
 
+        # solve_ivp reads an event's options from attributes of the function, which mypy does not model
         g.terminal = True  # type: ignore[attr-defined]
         g.direction = -1.0  # type: ignore[attr-defined]
         return g

@@ -604,6 +604,7 @@ def _apply(values: dict[str, dict[str, Any]], prov: dict[str, str], overrides: M
                 f"(tables: {', '.join(_TABLES)})"
             )
         where = f"override {key}={val!r}"
+        v: float | tuple[tuple[float, float], ...]
         if isinstance(val, str):
             m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*)", val)
             if m is None:

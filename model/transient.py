@@ -1191,7 +1191,9 @@ class _Integrator:
                 )
                 if result.ok:
                     break
-            if not result.ok:
+            if result is None:  # not reached: each scheme tuple above holds at least one scheme
+                raise ModelError("transient EHL: no time-stepping scheme was tried")
+            if not result.ok or result.e is None or result.u is None:  # implicit_step sets e, u when ok
                 where = f"cycle {self.cycles + 1} of the run" if whole else "the pre-roll"
                 raise ModelError(
                     f"transient EHL did not converge at crank angle {f.theta[n]:.3f} deg (step {n} of {n_cycle} "
@@ -1283,7 +1285,8 @@ def _previous_run(value, start_deg: float) -> tuple[tuple[float, float, float, f
             f"initial_state: the previous run ends at crank angle {th[-1]:.6g} deg, not at this run's start "
             f"(start_deg = {start_deg:g} deg, modulo 720); give its state as 4 numbers to start from it anyway"
         )
-    state = tuple(float(cols[k][-1]) for k in _STATE_COLUMNS)
+    e_t, e_b, e_t_dot, e_b_dot = (float(cols[k][-1]) for k in _STATE_COLUMNS)
+    state = (e_t, e_b, e_t_dot, e_b_dot)
     sel = th > th[-1] - 720.0 + 1e-6
     if th[0] > th[-1] - 720.0 + 1e-6:  # shorter than a cycle: nothing to compare with
         return state, None
@@ -1486,6 +1489,7 @@ class _Plan:
     max_steps: int | None
     run_in: int | str
     periodic: bool
+    fixed_run_in: int  # run-in cycles of run_in = N; 0 with 'periodic' (run until the cycles repeat)
     multi: bool
     max_cycles: int
     tol: float
@@ -1519,6 +1523,18 @@ class _Plan:
         )
 
 
+def _initial(init, start_deg: float) -> tuple[tuple[float, float, float, float], _CycleRecord | None, str]:
+    """The initial state of ``initial_state``, the record to compare the
+    first cycle with (a previous run's last cycle) and the kind of start."""
+    if isinstance(init, str):
+        return (0.0, 0.0, 0.0, 0.0), None, "rest"
+    if isinstance(init, (tuple, list, np.ndarray)):
+        e_t, e_b, e_t_dot, e_b_dot = (float(x) for x in init)  # 4 numbers (TransientSettings checks)
+        return (e_t, e_b, e_t_dot, e_b_dot), None, "given"
+    state, reference = _previous_run(init, start_deg)
+    return state, reference, "previous run"
+
+
 def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_report: int) -> _Plan:
     """Set a run up: mechanics, pads, lubricant and films; the initial state
     and run-in rule; the steps per cycle and the forcing of the run-in
@@ -1543,14 +1559,7 @@ def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_
     )
     acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
 
-    init = s.initial_state
-    if isinstance(init, str):
-        state, reference, init_kind = (0.0, 0.0, 0.0, 0.0), None, "rest"
-    elif isinstance(init, (tuple, list, np.ndarray)):
-        state, reference, init_kind = tuple(float(x) for x in init), None, "given"
-    else:
-        state, reference = _previous_run(init, start_deg)
-        init_kind = "previous run"
+    state, reference, init_kind = _initial(s.initial_state, start_deg)
     max_steps = s.max_steps
     run_in = 0 if (max_steps is not None and s.run_in == "periodic") else s.run_in
     if max_steps is not None and run_in != 0:
@@ -1558,6 +1567,7 @@ def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_
             f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, not {run_in!r}"
         )
     periodic = run_in == "periodic"
+    fixed_run_in = run_in if isinstance(run_in, int) else 0
     multi = pressure.n_cycles > 1  # cycle-to-cycle variation: run-in with the mean cycle, then the trace
     max_cycles = n_report + 8 if s.max_cycles is None else int(s.max_cycles)
     if multi:
@@ -1590,7 +1600,7 @@ def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_
         expected = n_report + (1 if n_report == 1 else 0) + (0 if (n_pre or reference is not None) else 1)
         expected += 1 if multi else 0
     else:
-        expected = run_in + n_report
+        expected = fixed_run_in + n_report
     total_steps = n_pre + expected * n_cycle if max_steps is None else min(int(max_steps), expected * n_cycle)
     return _Plan(
         spec=spec,
@@ -1609,6 +1619,7 @@ def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_
         max_steps=max_steps,
         run_in=run_in,
         periodic=periodic,
+        fixed_run_in=fixed_run_in,
         multi=multi,
         max_cycles=max_cycles,
         tol=float(s.periodicity_tol),
@@ -1685,7 +1696,7 @@ class _CycleRun:
         if plan.f_pre is not None:
             self.cycle(plan.f_pre)
         if plan.multi:
-            while not (self.matched(1) if plan.periodic else self.full() >= plan.run_in):
+            while not (self.matched(1) if plan.periodic else self.full() >= plan.fixed_run_in):
                 if plan.periodic and self.full() >= plan.max_cycles - n_report:
                     raise self.not_periodic()
                 self.cycle(plan.f_run_in)
@@ -1697,7 +1708,7 @@ class _CycleRun:
                     break
                 if self.full() >= plan.max_cycles:
                     raise self.not_periodic()
-            elif self.full() >= plan.run_in + n_report:
+            elif self.full() >= plan.fixed_run_in + n_report:
                 break
         return [r for r, _ in self.history[-n_report:]]
 
@@ -1749,7 +1760,7 @@ def _reported_traces(
 
 def _periodicity(plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int) -> dict[str, Any]:
     """``diagnostics["periodicity"]`` of a run (solve_transient, Returns)."""
-    per_cycle = []
+    per_cycle: list[dict[str, Any]] = []
     for i, (r, m) in enumerate(history):
         span = 720.0 if r.complete else (float(r.phase[-1]) if r.phase.size else 0.0)
         per_cycle.append(

@@ -28,6 +28,7 @@ import math
 import re
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import overload
 
 import numpy as np
 
@@ -567,6 +568,10 @@ def dimension_of(unit: str, dimension: str | None = None) -> Unit:
     raise UnitError(f"unit {unit!r} is {u.si}, not {dimension} ({_canonical(want)}); give a unit of {dimension}")
 
 
+@overload
+def to_si(value: float, unit: str, dimension: str | None = None) -> float: ...
+@overload
+def to_si(value: np.ndarray, unit: str, dimension: str | None = None) -> np.ndarray: ...
 def to_si(value: float | np.ndarray, unit: str, dimension: str | None = None) -> float | np.ndarray:
     """Convert ``value`` in ``unit`` to SI.
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable
 from typing import Any, TypeVar
 
 __all__ = ["progress", "StepBar", "set_enabled", "enabled"]
@@ -33,7 +33,7 @@ def enabled() -> bool:
     return sys.stderr.isatty()
 
 
-def progress(iterable: Iterable[T], total: int | None = None, desc: str = "", **kw: Any) -> Iterator[T]:
+def progress(iterable: Iterable[T], total: int | None = None, desc: str = "", **kw: Any) -> Generator[T, None, None]:
     """Wrap ``iterable`` in a tqdm bar when progress bars are enabled."""
     if not enabled():
         yield from iterable

@@ -74,7 +74,7 @@ def rational_fit(
     Zd = np.stack([-h * z**i for i in den_pows], axis=1) if den_pows else np.zeros((z.size, 0))
     A0 = np.concatenate([Zn, Zd], axis=1)
     b0 = h * z**den_degree
-    d_prev = np.ones(z.shape, dtype=np.complex128)
+    d_prev: np.ndarray = np.ones(z.shape, dtype=np.complex128)
     x_prev = None
     converged = False
     it = 0
@@ -93,7 +93,7 @@ def rational_fit(
         for j, i in enumerate(den_pows):
             den_z[i] = x[len(num_pows) + j]
         d_prev = np.polyval(den_z[::-1], z)
-        if x_prev is not None and np.linalg.norm(x - x_prev) <= tol * max(np.linalg.norm(x), 1e-300):
+        if x_prev is not None and np.linalg.norm(x - x_prev) <= tol * max(float(np.linalg.norm(x)), 1e-300):
             converged = True
             break
         x_prev = x

@@ -19,6 +19,7 @@ leaves the others' draws as they were.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -148,7 +149,7 @@ class SyntheticRecording:
         for name, (role, side, _) in CHANNELS.items():
             if name not in self.volts:
                 continue
-            info = {}
+            info: dict[str, Any] = {}  # extra ChannelInfo fields
             if role == "encoder":
                 tdc = self.spec.tdc_offset_deg if self.spec.write_tdc_offset else None
                 info["encoder"] = EncoderInfo(self.spec.ppr, self.spec.missing_teeth, tdc)

@@ -239,15 +239,16 @@ def _instances(
 ) -> pd.DataFrame:
     deg0, deg1 = motion.angle(np.array(t_range))
     rows = []
-    per_cycle = given is not None and "cycle" in given.columns
+    # the given table when it places each slap in a cycle of its own
+    by_cycle = given if (given is not None and "cycle" in given.columns) else None
     for ci, c in enumerate(classes):
-        if per_cycle and c.kind == "slap":
+        if by_cycle is not None and c.kind == "slap":
             sel = np.flatnonzero(given_class == ci)
-            cyc = given["cycle"].to_numpy()[sel].astype(np.int64)
-            th = 720.0 * cyc + given["crank_deg"].to_numpy(dtype=np.float64)[sel]
+            cyc = by_cycle["cycle"].to_numpy()[sel].astype(np.int64)
+            th = 720.0 * cyc + by_cycle["crank_deg"].to_numpy(dtype=np.float64)[sel]
             amp = (
-                given["amplitude"].to_numpy(dtype=np.float64)[sel]
-                if "amplitude" in given.columns
+                by_cycle["amplitude"].to_numpy(dtype=np.float64)[sel]
+                if "amplitude" in by_cycle.columns
                 else np.full(sel.size, c.amplitude)
             )
         else:
