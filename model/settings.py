@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import field, fields
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -22,7 +22,10 @@ from model.errors import ModelInputError
 
 __all__ = ["is_number", "is_whole", "setting", "check_fields", "from_mapping", "accepted"]
 
-T = TypeVar("T")
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")
 
 
 def is_number(v: Any) -> bool:
@@ -70,7 +73,7 @@ def from_mapping(cls: type[T], mapping: Mapping[str, Any] | None, what: str) -> 
     """Build ``cls`` from a mapping of some of its fields; unknown keys are
     refused with the list of accepted ones."""
     mapping = dict(mapping or {})
-    names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+    names = [f.name for f in fields(cls)]
     unknown = sorted(set(mapping) - set(names))
     if unknown:
         raise ModelInputError(f"unknown {what} setting(s) {', '.join(unknown)}; accepted: {', '.join(sorted(names))}")

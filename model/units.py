@@ -407,8 +407,9 @@ class _Parser:
         if not self.tokens:
             return 1.0, _ZERO
         f, d = self.expr()
-        if self.peek() is not None:
-            raise _err(self.text, f"unexpected {self.peek()[1]!r}")  # type: ignore[index]
+        tok = self.peek()
+        if tok is not None:
+            raise _err(self.text, f"unexpected {tok[1]!r}")
         return f, d
 
     def expr(self) -> tuple[float, Dims]:
