@@ -112,7 +112,8 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -124,6 +125,7 @@ from model.kinematics import angular_acceleration, crank_time, slider_crank
 from model.lubricant import Rheology, _rho, rheology
 from model.quasistatic import quasi_static
 from model.reynolds import _check_cavitation, _jfo_psor, _linear_sor, _psor, optimal_omega, solve_reference
+from model.settings import accepted, check_fields, from_mapping, is_number, is_whole, setting
 from model.spec import EngineSpec
 
 __all__ = [
@@ -135,7 +137,8 @@ __all__ = [
     "solve_transient",
     "run_transient",
     "TRACE_COLUMNS",
-    "DEFAULT_SETTINGS",
+    "TransientSettings",
+    "transient_settings",
 ]
 
 TRACE_COLUMNS = (
@@ -171,36 +174,133 @@ TRACE_COLUMNS = (
     "predicted_signal_ats",
 )
 
-#: Settings of :func:`solve_transient` and their defaults.
-DEFAULT_SETTINGS: dict[str, Any] = {
-    "start_deg": 0.0,  # crank angle at t = 0 (0 = firing TDC)
-    "out_deg": 0.2,  # output resolution, crank degrees (whole number of steps)
-    "tol": 1e-3,  # Newton: residual / acting forces
-    "max_newton": 12,
-    "reynolds_tol": 1e-5,  # SOR: sum|dp| / sum|p| per sweep
-    "sensitivity_tol": 1e-3,
-    "max_sweeps": 4000,
-    "refresh": 4,  # sweeps between evaluations of the lubricant laws
-    "omega": None,  # SOR factor; None: optimal for the grid
-    "piezoviscous": True,  # Roelands (seed 004 eq 5)
-    "compressible": True,  # Dowson-Higginson (seed 004 eq 4)
-    "film_temperature": None,  # K; None: the liner temperature (seed 004 section 3)
-    "cavitation": "reynolds",  # Swift-Stieber, or "jfo" (mass conserving, model.reynolds)
-    "p_cav": 0.0,  # Pa gauge, Swift-Stieber cavitation pressure
-    "h_floor": 5e-8,  # m; a film thinner than this is contact: ModelError
-    "scheme": "bdf2",  # or "euler"
-    "field_factor": 2.0,  # s0 of seed 004 eq 16 (hemispherical, as the paper)
-    "signal_modes_hz": (700.0, 1300.0, 2100.0, 3000.0),
-    "signal_damping": 0.08,
-    "signal_seed": 0,
-    "backend": "numba",  # or "reference" (numpy/scipy Reynolds, for benchmarks)
-    "periodicity_tol": 0.05,  # a cycle matches the previous one: max(|de|/C, |de'|/(C omega)) (solve_transient)
-    "run_in": "periodic",  # cycles before the reported ones: until periodic, or a whole number (fixed)
-    "max_cycles": None,  # most cycles integrated, run-in included; None: cycles + 8
-    "initial_state": "rest",  # centred at rest; or e_t, e_b, e_t', e_b' at the start; or a previous run (its end)
-    "pre_roll_deg": 360.0,  # a start at rest begins this far before the first cycle (gas-exchange TDC)
-    "max_steps": None,  # stop after this many steps, without run-in (tests, benchmarks)
-}
+
+def _positive(v) -> bool:
+    return is_number(v) and v > 0
+
+
+def _positive_or_none(v) -> bool:
+    return v is None or _positive(v)
+
+
+def _whole_or_none(v) -> bool:
+    return v is None or is_whole(v, 1)
+
+
+def _run_in(v) -> bool:
+    return v == "periodic" or is_whole(v, 0)
+
+
+def _initial_state(v) -> bool:
+    if isinstance(v, str):
+        return v == "rest"
+    if isinstance(v, (tuple, list, np.ndarray)):
+        return len(v) == 4 and all(is_number(x) for x in v)
+    return hasattr(v, "traces") or isinstance(v, Mapping) or hasattr(v, "columns")  # a previous run: _previous_run
+
+
+def _numbers(v) -> bool:
+    return isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(is_number(x) for x in v)
+
+
+def _grid_ok(v) -> bool:
+    return isinstance(v, (tuple, list, np.ndarray)) and len(v) == 2 and all(is_whole(g, 5) for g in v)
+
+
+def _int_or_none(v):
+    return None if v is None else int(v)
+
+
+@dataclass(frozen=True)
+class TransientSettings:
+    """Settings of :func:`solve_transient`, checked when made.
+
+    A bad value raises :class:`~model.errors.ModelInputError` naming the
+    field, the value and what is accepted; :meth:`from_mapping` builds one
+    from plain keys (``slapsig simulate --set KEY=VALUE``,
+    ``model.simulation.simulate(settings={...})``) and refuses unknown ones.
+    """
+
+    dt: float = setting(5e-6, "a time step 0 < dt <= 1e-3 s (seed 004: 5 us)", lambda v: _positive(v) and v <= 1e-3)
+    grid: tuple[int, int] = setting(
+        (40, 20),
+        "two whole numbers >= 5 (axial, circumferential nodes per pad), e.g. 40,20",
+        _grid_ok,
+        lambda v: (int(v[0]), int(v[1])),
+    )
+    start_deg: float = setting(0.0, "a crank angle, deg (0 = firing TDC): where t = 0", is_number)
+    out_deg: float = setting(0.2, "an output resolution > 0 deg (a whole number of steps)", _positive)
+    tol: float = setting(1e-3, "a Newton tolerance > 0 (residual over the acting forces)", _positive)
+    max_newton: int = setting(12, "a whole number >= 1 of Newton iterations", lambda v: is_whole(v, 1), int)
+    reynolds_tol: float = setting(1e-5, "an SOR tolerance > 0 (sum|dp| / sum|p| per sweep)", _positive)
+    sensitivity_tol: float = setting(1e-3, "a tolerance > 0 of the linearised film problem", _positive)
+    max_sweeps: int = setting(4000, "a whole number >= 1 of SOR sweeps", lambda v: is_whole(v, 1), int)
+    refresh: int = setting(
+        4, "a whole number >= 1 of sweeps between evaluations of the lubricant laws", lambda v: is_whole(v, 1), int
+    )
+    omega: float | None = setting(None, "an SOR factor > 0, or None for the optimum of the grid", _positive_or_none)
+    piezoviscous: bool = setting(
+        True, "true or false (Roelands, seed 004 eq 5)", lambda v: isinstance(v, (bool, np.bool_)), bool
+    )
+    compressible: bool = setting(
+        True, "true or false (Dowson-Higginson, seed 004 eq 4)", lambda v: isinstance(v, (bool, np.bool_)), bool
+    )
+    film_temperature: float | None = setting(
+        None, "a temperature > 0 K, or None for the liner temperature (seed 004 section 3)", _positive_or_none
+    )
+    cavitation: str = setting(
+        "reynolds",
+        "'reynolds' (Swift-Stieber) or 'jfo' (mass conserving, model.reynolds)",
+        lambda v: v in ("reynolds", "jfo"),
+    )
+    p_cav: float = setting(0.0, "a cavitation pressure, Pa gauge (Swift-Stieber)", is_number)
+    h_floor: float = setting(5e-8, "a film thickness > 0 m below which the film is contact", _positive)
+    scheme: str = setting("bdf2", "'bdf2' or 'euler'", lambda v: v in ("bdf2", "euler"))
+    field_factor: float = setting(2.0, "the field factor s0 of seed 004 eq 16 (2: hemispherical)", is_number)
+    signal_modes_hz: tuple[float, ...] = setting(
+        (700.0, 1300.0, 2100.0, 3000.0),
+        "a list of numbers, Hz (CLI: comma-separated)",
+        _numbers,
+        lambda v: tuple(float(x) for x in v),
+    )
+    signal_damping: float = setting(0.08, "a damping ratio (a number)", is_number)
+    signal_seed: int = setting(0, "a whole number >= 0", lambda v: is_whole(v, 0), int)
+    backend: str = setting(
+        "numba", "'numba' or 'reference' (numpy/scipy Reynolds, for benchmarks)", lambda v: v in ("numba", "reference")
+    )
+    periodicity_tol: float = setting(
+        0.05, "a number > 0 (a fraction of the clearance: solve_transient, Notes)", _positive
+    )
+    run_in: int | str = setting(
+        "periodic",
+        "'periodic' or a whole number of cycles >= 0",
+        _run_in,
+        lambda v: v if v == "periodic" else int(v),
+    )
+    max_cycles: int | None = setting(
+        None, "a whole number >= 1 of cycles, run-in included, or None for cycles + 8", _whole_or_none, _int_or_none
+    )
+    initial_state: Any = setting(
+        "rest",
+        "4 numbers e_t, e_b, e_t', e_b' (CLI: comma-separated), 'rest' or a previous transient run",
+        _initial_state,
+    )
+    pre_roll_deg: float = setting(
+        360.0,
+        "an angle 0 <= deg < 720 before the first cycle of a start at rest",
+        lambda v: is_number(v) and 0 <= v < 720,
+    )
+    max_steps: int | None = setting(
+        None, "a whole number >= 1 of steps (a truncated run, no run-in), or None", _whole_or_none, _int_or_none
+    )
+
+    def __post_init__(self) -> None:
+        check_fields(self, "transient")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any] | None) -> TransientSettings:
+        """From plain keys; unknown ones refused with the accepted list."""
+        return from_mapping(cls, mapping, "transient")
 
 
 # --------------------------------------------------------------------------- mechanics
@@ -324,9 +424,9 @@ class SkirtPad:
 def skirt_pads(spec: EngineSpec, grid: tuple[int, int] = (40, 20)) -> tuple[SkirtPad, SkirtPad]:
     """The TS and ATS pads of the spec's skirt on a grid of ``grid = (n_axial,
     n_circumferential)`` nodes each (edges included)."""
-    nx, ny = _grid(grid)
-    if nx < 5 or ny < 5:
-        raise ModelInputError(f"grid = {grid!r}: expected at least 5 x 5 nodes per pad")
+    if not _grid_ok(grid):
+        raise ModelInputError(f"grid = {grid!r}: expected {accepted(TransientSettings)['grid']}")
+    nx, ny = int(grid[0]), int(grid[1])
     pis = spec.piston
     L = pis.skirt_length
     xi = np.linspace(0.0, L, nx)
@@ -411,20 +511,9 @@ def _pad_solve(
     theta,
 ):
     """Film, Reynolds solve (``rh``: density-rate history, or the content
-    history for JFO) and the pad's (force, moment about the pin)."""
-    nx, ny = h.shape
-    hmin = 1e300
-    for i in range(nx):
-        w = xi[i] / length
-        ei = e_t + (e_b - e_t) * w
-        ui = u_t + (u_b - u_t) * w
-        for j in range(ny):
-            c = cospsi[j]
-            hh = clearance + prof[i] - sign * ei * c  # seed 004 eq 6
-            h[i, j] = hh
-            ht[i, j] = -sign * ui * c
-            if hh < hmin:
-                hmin = hh
+    history for JFO) and the pad's (force, moment about the pin): the steps
+    :func:`_pad_film`, the SOR kernel, :func:`_pad_load`."""
+    hmin = _pad_film(h, ht, xi, cospsi, prof, clearance, sign, length, e_t, e_b, u_t, u_b)
     if hmin <= 0.0:
         return 0.0, 0.0, hmin, 0, np.inf, False
     if jfo:
@@ -478,6 +567,35 @@ def _pad_solve(
             rb,
             frac,
         )
+    f, m = _pad_load(p, xi, cospsi, sign, a_pin, dx, dy)
+    return f, m, hmin, sweeps, change, ok
+
+
+@njit(cache=True)
+def _pad_film(h, ht, xi, cospsi, prof, clearance, sign, length, e_t, e_b, u_t, u_b):
+    """Fill a pad's film thickness ``h`` (seed 004 eq 6, rigid skirt) and its
+    rate ``ht`` for eccentricities ``e_t, e_b`` and their rates; returns the
+    thinnest film."""
+    nx, ny = h.shape
+    hmin = 1e300
+    for i in range(nx):
+        w = xi[i] / length
+        ei = e_t + (e_b - e_t) * w
+        ui = u_t + (u_b - u_t) * w
+        for j in range(ny):
+            c = cospsi[j]
+            hh = clearance + prof[i] - sign * ei * c  # seed 004 eq 6
+            h[i, j] = hh
+            ht[i, j] = -sign * ui * c
+            if hh < hmin:
+                hmin = hh
+    return hmin
+
+
+@njit(cache=True)
+def _pad_load(p, xi, cospsi, sign, a_pin, dx, dy):
+    """Lateral force of a pad's pressure on the piston and its moment about the pin."""
+    nx, ny = p.shape
     f = 0.0
     m = 0.0
     for i in range(nx):
@@ -487,7 +605,7 @@ def _pad_solve(
         fi *= -sign * dx * dy
         f += fi
         m += (a_pin - xi[i]) * fi
-    return f, m, hmin, sweeps, change, ok
+    return f, m
 
 
 @njit(cache=True)
@@ -536,89 +654,6 @@ class TransientSolution:
 
     traces: dict[str, np.ndarray]
     diagnostics: dict[str, Any]
-
-
-def _settings(settings: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(set(settings) - set(DEFAULT_SETTINGS))
-    if unknown:
-        raise ModelInputError(
-            f"unknown transient setting(s) {', '.join(unknown)}; accepted: {', '.join(sorted(DEFAULT_SETTINGS))}"
-        )
-    s = dict(DEFAULT_SETTINGS)
-    s.update(settings)
-    if s["scheme"] not in ("bdf2", "euler"):
-        raise ModelInputError(f"scheme = {s['scheme']!r}: expected 'bdf2' or 'euler'")
-    if s["backend"] not in ("numba", "reference"):
-        raise ModelInputError(f"backend = {s['backend']!r}: expected 'numba' or 'reference'")
-    for key in ("tol", "reynolds_tol", "sensitivity_tol", "out_deg", "h_floor"):
-        if not (_is_number(s[key]) and s[key] > 0):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0")
-    for key in ("start_deg", "p_cav", "field_factor", "signal_damping"):
-        if not _is_number(s[key]):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number")
-    for key in ("omega", "film_temperature"):
-        if s[key] is not None and not (_is_number(s[key]) and s[key] > 0):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected a number > 0 (or None for the default)")
-    if not (_is_number(s["pre_roll_deg"]) and 0 <= s["pre_roll_deg"] < 720):
-        raise ModelInputError(f"setting pre_roll_deg = {s['pre_roll_deg']!r}: expected an angle 0 <= deg < 720")
-    if not (_is_number(s["periodicity_tol"]) and s["periodicity_tol"] > 0):
-        raise ModelInputError(
-            f"setting periodicity_tol = {s['periodicity_tol']!r}: expected a number > 0 (a fraction of the clearance)"
-        )
-    for key, low in (
-        ("max_newton", 1),
-        ("max_sweeps", 1),
-        ("refresh", 1),
-        ("signal_seed", 0),
-        ("max_steps", 1),
-        ("max_cycles", 1),
-    ):
-        v = s[key]
-        if not (v is None and key in ("max_steps", "max_cycles")) and not (
-            _is_number(v) and float(v).is_integer() and v >= low
-        ):
-            raise ModelInputError(f"setting {key} = {v!r}: expected a whole number >= {low}")
-    run_in = s["run_in"]
-    if run_in != "periodic" and not (_is_number(run_in) and float(run_in).is_integer() and run_in >= 0):
-        raise ModelInputError(f"setting run_in = {run_in!r}: expected 'periodic' or a whole number of cycles >= 0")
-    s["run_in"] = run_in if run_in == "periodic" else int(run_in)
-    for key in ("piezoviscous", "compressible"):
-        if not isinstance(s[key], (bool, np.bool_)):
-            raise ModelInputError(f"setting {key} = {s[key]!r}: expected true or false")
-    init = s["initial_state"]
-    if (
-        isinstance(init, str)
-        and init != "rest"
-        or isinstance(init, (tuple, list, np.ndarray))
-        and not (len(init) == 4 and all(_is_number(x) for x in init))
-    ):
-        raise ModelInputError(
-            f"setting initial_state = {init!r}: expected 4 numbers e_t, e_b, e_t', e_b' "
-            "(CLI: comma-separated), 'rest' or a previous transient run"
-        )
-    v = s["signal_modes_hz"]
-    if not (isinstance(v, (tuple, list, np.ndarray)) and len(v) >= 1 and all(_is_number(x) for x in v)):
-        raise ModelInputError(f"setting signal_modes_hz = {v!r}: expected a list of numbers (CLI: comma-separated)")
-    return s
-
-
-def _is_number(v) -> bool:
-    return (
-        isinstance(v, (int, float, np.integer, np.floating))
-        and not isinstance(v, (bool, np.bool_))
-        and math.isfinite(float(v))
-    )
-
-
-def _grid(grid) -> tuple[int, int]:
-    ok = (
-        isinstance(grid, (tuple, list, np.ndarray))
-        and len(grid) == 2
-        and all(_is_number(g) and float(g).is_integer() for g in grid)
-    )
-    if not ok:
-        raise ModelInputError(f"grid = {grid!r}: expected two whole numbers (axial, circumferential), e.g. 40,20")
-    return int(grid[0]), int(grid[1])
 
 
 class SkirtFilm:
@@ -1128,7 +1163,7 @@ class _Integrator:
         structure = self.spec.structure
         for n in range(1, stop + 1):
             # backward Euler to start, and where the step changes (cycles of different durations)
-            first = self.dt_prev is None or s["scheme"] == "euler" or abs(dt - self.dt_prev) > 1e-9 * dt
+            first = self.dt_prev is None or s.scheme == "euler" or abs(dt - self.dt_prev) > 1e-9 * dt
             k_ext = mech.external_stiffness(f.accel[n])
             result = None
             for scheme in ("euler",) if first else ("bdf2", "euler"):
@@ -1150,13 +1185,15 @@ class _Integrator:
                     self.mass,
                     f.ext[n],
                     k_ext,
-                    tol=s["tol"],
-                    max_newton=s["max_newton"],
-                    h_floor=s["h_floor"],
+                    tol=s.tol,
+                    max_newton=s.max_newton,
+                    h_floor=s.h_floor,
                 )
                 if result.ok:
                     break
-            if not result.ok:
+            if result is None:  # not reached: each scheme tuple above holds at least one scheme
+                raise ModelError("transient EHL: no time-stepping scheme was tried")
+            if not result.ok or result.e is None or result.u is None:  # implicit_step sets e, u when ok
                 where = f"cycle {self.cycles + 1} of the run" if whole else "the pre-roll"
                 raise ModelError(
                     f"transient EHL did not converge at crank angle {f.theta[n]:.3f} deg (step {n} of {n_cycle} "
@@ -1248,7 +1285,8 @@ def _previous_run(value, start_deg: float) -> tuple[tuple[float, float, float, f
             f"initial_state: the previous run ends at crank angle {th[-1]:.6g} deg, not at this run's start "
             f"(start_deg = {start_deg:g} deg, modulo 720); give its state as 4 numbers to start from it anyway"
         )
-    state = tuple(float(cols[k][-1]) for k in _STATE_COLUMNS)
+    e_t, e_b, e_t_dot, e_b_dot = (float(cols[k][-1]) for k in _STATE_COLUMNS)
+    state = (e_t, e_b, e_t_dot, e_b_dot)
     sel = th > th[-1] - 720.0 + 1e-6
     if th[0] > th[-1] - 720.0 + 1e-6:  # shorter than a cycle: nothing to compare with
         return state, None
@@ -1270,16 +1308,27 @@ def _steps_per_cycle(durations: list[float], dt: float, out_deg: float) -> tuple
     return n_out * k_out, k_out
 
 
+def transient_settings(settings: TransientSettings | Mapping[str, Any] | None = None, **overrides: Any):
+    """A :class:`TransientSettings` from a settings object or mapping and
+    keyword overrides (the edge where plain keys become the dataclass)."""
+    if isinstance(settings, TransientSettings):
+        return replace(settings, **overrides) if overrides else settings
+    if settings is not None and not isinstance(settings, Mapping):
+        raise ModelInputError(
+            f"transient settings {type(settings).__name__}: expected a TransientSettings or a mapping of its fields"
+        )
+    return TransientSettings.from_mapping({**(settings or {}), **overrides})
+
+
 def solve_transient(
     spec: EngineSpec,
     speed_rpm: float,
     pressure,
     *,
-    dt: float = 5e-6,
+    settings: TransientSettings | Mapping[str, Any] | None = None,
     cycles: int = 3,
-    grid: tuple[int, int] = (40, 20),
     progress: bool = False,
-    **settings: Any,
+    **overrides: Any,
 ) -> TransientSolution:
     """Run the transient EHL model until its motion repeats and return the
     traces of the last cycles and diagnostics.
@@ -1292,17 +1341,18 @@ def solve_transient(
     pressure : model.cylinder_pressure.PressureTrace
         Absolute cylinder pressure; reported cycle k uses its cycle k
         modulo its number of cycles (run-in cycles: their mean, see below).
-    dt : float
-        Largest time step, s (seed 004: 5 us); shortened to a whole number
-        of output samples per cycle (``diagnostics["dt_s"]``).
+    settings : TransientSettings or mapping, optional
+        :class:`TransientSettings` (or a mapping of its fields); among them
+        ``dt``, the largest time step, s (seed 004: 5 us), shortened to a
+        whole number of output samples per cycle (``diagnostics["dt_s"]``),
+        and ``grid``, the nodes per pad (axial, circumferential).
     cycles : int
         Engine cycles reported (seed 004: three), after the run-in.
-    grid : (int, int)
-        Nodes per pad, (axial, circumferential).
     progress : bool
         Show a tqdm progress bar.
-    **settings
-        See :data:`DEFAULT_SETTINGS`.
+    **overrides
+        Fields of :class:`TransientSettings` replacing those of ``settings``
+        (e.g. ``dt=1e-5, grid=(12, 8)``).
 
     Notes
     -----
@@ -1387,52 +1437,139 @@ def solve_transient(
     ModelInputError
         Bad settings or inputs.
     """
-    s = _settings(settings)
-    if not (_is_number(speed_rpm) and speed_rpm > 0):
+    s = transient_settings(settings, **overrides)
+    if not (is_number(speed_rpm) and speed_rpm > 0):
         raise ModelInputError(f"speed_rpm = {speed_rpm!r}: expected a speed > 0")
-    if not (_is_number(dt) and 0 < dt <= 1e-3):
-        raise ModelInputError(f"dt = {dt!r} s: expected 0 < dt <= 1 ms")
-    if not (_is_number(cycles) and float(cycles).is_integer() and cycles >= 1):
+    if not is_whole(cycles, 1):
         raise ModelInputError(f"cycles = {cycles!r}: expected a whole number >= 1")
-    n_report = int(cycles)
-    grid = _grid(grid)
-    start_deg = float(s["start_deg"])
     wall0 = time.perf_counter()
+    plan = _plan(spec, speed_rpm, pressure, s, int(cycles))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=plan.total_steps, desc="transient EHL", leave=False)
+    integ = _Integrator(spec, plan.mech, plan.pads, plan.film, s, plan.state, plan.k_out, bar)
+    run = _CycleRun(plan, integ, bar)
+    first = integ.initial(plan.f_pre or plan.f_run_in)
+    try:
+        report = run.until_reported()
+    finally:
+        if bar is not None:
+            bar.close()
+    history = run.history
+    n_run_in = len(history) - len(report)
+    before = history[n_run_in - 1][0] if n_run_in > 0 else first
+    traces = _reported_traces(spec, s, plan, report, before)
+    periodicity = _periodicity(plan, history, report, n_run_in)
+    diag = _diagnostics(s, plan, integ, report, before, wall0, periodicity)
+    if periodicity["reached"] is False and not plan.periodic:
+        _warn_not_periodic(plan, history, report, n_run_in, periodicity)
+    return TransientSolution(traces=traces, diagnostics=diag)
+
+
+@dataclass
+class _Plan:
+    """What a run is set up with: the model's parts, the initial state, the
+    run-in rule and the forcing of its cycles (from :func:`_plan`)."""
+
+    spec: EngineSpec
+    speed_rpm: float
+    pressure: Any
+    n_report: int
+    grid: tuple[int, int]
+    mech: PistonMechanics
+    pads: tuple[SkirtPad, SkirtPad]
+    temp: float
+    rheo: Rheology
+    film: SkirtFilm
+    state: tuple[float, float, float, float]
+    reference: _CycleRecord | None
+    init_kind: str
+    max_steps: int | None
+    run_in: int | str
+    periodic: bool
+    fixed_run_in: int  # run-in cycles of run_in = N; 0 with 'periodic' (run until the cycles repeat)
+    multi: bool
+    max_cycles: int
+    tol: float
+    clearance: float
+    start_deg: float
+    n_cycle: int
+    k_out: int
+    f_run_in: _Forcing
+    omega: float
+    n_pre: int
+    f_pre: _Forcing | None
+    total_steps: int
+
+    @property
+    def window(self) -> int:
+        """Reported cycles each matching its neighbour (single-cycle forcing:
+        the first the second, ..., the last the one before it; a single one
+        the run-in cycle before it)."""
+        return max(self.n_report - 1, 1)
+
+    def trace_cycle(self, k: int) -> _Forcing:
+        """Reported cycle ``k`` with the pressure trace's own cycle (cycle-to-cycle variation)."""
+        return _forcing(
+            self.spec,
+            self.mech,
+            self.pressure,
+            self.speed_rpm,
+            self.start_deg + 720.0 * k,
+            self.start_deg + 720.0 * (k + 1),
+            self.n_cycle,
+        )
+
+
+def _initial(init, start_deg: float) -> tuple[tuple[float, float, float, float], _CycleRecord | None, str]:
+    """The initial state of ``initial_state``, the record to compare the
+    first cycle with (a previous run's last cycle) and the kind of start."""
+    if isinstance(init, str):
+        return (0.0, 0.0, 0.0, 0.0), None, "rest"
+    if isinstance(init, (tuple, list, np.ndarray)):
+        e_t, e_b, e_t_dot, e_b_dot = (float(x) for x in init)  # 4 numbers (TransientSettings checks)
+        return (e_t, e_b, e_t_dot, e_b_dot), None, "given"
+    state, reference = _previous_run(init, start_deg)
+    return state, reference, "previous run"
+
+
+def _plan(spec: EngineSpec, speed_rpm: float, pressure, s: TransientSettings, n_report: int) -> _Plan:
+    """Set a run up: mechanics, pads, lubricant and films; the initial state
+    and run-in rule; the steps per cycle and the forcing of the run-in
+    cycle and of the pre-roll."""
+    dt, grid = s.dt, s.grid
+    start_deg = float(s.start_deg)
     mech = PistonMechanics.from_spec(spec)
     pads = skirt_pads(spec, grid)
-    temp = s["film_temperature"] or spec.operating.liner_temperature
-    rheo = rheology(spec.lubricant, temp, piezoviscous=s["piezoviscous"], compressible=s["compressible"])
+    temp = s.film_temperature or spec.operating.liner_temperature
+    rheo = rheology(spec.lubricant, temp, piezoviscous=s.piezoviscous, compressible=s.compressible)
     film = SkirtFilm(
         pads,
         rheo,
-        omega=s["omega"],
-        p_cav=s["p_cav"],
-        reynolds_tol=s["reynolds_tol"],
-        sensitivity_tol=s["sensitivity_tol"],
-        max_sweeps=s["max_sweeps"],
-        refresh=s["refresh"],
-        backend=s["backend"],
-        cavitation=s["cavitation"],
+        omega=s.omega,
+        p_cav=s.p_cav,
+        reynolds_tol=s.reynolds_tol,
+        sensitivity_tol=s.sensitivity_tol,
+        max_sweeps=s.max_sweeps,
+        refresh=s.refresh,
+        backend=s.backend,
+        cavitation=s.cavitation,
     )
     acoustics._structure_ratio(spec.structure)  # refuses bad structure data before the run
 
-    init = s["initial_state"]
-    if isinstance(init, str):
-        state, reference, init_kind = (0.0, 0.0, 0.0, 0.0), None, "rest"
-    elif isinstance(init, (tuple, list, np.ndarray)):
-        state, reference, init_kind = tuple(float(x) for x in init), None, "given"
-    else:
-        state, reference = _previous_run(init, start_deg)
-        init_kind = "previous run"
-    max_steps = s["max_steps"]
-    run_in = 0 if (max_steps is not None and s["run_in"] == "periodic") else s["run_in"]
+    state, reference, init_kind = _initial(s.initial_state, start_deg)
+    max_steps = s.max_steps
+    run_in = 0 if (max_steps is not None and s.run_in == "periodic") else s.run_in
     if max_steps is not None and run_in != 0:
         raise ModelInputError(
             f"max_steps = {max_steps} truncates a run from its initial state: it needs run_in = 0, not {run_in!r}"
         )
     periodic = run_in == "periodic"
+    fixed_run_in = run_in if isinstance(run_in, int) else 0
     multi = pressure.n_cycles > 1  # cycle-to-cycle variation: run-in with the mean cycle, then the trace
-    max_cycles = n_report + 8 if s["max_cycles"] is None else int(s["max_cycles"])
+    max_cycles = n_report + 8 if s.max_cycles is None else int(s.max_cycles)
     if multi:
         least = n_report + (1 if reference is not None else 2)
     else:
@@ -1442,8 +1579,6 @@ def solve_transient(
             f"max_cycles = {max_cycles} with cycles = {n_report}: too few to compare a cycle with the one before; "
             f"expected max_cycles >= {least}"
         )
-    tol = float(s["periodicity_tol"])
-    clearance = spec.piston.clearance
 
     run_in_trace = pressure.mean() if multi else pressure
     durations = [_cycle_duration(run_in_trace, speed_rpm, start_deg)]
@@ -1451,11 +1586,11 @@ def solve_transient(
         durations += [
             _cycle_duration(pressure, speed_rpm, start_deg + 720.0 * k) for k in range(min(n_report, pressure.n_cycles))
         ]
-    n_cycle, k_out = _steps_per_cycle(durations, dt, s["out_deg"])
+    n_cycle, k_out = _steps_per_cycle(durations, dt, s.out_deg)
     f_run_in = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg, start_deg + 720.0, n_cycle)
     omega = 4.0 * math.pi / f_run_in.duration  # mean crank angular speed, rad/s (two revolutions a cycle)
     # a start at rest begins pre_roll_deg before the first cycle (a whole number of steps)
-    n_pre = round(s["pre_roll_deg"] / 720.0 * n_cycle) if (init_kind == "rest" and max_steps is None) else 0
+    n_pre = round(s.pre_roll_deg / 720.0 * n_cycle) if (init_kind == "rest" and max_steps is None) else 0
     f_pre = None
     if n_pre:
         f_pre = _forcing(spec, mech, run_in_trace, speed_rpm, start_deg - 720.0 * n_pre / n_cycle, start_deg, n_pre)
@@ -1465,92 +1600,126 @@ def solve_transient(
         expected = n_report + (1 if n_report == 1 else 0) + (0 if (n_pre or reference is not None) else 1)
         expected += 1 if multi else 0
     else:
-        expected = run_in + n_report
+        expected = fixed_run_in + n_report
     total_steps = n_pre + expected * n_cycle if max_steps is None else min(int(max_steps), expected * n_cycle)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    return _Plan(
+        spec=spec,
+        speed_rpm=speed_rpm,
+        pressure=pressure,
+        n_report=n_report,
+        grid=grid,
+        mech=mech,
+        pads=pads,
+        temp=temp,
+        rheo=rheo,
+        film=film,
+        state=state,
+        reference=reference,
+        init_kind=init_kind,
+        max_steps=max_steps,
+        run_in=run_in,
+        periodic=periodic,
+        fixed_run_in=fixed_run_in,
+        multi=multi,
+        max_cycles=max_cycles,
+        tol=float(s.periodicity_tol),
+        clearance=spec.piston.clearance,
+        start_deg=start_deg,
+        n_cycle=n_cycle,
+        k_out=k_out,
+        f_run_in=f_run_in,
+        omega=omega,
+        n_pre=n_pre,
+        f_pre=f_pre,
+        total_steps=total_steps,
+    )
 
-        bar = tqdm(total=total_steps, desc="transient EHL", leave=False)
-    integ = _Integrator(spec, mech, pads, film, s, state, k_out, bar)
-    history: list[tuple[_CycleRecord, tuple | None]] = []  # every integrated cycle and its mismatch
-    first = integ.initial(f_pre or f_run_in)
 
-    def run_cycle(f: _Forcing, stop: int | None = None) -> _CycleRecord:
-        prev = history[-1][0] if history else reference
-        need = integ.steps + (f.t.size - 1 if stop is None else stop)
+class _CycleRun:
+    """Cycles integrated one after another, each compared with the one
+    before (or the previous run's last), until the run-in rule of the plan
+    has its reported cycles."""
+
+    def __init__(self, plan: _Plan, integ: _Integrator, bar=None):
+        self.plan, self.integ, self.bar = plan, integ, bar
+        self.history: list[tuple[_CycleRecord, tuple | None]] = []  # every integrated cycle and its mismatch
+
+    def cycle(self, f: _Forcing, stop: int | None = None) -> _CycleRecord:
+        """Integrate one cycle (its first ``stop`` steps) and record its mismatch."""
+        prev = self.history[-1][0] if self.history else self.plan.reference
+        need = self.integ.steps + (f.t.size - 1 if stop is None else stop)
+        bar = self.bar
         if bar is not None and need > bar.total:
             bar.total = need
             bar.refresh()
-        rec = integ.cycle(f, stop)
-        m = _mismatch(prev, rec, clearance, omega)
-        history.append((rec, m))
+        rec = self.integ.cycle(f, stop)
+        m = _mismatch(prev, rec, self.plan.clearance, self.plan.omega)
+        self.history.append((rec, m))
         if bar is not None and m is not None:
             bar.set_postfix_str(f"mismatch {max(m):.2g}")
         return rec
 
-    def trace_cycle(k: int) -> _Forcing:
-        """Reported cycle ``k`` with the pressure trace's own cycle (cycle-to-cycle variation)."""
-        return _forcing(spec, mech, pressure, speed_rpm, start_deg + 720.0 * k, start_deg + 720.0 * (k + 1), n_cycle)
+    def full(self) -> int:
+        """Complete cycles integrated."""
+        return sum(r.complete for r, _ in self.history)
 
-    def full() -> int:
-        return sum(r.complete for r, _ in history)
+    def matched(self, window: int) -> bool:
+        """The last ``window`` cycles each within the tolerance of the one before."""
+        last = [m for _, m in self.history[-window:]]
+        return len(last) == window and all(m is not None and max(m) <= self.plan.tol for m in last)
 
-    def matched(window: int) -> bool:
-        last = [m for _, m in history[-window:]]
-        return len(last) == window and all(m is not None and max(m) <= tol for m in last)
-
-    def not_periodic() -> ModelError:
-        ms = [f"{max(m):.2g}" if m is not None else "-" for r, m in history if r.complete]
-        m = history[-1][1]
+    def not_periodic(self) -> ModelError:
+        ms = [f"{max(m):.2g}" if m is not None else "-" for r, m in self.history if r.complete]
+        m = self.history[-1][1]
         parts = f" (positions {m[0]:.2g}, velocities {m[1]:.2g})" if m is not None else ""
         return ModelError(
-            f"transient EHL: the motion is not periodic after {full()} cycles (max_cycles = {max_cycles}): "
-            f"the last cycle differs from the one before by {max(m) if m else float('nan'):.2g}{parts} "
-            f"(mismatch per cycle: {', '.join(ms)}), tolerance periodicity_tol = {tol:g}; raise max_cycles or "
-            "periodicity_tol, or give a fixed run-in (run_in = N cycles: a warning instead)"
+            f"transient EHL: the motion is not periodic after {self.full()} cycles (max_cycles = "
+            f"{self.plan.max_cycles}): the last cycle differs from the one before by "
+            f"{max(m) if m else float('nan'):.2g}{parts} (mismatch per cycle: {', '.join(ms)}), tolerance "
+            f"periodicity_tol = {self.plan.tol:g}; raise max_cycles or periodicity_tol, or give a fixed run-in "
+            "(run_in = N cycles: a warning instead)"
         )
 
-    # single-cycle forcing: the reported cycles are the run's last ones, each matching its neighbour (the
-    # first the second, ..., the last the one before it; a single one the run-in cycle before it)
-    window = max(n_report - 1, 1)
-    try:
-        if max_steps is not None:  # a truncated run from the initial state (tests, benchmarks)
-            remaining = int(max_steps)
+    def until_reported(self) -> list[_CycleRecord]:
+        """Run the plan; return the reported cycles' records."""
+        plan = self.plan
+        n_report = plan.n_report
+        if plan.max_steps is not None:  # a truncated run from the initial state (tests, benchmarks)
+            remaining = int(plan.max_steps)
             k = 0
             while remaining > 0 and k < n_report:
-                f = f_run_in if not multi else trace_cycle(k)
-                run_cycle(f, min(remaining, n_cycle))
-                remaining -= n_cycle
+                f = plan.f_run_in if not plan.multi else plan.trace_cycle(k)
+                self.cycle(f, min(remaining, plan.n_cycle))
+                remaining -= plan.n_cycle
                 k += 1
-            report = [r for r, _ in history]
-        else:
-            if f_pre is not None:
-                run_cycle(f_pre)
-            if not multi:
-                while True:
-                    run_cycle(f_run_in)
-                    if periodic:
-                        if full() >= n_report and matched(window):
-                            break
-                        if full() >= max_cycles:
-                            raise not_periodic()
-                    elif full() >= run_in + n_report:
-                        break
-                report = [r for r, _ in history[-n_report:]]
-            else:
-                while not (matched(1) if periodic else full() >= run_in):
-                    if periodic and full() >= max_cycles - n_report:
-                        raise not_periodic()
-                    run_cycle(f_run_in)
-                report = [run_cycle(trace_cycle(k)) for k in range(n_report)]
-    finally:
-        if bar is not None:
-            bar.close()
+            return [r for r, _ in self.history]
+        if plan.f_pre is not None:
+            self.cycle(plan.f_pre)
+        if plan.multi:
+            while not (self.matched(1) if plan.periodic else self.full() >= plan.fixed_run_in):
+                if plan.periodic and self.full() >= plan.max_cycles - n_report:
+                    raise self.not_periodic()
+                self.cycle(plan.f_run_in)
+            return [self.cycle(plan.trace_cycle(k)) for k in range(n_report)]
+        while True:
+            self.cycle(plan.f_run_in)
+            if plan.periodic:
+                if self.full() >= n_report and self.matched(plan.window):
+                    break
+                if self.full() >= plan.max_cycles:
+                    raise self.not_periodic()
+            elif self.full() >= plan.fixed_run_in + n_report:
+                break
+        return [r for r, _ in self.history[-n_report:]]
 
-    n_run_in = len(history) - len(report)
-    before = history[n_run_in - 1][0] if n_run_in > 0 else first
-    # the reported cycles relabelled: the first starts at start_deg and t = 0
+
+def _reported_traces(
+    spec: EngineSpec, s: TransientSettings, plan: _Plan, report: list[_CycleRecord], before: _CycleRecord
+) -> dict[str, np.ndarray]:
+    """The reported cycles' samples relabelled (the first starting at
+    ``start_deg`` and t = 0, opened by the closing sample of the cycle
+    before), with the acoustic columns of seed 004 eqs 8-16."""
+    start_deg = plan.start_deg
     pieces = [_relabel(before, -1, start_deg, 0.0, last_only=True)]
     t0 = 0.0
     for j, r in enumerate(report):
@@ -1564,7 +1733,7 @@ def solve_transient(
 
     # seed 004 eqs 15-16 per side; the predicted microphone signal
     distance = spec.structure.microphone_distance
-    fs_out = 1.0 / (k_out * f_run_in.dt)
+    fs_out = 1.0 / (plan.k_out * plan.f_run_in.dt)
     for k, key in enumerate(("ts", "ats")):
         # eq 8 per side and interval, and the impedance for which eq 13 holds for the side (where no
         # element is capped at eta = 1): the mean of the elements' Z = F/v_v (eq 14) weighted by
@@ -1578,21 +1747,20 @@ def solve_transient(
         np.divide(p_v, v2_out[k], out=z, where=radiating)
         rec[f"impedance_{key}_n_s_m"] = z
         rec[f"lw_{key}_db"] = acoustics.sound_power_level(pa_out[k])
-        rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s["field_factor"])
+        rec[f"spl_{key}_db"] = acoustics.spl_at_distance(rec[f"lw_{key}_db"], distance, s.field_factor)
         rec[f"predicted_signal_{key}"] = acoustics.predicted_signal(
             acoustics.mean_square_pressure(rec[f"spl_{key}_db"]),
             fs_out,
-            modes_hz=s["signal_modes_hz"],
-            damping=s["signal_damping"],
-            seed=int(s["signal_seed"]) + k,
+            modes_hz=s.signal_modes_hz,
+            damping=s.signal_damping,
+            seed=int(s.signal_seed) + k,
         )
-    traces = {name: rec[name] for name in TRACE_COLUMNS}
+    return {name: rec[name] for name in TRACE_COLUMNS}
 
-    book = _empty_book()
-    for r in report:
-        for key in book:
-            book[key] = book[key] + r.book[key]
-    per_cycle = []
+
+def _periodicity(plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int) -> dict[str, Any]:
+    """``diagnostics["periodicity"]`` of a run (solve_transient, Returns)."""
+    per_cycle: list[dict[str, Any]] = []
     for i, (r, m) in enumerate(history):
         span = 720.0 if r.complete else (float(r.phase[-1]) if r.phase.size else 0.0)
         per_cycle.append(
@@ -1605,52 +1773,73 @@ def solve_transient(
             }
         )
     last = history[-1][1]
-    # the comparisons periodicity rests on (indices into history)
-    if max_steps is not None:
-        checked = [len(history) - 1]
-    elif multi:
-        checked = [n_run_in - 1] if n_run_in else []
-    else:
-        checked = list(range(len(history) - min(window, len(report)), len(history)))
+    checked = _checked(plan, history, report, n_run_in)
     if not checked or any(history[i][1] is None for i in checked):
         reached = None
     else:
-        reached = all(max(history[i][1]) <= tol for i in checked)
+        reached = all(max(history[i][1]) <= plan.tol for i in checked)
     spans = sum(p["span_deg"] for p in per_cycle) / 720.0
-    periodicity = {
-        "tolerance": tol,
+    return {
+        "tolerance": plan.tol,
         "measure": "max(|de|/C, |de'|/(C omega)) against the previous cycle at the same crank angles",
-        "run_in": run_in,
+        "run_in": plan.run_in,
         "reached": reached,
         "cycles_run": spans,
         "run_in_cycles": sum(p["span_deg"] for p in per_cycle[:n_run_in]) / 720.0,
         "cycles_reported": len(report),
-        "max_cycles": max_cycles if periodic else None,
-        "initial_state": init_kind,
-        "pre_roll_deg": 720.0 * n_pre / n_cycle,
-        "compared_with_previous_run": reference is not None and history[0][1] is not None,
-        "run_in_pressure": "mean of the trace's cycles" if multi else "the trace",
+        "max_cycles": plan.max_cycles if plan.periodic else None,
+        "initial_state": plan.init_kind,
+        "pre_roll_deg": 720.0 * plan.n_pre / plan.n_cycle,
+        "compared_with_previous_run": plan.reference is not None and history[0][1] is not None,
+        "run_in_pressure": "mean of the trace's cycles" if plan.multi else "the trace",
         "last": None if last is None else max(last),
         "per_cycle": per_cycle,
     }
-    diag = {
+
+
+def _checked(plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int) -> list[int]:
+    """The comparisons periodicity rests on (indices into history)."""
+    if plan.max_steps is not None:
+        return [len(history) - 1]
+    if plan.multi:
+        return [n_run_in - 1] if n_run_in else []
+    return list(range(len(history) - min(plan.window, len(report)), len(history)))
+
+
+def _diagnostics(
+    s: TransientSettings,
+    plan: _Plan,
+    integ: _Integrator,
+    report: list[_CycleRecord],
+    before: _CycleRecord,
+    wall0: float,
+    periodicity: dict[str, Any],
+) -> dict[str, Any]:
+    """``diagnostics`` of a run: counts, the energy books of the reported
+    cycles, the final state and the periodicity (solve_transient, Returns)."""
+    book = _empty_book()
+    for r in report:
+        for key in book:
+            book[key] = book[key] + r.book[key]
+    film = plan.film
+    return {
         "steps": integ.steps,
-        "steps_per_cycle": n_cycle,
-        "dt_s": f_run_in.dt,
-        "dt_requested_s": float(dt),
-        "output_every_steps": k_out,
-        "output_sample_rate_hz": fs_out,
+        "steps_per_cycle": plan.n_cycle,
+        "dt_s": plan.f_run_in.dt,
+        "dt_requested_s": float(s.dt),
+        "output_every_steps": plan.k_out,
+        "output_sample_rate_hz": 1.0 / (plan.k_out * plan.f_run_in.dt),
         "reynolds_solves": film.solves,
         "sor_sweeps": film.sweeps,
         "sensitivity_sweeps": film.sens_sweeps,
         "newton_iterations": integ.newton,
         "euler_fallbacks": integ.fallbacks,
         "wall_time_s": time.perf_counter() - wall0,
-        "grid": tuple(grid),
+        "grid": tuple(plan.grid),
         "omega": film.omega,
-        "film_temperature_k": temp,
-        "viscosity_pa_s": rheo.eta_t,
-        "backend": s["backend"],
+        "film_temperature_k": plan.temp,
+        "viscosity_pa_s": plan.rheo.eta_t,
+        "backend": s.backend,
         "film_energy_signed_j": book["film_energy_signed_j"].tolist(),
         "film_work_on_piston_j": book["film_work_on_piston_j"],
         "external_work_j": book["external_work_j"],
@@ -1658,18 +1847,23 @@ def solve_transient(
         "final_state": [float(x) for x in (*integ.e, *integ.v)],
         "periodicity": periodicity,
     }
-    if reached is False and not periodic:
-        worst = max(checked, key=lambda i: max(history[i][1]))
-        m = history[worst][1]
-        warnings.warn(
-            f"transient EHL: cycle {worst - n_run_in} differs from the one before by {max(m):.3g} (positions "
-            f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
-            f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {run_in}), tolerance periodicity_tol = "
-            f"{tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
-            ModelWarning,
-            stacklevel=2,
-        )
-    return TransientSolution(traces=traces, diagnostics=diag)
+
+
+def _warn_not_periodic(
+    plan: _Plan, history: list, report: list[_CycleRecord], n_run_in: int, periodicity: dict[str, Any]
+) -> None:
+    """A fixed run-in whose reported cycles still differ: a ModelWarning."""
+    checked = _checked(plan, history, report, n_run_in)
+    worst = max(checked, key=lambda i: max(history[i][1]))
+    m = history[worst][1]
+    warnings.warn(
+        f"transient EHL: cycle {worst - n_run_in} differs from the one before by {max(m):.3g} (positions "
+        f"{m[0]:.2g} of the clearance, velocities {m[1]:.2g} of clearance x crank speed) after "
+        f"{periodicity['run_in_cycles']:.3g} run-in cycles (run_in = {plan.run_in}), tolerance periodicity_tol = "
+        f"{plan.tol:g}; run more cycles or let the run-in find periodicity (run_in = 'periodic')",
+        ModelWarning,
+        stacklevel=3,
+    )
 
 
 def _relabel(r: _CycleRecord, j: int, start_deg: float, t0: float, last_only: bool = False) -> dict[str, np.ndarray]:
@@ -1699,11 +1893,10 @@ def run_transient(
     speed_rpm: float,
     pressure,
     *,
-    dt: float = 5e-6,
+    settings: TransientSettings | Mapping[str, Any] | None = None,
     cycles: int = 3,
-    grid: tuple[int, int] = (40, 20),
     progress: bool = False,
-    **settings: Any,
+    **overrides: Any,
 ) -> dict[str, np.ndarray]:
     """Transient EHL traces keyed by the traces column names (CONTRACTS).
 
@@ -1711,5 +1904,5 @@ def run_transient(
     only ``solution.traces``.
     """
     return solve_transient(
-        spec, speed_rpm, pressure, dt=dt, cycles=cycles, grid=grid, progress=progress, **settings
+        spec, speed_rpm, pressure, settings=settings, cycles=cycles, progress=progress, **overrides
     ).traces
