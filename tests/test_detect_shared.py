@@ -37,12 +37,12 @@ pytestmark = pytest.mark.skipif(
 
 #: per case: recall (events >= 12 dB), precision, median |onset error| (deg), side agreement,
 #: valve-label agreement, as measured (recall / precision / median / side / label):
-#: dense3000 0.66 / 0.77 / 0.59 / 0.82 / 0.93; knock4000 0.08 / 0.06 / 0.08 / 1.0 / 1.0;
-#: gap2500 0.66 / 0.66 / 0.74 / 0.65 / 1.0
+#: dense3000 0.66 / 0.77 / 0.59 / 1.0 / 1.0; knock4000 0.08 / 0.06 / 0.08 / 1.0 / 1.0;
+#: gap2500 0.66 / 0.66 / 0.74 / 1.0 / 1.0
 GUARDS = {
-    "dense3000": dict(recall=0.60, precision=0.70, median=0.8, side=0.75, label=0.88),
+    "dense3000": dict(recall=0.60, precision=0.70, median=0.8, side=0.95, label=0.95),
     "knock4000": dict(recall=0.05, precision=0.03, median=1.5, side=None, label=None),
-    "gap2500": dict(recall=0.60, precision=0.60, median=0.9, side=0.55, label=0.95),
+    "gap2500": dict(recall=0.60, precision=0.60, median=0.9, side=0.95, label=0.95),
 }
 
 

@@ -91,7 +91,7 @@ def coincidence(times: np.ndarray, channels: np.ndarray, strength: np.ndarray, *
         return group
     per = {c: np.flatnonzero(ch == c) for c in np.unique(ch)}
     per = {c: idx[np.argsort(t[idx], kind="stable")] for c, idx in per.items()}
-    lead = []
+    lead: list[float] = []
     for i in np.argsort(-np.asarray(strength, dtype=np.float64), kind="stable"):
         if group[i] >= 0:
             continue

@@ -343,6 +343,7 @@ class ClassFit:
     window_s: float
     arrival_s: dict[str, float]
     lag: np.ndarray
+    onset_energy: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def best_z(self, channels: Sequence[str]) -> np.ndarray:
         return np.max(np.vstack([self.z[c] for c in channels]), axis=0)
@@ -442,7 +443,8 @@ def _fit_one(cand, signals, y_avg, e_avg, grid, angle_of, lag_channels, pre, m, 
         amp[ch] = np.abs(a.amplitude) * peak
     onset = (p + lag) / fs + t0
     arrival = {ch: _arrival(e_avg[ch], grid, cand.theta) for ch in e_avg}
-    return ClassFit(cand.theta, cyc, onset, z, amp, win, arrival, lag)
+    energy = {ch: _onset_energy(e_avg[ch], grid, cand.theta) * signals[ch].e_scale ** 2 for ch in e_avg}
+    return ClassFit(cand.theta, cyc, onset, z, amp, win, arrival, lag, energy)
 
 
 def _aic_onsets(fit: ClassFit, signals, lag_channels, pre: int, m: int, L: int) -> ClassFit:
@@ -461,6 +463,15 @@ def _aic_onsets(fit: ClassFit, signals, lag_channels, pre: int, m: int, L: int) 
             hi = centre[sel] + (L - pre) // 2
             onset[sel] = t0 + refine_onsets(signals[ch].e, lo, hi) / fs
     return dataclasses.replace(fit, onset_s=onset)
+
+
+def _onset_energy(e_avg: np.ndarray, grid: CycleGrid, theta: float, window_s: float = 0.3e-3) -> float:
+    """Mean square of one channel's averaged prediction error over ``window_s``
+    from the class onset: the new energy the event brings to that sensor,
+    without the earlier events' ringing, which the prediction removes."""
+    j = int(round(theta / grid.step))
+    idx = np.arange(j, j + grid.samples(window_s)) % grid.theta.size
+    return float(np.mean(e_avg[idx] ** 2))
 
 
 def _arrival(e_avg: np.ndarray, grid: CycleGrid, theta: float) -> float:

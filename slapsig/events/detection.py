@@ -20,52 +20,94 @@
    (:mod:`~slapsig.events.features`: peak frequency from the CWT) and the
    **repeatability** table (:func:`~slapsig.events.classes.repeatability`).
 
-Why these layers (measured; the numbers are in the commit log and the
-issue's closing note)
-----------------------------------------------------------------------
-The detector it replaces ran a hysteresis trigger on the CWT band power
-over a 30 ms running 20 % quantile background with a per-angle floor pooled
-over cycles.  On records where the block rings for 5-15 ms past the next
-event it found 0-11 % of the events within 3 deg.  Each suspected cause was
-tested on the shared cases and on generated ones:
+Why these layers (measured)
+---------------------------
+Scores: events of in-band SNR >= 12 dB matched one-to-one within 3 deg CA
+(:func:`slapsig.validate.match.match_events`); "own" is tests/synth_engine.py
+(8 random plans), "matrix" slapsig.synthetic's ``case_matrix(12, seed=7)``,
+"shared" the three cases of ../shared/cases, "demo" the bundled demo.
 
-- the running-quantile background sits on the ringing of a busy record: the
-  20 % quantile of the band power of dense3000 is 6-10 dB above the
-  broadband noise, so an 8 dB trigger rarely fires;
-- hysteresis merges events whose tails overlap and the 1 ms separation
-  drops the second of two close events: most of the misses are events
-  within 2 ms of a stronger one;
-- the per-angle floor, pooled over cycles, takes in events that come back at
-  the same angle every cycle: a class present in every cycle raises its own
-  floor.
+The detector this replaced (a hysteresis trigger on the CWT band power over
+a 30 ms running 20 % quantile background with a per-angle floor pooled over
+cycles, 1 ms minimum separation) reached mean recall / precision 0.06 / 0.17
+on shared and 0.10 / 0.18 on matrix.  Each suspected cause, tested on it:
 
-What replaced them, and what each method gave:
+- the running quantile sits on the ringing: on the matrix the 20 % quantile
+  of the local band power over 30 ms lies 0-8 dB above the broadband noise's
+  power (noise alone puts it about 3 dB below); a 0.3 s, 5 % background
+  raises recall to 0.13 (shared) and 0.15 (matrix);
+- the per-angle floor takes in what repeats: without it precision rises to
+  0.33 (shared) and 0.19 (matrix);
+- hysteresis merging tails: an off level of 7 dB instead of 3 changes
+  nothing measurable (0.04 / 0.11 recall);
+- the 1 ms minimum separation: 0.2 ms changes nothing (0.06 / 0.10);
+- all four together: recall 0.13 / 0.21 at precision 0.18 / 0.13.  The causes
+  are real, but fixing them leaves the design far from the targets.
 
-- **Cycle-synchronous averaging** turns the repeatability from a problem
-  into the strongest cue: an event present in every cycle adds up in the
-  average while the noise falls; the class onsets found there, and every
-  cycle's onset by aligning the cycle to the average, reach recall 0.84-0.92
-  and a median onset error of 0.1-0.4 deg when the class onsets are known.
-- **AR prewhitening** (linear prediction, Sawalhi & Randall 2007) of the
-  average is what locates the class onsets: the ringing of earlier events is
-  predicted, the prediction error changes variance where a new event starts
-  (the AR-AIC criterion).  Applied to a single cycle it does not separate
-  weak events: an event of 12 dB peak in-band SNR has a prediction-error
-  energy of only 2-5 times the noise, because most of the event's energy is
-  its ringing, which the filter removes with the tails.
-- **Matched filtering** with the block's response identified from the record
-  itself: the cycle average *is* each class's response, tails of the
-  earlier classes included, read at each cycle's own angles; the
-  least-squares fit over the window gathers the ringing's energy, which the
-  prewhitened pick throws away.
-- **Onsets from new energy arriving**: the lead-over-trail energy ratio of
-  the free trigger and the AIC of the prediction error; the level of an
-  energy function (the old trigger) marks the tails of strong events.
-- **Minimum entropy deconvolution** (Wiggins 1978; Endo & Randall 2007) and
-  the **spectral-kurtosis band** (Antoni 2006) are in
-  :mod:`slapsig.signal.prewhiten` and were measured as replacements of the
-  prewhitening and of the fixed band (``characteristic`` setting); see the
-  closing note for their numbers.
+What replaced it, each method measured by switching it off or swapping it
+(mean F1 over demo / own / matrix / shared; defaults 0.82 / 0.33 / 0.51 / 0.48):
+
+- **cycle-synchronous classes** (``classes``): without them (free triggers
+  only) 0.64 / 0.00 / 0.02 / 0.00.
+- **AR prewhitening** (``characteristic="ar"``): the class onsets are found in
+  the cycle average of the prediction error; on the band-passed record itself
+  (``"none"``) 0.85 / 0.24 / 0.29 / 0.26.  Per cycle, prewhitening alone does
+  not separate weak events: the prediction-error energy of a 12 dB event is
+  2-5 times the noise at its onset (most of an event's energy is ringing,
+  which the filter removes together with the tails).
+- **matched filtering** with the response identified from the record (the
+  cycle average as each class's template, ``per_cycle="template"``): the AIC
+  onset of the prediction error in each cycle's class window instead
+  (``"aic"``) gives 0.56 / 0.19 / 0.18 / 0.22.
+- **minimum entropy deconvolution** after the AR filter (``"med"``, 30 taps):
+  0.75 / 0.16 / 0.25 / 0.13.  One inverse filter cannot undo the paths of
+  classes that excite different modes, and its output's spikes move.
+- **spectral kurtosis band** (``band_choice="kurtogram"``): 0.86 / 0.30 /
+  0.22 / 0.43; the most impulsive band holds the strongest class and loses
+  the others' modes.
+- **new energy arriving**: candidates must raise the band-passed average's
+  energy over 0.5 ms by ``min_rise`` (2) and be the first maximum of a burst
+  or double it; without that test (``min_rise=0``) 0.77 / 0.34 / 0.45 / 0.47.
+  The free trigger's ratio of energy ahead over energy behind likewise.
+
+- **side attribution**: the level ratio of the two accelerometers from each
+  event's fitted in-band peak holds the ringing of earlier events on both
+  sensors; the new energy at the class onset in the averaged prediction
+  errors does not (``side_from``).  Side agreement of the matched slaps,
+  mean over cases (matrix / own / shared): in-band peak 0.96 / 0.74 / 0.82,
+  onset energy 0.93 / 0.88 / 1.00, their mean 0.95 / 0.82 / 0.98; the
+  onset energy is the default (best on the two generated sets).
+
+The gap, and its cause
+----------------------
+Issue 9's targets (recall and precision 0.95, 0.8 at 6-12 dB, median onset
+error 0.5 deg) are not reached.  The loss is in the class onsets found in the
+cycle average: given the true class angles instead (an oracle), this
+detector reaches recall / precision / median onset error 0.81 / 1.00 /
+0.16 deg on shared, 0.92 / 1.00 / 0.18 deg on matrix and 0.90 / 0.99 /
+0.25 deg on own.  Of the classes of 12 dB or
+more, about half get a candidate within 0.5 deg of their true onset; the
+others are missed or placed 0.1-0.5 ms late (the variance change of a smooth
+0.1-0.2 ms force rise is found some way into it, or on a later maximum of the
+same event's prediction error when its modes beat), and later maxima of one
+event that survive the merging become classes of their own (false events).
+Per-cycle alignment inherits a class's onset error whole.
+
+Column dictionary
+-----------------
+events.csv: the schema's columns (:mod:`slapsig.events.schema`; ``power_db``
+is the event's in-band peak, ``20 log10(peak / power_ref)``, ``power_ref`` the
+ISO 1683 reference of the channel's role, ``snr_db`` that peak over the
+channel's in-band noise RMS, ``method`` ``class`` or ``free``), then
+``event`` (row number), ``valve`` (the valve event it coincides with),
+``attribution`` (how the side was decided: ``power``, ``arrival``,
+``microphones``, ``ambiguous``), ``ratio_db`` (TS over ATS accelerometer
+level, dB), ``z`` (the fit's or pick's statistic in noise standard
+deviations), ``n_channels``, ``channels`` (in arrival order), ``klass`` (the
+class, -1 for free picks), ``cluster`` (the repeatability cluster).
+detections.csv: ``channel``, ``role``, ``sensor_side``, ``time_s``,
+``crank_deg``, ``cycle``, ``amplitude`` (in-band peak, SI), ``snr_db``,
+``z``, ``method``, ``klass``, ``event``.
 
 The CWT stays the tool for scalograms and the peak frequency.
 """
@@ -188,6 +230,11 @@ class DetectSettings:
         Free picks of several channels within this are one event.
     power_margin_db, arrival_margin_s
         Attribution margins (:mod:`slapsig.events.attribution`).
+    side_from : str
+        The accelerometers' level of a class event: ``"onset-energy"`` the new
+        energy at the class onset in each channel's averaged prediction error
+        (one ratio for the class), ``"amplitude"`` each event's fitted in-band
+        peak, ``"both"`` the mean of the two in dB (module notes).
     sound_speed, microphone_distance
         Acoustic delay without enough repeating events to measure it
         (distance default the engine spec's, else 1 m, seed 004 section 6).
@@ -230,11 +277,12 @@ class DetectSettings:
     free_exclude_s: float = 1e-3
     coincidence_s: float = 0.5e-3
     power_margin_db: float = 3.0
+    side_from: str = "onset-energy"
     arrival_margin_s: float = 5e-5
     sound_speed: float = 343.0
     microphone_distance: float | None = None
     valve_tolerance_deg: float = 10.0
-    valve_max_ratio_db: float = 6.0
+    valve_max_ratio_db: float = 10.0
     cluster_gap_deg: float = 15.0
     omega0: float = 8.0
     peak_voices_per_octave: float = 12.0
@@ -518,6 +566,11 @@ def _add_class_events(ev: _Events, fits, sigs, st, y_avg, grid) -> None:
             continue
         best = np.array(acc)[np.argmax(zmat, axis=0)]
         ratio = _ratio_db(f.amplitude, [c for c in ts if c in f.z], [c for c in ats if c in f.z], f.cycles.size)
+        if st.side_from != "amplitude" and ts and ats and ts[0] in f.onset_energy and ats[0] in f.onset_energy:
+            # the new energy at the class onset on each accelerometer (cycle average of the
+            # prediction error): the struck side's, without the earlier events' ringing
+            r = 10.0 * np.log10(max(f.onset_energy[ts[0]], 1e-300) / max(f.onset_energy[ats[0]], 1e-300))
+            ratio = np.full(f.cycles.size, r) if st.side_from == "onset-energy" else 0.5 * (ratio + r)
         mic = _ratio_db(f.amplitude, [c for c in mts if c in f.z], [c for c in mats if c in f.z], f.cycles.size)
         arr = np.nan
         if ts and ats and ts[0] in f.arrival_s and ats[0] in f.arrival_s:
@@ -771,7 +824,7 @@ def detect(
     if mic_d is None:
         mic_d = float(getattr(getattr(spec, "structure", None), "microphone_distance", 1.0) or 1.0)
     bar = StepBar(len(chans) * st.progress_steps, "events") if on_step is None else None
-    step = on_step or bar
+    step: Callable[[], None] = on_step if on_step is not None else (bar if bar is not None else (lambda: None))
     try:
         sigs: dict[str, ChannelSignals] = {}
         has_acc = any(c.role == "acceleration" for c in chans)
