@@ -166,7 +166,7 @@ def cycle_average(x: np.ndarray, grid: CycleGrid) -> tuple[np.ndarray, np.ndarra
     i, fr, col, cnt = grid._weights
     x = np.asarray(x)
     a = x[i]
-    v = a + fr * (x[i + 1] - a)
+    v = a + fr * (x[i + 1] - a)  # float32 for float32 records: half the memory traffic
     m = grid.theta.size
     s = np.bincount(col, weights=v, minlength=2 * m)
     n = cnt[:m] + cnt[m:]

@@ -116,6 +116,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -134,6 +135,7 @@ from slapsig.io.recording import Channel, Recording
 from slapsig.progress import StepBar
 from slapsig.signal.filters import check_band
 from slapsig.signal.levels import reference_for
+from slapsig.signal.wavelets.engine import workers_or_default
 
 __all__ = [
     "EVENT_COLUMNS",
@@ -244,6 +246,9 @@ class DetectSettings:
         Repeatability clusters (:func:`slapsig.events.classes.repeatability`).
     omega0, peak_voices_per_octave
         Peak-frequency CWT.
+    workers : int or None
+        Channels prepared at a time (threads); default the cores, at most 2
+        (each holds a few copies of its record while it is prepared).
     """
 
     band: tuple[float, float] = (450.0, 3500.0)
@@ -286,6 +291,7 @@ class DetectSettings:
     cluster_gap_deg: float = 15.0
     omega0: float = 8.0
     peak_voices_per_octave: float = 12.0
+    workers: int | None = None
 
     @property
     def progress_steps(self) -> int:
@@ -414,6 +420,32 @@ def _signals_of(channel: Channel, st: DetectSettings, whiten: bool = True) -> Ch
         band_choice=st.band_choice,
         whiten=whiten,
     )
+
+
+def _all_signals(chans: list[Channel], st: DetectSettings, step: Callable[[], None]) -> dict[str, ChannelSignals]:
+    """The characteristic functions of every channel, ``st.workers`` channels at a time (the
+    filters and transforms release the GIL, so threads use the cores; each channel's
+    samples are read in its own task and dropped after it, so that memory holds
+    ``workers`` records at a time)."""
+    has_acc = any(c.role == "acceleration" for c in chans)
+
+    def one(c: Channel) -> ChannelSignals:
+        # the prediction error of the accelerometers is what the classes and free picks use
+        return _signals_of(c, st, whiten=c.role == "acceleration" or not has_acc)
+
+    # at most two at a time by default: each prepared channel holds a few copies of its record
+    workers = min(2, workers_or_default(None)) if st.workers is None else int(st.workers)
+    out: dict[str, ChannelSignals] = {}
+    if workers <= 1 or len(chans) <= 1:
+        for c in chans:
+            out[c.name] = one(c)
+            step()
+        return out
+    with ThreadPoolExecutor(min(workers, len(chans)), thread_name_prefix="slapsig-events") as pool:
+        for c, res in zip(chans, pool.map(one, chans), strict=True):
+            out[c.name] = res
+            step()
+    return out
 
 
 def _complete_cycles(ca: Any) -> np.ndarray:
@@ -826,12 +858,7 @@ def detect(
     bar = StepBar(len(chans) * st.progress_steps, "events") if on_step is None else None
     step: Callable[[], None] = on_step if on_step is not None else (bar if bar is not None else (lambda: None))
     try:
-        sigs: dict[str, ChannelSignals] = {}
-        has_acc = any(c.role == "acceleration" for c in chans)
-        for c in chans:
-            # the prediction error of the accelerometers is what the classes and free picks use
-            sigs[c.name] = _signals_of(c, st, whiten=c.role == "acceleration" or not has_acc)
-            step()
+        sigs = _all_signals(chans, st, step)
         delays = {n: (mic_d / st.sound_speed if s.role == "sound_pressure" else 0.0) for n, s in sigs.items()}
         complete = _complete_cycles(ca)
         ev = _Events()

@@ -107,13 +107,15 @@ def lpc_residual(x: np.ndarray, a: np.ndarray, decimate: int = 1) -> np.ndarray:
     onset)."""
     d = max(1, int(decimate))
     a = np.asarray(a, dtype=np.float64)
-    if d > 1:
-        up = np.zeros((a.size - 1) * d + 1)
-        up[::d] = a
-        a = up
     x = np.asarray(x, dtype=np.float64)
-    # a causal FIR: the first len(x) samples of the full convolution (overlap-add, FFT blocks)
-    return signal.oaconvolve(x - np.mean(x), a, mode="full")[: x.size]
+    x = x - np.mean(x)
+    if d == 1:
+        return signal.lfilter(a, [1.0], x)
+    # A(z^D): A on each of the D polyphase streams (half the work of the zero-stuffed filter)
+    out = np.empty_like(x)
+    for j in range(d):
+        out[j::d] = signal.lfilter(a, [1.0], x[j::d])
+    return out
 
 
 @dataclass(frozen=True)
