@@ -162,3 +162,12 @@ def test_counts_per_cycle_and_side(run):
     assert list(c.columns) == ["cycle", "TS", "ATS", "none", "total"]
     assert c["total"].sum() == len(res.events)
     assert isinstance(res.clusters, pd.DataFrame) and len(res.clusters) >= 4
+
+
+def test_too_few_cycles_for_classes_is_said(run):
+    from slapsig.errors import DetectionWarning
+
+    rec, _, ca, _, _ = run
+    with pytest.warns(DetectionWarning, match="fewer than the 20"):
+        res = detect(rec, ca, spec=SPEC, on_step=lambda: None, min_cycles=20)
+    assert set(res.events["method"]) <= {"free"}

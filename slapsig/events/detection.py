@@ -115,6 +115,7 @@ The CWT stays the tool for scalograms and the peak frequency.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -123,7 +124,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from slapsig.errors import ChannelError, SignalError
+from slapsig.errors import ChannelError, DetectionWarning, SignalError
 from slapsig.events import classes as _cl
 from slapsig.events.attribution import acoustic_delay, attribute, coincidence
 from slapsig.events.cf import ChannelSignals, channel_signals, envelope_power
@@ -862,6 +863,13 @@ def detect(
         delays = {n: (mic_d / st.sound_speed if s.role == "sound_pressure" else 0.0) for n, s in sigs.items()}
         complete = _complete_cycles(ca)
         ev = _Events()
+        if st.classes and ca is not None and complete.size < st.min_cycles:
+            warnings.warn(
+                f"{complete.size} complete engine cycles, fewer than the {st.min_cycles} the repeating event "
+                "classes need: events from the free triggers only (record more cycles)",
+                DetectionWarning,
+                stacklevel=2,
+            )
         if st.classes and ca is not None and complete.size >= st.min_cycles:
             fits, grid, y_avg = _class_stage(sigs, ca, st, delays)
             _add_class_events(ev, fits, sigs, st, y_avg, grid)
