@@ -1,53 +1,59 @@
-"""A small builder of self-contained HTML report pages.
+"""A builder of self-contained HTML report pages from Jinja2 templates.
 
-Commands that write results (``slapsig analyse``, ``validate``, ...) add
-headings, text, notes, tables and figures to a :class:`Report` and save it
-as one HTML file: figures are embedded as base64 PNG (or linked by a path
-relative to the page), tables come from pandas DataFrames or mappings, and
-everything is escaped.  No template engine, no JavaScript, one small style
-sheet: the page opens anywhere, also when mailed on its own.
+Commands that write results (``slapsig analyse``, ``slapsig validate``, ...)
+add headings, text, notes, a verdict, tables and figures to a :class:`Report`
+and save it as one HTML file, as ``mne.Report`` does: the parts are plain
+data, rendered by the templates in ``slapsig/report/templates``
+(``page.html.jinja``, one macro per kind of part in ``parts.jinja``, the
+style sheet ``style.css``) with autoescaping on.  Figures are embedded as
+base64 PNG (or linked by a path relative to the page); there is no script
+and nothing is fetched, so the page opens anywhere, also when mailed on its
+own, and it fits a 1280 px window (images scale down, long words wrap).
 
     rep = Report("slapsig analyse: run12.tdms")
     rep.add_note("SYNTHETIC data")
     rep.add_heading("Events")
     rep.add_table(events_per_side, caption="events per side")
+    rep.add_table(all_events, caption="all events", collapsed=True)
     rep.add_figure("scalogram_ts.png", caption="TS scalogram")
+    with rep.details("Processing history"):
+        rep.add_text(step)
     rep.save("analysis/report.html")
 """
 
 from __future__ import annotations
 
 import base64
-import html
+import contextlib
+import functools
 import math
 import numbers
 import os
-from collections.abc import Mapping, Sequence
+import re
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from slapsig.errors import FileFormatError
 
-__all__ = ["Report"]
+__all__ = ["Report", "VERDICT_STATUSES"]
 
-_STYLE = """
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 1200px;
-       padding: 0 1em; color: #222; line-height: 1.4; }
-h1 { font-size: 1.6em; border-bottom: 2px solid #444; padding-bottom: .2em; }
-h2 { font-size: 1.25em; margin-top: 1.6em; border-bottom: 1px solid #bbb; }
-h3 { font-size: 1.05em; margin-top: 1.2em; }
-table { border-collapse: collapse; margin: .6em 0 1em; font-size: .88em; }
-caption { caption-side: top; text-align: left; font-weight: 600; padding: .2em 0; }
-th, td { border: 1px solid #ccc; padding: .2em .55em; text-align: right; }
-th { background: #f0f0f0; }
-td.text, th.text { text-align: left; }
-.note { border-left: 5px solid #c0392b; background: #fdecea; padding: .6em 1em; margin: 1em 0; font-weight: 600; }
-figure { margin: 1em 0 1.6em; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: .9em; color: #444; }
-pre { background: #f6f6f6; padding: .6em; overflow-x: auto; font-size: .85em; }
-.small { font-size: .85em; color: #555; }
-"""
+#: Kinds of verdict (the colour of its box).
+VERDICT_STATUSES = ("agrees", "partly", "disagrees")
+
+
+@functools.cache
+def _environment() -> Any:
+    import jinja2
+
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("slapsig.report", "templates"),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=False,
+        lstrip_blocks=False,
+    )
 
 
 def _fmt(v: Any, float_format: str) -> tuple[str, bool]:
@@ -75,6 +81,15 @@ def _fmt(v: Any, float_format: str) -> tuple[str, bool]:
     return str(v), True
 
 
+def _slug(text: str, taken: set[str]) -> str:
+    base = re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
+    slug, n = base, 2
+    while slug in taken:
+        slug, n = f"{base}-{n}", n + 1
+    taken.add(slug)
+    return slug
+
+
 class Report:
     """An HTML page built from parts, in the order they are added.
 
@@ -82,36 +97,67 @@ class Report:
     ----------
     title : str
         Page title and top heading.
+    toc : bool
+        List the level-2 headings as links below the title.
     """
 
-    def __init__(self, title: str) -> None:
+    def __init__(self, title: str, *, toc: bool = False) -> None:
         self.title = str(title)
-        self._parts: list[str] = []
+        self.toc = bool(toc)
+        self._parts: list[dict[str, Any]] = []
+        self._target: list[dict[str, Any]] = self._parts
+        self._ids: set[str] = set()
+        self._headings: list[dict[str, str]] = []
+
+    def _add(self, part: dict[str, Any]) -> Report:
+        self._target.append(part)
+        return self
 
     # ------------------------------------------------------------ content
     def add_heading(self, text: str, level: int = 2) -> Report:
-        """A section heading (``level`` 2 or 3; 1 is the title)."""
+        """A section heading (``level`` 2 to 4; 1 is the title), with an anchor."""
         level = min(max(int(level), 2), 4)
-        self._parts.append(f"<h{level}>{html.escape(str(text))}</h{level}>")
-        return self
+        hid = _slug(str(text), self._ids)
+        if level == 2 and self._target is self._parts:
+            self._headings.append({"id": hid, "text": str(text)})
+        return self._add({"kind": "heading", "level": level, "text": str(text), "id": hid})
 
     def add_text(self, text: str, *, small: bool = False) -> Report:
         """A paragraph of plain text (escaped; blank lines start new paragraphs)."""
-        cls = ' class="small"' if small else ""
-        for para in str(text).split("\n\n"):
-            if para.strip():
-                self._parts.append(f"<p{cls}>{html.escape(para.strip())}</p>")
-        return self
+        paras = [p.strip() for p in str(text).split("\n\n") if p.strip()]
+        if not paras:
+            return self
+        return self._add({"kind": "text", "paragraphs": paras, "small": bool(small)})
 
     def add_note(self, text: str) -> Report:
         """A highlighted note (e.g. that the data are SYNTHETIC)."""
-        self._parts.append(f'<div class="note">{html.escape(str(text))}</div>')
-        return self
+        return self._add({"kind": "note", "text": str(text)})
 
     def add_code(self, text: str) -> Report:
         """Preformatted text (settings, a command line)."""
-        self._parts.append(f"<pre>{html.escape(str(text))}</pre>")
-        return self
+        return self._add({"kind": "code", "text": str(text)})
+
+    def add_verdict(
+        self,
+        status: str,
+        headline: str,
+        numbers: Sequence[tuple[str, str]] = (),
+        lines: Sequence[str] = (),
+    ) -> Report:
+        """A verdict box: ``status`` (one of :data:`VERDICT_STATUSES`) sets
+        its colour; ``headline`` in plain words, a few ``(label, value)``
+        numbers, and explaining ``lines``."""
+        if status not in VERDICT_STATUSES:
+            raise ValueError(f"verdict status {status!r}: expected one of {', '.join(VERDICT_STATUSES)}")
+        return self._add(
+            {
+                "kind": "verdict",
+                "status": status,
+                "headline": str(headline),
+                "numbers": [{"label": str(k), "value": str(v)} for k, v in numbers],
+                "lines": [str(s) for s in lines],
+            }
+        )
 
     def add_table(
         self,
@@ -121,6 +167,7 @@ class Report:
         float_format: str = "{:.4g}",
         max_rows: int | None = 200,
         index: bool = False,
+        collapsed: bool = False,
     ) -> Report:
         """A table from a DataFrame, a mapping (two columns: key, value) or a
         sequence of mappings (one row each).
@@ -135,29 +182,26 @@ class Report:
             Rows shown; the rest are counted in a last row.
         index : bool
             Show a DataFrame's index as the first column.
+        collapsed : bool
+            Fold the table away under its caption (HTML ``<details>``): long
+            tables stay out of the way until opened.
         """
         columns, rows = self._table_rows(data, index=index)
         shown = rows if max_rows is None else rows[:max_rows]
-        out = ["<table>"]
-        if caption:
-            out.append(f"<caption>{html.escape(str(caption))}</caption>")
-        out.append("<thead><tr>" + "".join(f"<th>{html.escape(str(c))}</th>" for c in columns) + "</tr></thead>")
-        out.append("<tbody>")
-        for row in shown:
-            cells = []
-            for v in row:
-                text, is_text = _fmt(v, float_format)
-                cls = ' class="text"' if is_text else ""
-                cells.append(f"<td{cls}>{html.escape(text)}</td>")
-            out.append("<tr>" + "".join(cells) + "</tr>")
-        if len(shown) < len(rows):
-            out.append(
-                f'<tr><td class="text" colspan="{len(columns)}">... {len(rows) - len(shown)} more rows '
-                "(see the CSV)</td></tr>"
-            )
-        out.append("</tbody></table>")
-        self._parts.append("".join(out))
-        return self
+        cells = [
+            [{"value": t, "text": is_text} for t, is_text in (_fmt(v, float_format) for v in row)] for row in shown
+        ]
+        return self._add(
+            {
+                "kind": "table",
+                "caption": None if caption is None else str(caption),
+                "columns": [str(c) for c in columns],
+                "rows": cells,
+                "more": len(rows) - len(shown),
+                "n_rows": len(rows),
+                "collapsed": bool(collapsed),
+            }
+        )
 
     @staticmethod
     def _table_rows(data: Any, *, index: bool) -> tuple[list[str], list[list[Any]]]:
@@ -200,7 +244,6 @@ class Report:
         p = Path(path)
         if not p.is_file():
             raise FileFormatError(f"figure {p} does not exist; write it before adding it to the report")
-        alt = html.escape(caption or p.name)
         if embed:
             mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}.get(
                 p.suffix.lower(), "application/octet-stream"
@@ -208,20 +251,27 @@ class Report:
             src = f"data:{mime};base64," + base64.b64encode(p.read_bytes()).decode("ascii")
         else:
             base = Path(relative_to) if relative_to is not None else p.parent
-            src = html.escape(Path(os.path.relpath(p, base)).as_posix())
-        cap = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
-        self._parts.append(f'<figure><img src="{src}" alt="{alt}" data-file="{html.escape(p.name)}">{cap}</figure>')
-        return self
+            src = Path(os.path.relpath(p, base)).as_posix()
+        return self._add({"kind": "figure", "src": src, "alt": caption or p.name, "file": p.name, "caption": caption})
+
+    @contextlib.contextmanager
+    def details(self, summary: str, *, open: bool = False) -> Iterator[Report]:
+        """Parts added inside the block go into one collapsible ``<details>``
+        section titled ``summary`` (open at first with ``open``)."""
+        part = {"kind": "details", "summary": str(summary), "open": bool(open), "parts": []}
+        outer = self._target
+        outer.append(part)
+        self._target = part["parts"]
+        try:
+            yield self
+        finally:
+            self._target = outer
 
     # ------------------------------------------------------------- output
     def to_html(self) -> str:
         """The page as a string."""
-        t = html.escape(self.title)
-        body = "\n".join(self._parts)
-        return (
-            f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{t}</title>\n'
-            f"<style>{_STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n{body}\n</body>\n</html>\n"
-        )
+        page = _environment().get_template("page.html.jinja")
+        return page.render(title=self.title, parts=self._parts, toc=self._headings if self.toc else [])
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the page (UTF-8) and return its path."""
