@@ -6,6 +6,8 @@ them with the bundled tribodynamic model (``model``).
 
 >>> import slapsig
 >>> rec = slapsig.read(slapsig.datasets.path("demo") / "demo.tdms")   # doctest: +SKIP
+>>> result = slapsig.validate()          # the bundled SYNTHETIC demo   # doctest: +SKIP
+>>> result.verdict.headline               # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -18,15 +20,19 @@ from slapsig._version import __version__
 from slapsig.errors import SlapsigError
 from slapsig.io.recording import Channel, ChannelInfo, Recording
 
-__all__ = ["read", "Recording", "Channel", "ChannelInfo", "SlapsigError", "datasets", "__version__"]
+__all__ = ["read", "validate", "Recording", "Channel", "ChannelInfo", "SlapsigError", "datasets", "__version__"]
 
 
 # Heavier entry points load on first use so that ``import slapsig`` stays fast.
-_LAZY = {"read": ("slapsig.io", "read")}
+# ``validate`` is the subpackage slapsig.validate, which is callable: importing
+# it binds it to this attribute anyway, so ``slapsig.validate(...)`` is the same
+# object whether it was reached here or by ``import slapsig.validate``.
+_LAZY = {"read": ("slapsig.io", "read"), "validate": ("slapsig.validate", None)}
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         mod, attr = _LAZY[name]
-        return getattr(importlib.import_module(mod), attr)
+        module = importlib.import_module(mod)
+        return module if attr is None else getattr(module, attr)
     raise AttributeError(f"module 'slapsig' has no attribute {name!r}")

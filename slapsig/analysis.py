@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -122,6 +123,7 @@ def analyse(
     *,
     engine: str | None = None,
     band: tuple[float, float] = (450.0, 3500.0),
+    step_bar: Callable[[int, str], Any] | None = None,
 ) -> Analysis:
     """Detect slap events in a recording and compute its levels (module docstring).
 
@@ -135,6 +137,10 @@ def analyse(
         Bundled engine name or engine TOML; default the map's.
     band : (float, float)
         Band in Hz (seed 004 section 7: 450-3500 Hz).
+    step_bar : callable, optional
+        ``step_bar(total, desc)`` makes the progress bar of the analysis's
+        steps (default :class:`slapsig.progress.StepBar`): a caller with more
+        steps to follow (``slapsig validate``) shows them on one bar.
 
     Returns
     -------
@@ -164,7 +170,7 @@ def analyse(
     # one progress bar: the crank angle, every step of the detection on each channel (so that it moves
     # within long channels) and the levels of each channel
     settings = DetectSettings(band=band)
-    bar = StepBar(1 + len(event_chans) * settings.progress_steps + len(level_channels(rec)), "analyse")
+    bar = (step_bar or StepBar)(1 + len(event_chans) * settings.progress_steps + len(level_channels(rec)), "analyse")
     history = list(rec.history)
     try:
         with collect_warnings() as caught:

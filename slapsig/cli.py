@@ -28,6 +28,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("simulate", "slapsig.commands.simulate", "run the tribodynamic model for an engine and operating point"),
     ("mobility", "slapsig.commands.mobility", "FRFs and dynamic mass/stiffness/damping from hammer or shaker data"),
     ("score", "slapsig.commands.score", "score detected events against reference events (one-to-one by crank angle)"),
+    ("validate", "slapsig.commands.validate", "validate the model against a recording: events, signals, sound, report"),
 )
 
 EXIT_BAD_INPUT = 2

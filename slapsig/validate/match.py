@@ -25,7 +25,12 @@ events of the second); precision TP/(TP+FP), recall TP/(TP+FN), F1; the
 onset error of the pairs (first minus second) in deg and, where both tables
 carry ``time_s``, in ms; side agreement (pairs whose sides agree, among
 those where both sides are TS/ATS); the agreement of the valve label; and
-recall per stroke of the second table's events.  ``min_snr_db`` restricts
+recall per stroke of the second table's events.  Where the second table's
+events repeat cycle after cycle (predicted events placed on every cycle),
+:func:`class_recall` gives, per class of event, the fraction of cycles in
+which it was matched, and :func:`chance_coverage` the fraction of the
+cycle that lies within the tolerance of one of them: the precision that
+events at random angles would reach.  ``min_snr_db`` restricts
 the recall to second-table events at least that strong (``snr_db``) while
 precision still counts a match to any event, as the detection targets
 state them.
@@ -44,7 +49,7 @@ from scipy.optimize import linear_sum_assignment
 from slapsig.errors import SignalError
 from slapsig.events.schema import stroke_of
 
-__all__ = ["MatchSettings", "MatchResult", "match_events", "DEFAULT_TOLERANCE_DEG"]
+__all__ = ["MatchSettings", "MatchResult", "match_events", "class_recall", "chance_coverage", "DEFAULT_TOLERANCE_DEG"]
 
 #: Default tolerance: 3 deg CA, the detection targets' window (issue 9) and
 #: about 3 x the onset scatter of a repeatable slap (seed 000 Table 4.1 lists
@@ -285,3 +290,91 @@ def match_events(
         "min_snr_db": st.min_snr_db,
     }
     return MatchResult(tab, matched_a, matched_b, counted, st, metrics)
+
+
+def class_recall(result: MatchResult, b: pd.DataFrame, column: str = "event_class") -> pd.DataFrame:
+    """Per class of the second table's events (``b[column]``): in how many of
+    the cycles it occurs it was matched.
+
+    Returns
+    -------
+    DataFrame
+        One row per class, in order of first appearance: ``column``,
+        ``side``, ``crank_deg`` (mean angle in the cycle), ``n_cycles`` (cycles
+        it occurs in), ``matched`` (cycles it was matched in),
+        ``fraction_detected``, ``error_deg_median`` (median of a - b over its
+        pairs, NaN without any).
+    """
+    cols = [column, "side", "crank_deg", "n_cycles", "matched", "fraction_detected", "error_deg_median"]
+    if column not in b.columns:
+        raise SignalError(f"the second events table has no {column!r} column to group its events by")
+    if len(b) != result.matched_b.size:
+        raise SignalError(f"the match was made with {result.matched_b.size} second-table events, not {len(b)}")
+    if len(b) == 0:
+        return pd.DataFrame(columns=cols)
+    err = np.full(len(b), np.nan)
+    err[result.pairs["index_b"].to_numpy(np.int64)] = result.pairs["error_deg"].to_numpy(float)
+    tab = pd.DataFrame(
+        {
+            "cls": b[column].astype(str).to_numpy(),
+            "side": _sides(b),
+            "crank_deg": np.mod(_angles(b, "second"), 720.0),
+            "cycle": np.floor(_angles(b, "second") / 720.0).astype(np.int64),
+            "matched": result.matched_b,
+            "err": err,
+        }
+    )
+    rows = []
+    for cls, g in tab.groupby("cls", sort=False):
+        per_cycle = g.groupby("cycle")["matched"].any()
+        rows.append(
+            {
+                column: cls,
+                "side": g["side"].iat[0],
+                "crank_deg": float(g["crank_deg"].mean()),
+                "n_cycles": int(per_cycle.size),
+                "matched": int(per_cycle.sum()),
+                "fraction_detected": float(per_cycle.mean()),
+                "error_deg_median": float(np.nanmedian(g["err"])) if g["err"].notna().any() else np.nan,
+            }
+        )
+    return pd.DataFrame(rows, columns=cols)
+
+
+def chance_coverage(b: pd.DataFrame, tolerance_deg: float = DEFAULT_TOLERANCE_DEG, *, by_side: bool = False) -> dict:
+    """The fraction of the 720 deg cycle within ``tolerance_deg`` of an event
+    of ``b`` (the angles of its events in the cycle, pooled over the
+    cycles; per side with ``by_side``): the precision events at uniformly
+    random angles would reach against ``b``.
+
+    Returns
+    -------
+    dict
+        ``all`` and, with ``by_side``, ``TS`` and ``ATS``: fractions in [0, 1].
+    """
+    st = MatchSettings(float(tolerance_deg))
+    a = np.mod(_angles(b, "second"), 720.0) if len(b) else np.zeros(0)
+    sides = _sides(b)
+
+    def covered(x: np.ndarray) -> float:
+        if x.size == 0:
+            return 0.0
+        lo, hi = np.sort(x) - st.tolerance_deg, np.sort(x) + st.tolerance_deg
+        # the union of the windows on the circle: unwrap by one period on either side, clip to [0, 720)
+        lo = np.concatenate([lo - 720.0, lo, lo + 720.0])
+        hi = np.concatenate([hi - 720.0, hi, hi + 720.0])
+        order = np.argsort(lo, kind="stable")
+        lo, hi = np.clip(lo[order], 0.0, 720.0), np.clip(hi[order], 0.0, 720.0)
+        run_hi = np.maximum.accumulate(hi)
+        starts = np.concatenate([[True], lo[1:] > run_hi[:-1]])
+        group = np.cumsum(starts) - 1
+        g_lo = lo[starts]
+        g_hi = np.zeros(g_lo.size)
+        np.maximum.at(g_hi, group, hi)
+        return float(np.sum(g_hi - g_lo) / 720.0)
+
+    out = {"all": covered(a)}
+    if by_side:
+        for s in ("TS", "ATS"):
+            out[s] = covered(a[(sides == s) | (sides == "both")])
+    return out

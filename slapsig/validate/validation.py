@@ -1,0 +1,520 @@
+"""Validation of the model against a recording: ``slapsig.validate(...)``.
+
+:func:`validate` runs the whole comparison and returns a
+:class:`ValidationResult`; with ``out`` it also writes the outputs
+(:func:`write_validation`), atomically:
+
+1. the analysis of the recording (:func:`slapsig.analysis.analyse`):
+   crank angle, detected events, levels;
+2. the model driven by the recording (:mod:`~slapsig.validate.model_input`:
+   its measured pressure, pegged, and encoder speed;
+   :mod:`~slapsig.validate.prediction`: the ensemble-average cycle through the
+   chosen model, every cycle through the quasi-static one, predicted events
+   on the recording's cycles);
+3. the event match: detected slaps (label ``slap``, complete cycles)
+   against predicted events, one-to-one within the tolerance and
+   side-aware (:func:`~slapsig.validate.match.match_events`), with recall per
+   predicted event class and the chance level;
+4. signals: the model's impact forces through the structure's response to a
+   predicted acceleration at each accelerometer
+   (:mod:`~slapsig.validate.structure`), compared in level and band power
+   against crank angle (:mod:`~slapsig.validate.signals`);
+5. sound: measured against predicted band-passed SPL at each microphone
+   and the gap of the paper's equations (:mod:`~slapsig.validate.sound`);
+6. the verdict (:mod:`~slapsig.validate.verdict`).
+
+Everything runs under one progress bar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from slapsig.errors import SignalError
+from slapsig.log import collect_warnings, logger, processing_note
+from slapsig.validate.match import DEFAULT_TOLERANCE_DEG
+
+if TYPE_CHECKING:
+    from slapsig.analysis import Analysis
+    from slapsig.validate.match import MatchResult
+    from slapsig.validate.model_input import ModelInput
+    from slapsig.validate.prediction import Prediction
+    from slapsig.validate.signals import SideSignals
+    from slapsig.validate.sound import LevelGap, SoundComparison
+    from slapsig.validate.structure import StructureResponse
+    from slapsig.validate.verdict import Verdict
+
+__all__ = ["ValidateSettings", "ValidationResult", "validate", "write_validation", "TABLES", "SIDES"]
+
+SIDES = ("TS", "ATS")
+
+#: The tables :func:`write_validation` writes (README: column dictionary).
+TABLES = ("events.csv", "matches.csv", "classes.csv", "cycles.csv", "band_power.csv", "spl.csv", "model_traces.csv")
+
+
+@dataclass(frozen=True)
+class ValidateSettings:
+    """Settings of :func:`validate`.
+
+    Attributes
+    ----------
+    engine : str or None
+        Bundled engine name or engine TOML; default the channel map's.
+    mode : str
+        Model of the reference cycle: ``transient`` (default), ``lumped`` or
+        ``quasi-static`` (:data:`slapsig.validate.prediction.MODES`).
+    tolerance_deg : float
+        Matching tolerance, deg CA (:data:`slapsig.validate.match.DEFAULT_TOLERANCE_DEG`).
+    band : (float, float)
+        Band in Hz (seed 004 section 7).
+    structure : str, mapping or None
+        Structural response file for both sides, or ``{"TS": file, "ATS": file}``;
+        None: the engine spec's block (:mod:`slapsig.validate.structure`).
+    structure_kind : str or None
+        Kind of a text FRF (``accelerance``, ``mobility``, ``receptance``).
+    peg : str or None
+        Peg unpegged pressure (``intake`` or ``polytropic``); None refuses it.
+    spl_calibration : str, float or None
+        None (default, uncalibrated), ``"measured"`` or an offset in dB
+        added to the predicted SPL, labelled CALIBRATED.
+    transient : mapping
+        Transient settings replacing :data:`slapsig.validate.prediction.TRANSIENT_SETTINGS`.
+    merge_tol_deg : float
+        Predicted events of one side closer than this are one event, deg.
+    """
+
+    engine: str | None = None
+    mode: str = "transient"
+    tolerance_deg: float = DEFAULT_TOLERANCE_DEG
+    band: tuple[float, float] = (450.0, 3500.0)
+    structure: str | Mapping[str, str] | None = None
+    structure_kind: str | None = None
+    peg: str | None = None
+    spl_calibration: str | float | None = None
+    transient: Mapping[str, Any] = field(default_factory=dict)
+    merge_tol_deg: float = 2.0
+
+    def __post_init__(self) -> None:
+        from slapsig.validate.match import MatchSettings
+        from slapsig.validate.model_input import PEG_METHODS
+        from slapsig.validate.prediction import MODES
+
+        if self.mode not in MODES:
+            raise SignalError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
+        MatchSettings(self.tolerance_deg)  # checks it
+        if self.peg is not None and self.peg not in PEG_METHODS:
+            raise SignalError(f"peg {self.peg!r}: expected one of {', '.join(PEG_METHODS)} (or none)")
+        lo, hi = self.band
+        if not (0 < lo < hi):
+            raise SignalError(f"band {lo!r}-{hi!r} Hz: expected 0 < low < high")
+        if not (math.isfinite(self.merge_tol_deg) and 0 <= self.merge_tol_deg < self.tolerance_deg * 10):
+            raise SignalError(f"merge_tol_deg {self.merge_tol_deg!r}: expected a small angle >= 0 deg")
+
+    def summary(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["band"] = list(self.band)
+        d["transient"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(self.transient).items()}
+        if isinstance(self.structure, Mapping):
+            d["structure"] = dict(self.structure)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class ValidationResult:
+    """Everything :func:`validate` compared (module docstring).
+
+    Attributes
+    ----------
+    analysis : Analysis
+    model_input : ModelInput
+    prediction : Prediction
+    detected : DataFrame
+        Detected slaps of the complete cycles in the events schema (the match's first table).
+    predicted : DataFrame
+        Predicted events (the match's second table).
+    match : MatchResult
+        Side-aware, one-to-one within the tolerance.
+    classes : DataFrame
+        Per predicted event class: the reference cycle's event and the fraction of cycles it was detected in.
+    chance : dict
+        Chance coverage of the predicted events (all, TS, ATS) and ``pooled``.
+    structure : dict of str to StructureResponse
+        Per side.
+    signals : dict of str to SideSignals
+        Per accelerometer channel.
+    sound : dict of str to SoundComparison
+        Per microphone.
+    gap : LevelGap
+    verdict : Verdict
+    settings : ValidateSettings
+    warnings, history : tuple of str
+    """
+
+    analysis: Analysis
+    model_input: ModelInput
+    prediction: Prediction
+    detected: pd.DataFrame
+    predicted: pd.DataFrame
+    match: MatchResult
+    classes: pd.DataFrame
+    chance: dict[str, float]
+    structure: dict[str, StructureResponse]
+    signals: dict[str, SideSignals]
+    sound: dict[str, SoundComparison]
+    gap: LevelGap
+    verdict: Verdict
+    settings: ValidateSettings
+    warnings: tuple[str, ...] = ()
+    history: tuple[str, ...] = ()
+
+    @property
+    def cycles(self) -> np.ndarray:
+        """The complete cycles compared."""
+        return self.prediction.cycles
+
+    @property
+    def title(self) -> str:
+        return self.analysis.title
+
+    def events_table(self) -> pd.DataFrame:
+        """Detected (every label, complete cycles) and predicted events in one
+        table, the events schema plus ``methods``, ``event_class`` and
+        ``matched`` (whether the event is in a pair)."""
+        from slapsig.events.schema import SCHEMA_COLUMNS, to_events_table
+
+        det = to_events_table(self.analysis.events.events, "detected")
+        det = det[det["cycle"].isin(self.cycles)].reset_index(drop=True)
+        key = det["crank_deg_unwrapped"].round(9).astype(str) + det["side"]
+        mkey = self.detected["crank_deg_unwrapped"].round(9).astype(str) + self.detected["side"]
+        matched = set(mkey[self.match.matched_a])
+        det["matched"] = key.isin(matched).to_numpy()
+        pred = self.predicted.copy()
+        pred["matched"] = self.match.matched_b
+        cols = [*SCHEMA_COLUMNS, "methods", "event_class", "matched"]
+        for t in (det, pred):
+            for c in ("methods", "event_class"):
+                if c not in t.columns:
+                    t[c] = ""
+        both = pd.concat([det[cols], pred[cols]], ignore_index=True)
+        return both.sort_values(["crank_deg_unwrapped", "source"], kind="stable").reset_index(drop=True)
+
+    def summary(self) -> dict[str, Any]:
+        """The content of ``summary.json`` (without the list of files written)."""
+        from slapsig.validate.summary import summary
+
+        return summary(self)
+
+
+# --------------------------------------------------------------------------- steps
+def _structures(settings: ValidateSettings, spec: Any) -> dict[str, StructureResponse]:
+    from slapsig.validate.structure import engine_structure, load_structure
+
+    st = settings.structure
+    if st is None:
+        default = engine_structure(spec)
+        return {s: default for s in SIDES}
+    if isinstance(st, Mapping):
+        unknown = sorted(set(st) - set(SIDES))
+        if unknown:
+            raise SignalError(f"structure for side(s) {', '.join(unknown)}: expected TS and/or ATS")
+        default = engine_structure(spec)
+        return {s: load_structure(st[s], kind=settings.structure_kind) if s in st else default for s in SIDES}
+    one = load_structure(st, kind=settings.structure_kind)
+    return {s: one for s in SIDES}
+
+
+def _check_coverage(structure: dict[str, StructureResponse], band: tuple[float, float]) -> None:
+    for side, r in structure.items():
+        lo, hi = r.range_hz
+        if lo > band[0] or hi < band[1]:
+            raise SignalError(
+                f"structure {r.source} ({side}) covers {lo:g}-{hi:g} Hz, which does not span the analysis band "
+                f"{band[0]:g}-{band[1]:g} Hz; give an FRF measured over the band, or a mobility fit"
+            )
+
+
+def _detected_slaps(a: Analysis, cycles: np.ndarray) -> pd.DataFrame:
+    from slapsig.events.schema import to_events_table
+
+    det = to_events_table(a.events.events, "detected")
+    keep = det["cycle"].isin(cycles) & (det["label"] == "slap")
+    return det[keep].reset_index(drop=True)
+
+
+def _match(
+    detected: pd.DataFrame, predicted: pd.DataFrame, pred: Prediction, settings: ValidateSettings
+) -> tuple[MatchResult, pd.DataFrame, dict[str, float]]:
+    from slapsig.validate.match import chance_coverage, class_recall, match_events
+
+    res = match_events(detected, predicted, tolerance_deg=settings.tolerance_deg, by_side=True)
+    per = class_recall(res, predicted)
+    classes = pred.classes.merge(
+        per[["event_class", "n_cycles", "matched", "fraction_detected", "error_deg_median"]],
+        on="event_class",
+        how="left",
+    )
+    classes["n_cycles"] = classes["n_cycles"].fillna(0).astype(int)
+    classes["matched"] = classes["matched"].fillna(0).astype(int)
+    classes["fraction_detected"] = classes["fraction_detected"].fillna(0.0)
+    chance = chance_coverage(predicted, settings.tolerance_deg, by_side=True)
+    # the chance precision of the detected slaps: each side's coverage, weighted by the slaps of that side
+    n = {s: int((detected["side"] == s).sum()) for s in SIDES}
+    tot = sum(n.values())
+    chance["pooled"] = sum(n[s] * chance[s] for s in SIDES) / tot if tot else chance["all"]
+    return res, classes, chance
+
+
+def _signals(
+    a: Analysis, pred: Prediction, structure: dict[str, StructureResponse], band: tuple[float, float], bar: Any
+) -> dict[str, SideSignals]:
+    from slapsig.validate.signals import compare_side
+    from slapsig.validate.structure import predicted_acceleration, side_force
+
+    traces = pred.reference_traces()
+    out: dict[str, SideSignals] = {}
+    for ch in a.recording:
+        if ch.role != "acceleration" or ch.side not in SIDES:
+            continue
+        force, col = side_force(traces, ch.side)
+        acc = predicted_acceleration(traces["crank_deg"].to_numpy(float), force, ch, a.crank, structure[ch.side])
+        out[ch.name] = compare_side(
+            ch, acc, a.crank, pred.cycles, band, force_column=col, structure=structure[ch.side].provenance
+        )
+        bar()
+    return out
+
+
+def _sound(a: Analysis, pred: Prediction, settings: ValidateSettings) -> dict[str, SoundComparison]:
+    from slapsig.validate.sound import compare_sound, predicted_spl_history
+
+    spec = a.spec
+    traces = pred.reference_traces()
+    hist = None
+    if "predicted_signal_ts" in traces.columns:
+        fs = float(pred.reference.summary["transient"]["output_sample_rate_hz"])
+        hist = predicted_spl_history(traces, fs, settings.band)
+    out = {}
+    for name, lv in a.levels.items():
+        if lv.get("role") != "sound_pressure":
+            continue
+        out[name] = compare_sound(
+            name,
+            lv.get("side") or "",
+            a.levels_table,
+            lv["filtered_energy_average_db"],
+            pred.cycles,
+            hist,
+            reference_distance_m=spec.structure.microphone_distance,
+            delay_s=a.events.acoustic_delays.get(name),
+            sound_speed=spec.structure.air_sound_speed,
+            calibration=settings.spl_calibration,
+        )
+    return out
+
+
+def _sound_sentence(sound: dict[str, SoundComparison], mode: str) -> str | None:
+    if not sound:
+        return None
+    parts = []
+    for s in sound.values():
+        if s.predicted_db is None:
+            return (
+                f"Sound: the {mode} model predicts no sound; the measured band-passed level is {s.measured_db:.1f} dB."
+            )
+        parts.append(f"{s.microphone} measured {s.measured_db:.1f} dB, predicted {s.predicted_db:.1f} dB")
+    return (
+        "Sound (band-passed SPL, uncalibrated): " + "; ".join(parts) + ". The model's levels lie about 40 dB below "
+        "seed 004's because of the paper's own equations (see Sound levels)."
+    )
+
+
+def _lags(signals: dict[str, SideSignals]) -> dict[str, float]:
+    return {s.side: s.lag_deg for s in signals.values()}
+
+
+# --------------------------------------------------------------------------- entry point
+def validate(
+    path: str | os.PathLike[str] | None = None,
+    channels: str | os.PathLike[str] | None = None,
+    *,
+    settings: ValidateSettings | None = None,
+    out: str | os.PathLike[str] | None = None,
+    **kw: Any,
+) -> ValidationResult:
+    """Validate the bundled model against a recording (module docstring).
+
+    Parameters
+    ----------
+    path : path, optional
+        The recording; default the bundled SYNTHETIC demo (with its map).
+    channels : path, optional
+        Channel map (TOML).
+    settings : ValidateSettings, optional
+        Or its fields as keywords (``engine=``, ``mode=``, ``tolerance_deg=``,
+        ``structure=``, ``peg=``, ``spl_calibration=``, ...).
+    out : path, optional
+        Also write the outputs there (:func:`write_validation`), atomically.
+
+    Returns
+    -------
+    ValidationResult
+
+    Raises
+    ------
+    SlapsigError
+        Bad input (CLI exit 2); ModelError when the model fails (exit 3).
+    """
+    from slapsig.analysis import analyse
+    from slapsig.datasets import recording_or_demo
+    from slapsig.progress import StepBar
+
+    if settings is None:
+        settings = ValidateSettings(**kw)
+    elif kw:
+        settings = dataclasses.replace(settings, **kw)
+    path, channels = recording_or_demo(None if path is None else os.fspath(path), channels)
+    channels = None if channels is None else os.fspath(channels)
+    steps_after = 5 + 2 + (_WRITE_STEPS if out is not None else 0)  # input, model, match, sound, verdict; 2 sides
+    holder: dict[str, Any] = {}
+
+    def one_bar(total: int, desc: str) -> _SharedBar:
+        holder["bar"] = _SharedBar(StepBar(total + steps_after, "validate"))
+        return holder["bar"]
+
+    notes: list[str] = []
+    with collect_warnings() as caught:
+        a = analyse(path, channels, engine=settings.engine, band=settings.band, step_bar=one_bar)
+    bar = holder["bar"]
+    try:
+        result = _compare(a, settings, bar, notes, caught)
+        if out is not None:
+            write_validation(result, out, on_step=bar)
+    finally:
+        bar.finish()
+    return result
+
+
+_WRITE_STEPS = 3  # figures, tables, page
+
+
+class _SharedBar:
+    """The one progress bar of a validation: handed to :func:`analyse`, which
+    closes its part (a no-op here), then advanced by the comparison's steps."""
+
+    def __init__(self, bar: Any) -> None:
+        self._bar = bar
+
+    def __call__(self) -> None:
+        self._bar()
+
+    def close(self) -> None:  # analyse's end: the bar goes on
+        pass
+
+    def finish(self) -> None:
+        self._bar.close()
+
+
+def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str], caught: list) -> ValidationResult:
+    from slapsig.validate.model_input import model_input
+    from slapsig.validate.prediction import predict
+    from slapsig.validate.sound import level_gap
+    from slapsig.validate.verdict import make_verdict
+
+    if a.spec is None:
+        raise SignalError(
+            f"{a.path}: no engine to run the model for; name one with --engine (a bundled name or an engine TOML) "
+            "or as engine in the channel map's [recording]"
+        )
+    structure = _structures(settings, a.spec)
+    _check_coverage(structure, settings.band)
+    history = list(a.history)
+    with collect_warnings() as more:
+        inp = model_input(a.recording, a.crank, a.spec, a.engine or a.spec.name, peg=settings.peg)
+        bar()
+        logger.info("model: %s on the ensemble-average of %d cycles", settings.mode, inp.cycles.size)
+        pred = predict(
+            inp,
+            a.crank,
+            mode=settings.mode,
+            torque_nm=a.recording.meta.torque_nm,
+            transient=dict(settings.transient),
+            merge_tol_deg=settings.merge_tol_deg,
+        )
+        history.append(processing_note("predict", mode=settings.mode, **pred.settings))
+        bar()
+        detected = _detected_slaps(a, pred.cycles)
+        res, classes, chance = _match(detected, pred.events, pred, settings)
+        history.append(processing_note("match_events", tolerance_deg=settings.tolerance_deg, by_side=True))
+        bar()
+        signals = _signals(a, pred, structure, settings.band, bar)
+        for _ in range(2 - len(signals)):
+            bar()
+        sound = _sound(a, pred, settings)
+        bar()
+        gap = level_gap(a.spec)
+        verdict = make_verdict(
+            res.metrics,
+            classes,
+            chance["pooled"],
+            _lags(signals),
+            detected=detected,
+            matched_detected=res.matched_a,
+            n_cycles=int(pred.cycles.size),
+            tolerance_deg=settings.tolerance_deg,
+            sound=_sound_sentence(sound, settings.mode),
+        )
+        bar()
+    warn = list(a.warnings) + [str(w) for w in caught] + [str(w) for w in more] + list(inp.notes)
+    warn = list(dict.fromkeys(warn))
+    return ValidationResult(
+        a,
+        inp,
+        pred,
+        detected,
+        pred.events,
+        res,
+        classes,
+        chance,
+        structure,
+        signals,
+        sound,
+        gap,
+        verdict,
+        settings,
+        tuple(warn),
+        tuple(history),
+    )
+
+
+def write_validation(result: ValidationResult, out: str | os.PathLike[str], *, on_step: Any = None) -> dict[str, Any]:
+    """Write ``index.html``, ``summary.json``, the CSV tables (:data:`TABLES`)
+    and the figures of a validation into ``out``, atomically; returns the
+    summary with the files written."""
+    from slapsig.output import atomic_dir, write_json
+    from slapsig.report.validation import write_figures, write_page
+    from slapsig.validate.summary import write_tables
+
+    step = on_step or (lambda: None)
+    summary = result.summary()
+    a = result.analysis
+    inputs = [a.path] + ([a.channels] if a.channels is not None else [])
+    inputs += sorted({r.source for r in result.structure.values() if r.sha256 is not None})
+    with atomic_dir(out, inputs=tuple(inputs)) as tmp:
+        summary["tables"] = write_tables(result, Path(tmp))
+        step()
+        summary["figures"] = write_figures(result, Path(tmp))
+        step()
+        summary["report"] = "index.html"
+        write_json(Path(tmp) / "summary.json", summary)
+        write_page(result, summary, Path(tmp))
+        step()
+    return summary
