@@ -260,10 +260,15 @@ def _summary(a: Analysis) -> dict[str, Any]:
     }
 
 
-def write_analysis(a: Analysis, out: str | os.PathLike[str]) -> dict[str, Any]:
+def write_analysis(a: Analysis, out: str | os.PathLike[str], *, overwrite: bool | None = None) -> dict[str, Any]:
     """Write the tables, figures, ``summary.json`` and ``report.html`` of an
     :class:`Analysis` into ``out`` (atomically: all or nothing); returns the
-    summary with the files written."""
+    summary with the files written.
+
+    ``out`` follows :mod:`slapsig.output`'s protocol: files of an earlier run
+    there are replaced, nothing else; an existing folder slapsig did not
+    write is refused unless ``overwrite`` (then slapsig's files are added to
+    it)."""
     from slapsig.output import atomic_dir, write_float_table, write_json
     from slapsig.report.analysis import write_figures, write_report
 
@@ -271,7 +276,7 @@ def write_analysis(a: Analysis, out: str | os.PathLike[str]) -> dict[str, Any]:
     cycles = a.cycles_table()
     result = a.events
     file_inputs = [a.path] + ([a.channels] if a.channels is not None else [])
-    with atomic_dir(out, inputs=tuple(file_inputs)) as tmp:
+    with atomic_dir(out, inputs=tuple(file_inputs), overwrite=overwrite) as tmp:
         result.to_csv(tmp / "events.csv")
         result.detections.to_csv(tmp / "detections.csv", index=False)
         result.clusters.to_csv(tmp / "clusters.csv", index=False)

@@ -2,19 +2,24 @@
 
 Each subcommand lives in ``slapsig.commands.<name>`` and provides
 ``add_arguments(parser)`` and ``run(args) -> int``.  Errors derived from
-:class:`~slapsig.errors.SlapsigError` are printed as one ``error: ...`` line
-with exit status 2 (3 for :class:`~slapsig.errors.ModelError`); ``--debug``
-shows the traceback instead.
+:class:`~slapsig.errors.SlapsigError`, and bad arguments, are printed as one
+``error: ...`` line with exit status 2 (3 for
+:class:`~slapsig.errors.ModelError`); ``--debug`` shows the traceback
+instead.  SIGTERM (``timeout``, docker, SLURM) ends a run as Ctrl-C does:
+nothing partial is left behind, exit status 143.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
+import signal
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import NoReturn
 
 from slapsig._version import __version__
 from slapsig.errors import ModelError, SlapsigError
@@ -31,16 +36,55 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
 
 EXIT_BAD_INPUT = 2
 EXIT_MODEL = 3
+EXIT_TERMINATED = 128 + 15
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser that reports bad arguments as one ``error: ...`` line
+    (exit status 2) instead of the usage text and the error; ``--help``
+    still prints the usage."""
+
+    def error(self, message: str) -> NoReturn:
+        text = " ".join(message.split())
+        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {text}; see {self.prog} --help\n")
+
+
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so that cleanup runs as for Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` for the duration (main thread only)."""
+    try:
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="slapsig",
         description="Piston-slap analysis of engine test-cell recordings, checked against a tribodynamic model.",
     )
     parser.add_argument("--version", action="version", version=f"slapsig {__version__}")
-    common = argparse.ArgumentParser(add_help=False)
+    common = Parser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show tracebacks instead of one error line")
+    common.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing output that slapsig did not write (only slapsig's own files are added; "
+        "the others stay)",
+    )
     common.add_argument("--no-progress", action="store_true", help="do not show progress bars")
     common.add_argument("-q", "--quiet", action="store_true", help="hide warnings")
     common.add_argument("-v", "--verbose", action="store_true", help="log each processing step to stderr")
@@ -80,7 +124,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.quiet:
         warnings.simplefilter("ignore")
     try:
-        return int(args._run(args) or 0)
+        with _sigterm_raises():
+            return int(args._run(args) or 0)
     except ModelError as exc:
         if args.debug:
             raise
@@ -94,6 +139,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted; nothing was written", file=sys.stderr)
         return 130
+    except Terminated:
+        print("error: terminated (SIGTERM); nothing was written", file=sys.stderr)
+        return EXIT_TERMINATED
     except BrokenPipeError:
         # the reader of our stdout went away (e.g. `slapsig info | head`): not an error of ours
         import os

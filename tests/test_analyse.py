@@ -19,6 +19,7 @@ from test_events_synthetic import match_events
 
 from slapsig import datasets
 from slapsig.cli import main
+from slapsig.output import MANIFEST, atomic_dir
 
 DEMO = datasets.path("demo")
 
@@ -72,7 +73,9 @@ def test_outputs_and_summary(demo_out):
         "events.png",
         "report.html",
     } <= names
-    assert not any(n.startswith(".") for n in names)
+    # besides its files only the manifest, which lists them all
+    assert {n for n in names if n.startswith(".")} == {MANIFEST}
+    assert set(json.loads((demo_out / MANIFEST).read_text())["files"]) == names - {MANIFEST}
     s = json.loads((demo_out / "summary.json").read_text())
     tdms = DEMO / "demo.tdms"
     assert s["inputs"]["sha256"] == hashlib.sha256(tdms.read_bytes()).hexdigest()
@@ -239,13 +242,15 @@ def test_sample_rate_that_cannot_carry_the_band(tmp_path, capsys):
 )
 def test_bad_options(tmp_path, capsys, argv, expect):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "keep.txt").write_text("old result")
+    with atomic_dir(out) as tmp:  # an earlier result
+        (tmp / "events.csv").write_text("old result")
+    before = sorted(p.name for p in out.iterdir())
     assert main(["analyse", "--out", str(out), "--no-progress", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expect in err[0]
     # a failed run leaves the old output as it was
-    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert (out / "events.csv").read_text() == "old result"
 
 
 def test_missing_file(tmp_path, capsys):
@@ -255,11 +260,15 @@ def test_missing_file(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-def test_output_folder_must_not_hold_the_input(tmp_path, capsys):
+def test_output_folder_of_the_users_files_is_refused_without_overwrite(tmp_path, capsys):
+    # `slapsig analyse ... --out .` beside the recording: refused, nothing deleted or written
     csv, cmap = _csv_recording(tmp_path, 51200.0)
+    (tmp_path / "notes.txt").write_text("mine")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert main(["analyse", str(csv), "--channels", str(cmap), "--out", str(tmp_path)]) == 2
-    assert "holds the input" in capsys.readouterr().err
-    assert csv.exists() and cmap.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not written by slapsig" in err[0] and "--overwrite" in err[0]
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
 
 
 def test_no_progress_turns_the_bar_off(demo_run):

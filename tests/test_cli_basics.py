@@ -29,3 +29,33 @@ def test_closed_stdout_is_not_an_error():
     r = subprocess.run(["bash", "-c", f"set -o pipefail; {cmd}"], capture_output=True, text=True)
     assert r.stdout.startswith("file:")
     assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr
+
+
+def test_help_still_prints_usage(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as e:
+        main(["analyse", "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: slapsig analyse") and "--overwrite" in out
+
+
+def _one_line_error(capsys, argv):
+    import pytest
+
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert e.value.code == 2 and len(lines) == 1 and lines[0].startswith("error: "), captured.err
+    assert "usage:" not in captured.err
+    return lines[0]
+
+
+def test_argument_errors_are_one_line_and_exit_2(capsys):
+    line = _one_line_error(capsys, ["info", "--no-such-option"])
+    assert "unrecognized arguments: --no-such-option" in line and "--help" in line
+    assert "required" in _one_line_error(capsys, [])
+    assert "invalid choice" in _one_line_error(capsys, ["no-such-command"])
+    assert "--band" in _one_line_error(capsys, ["analyse", "--band", "450"])

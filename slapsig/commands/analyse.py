@@ -52,9 +52,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from slapsig.datasets import recording_or_demo
+    from slapsig.output import check_output
 
     path, cmap = recording_or_demo(args.file, args.channels)
-    s = write_analysis(analyse(path, cmap, engine=args.engine, band=tuple(args.band)), args.out)
+    check_output(args.out, overwrite=args.overwrite, inputs=[f for f in (path, cmap) if f])  # before any work
+    s = write_analysis(
+        analyse(path, cmap, engine=args.engine, band=tuple(args.band)), args.out, overwrite=args.overwrite
+    )
     if not args.quiet:
         for w in s["warnings"]:
             print(f"warning: {w}", file=sys.stderr)

@@ -119,7 +119,9 @@ def _read_recording(path: Path, args):
 
 def run(args: argparse.Namespace) -> int:
     from slapsig.mobility.io import is_frf_file, read_frf_file
+    from slapsig.output import check_output
 
+    check_output(args.out, overwrite=getattr(args, "overwrite", False))  # before any work
     paths = [Path(f) for f in args.files]
     for p in paths:
         if not p.exists():

@@ -283,9 +283,10 @@ def _read_traces(path: Path):
 def run(args: argparse.Namespace) -> int:
     from model.simulation import simulate
     from model.spec import engine_path
-    from slapsig.output import atomic_dir, write_json
+    from slapsig.output import atomic_dir, check_output, write_json
     from slapsig.progress import enabled as progress_enabled
 
+    check_output(args.out, overwrite=getattr(args, "overwrite", False))  # before any work
     overrides, settings = parse_sets(args.sets)
     inputs: list[str] = []
     if args.pressure:
