@@ -56,8 +56,8 @@ def _calibration(text: str) -> str | float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from model.result import MODES
     from slapsig.validate.model_input import PEG_METHODS
-    from slapsig.validate.prediction import MODES
 
     parser.add_argument(
         "file", nargs="?", default=None, help="recording (TDMS, CSV/TSV, WAV, MDF, UFF); default: the SYNTHETIC demo"
@@ -67,7 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--engine", default=None, metavar="NAME|TOML", help="bundled engine name or engine TOML (default: the map's)"
     )
     parser.add_argument(
-        "--mode", choices=MODES, default="transient", help="model of the reference cycle (default transient)"
+        "--mode", choices=sorted(MODES), default="transient", help="model of the reference cycle (default transient)"
     )
     parser.add_argument(
         "--structure",
@@ -136,8 +136,13 @@ def run(args: argparse.Namespace) -> int:
         peg=args.peg,
         spl_calibration=None if args.spl_calibration == "none" else args.spl_calibration,
     )
+    from slapsig.datasets import recording_or_demo
+    from slapsig.output import check_output
+
     out = args.out or str(Path("reports") / ("demo" if args.file is None else Path(args.file).stem))
-    res = validate(args.file, args.channels, settings=settings, out=out)
+    path, cmap = recording_or_demo(args.file, args.channels)
+    check_output(out, overwrite=args.overwrite, inputs=[f for f in (path, cmap) if f])  # before any work
+    res = validate(path, cmap, settings=settings, out=out, overwrite=args.overwrite)
     if not args.quiet:
         for w in res.warnings:
             print(f"warning: {w}", file=sys.stderr)

@@ -262,13 +262,13 @@ def _cycles_figure(r: ValidationResult, folder: Path) -> str | None:
     ax.set_xlim(0.0, 720.0)
     ax.set_xticks(np.arange(0, 721, 90))
     ax.set_ylabel("pressure (bar)")
-    ax.legend(fontsize=7)
+    ax.legend(loc="upper right", fontsize=7)
     ax = axes[1, 0]
     if tr.speed_rpm is not None:
         for row in tr.speed_rpm:
             ax.plot(th, row, lw=0.4, color="0.6")
         ax.plot(th, tr.speed_rpm.mean(axis=0), lw=1.2, color="k", label="ensemble average (model input)")
-        ax.legend(fontsize=7)
+        ax.legend(loc="upper right", fontsize=7)
     ax.set_xlim(0.0, 720.0)
     ax.set_xticks(np.arange(0, 721, 90))
     ax.set_ylabel("speed (rpm)")
@@ -280,7 +280,7 @@ def _cycles_figure(r: ValidationResult, folder: Path) -> str | None:
     axes[1, 1].fill_between(pc["cycle"], pc["min_rpm"], pc["max_rpm"], color="0.8", label="min-max in the cycle")
     axes[1, 1].set_ylabel("speed (rpm)")
     axes[1, 1].set_xlabel("cycle")
-    axes[1, 1].legend(fontsize=7)
+    axes[1, 1].legend(loc="lower right", fontsize=7)
     fig.suptitle(f"{r.title}\nmeasured pressure, IMEP and crank speed of every cycle (the model's input)", fontsize=10)
     return F.save(fig, folder / "cycles.png").name
 
@@ -300,7 +300,7 @@ def _structure_figure(r: ValidationResult, folder: Path) -> str | None:
     for ax in axes[:, 0]:
         ax.axvspan(*r.settings.band, color="0.92", zorder=0)
     axes[0, 0].set_ylabel("|a/F| (dB re 1 (m/s^2)/N)")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].legend(loc="lower left", fontsize=7)
     axes[1, 0].set_ylabel("phase (deg)")
     axes[1, 0].set_xlabel("frequency (Hz); grey: the analysis band")
     fig.suptitle(f"{r.title}\nstructural response (accelerance) used for the predicted acceleration", fontsize=10)
@@ -346,12 +346,15 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
 def _match_section(rep: Report, r: ValidationResult, s: dict[str, Any]) -> None:
     m = s["match"]
     rep.add_heading("Match")
+    e = r.explained
     rep.add_text(
-        f"Detected slaps (the detector's events labelled slap, in the {s['events']['cycles']} complete cycles) "
-        f"against the model's events placed on the same cycles, matched one-to-one within "
-        f"{m['tolerance_deg']:g} deg CA and side-aware (a TS prediction needs a TS detection), by optimal "
-        f"assignment (slapsig.validate.match). {s['events']['detected_other_labels']} detections labelled "
-        "valve-coincident are left out: the model predicts no valve events."
+        f"Detected events of the {s['events']['cycles']} complete cycles against the model's events placed on "
+        f"the same cycles, matched one-to-one within {m['tolerance_deg']:g} deg CA and side-aware (a TS "
+        "prediction needs a TS detection), by optimal assignment (slapsig.validate.match). Detections labelled "
+        "valve-coincident take part; the "
+        f"{e['valve_coincident_left_to_valves']} of them no prediction matched are left to the valve train "
+        f"(the model predicts no valve events), and {e['valve_coincident_matched']} matched a prediction. "
+        f"Explained: {e['matched']} of {e['counted']} detected slaps."
     )
     rep.add_table(
         r.classes[
@@ -371,12 +374,14 @@ def _match_section(rep: Report, r: ValidationResult, s: dict[str, Any]) -> None:
         float_format="{:.3g}",
     )
     rows = {
-        "detected slaps (a)": m["n_a"],
+        "detected events (a)": m["n_a"],
+        "detected slaps counted": e["counted"],
         "predicted events (b)": m["n_b"],
         "matched pairs TP": m["tp"],
-        "detected, not predicted FP": m["fp"],
+        "detected, not predicted FP (valve-coincident included)": m["fp"],
         "predicted, not detected FN": m["fn"],
-        "precision (detected slaps explained)": _fmt(m["precision"]),
+        "detected slaps explained": _fmt(e["explained"]),
+        "precision (all detections)": _fmt(m["precision"]),
         "recall (predicted events detected)": _fmt(m["recall"]),
         "F1": _fmt(m["f1"]),
         "chance precision (random angles)": _fmt(m["chance"]["pooled"]),

@@ -16,20 +16,22 @@ summary and tables (``summary``).
 
 from __future__ import annotations
 
+import importlib
 import sys
 import types
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from slapsig.validate.match import (
-    DEFAULT_TOLERANCE_DEG,
-    MatchResult,
-    MatchSettings,
-    chance_coverage,
-    class_recall,
-    match_events,
-)
-from slapsig.validate.reference import read_events
-from slapsig.validate.validation import ValidateSettings, ValidationResult, validate, write_validation
+if TYPE_CHECKING:
+    from slapsig.validate.match import (
+        DEFAULT_TOLERANCE_DEG,
+        MatchResult,
+        MatchSettings,
+        chance_coverage,
+        class_recall,
+        match_events,
+    )
+    from slapsig.validate.reference import read_events
+    from slapsig.validate.validation import ValidateSettings, ValidationResult, validate, write_validation
 
 __all__ = [
     "validate",
@@ -45,14 +47,32 @@ __all__ = [
     "read_events",
 ]
 
+# the names load on first use: the command line builds every command's parser
+# at start-up, and `slapsig score` needs only the matcher
+_WHERE = {
+    **dict.fromkeys(("validate", "ValidateSettings", "ValidationResult", "write_validation"), "validation"),
+    **dict.fromkeys(
+        ("DEFAULT_TOLERANCE_DEG", "MatchResult", "MatchSettings", "match_events", "class_recall", "chance_coverage"),
+        "match",
+    ),
+    "read_events": "reference",
+}
+
 
 class _CallablePackage(types.ModuleType):
     """``slapsig.validate`` is this package once imported (Python binds a
     subpackage to its parent's attribute of the same name), so the package
     itself calls :func:`validate`: ``slapsig.validate(path)`` works either way."""
 
-    def __call__(self, *args: Any, **kwargs: Any) -> ValidationResult:
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        from slapsig.validate.validation import validate
+
         return validate(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _WHERE:
+            return getattr(importlib.import_module(f"slapsig.validate.{_WHERE[name]}"), name)
+        raise AttributeError(f"module 'slapsig.validate' has no attribute {name!r}")
 
 
 sys.modules[__name__].__class__ = _CallablePackage

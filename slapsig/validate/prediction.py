@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from model.slap_events import MERGE_TOL_DEG  # near-duplicates of one side within this are one event
 from slapsig.errors import SignalError
 from slapsig.events.schema import to_events_table
 
@@ -58,10 +59,6 @@ MODES = ("transient", "lumped", "quasi-static")
 #: Settings of the transient reference run (module docstring: measured cost and accuracy).
 TRANSIENT_SETTINGS: dict[str, Any] = {"grid": (30, 15), "dt": 2e-5}
 
-#: Predicted events of one side closer than this are one event (the model's
-#: methods place one contact a little apart; seed 000 section 4.9 lists them
-#: as four ways of finding the same slap), deg CA.
-MERGE_TOL_DEG = 2.0
 
 #: Cycles the lumped model runs from rest; the last is taken as periodic.
 LUMPED_CYCLES = 3
@@ -118,32 +115,6 @@ class Prediction:
         out = tr[keep].reset_index(drop=True).copy()
         out["crank_deg"] = out["crank_deg"] - lo
         return out
-
-
-def _merged(events: pd.DataFrame, tol: float) -> pd.DataFrame:
-    """Near-duplicates of one side within ``tol`` of the first of their group
-    as one event that lists its ``methods`` (the model's table already does
-    so when it has a ``methods`` column)."""
-    if "methods" in events.columns or events.empty:
-        out = events.copy()
-        if "methods" not in out.columns:
-            out["methods"] = out.get("method", "")
-        return out
-    ev = events.sort_values(["side", "cycle", "crank_deg"], kind="stable").reset_index(drop=True)
-    unwrapped = 720.0 * ev["cycle"].to_numpy(float) + ev["crank_deg"].to_numpy(float)
-    group = np.zeros(len(ev), dtype=np.int64)
-    g, start = 0, None
-    for i in range(len(ev)):
-        if i == 0 or ev["side"].iat[i] != ev["side"].iat[i - 1] or unwrapped[i] - start > tol:
-            g += 1
-            start = unwrapped[i]
-        group[i] = g
-    rows = []
-    for _, part in ev.groupby(group, sort=False):
-        first = part.iloc[0].to_dict()
-        first["methods"] = "; ".join(dict.fromkeys(part["method"].astype(str)))
-        rows.append(first)
-    return pd.DataFrame(rows).sort_values(["cycle", "crank_deg"], kind="stable").reset_index(drop=True)
 
 
 def _classes(events: pd.DataFrame, cycle: int) -> pd.DataFrame:
@@ -221,7 +192,7 @@ def _qs_spread(mean_qs: pd.DataFrame, per_cycle: pd.DataFrame, tol: float) -> pd
 
 def _per_cycle_events(per_cycle: SimulationResult, cycles: np.ndarray, ca: CrankAngle, tol: float) -> pd.DataFrame:
     """Quasi-static events of every measured cycle on the recording (mode quasi-static)."""
-    ev = _merged(per_cycle.events, tol)
+    ev = per_cycle.events
     ev = ev[(ev["cycle"] >= 0) & (ev["cycle"] < cycles.size)].copy()
     ev["cycle"] = cycles[ev["cycle"].to_numpy(np.int64)]
     ev["time_s"] = ca.time(720.0 * ev["cycle"].to_numpy(float) + ev["crank_deg"].to_numpy(float))
@@ -283,20 +254,21 @@ def predict(
     mean, trace = inp.mean, inp.trace
     cycles = inp.cycles
     n = max(1, int(cycles.size)) if trace is not None else max(1, len(ca.cycles))
-    per_cycle = simulate(spec, speed, pressure=trace, mode="quasi-static", cycles=n, **common)
-    mean_qs = simulate(spec, speed, pressure=mean, mode="quasi-static", cycles=1, **common)
+    ev_set = {"merge_tol_deg": float(merge_tol_deg)}  # the model merges near-duplicates (model.slap_events)
+    per_cycle = simulate(spec, speed, pressure=trace, mode="quasi-static", cycles=n, settings=ev_set, **common)
+    mean_qs = simulate(spec, speed, pressure=mean, mode="quasi-static", cycles=1, settings=ev_set, **common)
     settings: dict[str, Any] = {}
     if mode == "transient":
         settings = {**TRANSIENT_SETTINGS, **(transient or {})}
-        reference = simulate(spec, speed, pressure=mean, mode="transient", cycles=1, settings=settings, **common)
+        run = {**settings, **ev_set}
+        reference = simulate(spec, speed, pressure=mean, mode="transient", cycles=1, settings=run, **common)
         ref_cycle = 0
     elif mode == "lumped":
-        reference = simulate(spec, speed, pressure=mean, mode="lumped", cycles=LUMPED_CYCLES, **common)
+        reference = simulate(spec, speed, pressure=mean, mode="lumped", cycles=LUMPED_CYCLES, settings=ev_set, **common)
         ref_cycle = LUMPED_CYCLES - 1
     else:
         reference, ref_cycle = mean_qs, 0
-    ref_events = _merged(reference.events, merge_tol_deg)
-    classes = _classes(ref_events, ref_cycle)
+    classes = _classes(reference.events, ref_cycle)
     if mode == "quasi-static":
         events = _per_cycle_events(per_cycle, cycles, ca, merge_tol_deg)
         events["event_class"] = _assign_classes(events, classes, merge_tol_deg)

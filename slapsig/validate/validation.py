@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from model.slap_events import MERGE_TOL_DEG
 from slapsig.errors import SignalError
 from slapsig.log import collect_warnings, logger, processing_note
 from slapsig.validate.match import DEFAULT_TOLERANCE_DEG
@@ -101,7 +102,7 @@ class ValidateSettings:
     peg: str | None = None
     spl_calibration: str | float | None = None
     transient: Mapping[str, Any] = field(default_factory=dict)
-    merge_tol_deg: float = 2.0
+    merge_tol_deg: float = MERGE_TOL_DEG
 
     def __post_init__(self) -> None:
         from slapsig.validate.match import MatchSettings
@@ -138,7 +139,8 @@ class ValidationResult:
     model_input : ModelInput
     prediction : Prediction
     detected : DataFrame
-        Detected slaps of the complete cycles in the events schema (the match's first table).
+        Detected events of the complete cycles in the events schema, every
+        label (the match's first table).
     predicted : DataFrame
         Predicted events (the match's second table).
     match : MatchResult
@@ -147,6 +149,8 @@ class ValidationResult:
         Per predicted event class: the reference cycle's event and the fraction of cycles it was detected in.
     chance : dict
         Chance coverage of the predicted events (all, TS, ATS) and ``pooled``.
+    explained : dict
+        The share of detected slaps the model explains (:func:`explained`).
     structure : dict of str to StructureResponse
         Per side.
     signals : dict of str to SideSignals
@@ -167,6 +171,7 @@ class ValidationResult:
     match: MatchResult
     classes: pd.DataFrame
     chance: dict[str, float]
+    explained: dict[str, Any]
     structure: dict[str, StructureResponse]
     signals: dict[str, SideSignals]
     sound: dict[str, SoundComparison]
@@ -186,17 +191,15 @@ class ValidationResult:
         return self.analysis.title
 
     def events_table(self) -> pd.DataFrame:
-        """Detected (every label, complete cycles) and predicted events in one
-        table, the events schema plus ``methods``, ``event_class`` and
-        ``matched`` (whether the event is in a pair)."""
-        from slapsig.events.schema import SCHEMA_COLUMNS, to_events_table
+        """Detected (every label) and predicted events of the complete cycles in
+        one table, sorted by crank angle: the events schema plus ``methods``,
+        ``event_class`` and ``matched`` (whether the event is in a pair).  The
+        detected rows keep the order of :attr:`detected` and the predicted
+        those of :attr:`predicted` (the pairs' ``index_a`` / ``index_b``)."""
+        from slapsig.events.schema import SCHEMA_COLUMNS
 
-        det = to_events_table(self.analysis.events.events, "detected")
-        det = det[det["cycle"].isin(self.cycles)].reset_index(drop=True)
-        key = det["crank_deg_unwrapped"].round(9).astype(str) + det["side"]
-        mkey = self.detected["crank_deg_unwrapped"].round(9).astype(str) + self.detected["side"]
-        matched = set(mkey[self.match.matched_a])
-        det["matched"] = key.isin(matched).to_numpy()
+        det = self.detected.copy()
+        det["matched"] = self.match.matched_a
         pred = self.predicted.copy()
         pred["matched"] = self.match.matched_b
         cols = [*SCHEMA_COLUMNS, "methods", "event_class", "matched"]
@@ -204,8 +207,11 @@ class ValidationResult:
             for c in ("methods", "event_class"):
                 if c not in t.columns:
                     t[c] = ""
-        both = pd.concat([det[cols], pred[cols]], ignore_index=True)
-        return both.sort_values(["crank_deg_unwrapped", "source"], kind="stable").reset_index(drop=True)
+        det["_order"], pred["_order"] = np.arange(len(det)), np.arange(len(pred))
+        both = pd.concat([det[[*cols, "_order"]], pred[[*cols, "_order"]]], ignore_index=True)
+        both = both.sort_values(["source", "_order"], kind="stable")
+        both = both.sort_values("crank_deg_unwrapped", kind="stable")
+        return both.drop(columns="_order").reset_index(drop=True)
 
     def summary(self) -> dict[str, Any]:
         """The content of ``summary.json`` (without the list of files written)."""
@@ -242,12 +248,31 @@ def _check_coverage(structure: dict[str, StructureResponse], band: tuple[float, 
             )
 
 
-def _detected_slaps(a: Analysis, cycles: np.ndarray) -> pd.DataFrame:
+def _detected(a: Analysis, cycles: np.ndarray) -> pd.DataFrame:
+    """Detected events of the complete cycles, every label (valve-coincident ones too: a slap can
+    coincide with a valve event; unmatched, they are the valve train's, see :func:`explained`)."""
     from slapsig.events.schema import to_events_table
 
     det = to_events_table(a.events.events, "detected")
-    keep = det["cycle"].isin(cycles) & (det["label"] == "slap")
-    return det[keep].reset_index(drop=True)
+    return det[det["cycle"].isin(cycles)].reset_index(drop=True)
+
+
+def explained(detected: pd.DataFrame, matched: np.ndarray) -> dict[str, Any]:
+    """The share of detected slaps the model explains: matched events over the
+    events that count, those labelled ``slap`` and the valve-coincident ones
+    that a predicted event matched (a valve-coincident detection no
+    prediction matched is the valve train's, not a miss of the model)."""
+    slap = (detected["label"] == "slap").to_numpy()
+    counted = slap | matched
+    n = int(counted.sum())
+    return {
+        "counted": n,
+        "matched": int(matched.sum()),
+        "unmatched_slaps": int((slap & ~matched).sum()),
+        "valve_coincident_matched": int((~slap & matched).sum()),
+        "valve_coincident_left_to_valves": int((~slap & ~matched).sum()),
+        "explained": float(matched.sum() / n) if n else None,
+    }
 
 
 def _match(
@@ -348,6 +373,7 @@ def validate(
     *,
     settings: ValidateSettings | None = None,
     out: str | os.PathLike[str] | None = None,
+    overwrite: bool | None = None,
     **kw: Any,
 ) -> ValidationResult:
     """Validate the bundled model against a recording (module docstring).
@@ -363,6 +389,8 @@ def validate(
         ``structure=``, ``peg=``, ``spl_calibration=``, ...).
     out : path, optional
         Also write the outputs there (:func:`write_validation`), atomically.
+    overwrite : bool, optional
+        Write into an existing folder slapsig did not write (:mod:`slapsig.output`).
 
     Returns
     -------
@@ -397,7 +425,7 @@ def validate(
     try:
         result = _compare(a, settings, bar, notes, caught)
         if out is not None:
-            write_validation(result, out, on_step=bar)
+            write_validation(result, out, on_step=bar, overwrite=overwrite)
     finally:
         bar.finish()
     return result
@@ -451,7 +479,7 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
         )
         history.append(processing_note("predict", mode=settings.mode, **pred.settings))
         bar()
-        detected = _detected_slaps(a, pred.cycles)
+        detected = _detected(a, pred.cycles)
         res, classes, chance = _match(detected, pred.events, pred, settings)
         history.append(processing_note("match_events", tolerance_deg=settings.tolerance_deg, by_side=True))
         bar()
@@ -461,8 +489,10 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
         sound = _sound(a, pred, settings)
         bar()
         gap = level_gap(a.spec)
+        expl = explained(detected, res.matched_a)
         verdict = make_verdict(
             res.metrics,
+            expl,
             classes,
             chance["pooled"],
             _lags(signals),
@@ -476,29 +506,34 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
     warn = list(a.warnings) + [str(w) for w in caught] + [str(w) for w in more] + list(inp.notes)
     warn = list(dict.fromkeys(warn))
     return ValidationResult(
-        a,
-        inp,
-        pred,
-        detected,
-        pred.events,
-        res,
-        classes,
-        chance,
-        structure,
-        signals,
-        sound,
-        gap,
-        verdict,
-        settings,
-        tuple(warn),
-        tuple(history),
+        analysis=a,
+        model_input=inp,
+        prediction=pred,
+        detected=detected,
+        predicted=pred.events,
+        match=res,
+        classes=classes,
+        chance=chance,
+        explained=expl,
+        structure=structure,
+        signals=signals,
+        sound=sound,
+        gap=gap,
+        verdict=verdict,
+        settings=settings,
+        warnings=tuple(warn),
+        history=tuple(history),
     )
 
 
-def write_validation(result: ValidationResult, out: str | os.PathLike[str], *, on_step: Any = None) -> dict[str, Any]:
+def write_validation(
+    result: ValidationResult, out: str | os.PathLike[str], *, on_step: Any = None, overwrite: bool | None = None
+) -> dict[str, Any]:
     """Write ``index.html``, ``summary.json``, the CSV tables (:data:`TABLES`)
     and the figures of a validation into ``out``, atomically; returns the
-    summary with the files written."""
+    summary with the files written.  ``out`` follows :mod:`slapsig.output`'s
+    protocol (an earlier run's files are replaced, nothing else; a folder
+    slapsig did not write is refused unless ``overwrite``)."""
     from slapsig.output import atomic_dir, write_json
     from slapsig.report.validation import write_figures, write_page
     from slapsig.validate.summary import write_tables
@@ -508,7 +543,7 @@ def write_validation(result: ValidationResult, out: str | os.PathLike[str], *, o
     a = result.analysis
     inputs = [a.path] + ([a.channels] if a.channels is not None else [])
     inputs += sorted({r.source for r in result.structure.values() if r.sha256 is not None})
-    with atomic_dir(out, inputs=tuple(inputs)) as tmp:
+    with atomic_dir(out, inputs=tuple(inputs), overwrite=overwrite) as tmp:
         summary["tables"] = write_tables(result, Path(tmp))
         step()
         summary["figures"] = write_figures(result, Path(tmp))

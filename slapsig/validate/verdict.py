@@ -4,7 +4,9 @@ What decides it (detected slaps: the detector's events labelled ``slap``
 in complete cycles; predicted: the model's events on the same cycles):
 
 * *explained*: the fraction of detected slaps that lie within the tolerance
-  of a predicted event of their side (the match's precision), set against
+  of a predicted event of their side (the match's precision over the
+  detections labelled ``slap`` and the valve-coincident ones a prediction
+  matched: an unmatched valve-coincident detection is the valve train's), set against
   *chance*: the fraction of the cycle within the tolerance of a predicted
   event of that side (:func:`slapsig.validate.match.chance_coverage`),
   which slaps at random angles would reach.  A model with twenty events a
@@ -88,6 +90,7 @@ def _unmatched_clusters(detected: pd.DataFrame, matched: np.ndarray, n_cycles: i
 
 def make_verdict(
     metrics: dict[str, Any],
+    expl: dict[str, Any],
     classes: pd.DataFrame,
     chance: float,
     lags: dict[str, float],
@@ -99,16 +102,18 @@ def make_verdict(
     sound: str | None = None,
 ) -> Verdict:
     """The verdict (module docstring) from the match metrics (detected as the
-    first table, predicted the second), the per-class recall, the chance
-    level, the band-power lag of each side and an optional sentence on sound."""
-    explained = metrics.get("precision")
+    first table, predicted the second), the share of detected slaps
+    explained (:func:`slapsig.validate.validation.explained`), the per-class
+    recall, the chance level, the band-power lag of each side and an
+    optional sentence on sound."""
+    explained = expl.get("explained")
     recall = metrics.get("recall")
     err = metrics.get("error_deg_median")
     found = classes[classes["fraction_detected"] >= FOUND_FRACTION] if len(classes) else classes
     missed = classes[classes["fraction_detected"] < FOUND_FRACTION] if len(classes) else classes
     finite_lags = {k: v for k, v in lags.items() if v is not None and np.isfinite(v)}
     worst_lag = max(finite_lags.values(), key=abs) if finite_lags else None
-    n_det, n_pred = int(metrics.get("n_a", 0)), int(metrics.get("n_b", 0))
+    n_det, n_pred = int(expl.get("counted", 0)), int(metrics.get("n_b", 0))
 
     lag_off = worst_lag is not None and abs(worst_lag) > LAG_FACTOR * tolerance_deg
     if n_det == 0 or n_pred == 0 or explained is None or explained <= chance + CHANCE_MARGIN or lag_off:
@@ -157,7 +162,8 @@ def make_verdict(
         lines.append(f"Detected in most cycles: {_class_list(found)}.")
     if len(missed):
         lines.append(f"Predicted but detected in fewer than half the cycles: {_class_list(missed)}.")
-    extra = _unmatched_clusters(detected, matched_detected, n_cycles, tolerance_deg)
+    slaps = (detected["label"] == "slap").to_numpy()
+    extra = _unmatched_clusters(detected[slaps], matched_detected[slaps], n_cycles, tolerance_deg)
     if extra:
         lines.append("Detected repeatedly without a predicted event: " + ", ".join(extra) + ".")
     if sound:
