@@ -1,4 +1,6 @@
-"""The bundled SYNTHETIC demo: regenerates identically, and calibrates to its ground truth."""
+"""The bundled SYNTHETIC demo: regenerates identically from its model events,
+today's transient model still predicts those events, it is labelled
+synthetic and small, and its files agree with the generator's ground truth."""
 
 import importlib.util
 import sys
@@ -52,10 +54,37 @@ def test_regenerated_equals_bundled(gen, demo, tmp_path):
             np.testing.assert_allclose(b, a, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(a).max()))
             assert dict(c.properties) == dict(new[g.name][c.name].properties)
     assert dict(old.properties) == dict(new.properties)
-    assert paths["map"].read_text() == (bundled / "demo_channels.toml").read_text()
+    for key in ("map", "model_events"):
+        assert paths[key].read_text() == (bundled / gen.FILES[key]).read_text(), key
     ev_old = pd.read_csv(bundled / "demo_events.csv", comment="#")
     ev_new = pd.read_csv(paths["events"], comment="#")
     pd.testing.assert_frame_equal(ev_new, ev_old, rtol=1e-7)
+
+
+@pytest.mark.slow
+def test_todays_model_predicts_the_demos_slaps(gen):
+    # the bundled events came from the transient model at seed 004's resolution; the model (run here at the
+    # validation's cheaper resolution) must still put its energy maxima there, with the same levels
+    from model.simulation import simulate
+    from slapsig.validate.prediction import TRANSIENT_SETTINGS
+
+    bundled = gen.read_model_events()
+    res = simulate(gen.ENGINE, gen.RPM, mode="transient", cycles=1, settings=TRANSIENT_SETTINGS)
+    ev = res.events[(res.events["cycle"] == 0) & res.events["methods"].str.contains("energy maximum")]
+    ev = ev.sort_values("crank_deg").reset_index(drop=True)
+    assert list(ev["side"]) == list(bundled["side"]), "the model changed: regenerate with make_demo.py --from-model"
+    np.testing.assert_allclose(ev["crank_deg"], bundled["crank_deg"], atol=1.0)
+    np.testing.assert_allclose(ev["power_db"], bundled["power_db"], atol=1.0)
+
+
+def test_model_events_set_the_amplitudes(gen):
+    m = gen.read_model_events()
+    assert (m["method"] == "energy maximum").all() and set(m["side"]) == {"TS", "ATS"}
+    assert m["amplitude"].max() == pytest.approx(gen.PEAK_AMPLITUDE)
+    # amplitude as the square root of the sound power: 20 log10 of the ratio is the Lw difference
+    np.testing.assert_allclose(
+        20 * np.log10(m["amplitude"] / gen.PEAK_AMPLITUDE), m["power_db"] - m["power_db"].max(), atol=1e-6
+    )
 
 
 def test_labelled_synthetic_and_small():
@@ -65,7 +94,8 @@ def test_labelled_synthetic_and_small():
     props = TdmsFile.read_metadata(d / "demo.tdms").properties
     assert "SYNTHETIC" in props["description"] and props["synthetic"] is True
     assert "SYNTHETIC" in (d / "demo_channels.toml").read_text()
-    assert (d / "demo_events.csv").read_text().startswith("# SYNTHETIC")
+    for name in ("demo_events.csv", "demo_model_events.csv"):
+        assert (d / name).read_text().startswith("# SYNTHETIC"), name
     assert "SYNTHETIC" in (d / "README.md").read_text()
     assert sum(p.stat().st_size for p in d.iterdir() if p.is_file()) < 3e6
 
@@ -73,88 +103,37 @@ def test_labelled_synthetic_and_small():
 def test_calibrated_channels_equal_ground_truth(rec, demo, gen):
     assert rec.names == ["acc_ts", "acc_ats", "mic_ts", "mic_ats", "pressure", "encoder", "index"]
     assert rec.meta.engine == "honda-crf450r" and rec.meta.speed_rpm == 3500 and rec.meta.torque_nm == 40
-    assert "SYNTHETIC" in rec.meta.extra["file_properties"]["description"]
     for c in rec:
         assert c.fs == 51200.0 and c.n == 51200 and c.t0 == 0.0
     # float32 volts: the tolerance is a few float32 steps of the stored value, in SI
-    for name, _sens in (("acc_ts", 10.2e-3), ("acc_ats", 9.95e-3), ("mic_ts", 50e-3), ("mic_ats", 48.6e-3)):
-        truth = demo.si[name]
+    for name in ("acc_ts", "acc_ats", "mic_ts", "mic_ats", "pressure"):
+        truth = demo.calibrated(name)
         atol = 4 * np.finfo(np.float32).eps * np.abs(truth).max()
         np.testing.assert_allclose(rec[name].data, truth, rtol=0, atol=atol)
-        assert rec[name].unit == ("m/s^2" if name.startswith("acc") else "Pa")
-    p = rec["pressure"]
-    assert p.unit == "Pa" and p.role == "cylinder_pressure"
-    stored_max = gen.P_OFFSET_V + 3.2e-7 * demo.si["pressure"].max()
-    np.testing.assert_allclose(
-        p.data, demo.si["pressure"], rtol=0, atol=4 * np.finfo(np.float32).eps * stored_max / 3.2e-7
-    )
-    assert 55e5 < p.data.max() < 75e5 and 0.85e5 < p.data.min() < 1.0e5
+    assert rec["acc_ts"].unit == "m/s^2" and rec["mic_ts"].unit == "Pa" and rec["pressure"].unit == "Pa"
+    p = rec["pressure"].data
+    assert 55e5 < p.max() < 75e5 and 0.5e5 < np.median(p) < 5e5  # absolute (pegged): the model can use it
     enc = rec["encoder"].info.encoder
     assert (enc.pulses_per_rev, enc.missing_teeth, enc.tdc_offset_deg) == (60, 0, 36.0)
     q = quality(rec["acc_ts"])
-    assert q.n_clipped == 0 and q.n_nan == 0 and q.daq_range == pytest.approx((-10 / 10.2e-3, 10 / 10.2e-3))
+    assert q.n_clipped == 0 and q.n_nan == 0
 
 
-def test_encoder_and_index_match_true_angle(rec, demo):
-    theta = demo.theta
-    for name, period, phase in (("encoder", 6.0, 0.0), ("index", 360.0, 36.0)):
-        x = rec[name].data
-        rise = np.flatnonzero((x[1:] > 2.5) & (x[:-1] <= 2.5)) + 1
-        # the edge lies between samples rise-1 and rise: the true angle there is a multiple of the period
-        lo = np.mod(theta[rise - 1] - phase, period)
-        hi = np.mod(theta[rise] - phase, period)
-        assert np.all((lo > period - 0.5) | (lo < 1e-9)) and np.all(hi < 0.5), name
-        expected = np.floor((theta[-1] - phase) / period) - np.floor((theta[0] - phase) / period)
-        assert abs(rise.size - expected) <= 1
-    truth = slapsig.read(
-        dataset_path("demo") / "demo.tdms",
-        {"channels": {"theta": {"source": "Truth/crank_angle_deg", "role": "other"}}},
-    )
-    np.testing.assert_allclose(truth["theta"].data, theta, rtol=1e-6)
-    rpm = np.gradient(theta, 1 / 51200.0) / 6.0
-    assert rpm.mean() == pytest.approx(3500, rel=0.01) and 0.005 < (rpm.max() - rpm.min()) / 3500 < 0.05
-
-
-def test_events_table_matches_signal(demo):
-    ev = demo.events
-    design = [
-        "cycle",
-        "time_s",
-        "crank_deg",
-        "channel",
-        "side",
-        "peak_freq_hz",
-        "power_db",
-        "snr_db",
-        "duration_ms",
-        "label",
-    ]
-    assert list(ev.columns[:10]) == design
-    slaps = ev[ev.label == "slap"]
-    assert len(slaps) >= 5 * 27 and set(slaps.side) == {"TS", "ATS"}
-    assert set(ev[ev.label == "valve-coincident"].source) == {"EVC", "IVC"}
-    # crank angle of each event is the true angle at its onset time
-    np.testing.assert_allclose(np.interp(ev.time_s, demo.t, demo.theta), ev.crank_deg, atol=1e-6)
-    assert np.all(ev.cycle == np.floor(ev.crank_deg / 720.0))
-    # each burst A exp(-t/tau) sin(w t) in the originating side's signal peaks at t* = atan(w tau) / w
-
-    def peak(amp, f):
-        w = 2 * np.pi * f
-        ts = np.arctan(w * tau) / w
-        return amp * np.exp(-ts / tau) * np.sin(w * ts)
-
-    tau = 0.4e-3
-    gap = np.diff(np.concatenate(([-1.0], ev.time_s.to_numpy())))
-    isolated = ev[gap > 5 * tau]  # the tail of the event before has decayed below 1 %
-    assert len(isolated) > 100
-    for r in isolated.itertuples():
-        side = r.side or "TS"
-        i = int(np.ceil(r.time_s * 51200.0))
-        seg = demo.bursts[side][i : i + int(51200 / r.peak_freq_hz / 2) + 1]
-        assert seg.max() == pytest.approx(peak(r.amplitude_m_s2, r.peak_freq_hz), rel=0.02)
-        assert r.power_db == pytest.approx(20 * np.log10(r.amplitude_m_s2 / 1e-6))
-    # the other side hears a slap 0.15 ms later at 0.4 of the amplitude
-    r = slaps[slaps.side == "TS"].iloc[3]
-    i = int(np.ceil((r.time_s + 0.15e-3) * 51200.0))
-    seg = demo.bursts["ATS"][i : i + 12]
-    assert seg.max() == pytest.approx(0.4 * peak(r.amplitude_m_s2, r.peak_freq_hz), rel=0.03)
+def test_slaps_are_the_models_events(demo, gen):
+    m = gen.read_model_events()
+    truth = pd.read_csv(dataset_path("demo") / "demo_events.csv", comment="#")
+    slaps = truth[truth["kind"] == "slap"]
+    assert set(truth["source"]) == {"reference"}
+    # every slap is one of the model's events of its side, within the jitter (0.5 deg rms)
+    for r in slaps.itertuples():
+        mine = m[m["side"] == r.side]
+        d = np.abs((mine["crank_deg"].to_numpy() - r.crank_deg + 360.0) % 720.0 - 360.0)
+        assert d.min() < 2.5
+    # each model event recurs in every complete cycle of the record
+    n_cycles = int(np.floor(demo.crank_deg[-1] / 720.0) - np.ceil(demo.crank_deg[0] / 720.0))
+    per_class = slaps.groupby("klass").size()
+    assert len(per_class) == len(m) and (per_class >= n_cycles).all()
+    # the truth's angles are the true crank angle at the onsets
+    np.testing.assert_allclose(np.interp(truth["time_s"], demo.t, demo.crank_deg), truth["crank_deg_unwrapped"])
+    valves = truth[truth["kind"] == "valve"]
+    assert set(valves["name"]) == {"IVO", "EVC", "IVC", "EVO"}

@@ -24,10 +24,11 @@ events come from the bundled transient tribodynamic model:
    the engine's timing, combustion response and combustion noise, knock in
    a tenth of the cycles, test-cell tones (1400 Hz and 2900 Hz), mains
    pickup, broadband noise (in-band SNR 20 dB for the median event), the
-   cylinder pressure with 3 % cycle-to-cycle variation, microphones 0.5 m
-   from the block, a 60-tooth encoder with an index pulse 52 deg after
+   cylinder pressure with 3 % cycle-to-cycle variation (100 mV/bar), microphones 0.5 m
+   from the block, a 60-tooth encoder with an index pulse 36 deg after
    firing TDC, speed fluctuating 1 % once per revolution and 0.5 % once per
-   cycle.
+   cycle.  The true crank angle is stored too (``Truth/crank_angle_deg``,
+   deg, not in the channel map) for checking angle decoding.
 
     python datasets/demo/make_demo.py [OUT_DIR] [--from-model]
 
@@ -47,6 +48,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
@@ -95,7 +97,8 @@ def spec():
         mic_distance_m=0.5,
         ppr=60,
         missing_teeth=0,
-        tdc_offset_deg=52.0,
+        tdc_offset_deg=36.0,
+        pressure_sensitivity_mv=100.0,  # charge amplifier scaled to 10 V at 100 bar: mains pickup 0.02 bar
     )
 
 
@@ -160,6 +163,17 @@ def _model_text(model: pd.DataFrame) -> str:
     return head + model.to_csv(index=False, float_format="%.10g", lineterminator="\n")
 
 
+def _add_truth_angle(tdms: Path, rec) -> None:
+    """Append the true crank angle as ``Truth/crank_angle_deg`` (not in the channel map)."""
+    from nptdms import ChannelObject, GroupObject, TdmsWriter
+
+    props = {"wf_increment": 1.0 / rec.fs, "wf_start_offset": 0.0, "unit_string": "deg", "description": "SYNTHETIC"}
+    group = GroupObject("Truth", properties={"description": "SYNTHETIC ground truth, not a transducer"})
+    with TdmsWriter(str(tdms), mode="a") as w:
+        angle = rec.crank_deg.astype(np.float32)  # 0.002 deg at the end of the record: far below any decoding error
+        w.write_segment([group, ChannelObject("Truth", "crank_angle_deg", angle, properties=props)])
+
+
 def write(out: str | os.PathLike[str] = HERE, rec=None, model: pd.DataFrame | None = None) -> dict[str, Path]:
     """Write the demo files into ``out``; returns their paths."""
     from slapsig.synthetic import write_case
@@ -170,6 +184,7 @@ def write(out: str | os.PathLike[str] = HERE, rec=None, model: pd.DataFrame | No
     rec = generate(model) if rec is None else rec
     with tempfile.TemporaryDirectory(prefix=".demo.", dir=out) as tmp:
         case = write_case(rec, Path(tmp) / "case")
+        _add_truth_angle(case["recording"], rec)
         staged = {
             "tdms": case["recording"],
             "map": Path(tmp) / FILES["map"],
