@@ -15,9 +15,14 @@ Cycles and models (the choice, and why)
 * The quasi-static model runs on *every measured cycle* (milliseconds a
   cycle) with that cycle's own pressure and speed.  Its lateral-force
   reversals show how far cycle-to-cycle variation moves a predicted event:
-  :attr:`Prediction.qs_spread` (on the CRF450R demo a fraction of a
-  degree, far inside the matching tolerance), which is what justifies one
-  transient cycle for all; the validation states the figure it measured.
+  :attr:`Prediction.qs_spread`.  The reversals at the dead centres do not
+  move (the rod angle changes sign there); the mid-stroke ones, where the
+  gas and inertia forces cancel slowly, move with the pressure and the
+  speed fluctuation: on the demo (3 % COV, 3 % speed swing) by up to
+  1.7 deg, inside the matching tolerance, which is what lets one transient
+  cycle stand for all.  The validation reports the spread it measured and
+  warns when it exceeds the tolerance (then ``mode="quasi-static"``
+  follows every cycle).
 * ``mode="quasi-static"`` uses the per-cycle quasi-static events themselves.
 
 Transient resolution: :data:`TRANSIENT_SETTINGS` (grid 30 x 15 nodes per
@@ -195,7 +200,8 @@ def _per_cycle_events(per_cycle: SimulationResult, cycles: np.ndarray, ca: Crank
     ev = per_cycle.events
     ev = ev[(ev["cycle"] >= 0) & (ev["cycle"] < cycles.size)].copy()
     ev["cycle"] = cycles[ev["cycle"].to_numpy(np.int64)]
-    ev["time_s"] = ca.time(720.0 * ev["cycle"].to_numpy(float) + ev["crank_deg"].to_numpy(float))
+    ev["crank_deg_unwrapped"] = 720.0 * ev["cycle"].to_numpy(float) + ev["crank_deg"].to_numpy(float)
+    ev["time_s"] = ca.time(ev["crank_deg_unwrapped"].to_numpy())
     return ev
 
 

@@ -362,6 +362,24 @@ def _sound_sentence(sound: dict[str, SoundComparison], mode: str) -> str | None:
     )
 
 
+def _warn_spread(pred: Prediction, settings: ValidateSettings) -> None:
+    import warnings
+
+    from slapsig.errors import ValidationWarning
+
+    sp = pred.qs_spread
+    if settings.mode != "quasi-static" and len(sp) and float(sp["max_shift_deg"].max()) > settings.tolerance_deg:
+        worst = sp.loc[sp["max_shift_deg"].idxmax()]
+        warnings.warn(
+            f"the quasi-static {worst['side']} reversal at {worst['crank_deg']:.0f} deg moves by up to "
+            f"{worst['max_shift_deg']:.1f} deg from cycle to cycle, more than the {settings.tolerance_deg:g} deg "
+            f"tolerance: the {settings.mode} run on the average cycle stands less well for every cycle; "
+            "--mode quasi-static follows each",
+            ValidationWarning,
+            stacklevel=3,
+        )
+
+
 def _lags(signals: dict[str, SideSignals]) -> dict[str, float]:
     return {s.side: s.lag_deg for s in signals.values()}
 
@@ -478,6 +496,7 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
             merge_tol_deg=settings.merge_tol_deg,
         )
         history.append(processing_note("predict", mode=settings.mode, **pred.settings))
+        _warn_spread(pred, settings)
         bar()
         detected = _detected(a, pred.cycles)
         res, classes, chance = _match(detected, pred.events, pred, settings)
