@@ -70,3 +70,36 @@ def test_figures_embedded_or_linked(tmp_path):
         rep.add_figure(tmp_path / "missing.png")
     with pytest.raises(TypeError, match="DataFrame"):
         rep.add_table(42)
+
+
+def test_verdict_details_collapsed_tables_and_contents():
+    rep = Report("v <1>", toc=True)
+    rep.add_heading("Verdict")
+    rep.add_verdict("disagrees", "Model <late>", [("explained", "12 %"), ("lag", "+15 deg")], ["line & one"])
+    rep.add_heading("Match")
+    rep.add_table(pd.DataFrame({"a": np.arange(5)}), caption="pairs", collapsed=True)
+    with rep.details("history", open=True):
+        rep.add_text("step <1>")
+        rep.add_heading("inside", level=3)
+    rep.add_heading("Match")  # a second heading of the same text gets its own anchor
+    page = rep.to_html()
+    assert '<section class="verdict disagrees">' in page and "Model &lt;late&gt;" in page
+    assert "<li>explained: <b>12 %</b></li>" in page and "line &amp; one" in page
+    assert "<details><summary>pairs (5 rows)</summary>" in page and "<caption>" not in page
+    assert re.search(r"<details open><summary>history</summary>\s*<p>step &lt;1&gt;</p>", page)
+    # contents: the level-2 headings outside sections, linked to their anchors
+    assert re.findall(r'<a href="#([^"]+)">', page) == ["verdict", "match", "match-2"]
+    assert 'id="inside"' in page and page.count('id="match') == 2
+    with pytest.raises(ValueError, match="verdict status"):
+        rep.add_verdict("maybe", "x")
+
+
+def test_templates_ship_with_the_package():
+    # the page is rendered from the package's templates, so they must travel with it (hatchling puts every
+    # file of the package into the wheel); and the page asks for nothing outside itself
+    from importlib.resources import files
+
+    tpl = files("slapsig.report") / "templates"
+    assert {p.name for p in tpl.iterdir()} >= {"page.html.jinja", "parts.jinja", "style.css"}
+    page = Report("t").to_html()
+    assert "<style>" in page and "http" not in page and "<script" not in page

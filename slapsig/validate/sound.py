@@ -244,9 +244,11 @@ class LevelGap:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-def level_gap(spec: EngineSpec, field_factor: float = 2.0) -> LevelGap:
+def level_gap(spec: EngineSpec, model_db: float | None = None, field_factor: float = 2.0) -> LevelGap:
     """The radiated-power bound of seed 004 eqs 7-17 for this engine, and
-    the approach velocity seed 004's 104.05 dB would need (module docstring)."""
+    the approach velocity seed 004's 104.05 dB would need (module docstring);
+    ``model_db`` is the model's band-passed SPL of this run at the engine's
+    microphone distance, for the text."""
     from model.acoustics import acoustic_power, sound_power, sound_power_level, spl_at_distance
 
     st, g, pi = spec.structure, spec.geometry, spec.piston
@@ -268,8 +270,9 @@ def level_gap(spec: EngineSpec, field_factor: float = 2.0) -> LevelGap:
         f"Lw = {lw:.1f} dB and {spl:.1f} dB SPL at {r:g} m (hemispherical field, eq 16). The paper's "
         f"{paper:.2f} dB would need the whole pad approaching at {v_paper:.2f} m/s throughout, "
         f"{v_paper / v:.1f} times Fig 10's peak. The model keeps the equations as printed, so its levels "
-        f"(about 65 dB for the CRF450R at 3500 rpm) lie some 40 dB below the paper's; this is a gap in the "
-        f"paper's own numbers, not a fault of the recording, and levels are compared qualitatively "
-        f"(DESIGN.md), calibrated only on request."
+        + (f"({model_db:.1f} dB band-passed in this run at {r:g} m) " if model_db is not None else "")
+        + f"lie some {paper - (model_db if model_db is not None else spl):.0f} dB below the paper's; this is a gap "
+        "in the paper's own numbers, not a fault of the recording, and levels are compared qualitatively "
+        "(DESIGN.md), calibrated only on request."
     )
     return LevelGap(factor, area, v, lw, spl, r, paper, v_paper, text)

@@ -221,21 +221,33 @@ class ValidationResult:
 
 
 # --------------------------------------------------------------------------- steps
-def _structures(settings: ValidateSettings, spec: Any) -> dict[str, StructureResponse]:
-    from slapsig.validate.structure import engine_structure, load_structure
+def _structure_files(settings: ValidateSettings) -> dict[str, StructureResponse]:
+    """The structural responses read from files, per side (before any work: a bad file fails at once)."""
+    from slapsig.validate.structure import load_structure
 
     st = settings.structure
     if st is None:
-        default = engine_structure(spec)
-        return {s: default for s in SIDES}
+        return {}
     if isinstance(st, Mapping):
         unknown = sorted(set(st) - set(SIDES))
         if unknown:
             raise SignalError(f"structure for side(s) {', '.join(unknown)}: expected TS and/or ATS")
-        default = engine_structure(spec)
-        return {s: load_structure(st[s], kind=settings.structure_kind) if s in st else default for s in SIDES}
-    one = load_structure(st, kind=settings.structure_kind)
-    return {s: one for s in SIDES}
+        files = {s: load_structure(st[s], kind=settings.structure_kind) for s in SIDES if s in st}
+    else:
+        one = load_structure(st, kind=settings.structure_kind)
+        files = {s: one for s in SIDES}
+    _check_coverage(files, settings.band)
+    return files
+
+
+def _structures(files: dict[str, StructureResponse], spec: Any) -> dict[str, StructureResponse]:
+    """Per side: the file's response, else the engine spec's block."""
+    from slapsig.validate.structure import engine_structure
+
+    if all(s in files for s in SIDES):
+        return dict(files)
+    default = engine_structure(spec)
+    return {s: files.get(s, default) for s in SIDES}
 
 
 def _check_coverage(structure: dict[str, StructureResponse], band: tuple[float, float]) -> None:
@@ -357,8 +369,8 @@ def _sound_sentence(sound: dict[str, SoundComparison], mode: str) -> str | None:
             )
         parts.append(f"{s.microphone} measured {s.measured_db:.1f} dB, predicted {s.predicted_db:.1f} dB")
     return (
-        "Sound (band-passed SPL, uncalibrated): " + "; ".join(parts) + ". The model's levels lie about 40 dB below "
-        "seed 004's because of the paper's own equations (see Sound levels)."
+        "Sound (band-passed SPL, uncalibrated): " + "; ".join(parts) + ". The model's levels lie far below "
+        "seed 004's 104 dB because of the paper's own equations (see Sound levels)."
     )
 
 
@@ -436,12 +448,16 @@ def validate(
         holder["bar"] = _SharedBar(StepBar(total + steps_after, "validate"))
         return holder["bar"]
 
-    notes: list[str] = []
+    if out is not None:  # a folder that may not be written is refused before any work
+        from slapsig.output import check_output
+
+        check_output(out, overwrite=bool(overwrite), inputs=[f for f in (path, channels) if f])
+    files = _structure_files(settings)
     with collect_warnings() as caught:
         a = analyse(path, channels, engine=settings.engine, band=settings.band, step_bar=one_bar)
     bar = holder["bar"]
     try:
-        result = _compare(a, settings, bar, notes, caught)
+        result = _compare(a, settings, files, bar, caught)
         if out is not None:
             write_validation(result, out, on_step=bar, overwrite=overwrite)
     finally:
@@ -469,7 +485,13 @@ class _SharedBar:
         self._bar.close()
 
 
-def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str], caught: list) -> ValidationResult:
+def _compare(
+    a: Analysis,
+    settings: ValidateSettings,
+    files: dict[str, StructureResponse],
+    bar: Any,
+    caught: list,
+) -> ValidationResult:
     from slapsig.validate.model_input import model_input
     from slapsig.validate.prediction import predict
     from slapsig.validate.sound import level_gap
@@ -480,8 +502,7 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
             f"{a.path}: no engine to run the model for; name one with --engine (a bundled name or an engine TOML) "
             "or as engine in the channel map's [recording]"
         )
-    structure = _structures(settings, a.spec)
-    _check_coverage(structure, settings.band)
+    structure = _structures(files, a.spec)
     history = list(a.history)
     with collect_warnings() as more:
         inp = model_input(a.recording, a.crank, a.spec, a.engine or a.spec.name, peg=settings.peg)
@@ -507,7 +528,8 @@ def _compare(a: Analysis, settings: ValidateSettings, bar: Any, notes: list[str]
             bar()
         sound = _sound(a, pred, settings)
         bar()
-        gap = level_gap(a.spec)
+        at_ref = [x.model_db_at_reference for x in sound.values() if x.model_db_at_reference is not None]
+        gap = level_gap(a.spec, at_ref[0] if at_ref else None)
         expl = explained(detected, res.matched_a)
         verdict = make_verdict(
             res.metrics,

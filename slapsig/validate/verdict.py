@@ -67,10 +67,25 @@ def _pct(x: float | None) -> str:
     return "-" if x is None or not np.isfinite(x) else f"{100 * x:.0f} %"
 
 
-def _class_list(classes: pd.DataFrame) -> str:
-    return ", ".join(
-        f"{r.event_class} {r.side} {r.crank_deg:.0f} deg ({_pct(r.fraction_detected)})" for r in classes.itertuples()
-    )
+def _class_list(classes: pd.DataFrame, most: int = 6) -> str:
+    """The classes (the loudest first where the model gives their level), at most ``most`` named."""
+    if "power_db" in classes.columns and classes["power_db"].notna().any():
+        classes = classes.sort_values("power_db", ascending=False, kind="stable")
+    named = classes.head(most)
+
+    def one(r: Any) -> str:
+        lw = getattr(r, "power_db", np.nan)
+        level = f", Lw {lw:.0f} dB" if np.isfinite(lw) else ""
+        return f"{r.event_class} {r.side} {r.crank_deg:.0f} deg ({_pct(r.fraction_detected)}{level})"
+
+    text = ", ".join(one(r) for r in named.itertuples())
+    rest = classes.iloc[most:]
+    if len(rest):
+        quieter = ""
+        if "power_db" in rest.columns and rest["power_db"].notna().any():
+            quieter = f", Lw {rest['power_db'].max():.0f} dB or less"
+        text += f" and {len(rest)} more{quieter} (the match table lists them)"
+    return text
 
 
 def _unmatched_clusters(detected: pd.DataFrame, matched: np.ndarray, n_cycles: int, tol: float) -> list[str]:
