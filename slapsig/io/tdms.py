@@ -27,8 +27,10 @@ import collections
 import contextlib
 import logging
 import os
+import re
+import struct
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,6 +45,24 @@ __all__ = ["read_tdms", "TdmsSource", "LAZY_BYTES"]
 
 #: Files at least this big are read lazily by default.
 LAZY_BYTES = 64 * 2**20
+
+#: What npTDMS raises on a corrupt or garbled file (besides its own
+#: ``ValueError``s): truncated structures, bad offsets and counts, garbled
+#: property values and scalings, and allocations that a corrupt count asks for.
+NPTDMS_ERRORS: tuple[type[BaseException], ...] = (
+    ValueError,
+    KeyError,
+    IndexError,
+    TypeError,
+    AttributeError,
+    OverflowError,
+    ZeroDivisionError,
+    EOFError,
+    OSError,
+    struct.error,
+    MemoryError,
+    NotImplementedError,  # a garbled table of contents that claims DAQmx raw data of an unknown type
+)
 
 
 def _tdms_error(path: Path, e: BaseException) -> FileFormatError:
@@ -71,7 +91,7 @@ def _nptdms_warnings() -> Iterator[list[str]]:
         from nptdms.log import log_manager
 
         console = log_manager.console_handler
-    except Exception:  # pragma: no cover - npTDMS internals changed
+    except (ImportError, AttributeError):  # pragma: no cover - npTDMS internals changed
         console = None
     level = console.level if console is not None else None
     if console is not None:
@@ -94,7 +114,7 @@ def _check_truncation(path: Path, messages: list[str], allow: bool) -> None:
     if not allow:
         raise FileFormatError(
             f"{path}: truncated TDMS file (npTDMS: {hits[0].rstrip('.')}); "
-            "pass allow_truncated=True to read the samples that are there"
+            "pass --allow-truncated (allow_truncated=True in Python) to read the samples that are there"
         )
     warnings.warn(
         f"{path.name}: truncated TDMS file, reading what is there (npTDMS: {hits[0]})", DataWarning, stacklevel=4
@@ -106,7 +126,7 @@ def _open_tdms(path: str) -> Any:
 
     try:
         return TdmsFile.open(path)
-    except Exception as e:  # npTDMS raises ValueError, struct.error, EOFError ...
+    except NPTDMS_ERRORS as e:
         raise _tdms_error(Path(path), e) from e
 
 
@@ -204,8 +224,8 @@ def _layout(tf: Any, group: str, channel: str) -> _Layout | None:
                 return None
         if dtype is None or count != len(ch):
             return None
-    except Exception:  # npTDMS internals differ: read through npTDMS
-        return None
+    except (ImportError, AttributeError, KeyError, TypeError, ValueError, IndexError):
+        return None  # npTDMS internals differ, or a garbled file: read through npTDMS
     first = np.concatenate(firsts)
     offset = np.concatenate(offsets)
     # runs that continue where the previous one ends are one run
@@ -245,7 +265,7 @@ class TdmsSource:
             return np.asarray(ch.read_data(offset=start, length=stop - start))
         except FileFormatError:
             raise
-        except Exception as e:
+        except NPTDMS_ERRORS as e:
             raise _tdms_error(Path(self.path), e) from e
 
 
@@ -300,11 +320,23 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
         Missing, empty, corrupt, truncated or non-TDMS file (with npTDMS's
         reason).
     """
-    from nptdms import TdmsFile
-
     p = check_file(path)
     if lazy is None:
         lazy = p.stat().st_size >= LAZY_BYTES
+    tf = _open_checked(p, lazy, allow_truncated)
+    found, skipped = _scan(p, tf, load=not lazy)
+    starts = [p_["wf_start_time"] for *_, p_ in found if isinstance(p_.get("wf_start_time"), np.datetime64)]
+    t_ref = min(starts) if starts else None
+    counts = collections.Counter(name for _, name, _, _ in found)
+    chans = [_raw_channel(p, g, c, data, props, t_ref, counts[c] == 1) for g, c, data, props in found]
+    _warn_unequal_lengths(p, chans)
+    return RawFile(p, "tdms", chans, _file_properties(tf, t_ref), skipped)
+
+
+def _open_checked(p: Path, lazy: bool, allow_truncated: bool) -> Any:
+    """The open (lazy) or read TDMS file, refused when truncated (unless allowed) or without channels."""
+    from nptdms import TdmsFile
+
     with _nptdms_warnings() as logged:
         try:
             if lazy:
@@ -314,63 +346,131 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
                 tf = TdmsFile.read(p)
         except FileFormatError:
             raise
-        except Exception as e:
+        except NPTDMS_ERRORS as e:
             raise _tdms_error(p, e) from e
     _check_truncation(p, logged, allow_truncated)
-    if not any(g.channels() for g in tf.groups()):
+    try:
+        empty = not any(g.channels() for g in tf.groups())
+    except NPTDMS_ERRORS as e:
+        raise _tdms_error(p, e) from e
+    if empty:
         raise FileFormatError(f"{p}: the TDMS file holds no channels (it is empty, truncated, or only has properties)")
+    return tf
 
+
+_SCALE_KEY = re.compile(r"NI_Scale\[(\d+)\]")
+#: More scalings than this in one object's properties is a corrupt count
+#: (DAQmx uses a few; npTDMS would loop over and allocate them all).
+_MAX_SCALES = 64
+
+
+def _scaling_trouble(*props: Mapping[str, Any]) -> str | None:
+    """Why the scaling properties of a channel (or its group, or the file)
+    cannot be right, or None: npTDMS trusts them and may hang or fail on them."""
+    for pr in props:
+        n = pr.get("NI_Number_Of_Scales")
+        idx = [int(m.group(1)) for k in pr if isinstance(k, str) and (m := _SCALE_KEY.match(k))]
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= n <= _MAX_SCALES):
+            return f"its NI_Number_Of_Scales property {n!r} is not a count of scalings (0-{_MAX_SCALES})"
+        if idx and max(idx) >= _MAX_SCALES:
+            return f"its scaling property NI_Scale[{max(idx)}] is beyond any scaling count"
+    return None
+
+
+def _scan(p: Path, tf: Any, load: bool) -> tuple[list[tuple[str, str, Any, dict[str, Any]]], dict[str, str]]:
+    """The channels that can be a sampled signal, with their samples (a
+    :class:`TdmsSource`, or loaded), and the reason for each that cannot be
+    one (module notes)."""
     found: list[tuple[str, str, Any, dict[str, Any]]] = []
     skipped: dict[str, str] = {}
-    for g in tf.groups():
-        for ch in g.channels():
+    try:
+        groups = [(g, list(g.channels())) for g in tf.groups()]
+        file_props = dict(tf.properties)
+    except NPTDMS_ERRORS as e:
+        raise _tdms_error(p, e) from e
+    for g, chs in groups:
+        gprops = dict(g.properties)
+        for ch in chs:
             src = f"{g.name}/{ch.name}"
             props = dict(ch.properties)
-            n = len(ch)
-            dt = ch.dtype
+            why = _scaling_trouble(props, gprops, file_props)
+            if why is None:
+                with _nptdms_warnings() as logged:
+                    try:
+                        n, dt = len(ch), ch.dtype
+                    except NPTDMS_ERRORS as e:  # a garbled scaling or data type
+                        why = f"npTDMS cannot tell its values ({type(e).__name__}: {str(e).strip() or 'corrupt'})"
+                unsupported = [m for m in logged if "scale type" in m.lower()]
+                if unsupported and why is None:  # npTDMS would return the unscaled values without a word
+                    why = f"its scaling cannot be applied (npTDMS: {unsupported[0]}); its values would be unscaled"
             inc = props.get("wf_increment")
-            if dt is None or not (np.issubdtype(dt, np.number) or np.issubdtype(dt, np.bool_)):
+            if why is not None:
+                skipped[src] = why
+            elif dt is None or not (np.issubdtype(dt, np.number) or np.issubdtype(dt, np.bool_)):
                 skipped[src] = f"its values are {dt} (not numbers)"
             elif n < 2:
                 skipped[src] = f"it holds {n} sample{'s' if n != 1 else ''}; a signal needs at least 2"
             elif not isinstance(inc, (int, float, np.number)) or not np.isfinite(inc) or inc <= 0:
                 skipped[src] = "it has no valid wf_increment (sample interval) property"
+            elif not load:
+                found.append((g.name, ch.name, TdmsSource(str(p), g.name, ch.name, n), props))
             else:
-                found.append((g.name, ch.name, ch, props))
+                try:
+                    arr = np.asarray(ch[:])
+                except NPTDMS_ERRORS as e:
+                    skipped[src] = f"npTDMS cannot read its values ({type(e).__name__}: {str(e).strip() or 'corrupt'})"
+                    continue
+                arr.setflags(write=False)
+                found.append((g.name, ch.name, ArraySource(arr), props))
+    return found, skipped
 
-    starts = [p_["wf_start_time"] for *_, p_ in found if isinstance(p_.get("wf_start_time"), np.datetime64)]
-    t_ref = min(starts) if starts else None
-    counts = collections.Counter(name for _, name, _, _ in found)
-    chans: list[RawChannel] = []
-    for gname, cname, ch, props in found:
-        t0 = float(props.get("wf_start_offset", 0.0) or 0.0)
-        st = props.get("wf_start_time")
-        if t_ref is not None and isinstance(st, np.datetime64):
-            t0 += float((st - t_ref) / np.timedelta64(1, "ns")) * 1e-9
-        n = len(ch)
-        if lazy:
-            data: Any = TdmsSource(str(p), gname, cname, n)
-        else:
-            try:
-                arr = np.asarray(ch[:])
-            except Exception as e:
-                raise _tdms_error(p, e) from e
-            arr.setflags(write=False)
-            data = ArraySource(arr)
-        unit = _demangle(str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or ""))
-        chans.append(
-            RawChannel(
-                source=f"{gname}/{cname}",
-                name=cname if counts[cname] == 1 else f"{gname}/{cname}",
-                unit=unit,
-                fs=nice_rate(1.0 / float(props["wf_increment"])),
-                t0=t0,
-                data=data,
-                aliases=(cname,),
-                properties=plain_properties(props),
-                daq_range=_daq_range(props),
+
+def _raw_channel(
+    p: Path, gname: str, cname: str, data: Any, props: dict[str, Any], t_ref: Any, unique: bool
+) -> RawChannel:
+    """One channel, its start time relative to the file's earliest."""
+    t0 = props.get("wf_start_offset", 0.0) or 0.0
+    t0 = float(t0) if isinstance(t0, (int, float, np.number)) and np.isfinite(t0) else 0.0
+    st = props.get("wf_start_time")
+    if t_ref is not None and isinstance(st, np.datetime64):
+        t0 += float((st - t_ref) / np.timedelta64(1, "ns")) * 1e-9
+    unit = _demangle(str(props.get("unit_string", "") or props.get("NI_UnitDescription", "") or ""))
+    return RawChannel(
+        source=f"{gname}/{cname}",
+        name=cname if unique else f"{gname}/{cname}",
+        unit=unit,
+        fs=nice_rate(1.0 / float(props["wf_increment"])),
+        t0=t0,
+        data=data,
+        aliases=(cname,),
+        properties=plain_properties(props),
+        daq_range=_daq_range(props),
+    )
+
+
+def _warn_unequal_lengths(p: Path, chans: list[RawChannel]) -> None:
+    """Warn when channels of one group that share rate and start have fewer
+    samples than the others: the file may have been cut at a segment
+    boundary, which leaves a valid TDMS file (channels written in segments of
+    their own may be lost without trace; a ``.tdms_index`` beside the file
+    tells npTDMS, which then reports the truncation)."""
+    by: dict[tuple[str, float, float], list[RawChannel]] = {}
+    for c in chans:
+        by.setdefault((c.source.rsplit("/", 1)[0], c.fs, c.t0), []).append(c)
+    for (group, _, _), cs in by.items():
+        most = max(c.n for c in cs)
+        short = [c for c in cs if c.n < most]
+        if short:
+            shown = ", ".join(f"{c.source!r} ({c.n})" for c in short[:5]) + (" ..." if len(short) > 5 else "")
+            warnings.warn(
+                f"{p.name}: in group {group!r}, {shown} hold fewer samples than the other channels at the same rate "
+                f"and start ({most}); the file may be truncated (cut at a segment boundary)",
+                DataWarning,
+                stacklevel=3,
             )
-        )
+
+
+def _file_properties(tf: Any, t_ref: Any) -> dict[str, Any]:
     fprops = plain_properties(dict(tf.properties))
     for g in tf.groups():
         gp = plain_properties(dict(g.properties))
@@ -378,4 +478,4 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
             fprops[f"group {g.name}"] = gp
     if t_ref is not None:
         fprops.setdefault("wf_start_time", str(t_ref))
-    return RawFile(p, "tdms", chans, fprops, skipped)
+    return fprops
