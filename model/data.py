@@ -13,7 +13,12 @@ from typing import Any
 
 from model.errors import SlapsigError
 
-__all__ = ["datasets_root", "path", "read_toml"]
+__all__ = ["datasets_root", "path", "read_toml", "MAX_TOML_DEPTH"]
+
+#: Deepest nesting of tables and arrays a settings file may have (channel maps
+#: and engine specs need 4); deeper is garbled or hostile, and would exhaust
+#: the recursion of the parser and of what reads the content.
+MAX_TOML_DEPTH = 32
 
 _HERE = Path(__file__).resolve().parent
 
@@ -61,6 +66,28 @@ def read_toml(file: Path, error: type[Exception], what: str) -> dict[str, Any]:
     except OSError as exc:
         raise error(f"{what}: cannot be read ({exc})") from None
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{what}: TOML syntax error: {exc}; see https://toml.io") from None
+    except RecursionError:
+        raise error(f"{what}: tables or arrays nested too deeply to read (more than {MAX_TOML_DEPTH} levels)") from None
+    depth = _depth(data)
+    if depth > MAX_TOML_DEPTH:
+        raise error(f"{what}: tables or arrays nested {depth} deep; at most {MAX_TOML_DEPTH} levels are read")
+    return data
+
+
+def _depth(obj: Any) -> int:
+    """Nesting depth of dicts and lists (iterative: the depth may be what is wrong)."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(obj, 0)]
+    while stack:
+        o, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_TOML_DEPTH:
+            return deepest
+        if isinstance(o, dict):
+            stack.extend((v, d + 1) for v in o.values())
+        elif isinstance(o, list):
+            stack.extend((v, d + 1) for v in o)
+    return deepest
