@@ -122,6 +122,7 @@ def analyse(
     *,
     engine: str | None = None,
     band: tuple[float, float] = (450.0, 3500.0),
+    speed_rpm: float | None = None,
 ) -> Analysis:
     """Detect slap events in a recording and compute its levels (module docstring).
 
@@ -135,6 +136,8 @@ def analyse(
         Bundled engine name or engine TOML; default the map's.
     band : (float, float)
         Band in Hz (seed 004 section 7: 450-3500 Hz).
+    speed_rpm : float, optional
+        Nominal speed, where there is no encoder; default the map's.
 
     Returns
     -------
@@ -168,7 +171,7 @@ def analyse(
     history = list(rec.history)
     try:
         with collect_warnings() as caught:
-            ca = crank_angle(rec, spec=spec)
+            ca = crank_angle(rec, spec=spec, speed_rpm=speed_rpm)
         notes += [str(w) for w in caught]
         notes += [w for w in ca.warnings if w not in notes]
         history.append(processing_note("crank_angle", method=ca.method, tdc_source=ca.tdc_source))

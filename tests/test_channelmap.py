@@ -162,7 +162,10 @@ def test_map_takes_unit_when_file_has_none_and_file_in_mV(tmp_path):
             "[recording]\ntime=1\nsample_rate_hz=100\n[channels.a]\nsource='x'\nrole='other'",
             r"either time.*or sample_rate_hz",
         ),
-        ("[recording]\nspeed_rpm=-1\n[channels.a]\nsource='x'\nrole='other'", r"speed_rpm = -1: must be positive"),
+        (
+            "[recording]\nspeed_rpm=-1\n[channels.a]\nsource='x'\nrole='other'",
+            r"speed_rpm = -1: expected 10 to 30000 rpm",
+        ),
         ("[recording]\nengine='x'", r"no \[channels.<name>\] tables"),
         (
             "[channels.a]\nsource='x'\nrole='cylinder_pressure'\nsensitivity=2\nsensitivity_unit='mV/bar'\ncharge_gain=1\ncharge_gain_unit='mV/pC'",

@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from slapsig.analysis import analyse, write_analysis
+from slapsig.commands import argtypes
 
 __all__ = ["add_arguments", "run"]
 
@@ -47,6 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("LO", "HI"),
         help="band in Hz (default 450 3500, seed 004)",
     )
+    parser.add_argument(
+        "--rpm",
+        type=argtypes.rpm,
+        default=None,
+        help="nominal speed, rpm, where there is no encoder (default: the map's)",
+    )
     parser.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
 
 
@@ -57,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     path, cmap = recording_or_demo(args.file, args.channels)
     check_output(args.out, overwrite=args.overwrite, inputs=[f for f in (path, cmap) if f])  # before any work
     s = write_analysis(
-        analyse(path, cmap, engine=args.engine, band=tuple(args.band)), args.out, overwrite=args.overwrite
+        analyse(path, cmap, engine=args.engine, band=tuple(args.band), speed_rpm=args.rpm),
+        args.out,
+        overwrite=args.overwrite,
     )
     if not args.quiet:
         for w in s["warnings"]:

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from slapsig.commands import argtypes
+
 __all__ = ["add_arguments", "run", "summarise", "JSON_KEYS"]
 
 #: Top-level keys of ``--json`` (stable; scripts rely on them).
@@ -92,7 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML)")
     parser.add_argument("--engine", default=None, help="bundled engine name or engine TOML (default: the map's)")
-    parser.add_argument("--rpm", type=float, default=None, help="nominal speed, rpm (default: the map's)")
+    parser.add_argument("--rpm", type=argtypes.rpm, default=None, help="nominal speed, rpm (default: the map's)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
         "--figure",

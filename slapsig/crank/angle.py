@@ -50,6 +50,7 @@ from slapsig.crank.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
 from slapsig.crank.indicating import TdcEstimate, estimate_tdc
 from slapsig.crank.timing import CrankAngle, from_knots, normalised
 from slapsig.errors import ChannelError, CrankAngleWarning, SignalError
+from slapsig.io.limits import SPEED_RPM, TDC_OFFSET_DEG, check_range
 from slapsig.io.recording import Channel, Recording
 
 __all__ = [
@@ -151,6 +152,18 @@ def _resolve_geometry(rec: Recording, spec: EngineSpec | Geometry | str | Path |
         if spec is None and rec.meta.channel_map:  # say where the name came from
             raise SpecError(f"channel map {rec.meta.channel_map}: [recording] engine = {name!r}: {exc}") from None
         raise
+
+
+def _plausible_speed(rpm: float | None, src: str) -> float | None:
+    """The nominal speed, refused unless a finite speed within :data:`slapsig.io.limits.SPEED_RPM`."""
+    if rpm is None:
+        return None
+    if not check_range(rpm, *SPEED_RPM):
+        raise SignalError(
+            f"{src}: nominal speed {rpm!r} rpm is not a crank speed; expected {SPEED_RPM[0]:g} to {SPEED_RPM[1]:g} rpm "
+            "(--rpm, or speed_rpm in the channel map's [recording] table)"
+        )
+    return float(rpm)
 
 
 def _warn(msgs: list[str], text: str) -> None:
@@ -339,8 +352,8 @@ def crank_angle(
     pch = pressure_channel(rec, pressure, required=False)
     ech = _pick(rec, encoder, "encoder")
     ich = _pick(rec, index, "encoder_index")
-    nominal = speed_rpm if speed_rpm is not None else rec.meta.speed_rpm
     src = rec.meta.source_file or "recording"
+    nominal = _plausible_speed(speed_rpm if speed_rpm is not None else rec.meta.speed_rpm, src)
     t_origin = min((c.t0 for c in rec), default=0.0)
     tdc_est: TdcEstimate | None = None
     dec: EncoderDecode | None = None
@@ -376,6 +389,11 @@ def crank_angle(
         offset = tdc_offset_deg
         if offset is None and ech.info.encoder is not None:
             offset = ech.info.encoder.tdc_offset_deg
+        if offset is not None and not check_range(offset, *TDC_OFFSET_DEG):
+            raise SignalError(
+                f"encoder {ech.name!r}: tdc_offset_deg {offset!r} is not an angle within "
+                f"{TDC_OFFSET_DEG[0]:g} to {TDC_OFFSET_DEG[1]:g} deg (the reference mark's angle after firing TDC)"
+            )
         if offset is not None and dec.reference == "none":
             _warn(msgs, f"tdc_offset_deg {offset:g} ignored: encoder {ech.name!r} has no reference mark")
             offset = None
@@ -449,8 +467,6 @@ def crank_angle(
                 f"{src}: no encoder, no cylinder pressure and no nominal speed, so no crank angle; give speed_rpm in "
                 "the channel map's [recording] table or map an encoder channel"
             )
-        if not nominal > 0:
-            raise SignalError(f"{src}: nominal speed {nominal!r} rpm must be positive")
         spans = [channel_span(c) for c in rec]
         span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0.0, 0.0)
         _check_length(span, nominal, src)

@@ -147,7 +147,7 @@ def read(
     props = dict(raw.properties)
     meta = RecordingMeta(
         engine=(cmap.engine if cmap and cmap.engine else _prop(props, "engine", str)),
-        speed_rpm=(cmap.speed_rpm if cmap and cmap.speed_rpm is not None else _prop(props, "speed_rpm", float)),
+        speed_rpm=(cmap.speed_rpm if cmap and cmap.speed_rpm is not None else _speed_property(props, raw.path.name)),
         torque_nm=(cmap.torque_nm if cmap and cmap.torque_nm is not None else _prop(props, "torque_nm", float)),
         source_file=str(raw.path),
         sha256=sha256_of(raw.path),
@@ -162,6 +162,22 @@ def read(
     )
     how = f"with channel map {cmap.origin}" if cmap else "roles guessed"
     return Recording(tuple(chans), meta, (f"read {raw.path.name} ({raw.format}, {how})",))
+
+
+def _speed_property(props: Mapping[str, Any], name: str) -> float | None:
+    """The file's ``speed_rpm`` property, when it is a plausible crank speed (else warned and left out)."""
+    from slapsig.io.limits import SPEED_RPM, check_range
+
+    v = _prop(props, "speed_rpm", float)
+    if v is not None and not check_range(v, *SPEED_RPM):
+        warnings.warn(
+            f"{name}: its speed_rpm property {v!r} is not a crank speed ({SPEED_RPM[0]:g}-{SPEED_RPM[1]:g} rpm); "
+            "ignored (give the speed with --rpm or speed_rpm in a channel map)",
+            DataWarning,
+            stacklevel=3,
+        )
+        return None
+    return v
 
 
 def _prop(props: Mapping[str, Any], key: str, kind: type) -> Any:

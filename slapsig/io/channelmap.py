@@ -48,6 +48,7 @@ from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
 from slapsig.errors import ChannelError, ChannelGuessWarning, ChannelMapError
 from slapsig.io.guess import SIDED_ROLES, guess_role
+from slapsig.io.limits import MAX_PULSES_PER_REV, SPEED_RPM, TDC_OFFSET_DEG
 from slapsig.io.raw import RawChannel, RawFile
 from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
 
@@ -172,7 +173,15 @@ def as_channel_map(channels: str | os.PathLike[str] | ChannelMap | Mapping[str, 
 
 
 def _number(
-    where: str, key: str, v: Any, *, positive: bool = False, integer: bool = False, minimum: float | None = None
+    where: str,
+    key: str,
+    v: Any,
+    *,
+    positive: bool = False,
+    integer: bool = False,
+    minimum: float | None = None,
+    within: tuple[float, float] | None = None,
+    unit: str = "",
 ) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
@@ -183,6 +192,9 @@ def _number(
         raise ChannelMapError(f"{where} {key} = {v!r}: must be positive")
     if minimum is not None and v < minimum:
         raise ChannelMapError(f"{where} {key} = {v!r}: must be at least {minimum:g}")
+    if within is not None and not within[0] <= v <= within[1]:
+        u = f" {unit}" if unit else ""
+        raise ChannelMapError(f"{where} {key} = {v!r}: expected {within[0]:g} to {within[1]:g}{u}")
     return v
 
 
@@ -219,7 +231,9 @@ def channel_map_from_dict(data: Mapping[str, Any], origin: str = "<dict>") -> Ch
     where = f"{top}: [recording]"
     _unknown(where, rec, _RECORDING_KEYS)
     engine = _string(where, "engine", rec["engine"]) if "engine" in rec else None
-    speed = float(_number(where, "speed_rpm", rec["speed_rpm"], positive=True)) if "speed_rpm" in rec else None
+    speed = None
+    if "speed_rpm" in rec:
+        speed = float(_number(where, "speed_rpm", rec["speed_rpm"], within=SPEED_RPM, unit="rpm"))
     torque = float(_number(where, "torque_nm", rec["torque_nm"])) if "torque_nm" in rec else None
     time: str | int | None = None
     if "time" in rec:
@@ -311,12 +325,12 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
             raise ChannelMapError(
                 f"{where}: an encoder needs pulses_per_rev (tooth positions per revolution, missing ones included)"
             )
-        ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, minimum=1))
+        ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, within=(1, MAX_PULSES_PER_REV)))
         missing = int(_number(where, "missing_teeth", tbl.get("missing_teeth", 0), integer=True, minimum=0))
         if missing >= ppr:
             raise ChannelMapError(f"{where} missing_teeth = {missing}: must be less than pulses_per_rev = {ppr}")
         if "tdc_offset_deg" in tbl:
-            tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"]))
+            tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"], within=TDC_OFFSET_DEG, unit="deg"))
     if side is not None and role not in SIDED_ROLES:
         raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
     return ChannelSpec(
