@@ -696,4 +696,6 @@ def sensitivity_scale(
             )
         s_si *= g * gnum.factor / gden.factor  # V per measured SI
         raw_si = "V"
+    if not (math.isfinite(s_si) and s_si > 0 and math.isfinite(1.0 / s_si)):
+        raise UnitError(f"sensitivity {s:g} {unit} is {s_si:g} {raw_si} per {meas.si}: outside what a float can scale")
     return 1.0 / s_si, raw_si, meas.si

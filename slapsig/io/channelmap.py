@@ -47,8 +47,15 @@ from typing import Any
 from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
 from slapsig.errors import ChannelError, ChannelGuessWarning, ChannelMapError
-from slapsig.io.guess import SIDED_ROLES, guess_role
-from slapsig.io.limits import MAX_PULSES_PER_REV, SPEED_RPM, TDC_OFFSET_DEG
+from slapsig.io.guess import SIDED_ROLES, guess_role, name_tokens
+from slapsig.io.limits import (
+    GENERIC_MAGNITUDE,
+    MAX_PULSES_PER_REV,
+    SI_MAGNITUDE,
+    SPEED_RPM,
+    TDC_OFFSET_DEG,
+    sensitivity_range,
+)
 from slapsig.io.raw import RawChannel, RawFile
 from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
 
@@ -198,6 +205,17 @@ def _number(
     return v
 
 
+def _check_sensitivity(where: str, role: str, sens: float, unit: str, s_si: float, raw_si: str, meas_si: str) -> None:
+    """Refuse a sensitivity no transducer of ``role`` has (:data:`slapsig.io.limits.SENSITIVITY`)."""
+    lo, hi = sensitivity_range(role, raw_si)
+    if not lo <= s_si <= hi:
+        gain = " with the charge gain" if raw_si == "V" and "C" in unit else ""
+        raise ChannelMapError(
+            f"{where} sensitivity = {sens!r} {unit}{gain} is {s_si:.3g} {raw_si}/({meas_si}); a {role} transducer has "
+            f"{lo:g} to {hi:g} {raw_si}/({meas_si}): check the value and its sensitivity_unit"
+        )
+
+
 def _string(where: str, key: str, v: Any) -> str:
     if not isinstance(v, str) or not v.strip():
         raise ChannelMapError(f"{where} {key} = {v!r}: expected a non-empty string")
@@ -254,7 +272,55 @@ def channel_map_from_dict(data: Mapping[str, Any], origin: str = "<dict>") -> Ch
     if not isinstance(chans, Mapping) or not chans:
         raise ChannelMapError(f"{top}: no [channels.<name>] tables; add one per channel, e.g. {_EXAMPLE}")
     specs = [_channel_spec(top, name, tbl) for name, tbl in chans.items()]
+    _check_duplicate_sources(top, specs)
+    _check_sides(top, specs)
     return ChannelMap(tuple(specs), engine, speed, torque, time, fs, origin)
+
+
+def _check_duplicate_sources(top: str, specs: list[ChannelSpec]) -> None:
+    """Refuse two map entries that name the same source (each file channel is one transducer)."""
+    seen: dict[str, str] = {}
+    for sp in specs:
+        key = str(sp.source)
+        if key in seen:
+            raise ChannelMapError(
+                f"{top}: [channels.{seen[key]}] and [channels.{sp.name}] both have source = {sp.source!r}; "
+                "each file channel is one transducer: map it once"
+            )
+        seen[key] = sp.name
+
+
+def _check_sides(top: str, specs: list[ChannelSpec]) -> None:
+    """Warn when the sides cannot be what the map means: several transducers
+    of a role all on one side (none on the other, so no event can be told
+    apart by side), or a side against the channel's own name (``acc_ats`` on
+    TS).  Several transducers on one side are allowed: positions along the
+    liner are common."""
+    from slapsig.errors import DataWarning
+
+    for role in SIDED_ROLES:
+        sided = [sp for sp in specs if sp.role == role and sp.side is not None]
+        sides = {sp.side for sp in sided}
+        if len(sided) >= 2 and len(sides) == 1:
+            (side,) = sides
+            other = "ATS" if side == "TS" else "TS"
+            warnings.warn(
+                f"{top}: {', '.join(f'[channels.{sp.name}]' for sp in sided)} ({role}) are all on side {side}, "
+                f"none on {other}: events cannot be attributed to a side by comparing them; check the sides",
+                DataWarning,
+                stacklevel=4,
+            )
+    for sp in specs:
+        if sp.side is None:
+            continue
+        said = {t.upper() for t in name_tokens(sp.name) if t in ("ts", "ats")}
+        named = said.pop() if len(said) == 1 else None
+        if named is not None and named != sp.side:
+            warnings.warn(
+                f"{top}: [channels.{sp.name}] has side = {sp.side!r}, but its name says {named}; check the side",
+                DataWarning,
+                stacklevel=4,
+            )
 
 
 def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
@@ -294,7 +360,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         if gain_unit is not None:
             gain_unit = _string(where, "charge_gain_unit", gain_unit)
         try:
-            _, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
+            scale, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
         except UnitError as e:
             raise ChannelMapError(f"{where}: {e}") from None
         want = SI_UNITS.get(role)
@@ -303,6 +369,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
                 f"{where}: sensitivity_unit {sens_unit!r} measures {meas_si}, but role {role} is in {want}; "
                 f'give it per {want} (e.g. "mV/({want})") or change the role'
             )
+        _check_sensitivity(where, role, sens, sens_unit, 1.0 / scale, raw_si, meas_si)
     elif gain is not None or gain_unit is not None:
         raise ChannelMapError(f'{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = "pC/bar")')
     offset = float(_number(where, "offset", tbl["offset"])) if "offset" in tbl else 0.0
@@ -386,8 +453,24 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
     ------
     ChannelMapError
         When the stored unit cannot be turned into the role's SI unit (the
-        message says which key to give).
+        message says which key to give), or the map's offset is, in SI, far
+        beyond any value of the role (:data:`slapsig.io.limits.SI_MAGNITUDE`).
     """
+    cal, unit = _calibration(raw, role, spec, where)
+    if spec is not None and spec.offset:
+        si = abs(spec.offset / raw.stored_scale * cal.scale)
+        limit = SI_MAGNITUDE.get(role, GENERIC_MAGNITUDE)
+        if not si <= limit:
+            raise ChannelMapError(
+                f"{where} offset = {spec.offset!r} {cal.raw_unit or 'raw'} is {si:.3g} {unit} once calibrated; "
+                f"values of a {role} channel stay within +-{limit:g} {unit}: check the offset (it is in the stored "
+                "unit, subtracted before the sensitivity)"
+            )
+    return cal, unit
+
+
+def _calibration(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) -> tuple[Calibration, str]:
+    """:func:`calibrate` before the offset's check."""
     stored_unit = spec.unit if spec is not None and spec.unit else raw.unit
     # stored -> file unit: si = ((stored - off0) * s0 - map_offset) * rest
     s0, off0 = raw.stored_scale, raw.stored_offset
@@ -521,9 +604,16 @@ def build_channels(raw: RawFile, cmap: ChannelMap | None) -> list[tuple[ChannelI
     """
     if cmap is not None:
         out = []
+        used: dict[str, str] = {}
         for spec in cmap.channels:
             where = f"channel map {cmap.origin}: [channels.{spec.name}]"
             rc = find_source(raw, spec.source, where)
+            if rc.source in used:
+                raise ChannelMapError(
+                    f"{where} source = {spec.source!r} is {rc.source!r} of {raw.path}, which [channels."
+                    f"{used[rc.source]}] maps already; each file channel is one transducer: map it once"
+                )
+            used[rc.source] = spec.name
             cal, unit = calibrate(rc, spec.role, spec, where)
             enc = (
                 EncoderInfo(spec.pulses_per_rev, spec.missing_teeth, spec.tdc_offset_deg)
