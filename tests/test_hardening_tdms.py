@@ -45,7 +45,7 @@ def test_a_garbled_scaling_skips_the_channel_with_the_reason(tmp_path):
     path = write_tdms(tmp_path / "s.tdms", {"G": {"ok": (np.arange(50.0), good), "bad": (np.arange(50.0), bad)}})
     rec, notes = _read(path)
     assert rec.names == ["ok"]
-    assert any("'G/bad' skipped: npTDMS cannot read its values (KeyError" in n for n in notes)
+    assert any("lost to a damaged file ('G/bad'): npTDMS cannot read its values (KeyError" in n for n in notes)
     with pytest.raises(slapsig.errors.ChannelError, match=r"'G/bad'.*cannot be used: npTDMS cannot"):
         slapsig.read(path, {"channels": {"b": {"source": "G/bad", "role": "other"}}})
 
@@ -73,7 +73,7 @@ def test_a_corrupt_scaling_count_is_refused_not_looped_over(tmp_path, props):
         {"G": {"ok": (np.arange(50.0), {"wf_increment": 1e-3}), "x": (np.ones(50), {"wf_increment": 1e-3, **props})}},
     )
     rec, notes = _read(path)
-    assert rec.names == ["ok"] and any("'G/x' skipped" in n and "scaling" in n for n in notes)
+    assert rec.names == ["ok"] and any("damaged file ('G/x')" in n and "scaling" in n for n in notes)
 
 
 def _per_channel_segments(path, n_rounds: int = 2, n: int = 100, index_file: bool = False):

@@ -18,7 +18,9 @@ extension          reader                                 needs
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
 import os
 import warnings
 from collections.abc import Mapping
@@ -73,7 +75,47 @@ def read_raw(path: str | os.PathLike[str], cmap: ChannelMap | None = None, **opt
         options.setdefault("time", cmap.time)
         options.setdefault("sample_rate_hz", cmap.sample_rate_hz)
         options.setdefault("usecols", [c.source for c in cmap.channels])
-    return reader(p, **options)
+    if options.get("allow_truncated") is not None and "allow_truncated" not in inspect.signature(reader).parameters:
+        options.pop("allow_truncated")  # only TDMS tells a truncated file from a damaged one
+    return _plausible_rates(reader(p, **options))
+
+
+def _plausible_rates(raw: RawFile) -> RawFile:
+    """The file with channels at an impossible sample rate (a corrupt header:
+    a WAV at 4.29e9 Hz) moved to ``skipped``, as damaged."""
+    from slapsig.io.limits import SAMPLE_RATE_HZ, check_range
+
+    bad = [c for c in raw.channels if not check_range(c.fs, *SAMPLE_RATE_HZ)]
+    if not bad:
+        return raw
+    lo, hi = SAMPLE_RATE_HZ
+    why = {
+        c.source: f"its sample rate {c.fs:.4g} Hz is not a rate a DAQ records at ({lo:g} Hz to {hi:g} Hz): the "
+        "file's header is corrupt"
+        for c in bad
+    }
+    keep = [c for c in raw.channels if c.source not in why]
+    return dataclasses.replace(raw, channels=keep, skipped={**raw.skipped, **why}, damaged=raw.damaged | frozenset(why))
+
+
+def _warn_skipped(raw: RawFile, mapped: bool) -> None:
+    """Say which channels could not be read: those of a damaged file always,
+    one warning per reason naming them; the others (text channels, single
+    samples...) when no map chose the channels."""
+    by_reason: dict[str, list[str]] = {}
+    for src, why in raw.skipped.items():
+        if src in raw.damaged:
+            by_reason.setdefault(why, []).append(src)
+        elif not mapped:
+            warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", DataWarning, stacklevel=3)
+    for why, srcs in by_reason.items():
+        shown = ", ".join(repr(s) for s in srcs[:5]) + (f" and {len(srcs) - 5} more" if len(srcs) > 5 else "")
+        n = len(srcs)
+        warnings.warn(
+            f"{raw.path.name}: {n} channel{'s' if n > 1 else ''} lost to a damaged file ({shown}): {why}",
+            DataWarning,
+            stacklevel=3,
+        )
 
 
 def read(
@@ -118,9 +160,8 @@ def read(
 
     cmap = as_channel_map(channels)
     raw = read_raw(path, cmap, **options)
+    _warn_skipped(raw, mapped=cmap is not None)
     if cmap is None:
-        for src, why in raw.skipped.items():
-            warnings.warn(f"{raw.path.name}: channel {src!r} skipped: {why}", DataWarning, stacklevel=2)
         if raw.format == "wav":
             warnings.warn(
                 f"{raw.path.name}: WAV samples carry no units; read as fractions of full scale (unit FS, role "

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import collections
 import os
-from dataclasses import dataclass
+import struct
+import zlib
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,11 +45,40 @@ def _asammdf(path: Path) -> Any:
     return asammdf
 
 
+#: What asammdf raises on a corrupt or garbled file besides its own
+#: ``MdfException`` (added by :func:`_errors`): truncated or zeroed blocks,
+#: bad links and counts, broken compression, garbled text.
+_LIB_ERRORS: tuple[type[BaseException], ...] = (
+    ValueError,
+    KeyError,
+    IndexError,
+    TypeError,
+    AttributeError,
+    OverflowError,
+    ZeroDivisionError,
+    EOFError,
+    OSError,
+    struct.error,
+    zlib.error,
+    MemoryError,
+    NotImplementedError,
+)
+
+
+def _errors() -> tuple[type[BaseException], ...]:
+    """:data:`_LIB_ERRORS` and asammdf's ``MdfException``."""
+    try:
+        from asammdf.blocks.utils import MdfException
+    except ImportError:  # pragma: no cover - asammdf internals moved
+        return _LIB_ERRORS
+    return (*_LIB_ERRORS, MdfException)
+
+
 def _open_mdf(path: str) -> Any:
     asammdf = _asammdf(Path(path))
     try:
         return asammdf.MDF(path)
-    except Exception as e:  # MdfException, struct errors on truncated files ...
+    except _errors() as e:
         raise FileFormatError(f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})") from e
 
 
@@ -70,15 +101,36 @@ class MdfSource:
         if stop <= start:
             return np.empty(0, dtype=np.float64)
         m = _files.get(self.path)
-        s = m.get(
-            group=self.group,
-            index=self.index,
-            raw=self.raw,
-            record_offset=start,
-            record_count=stop - start,
-            samples_only=True,
-        )[0]
+        try:
+            s = m.get(
+                group=self.group,
+                index=self.index,
+                raw=self.raw,
+                record_offset=start,
+                record_count=stop - start,
+                samples_only=True,
+            )[0]
+        except _errors() as e:
+            raise FileFormatError(
+                f"{self.path}: samples {start}-{stop} of group {self.group} channel {self.index} cannot be read "
+                f"(asammdf: {str(e).strip() or type(e).__name__}); the file is damaged"
+            ) from e
         return np.asarray(s)
+
+
+@dataclass
+class _Scan:
+    """What :func:`read_mdf` found: channels to make, and those it could not."""
+
+    found: list[dict[str, Any]] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+    damaged: set[str] = field(default_factory=set)
+
+    def skip(self, sources: list[str], why: str, damaged: bool = False) -> None:
+        for s in sources:
+            self.skipped[s] = why
+            if damaged:
+                self.damaged.add(s)
 
 
 def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None, text_channels: str = "skip") -> RawFile:
@@ -99,91 +151,156 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None, 
         asammdf is not installed.
     FileFormatError
         Unreadable file.
+
+    Notes
+    -----
+    A group whose time stamps are not finite and increasing (a zeroed or
+    overwritten data block) is lost, not resampled; its channels are named
+    in ``RawFile.damaged``, which :func:`slapsig.read` always reports.
     """
     p = check_file(path)
     if text_channels not in ("skip", "raw"):
         raise FileFormatError(f"text_channels={text_channels!r}: expected 'skip' or 'raw'")
     m = _files.get(p)
-    labels = []
-    for grp in m.groups:
-        acq = getattr(grp.channel_group, "acq_name", "") or ""
-        labels.append(acq)
-    counts = collections.Counter(labels)
-    labels = [lab if lab and counts[lab] == 1 else str(gi) for gi, lab in enumerate(labels)]
+    try:
+        groups = list(m.groups)
+        labels = _group_labels(groups)
+        masters = getattr(m, "masters_db", {})
+        scan = _Scan()
+        for gi, grp in enumerate(groups):
+            _scan_group(m, p, gi, grp, labels[gi], masters.get(gi), resample_hz, text_channels, scan)
+    except FileFormatError:
+        raise
+    except _errors() as e:  # a block that asammdf trips over past opening
+        raise FileFormatError(f"{p}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})") from e
+    chans = _raw_channels(m, p, labels, scan.found)
+    return RawFile(p, "mdf", chans, _file_properties(m), scan.skipped, frozenset(scan.damaged))
 
-    found: list[dict[str, Any]] = []
-    skipped: dict[str, str] = {}
-    for gi, grp in enumerate(m.groups):
-        chs = grp.channels
-        master_idx = getattr(m, "masters_db", {}).get(gi)
-        n = int(grp.channel_group.cycles_nr)
-        names = [
-            (ci, c.name) for ci, c in enumerate(chs) if ci != master_idx and c.channel_type != 2 and c.channel_type != 3
-        ]
-        if not names:
-            continue
+
+def _group_labels(groups: list[Any]) -> list[str]:
+    """Each group's acquisition name, or its index where names repeat or are empty."""
+    labels = [getattr(grp.channel_group, "acq_name", "") or "" for grp in groups]
+    counts = collections.Counter(labels)
+    return [lab if lab and counts[lab] == 1 else str(gi) for gi, lab in enumerate(labels)]
+
+
+class _Unusable(Exception):
+    """A group's time base cannot be used: ``why``, and whether the file is damaged."""
+
+    def __init__(self, why: str, damaged: bool = False) -> None:
+        super().__init__(why)
+        self.why, self.damaged = why, damaged
+
+
+def _time_base(
+    m: Any, p: Path, gi: int, label: str, resample_hz: float | None, n_records: int
+) -> tuple[float, float, np.ndarray, np.ndarray | None]:
+    """Rate, start, time stamps and the resampling times (or None) of a group.
+
+    Raises
+    ------
+    _Unusable
+        Unreadable or corrupt time stamps (damaged), or non-uniform ones without ``resample_hz``.
+    """
+    try:
+        t = np.asarray(m.get_master(gi), dtype=np.float64)
+    except _errors() as e:
+        raise _Unusable(f"its group's time channel cannot be read ({type(e).__name__}: {e})", True) from None
+    if t.size != n_records:
+        raise _Unusable(
+            f"its group declares {n_records} records but {t.size} time stamps can be read: the file's data block is "
+            "damaged",
+            True,
+        )
+    if t.size >= 2 and not (np.isfinite(t).all() and (np.diff(t) > 0).all()):
+        k = int(np.flatnonzero(~np.isfinite(t[1:]) | ~(np.diff(t) > 0))[0])
+        raise _Unusable(
+            f"its group's time stamps are corrupt (sample {k + 2} at {t[k + 1]:.6g} s after {t[k]:.6g} s): "
+            "the file's data block is damaged",
+            True,
+        )
+    try:
+        fs, t0 = rate_from_times(t, f"{p}: group {label!r} time channel")
+        return fs, t0, t, None
+    except FileFormatError as e:
+        if resample_hz is None:
+            why = str(e).split(": ", 2)[-1] if t.size >= 2 else f"it has {t.size} sample(s)"
+            raise _Unusable(
+                f"its group is not uniformly sampled ({why.split(';')[0]}); pass resample_hz= to resample"
+            ) from None
+        if t.size < 2:
+            raise _Unusable(f"its group has {t.size} sample(s)") from None
+        fs, t0 = float(resample_hz), float(t[0])
+        return fs, t0, t, t0 + np.arange(int(np.floor((t[-1] - t0) * fs)) + 1) / fs
+
+
+def _scan_group(
+    m: Any,
+    p: Path,
+    gi: int,
+    grp: Any,
+    label: str,
+    master_idx: int | None,
+    resample_hz: float | None,
+    text_channels: str,
+    scan: _Scan,
+) -> None:
+    """The channels of one group (all but its master and virtual channels)."""
+    names = [(ci, c.name) for ci, c in enumerate(grp.channels) if ci != master_idx and c.channel_type not in (2, 3)]
+    if not names:
+        return
+    n = int(grp.channel_group.cycles_nr)
+    try:
+        fs, t0, t, resampled = _time_base(m, p, gi, label, resample_hz, n)
+    except _Unusable as u:
+        scan.skip([f"{label}/{nm}" for _, nm in names], u.why, u.damaged)
+        return
+    for ci, nm in names:
+        src = f"{label}/{nm}"
         try:
-            t = np.asarray(m.get_master(gi), dtype=np.float64)
-        except Exception as e:
-            for _, nm in names:
-                skipped[f"{labels[gi]}/{nm}"] = f"its group's time channel cannot be read ({e})"
+            sig = m.get(group=gi, index=ci, record_count=2)
+        except _errors() as e:
+            scan.skip([src], f"asammdf cannot read it ({type(e).__name__}: {e})", damaged=True)
             continue
-        resampled = None
-        try:
-            fs, t0 = rate_from_times(t, f"{p}: group {labels[gi]!r} time channel")
-        except FileFormatError as e:
-            if resample_hz is None:
-                why = str(e).split(": ", 2)[-1] if t.size >= 2 else f"it has {t.size} sample(s)"
-                for _, nm in names:
-                    skipped[f"{labels[gi]}/{nm}"] = (
-                        f"its group is not uniformly sampled ({why.split(';')[0]}); pass resample_hz= to resample"
-                    )
+        samples = np.asarray(sig.samples)
+        raw = False
+        if samples.ndim > 1 or samples.dtype.names:
+            scan.skip([src], "it is an array/structure channel")
+            continue
+        if samples.dtype.kind not in "fiub":
+            if text_channels == "skip":
+                scan.skip([src], "its values are text (a value table); pass text_channels='raw' for the integer codes")
                 continue
-            if t.size < 2:
-                for _, nm in names:
-                    skipped[f"{labels[gi]}/{nm}"] = f"its group has {t.size} sample(s)"
-                continue
-            fs, t0 = float(resample_hz), float(t[0])
-            resampled = t0 + np.arange(int(np.floor((t[-1] - t0) * fs)) + 1) / fs
-        for ci, nm in names:
-            src = f"{labels[gi]}/{nm}"
-            try:
-                sig = m.get(group=gi, index=ci, record_count=2)
-            except Exception as e:
-                skipped[src] = f"asammdf cannot read it ({e})"
-                continue
-            samples = np.asarray(sig.samples)
-            raw = False
-            if samples.ndim > 1 or samples.dtype.names:
-                skipped[src] = "it is an array/structure channel"
-                continue
-            if samples.dtype.kind not in "fiub":
-                if text_channels == "skip":
-                    skipped[src] = "its values are text (a value table); pass text_channels='raw' for the integer codes"
-                    continue
-                raw = True
-            found.append(
-                dict(
-                    gi=gi,
-                    ci=ci,
-                    name=nm,
-                    src=src,
-                    unit=str(sig.unit or ""),
-                    fs=fs,
-                    t0=t0,
-                    n=n,
-                    raw=raw,
-                    t=t,
-                    resampled=resampled,
-                    comment=str(getattr(sig, "comment", "") or ""),
-                )
+            raw = True
+        scan.found.append(
+            dict(
+                gi=gi,
+                ci=ci,
+                name=nm,
+                src=src,
+                unit=str(sig.unit or ""),
+                fs=fs,
+                t0=t0,
+                n=n,
+                raw=raw,
+                t=t,
+                resampled=resampled,
+                comment=str(getattr(sig, "comment", "") or ""),
             )
+        )
+
+
+def _raw_channels(m: Any, p: Path, labels: list[str], found: list[dict[str, Any]]) -> list[RawChannel]:
+    """Raw channels of what :func:`_scan_group` found (resampled groups read now, others on demand)."""
     name_counts = collections.Counter(f["name"] for f in found)
     chans = []
     for f in found:
         if f["resampled"] is not None:
-            y = np.asarray(m.get(group=f["gi"], index=f["ci"], raw=f["raw"], samples_only=True)[0], dtype=np.float64)
-            arr = np.interp(f["resampled"], f["t"], y)
+            try:
+                y = m.get(group=f["gi"], index=f["ci"], raw=f["raw"], samples_only=True)[0]
+            except _errors() as e:
+                raise FileFormatError(f"{p}: channel {f['src']!r} cannot be read (asammdf: {e})") from e
+            arr = np.interp(f["resampled"], f["t"], np.asarray(y, dtype=np.float64))
             arr.setflags(write=False)
             data: Any = ArraySource(arr)
             note = f"resampled linearly to {f['fs']:g} Hz from non-uniform time stamps"
@@ -211,10 +328,14 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None, 
                 note=note,
             )
         )
+    return chans
+
+
+def _file_properties(m: Any) -> dict[str, Any]:
     props: dict[str, Any] = {"version": str(m.version)}
     try:
         props["start_time"] = m.header.start_time.isoformat()
         props.update(plain_properties({"comment": m.header.comment}) if m.header.comment else {})
-    except Exception:  # header fields differ between MDF versions
+    except (AttributeError, TypeError, ValueError):  # header fields differ between MDF versions
         pass
-    return RawFile(p, "mdf", chans, props, skipped)
+    return props

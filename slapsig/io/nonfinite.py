@@ -12,6 +12,7 @@ from slapsig.io.recording import Channel
 __all__ = ["handle_nonfinite", "NONFINITE_MODES"]
 
 NONFINITE_MODES = ("raise", "interpolate", "keep")
+_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def _runs(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,14 +64,19 @@ def handle_nonfinite(
     if mode == "keep" or channel.n == 0:
         return channel
     src = channel.source
+    cal = channel.info.calibration
     probe = np.asarray(src.read(channel.start, channel.start + 1))
-    if not np.issubdtype(probe.dtype, np.floating) and not np.issubdtype(probe.dtype, np.complexfloating):
-        return channel  # integer codes cannot be NaN
+    floating = np.issubdtype(probe.dtype, np.floating) or np.issubdtype(probe.dtype, np.complexfloating)
+    if not floating:
+        top = float(np.iinfo(probe.dtype).max) if probe.dtype.kind in "iu" else 1.0
+        if abs(cal.scale) * (top + abs(cal.offset)) < _FLOAT_MAX:
+            return channel  # integer codes cannot be NaN, nor overflow once calibrated
     block = _raw.BLOCK if block is None else block
     bad_parts = []
     for s in range(channel.start, int(channel.stop), block):  # type: ignore[arg-type]
         x = np.asarray(src.read(s, min(s + block, int(channel.stop))))  # type: ignore[arg-type]
-        bad = np.flatnonzero(~np.isfinite(x))
+        # non-finite as stored, or once calibrated (a stored 1e308 times a scale of 10)
+        bad = np.flatnonzero(~np.isfinite(cal.apply(x)))
         if bad.size:
             bad_parts.append(bad + s)
     if not bad_parts:
@@ -83,7 +89,8 @@ def handle_nonfinite(
 
     if mode == "raise":
         raise ChannelError(
-            f"{name}: {idx.size} non-finite sample{'s' if idx.size > 1 else ''} (NaN/inf), the first at "
+            f"{name}: {idx.size} non-finite sample{'s' if idx.size > 1 else ''} (NaN/inf, or beyond the float range "
+            "once calibrated), the first at "
             f"t = {t_of(int(idx[0])):.6g} s (sample {int(idx[0]) - channel.start}); pass "
             'nonfinite="interpolate" with max_gap=<samples> to fill short gaps, or crop them away'
         )

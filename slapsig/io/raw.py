@@ -102,7 +102,10 @@ class RawFile:
 
     ``skipped`` maps a source that could not become a channel (one sample,
     no sample rate, text values) to the reason; a channel map that asks for
-    one of them gets that reason as its error.
+    one of them gets that reason as its error.  ``damaged`` names those of
+    them that were lost to a damaged file (corrupt time stamps, an
+    unreadable data block), which is said even when a channel map does not
+    ask for them.
     """
 
     path: Path
@@ -110,6 +113,7 @@ class RawFile:
     channels: list[RawChannel]
     properties: Mapping[str, Any] = field(default_factory=dict)
     skipped: Mapping[str, str] = field(default_factory=dict)
+    damaged: frozenset[str] = frozenset()
 
     def __iter__(self) -> Iterator[RawChannel]:
         return iter(self.channels)

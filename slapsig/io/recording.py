@@ -90,14 +90,20 @@ class Calibration:
     description: str = "identity"
 
     def apply(self, raw: np.ndarray) -> np.ndarray:
-        """Return calibrated float64 samples (a new array)."""
+        """Return calibrated float64 samples (a new array).
+
+        A raw value whose calibrated value exceeds the float64 range becomes
+        +-inf without a numpy warning; it counts as a non-finite sample
+        (:func:`slapsig.io.nonfinite.handle_nonfinite`, :func:`slapsig.io.quality`).
+        """
         out = np.asarray(raw, dtype=np.float64)
-        if self.offset != 0.0:
-            out = out - self.offset
-        if self.scale != 1.0:
-            out = out * self.scale
-        elif out is raw:
-            out = out.copy()
+        with np.errstate(over="ignore", invalid="ignore"):
+            if self.offset != 0.0:
+                out = out - self.offset
+            if self.scale != 1.0:
+                out = out * self.scale
+            elif out is raw:
+                out = out.copy()
         return out
 
 

@@ -330,7 +330,8 @@ def read_tdms(path: str | os.PathLike[str], *, lazy: bool | None = None, allow_t
     counts = collections.Counter(name for _, name, _, _ in found)
     chans = [_raw_channel(p, g, c, data, props, t_ref, counts[c] == 1) for g, c, data, props in found]
     _warn_unequal_lengths(p, chans)
-    return RawFile(p, "tdms", chans, _file_properties(tf, t_ref), skipped)
+    damaged = frozenset(src for src, why in skipped.items() if why.startswith(_DAMAGED))
+    return RawFile(p, "tdms", chans, _file_properties(tf, t_ref), skipped, damaged)
 
 
 def _open_checked(p: Path, lazy: bool, allow_truncated: bool) -> Any:
@@ -357,6 +358,9 @@ def _open_checked(p: Path, lazy: bool, allow_truncated: bool) -> Any:
         raise FileFormatError(f"{p}: the TDMS file holds no channels (it is empty, truncated, or only has properties)")
     return tf
 
+
+#: Skip reasons (their start) that mean a damaged file rather than a channel that is no signal.
+_DAMAGED = ("npTDMS cannot", "its NI_Number_Of_Scales", "its scaling property NI_Scale")
 
 _SCALE_KEY = re.compile(r"NI_Scale\[(\d+)\]")
 #: More scalings than this in one object's properties is a corrupt count
