@@ -479,7 +479,7 @@ def crank_angle(
             "(angle 0 is the first sample, not firing TDC)",
         )
 
-    table = cycle_table(ca, pch, geometry, step_deg=step_deg, block=block)
+    table = cycle_table(ca, pch, geometry, step_deg=step_deg, block=block, firing_tdc=source != "unknown")
     if table.empty:
         raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
     return CrankAngle(

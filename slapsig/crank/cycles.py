@@ -149,6 +149,28 @@ def to_angle_grid(
     return AngleGrid(grid, values, cycles, channel.name, channel.unit, method)
 
 
+def _peaks(
+    pressure: Channel, ca: CrankAngle, cycles: np.ndarray, window: tuple[float, float], block: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample index and value of the highest pressure of each cycle within
+    ``window`` (deg from the cycle's start), reading cycles a block at a time."""
+    n = pressure.n
+    lo = ca.time(720.0 * cycles + window[0])
+    hi = ca.time(720.0 * cycles + window[1])
+    i0 = np.clip(np.ceil((lo - pressure.t0) * pressure.fs - 1e-9).astype(np.int64), 0, n - 1)
+    i1 = np.maximum(np.clip(np.ceil((hi - pressure.t0) * pressure.fs - 1e-9).astype(np.int64), 1, n), i0 + 1)
+    group = _cycles_per_block(pressure, ca, block)
+    peak_i = np.empty(cycles.size, dtype=np.int64)
+    peak_p = np.empty(cycles.size)
+    for g in range(0, cycles.size, group):
+        a, b = int(i0[g : g + group].min()), int(i1[g : g + group].max())
+        x = pressure.read(a, b)
+        for k in range(g, min(g + group, cycles.size)):
+            peak_i[k] = i0[k] + int(np.argmax(x[i0[k] - a : i1[k] - a]))
+            peak_p[k] = x[peak_i[k] - a]
+    return peak_i, peak_p
+
+
 def _angle_grid(step_deg: float) -> np.ndarray:
     n_ang = 720.0 / step_deg if step_deg > 0 else 0.0
     if not (step_deg > 0 and abs(n_ang - round(n_ang)) < 1e-9):
@@ -235,6 +257,13 @@ def _interp_at_times(channel: Channel, t: np.ndarray) -> np.ndarray:
     return x[i - a] * (1.0 - w) + x[i - a + 1] * w
 
 
+#: Crank angles (deg from firing TDC) within which a cycle's peak pressure is
+#: sought: compression and power strokes, so that the peak of a cycle cannot
+#: be the rising compression of the next one (a motored or late-burning
+#: cycle peaks within a few degrees of TDC, on either side).
+PEAK_WINDOW_DEG = (-180.0, 180.0)
+
+
 def cycle_table(
     ca: CrankAngle,
     pressure: Channel | None = None,
@@ -242,11 +271,16 @@ def cycle_table(
     *,
     step_deg: float = 0.5,
     block: int = BLOCK,
+    firing_tdc: bool = True,
 ) -> pd.DataFrame:
     """The per-cycle table (columns :data:`CYCLE_COLUMNS`) of the complete cycles.
 
-    Peak pressure and its angle come from the samples themselves; IMEP
-    (gross and net, :func:`slapsig.crank.indicating.imep`) from the pressure on a
+    Peak pressure and its angle come from the samples themselves, within
+    :data:`PEAK_WINDOW_DEG` of the cycle's firing TDC (``peak_pressure_deg``
+    is then in [-180, 180), e.g. -1 for a motored cycle, 15 for a fired one);
+    with ``firing_tdc=False`` (angle 0 is not firing TDC) over the whole
+    cycle, in [0, 720).  IMEP (gross and net,
+    :func:`slapsig.crank.indicating.imep`) comes from the pressure on a
     ``step_deg`` grid.  Pressure columns are NaN without a pressure channel
     (or outside its span), IMEP without a geometry.  The pressure is read
     and resampled cycles at a time (about ``block`` samples), so memory
@@ -277,26 +311,15 @@ def cycle_table(
     if pc.size == 0:
         return table
     rows = np.searchsorted(cyc, pc)
-    n = pressure.n
-    i0 = np.ceil((t_start[rows] - pressure.t0) * pressure.fs - 1e-9).astype(np.int64)
-    i1 = np.ceil((t_end[rows] - pressure.t0) * pressure.fs - 1e-9).astype(np.int64)
-    i0, i1 = np.clip(i0, 0, n - 1), np.clip(i1, 1, n)
-    # cycles in groups of about a block of samples, each group read once
-    group = _cycles_per_block(pressure, ca, block)
-    peak_i = np.empty(pc.size, dtype=np.int64)
-    peak_p = np.empty(pc.size)
-    for g in range(0, pc.size, group):
-        a, b = int(i0[g : g + group].min()), int(i1[g : g + group].max())
-        x = pressure.read(a, b)
-        for k in range(g, min(g + group, pc.size)):
-            peak_i[k] = i0[k] + int(np.argmax(x[i0[k] - a : i1[k] - a]))
-            peak_p[k] = x[peak_i[k] - a]
+    window = PEAK_WINDOW_DEG if firing_tdc else (0.0, 720.0)
+    peak_i, peak_p = _peaks(pressure, ca, pc, window, block)
     table.loc[rows, "peak_pressure_pa"] = peak_p
     table.loc[rows, "peak_pressure_deg"] = ca.angle(pressure.t0 + peak_i / pressure.fs) - 720.0 * pc
     if geometry is not None:
         # IMEP group by group on the grid of one method for all cycles
         kw = geometry_kwargs(geometry)
         method = _resolve_method(pressure, ca, pc, _angle_grid(step_deg), "auto")
+        group = _cycles_per_block(pressure, ca, block)
         for g in range(0, pc.size, group):
             grid = to_angle_grid(pressure, ca, step_deg, cycles=pc[g : g + group], method=method, block=block)
             res = imep(grid.crank_deg, grid.values, **kw)
