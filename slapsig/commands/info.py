@@ -175,7 +175,7 @@ def summarise(
             {
                 "method": ca.method,
                 "n_cycles": ca.n_cycles,
-                "speed_rpm": float(tab["mean_rpm"].mean()),
+                "speed_rpm": ca.mean_rpm,  # the one mean speed (analyse reports the same)
                 "speed_min_rpm": float(tab["mean_rpm"].min()),
                 "speed_max_rpm": float(tab["mean_rpm"].max()),
                 "tdc_offset_deg": _finite(ca.tdc_offset_deg),
@@ -362,7 +362,7 @@ def render(s: dict[str, Any]) -> str:
                 how += f", repaired {e['n_missing']} missing / {e['n_extra']} extra pulses"
         out.append(f"crank angle: {how}")
         out.append(
-            f"speed:       {ca['speed_rpm']:.1f} rpm mean over the cycles "
+            f"speed:       {ca['speed_rpm']:.1f} rpm mean over the complete cycles "
             f"({ca['speed_min_rpm']:.1f}-{ca['speed_max_rpm']:.1f} rpm)"
         )
         out.append(f"cycles:      {ca['n_cycles']} complete")

@@ -168,7 +168,13 @@ class CrankAngle:
 
     @property
     def mean_rpm(self) -> float:
-        """Mean speed over the span in rpm."""
+        """Mean crank speed in rpm: 720 deg times the complete cycles over their
+        time (first start to last end), or over the span when there is no
+        complete cycle.  The one mean speed every command and summary reports."""
+        cyc = self.cycles
+        if len(cyc):
+            t = float(cyc["t_end_s"].iloc[-1]) - float(cyc["t_start_s"].iloc[0])
+            return 120.0 * len(cyc) / t
         a = self.angle(np.array(self.span))
         return float((a[1] - a[0]) / (self.span[1] - self.span[0]) / 6.0)
 
