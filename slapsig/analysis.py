@@ -179,14 +179,48 @@ def analyse(
             raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
         bar()
         logger.info("crank angle from %s: %d complete cycles at %.0f rpm", ca.method, ca.n_cycles, ca.mean_rpm)
-        result = detect(rec, ca, spec=spec, band=band, settings=settings, on_step=bar)
-        history.append(processing_note("detect", **dataclasses.asdict(result.settings)))
-        logger.info("%d events on %s", len(result.events), ", ".join(result.channels))
+        if not event_chans:
+            notes.append(
+                f"{Path(path).name}: no vibration channel (role acceleration or sound_pressure), so no events to "
+                "detect: only cycles, pressure and IMEP are written"
+            )
+            result = no_events(settings, ca)
+        else:
+            result = detect(
+                rec, ca, spec=_valves_only_with_tdc(spec, ca, notes), band=band, settings=settings, on_step=bar
+            )
+            history.append(processing_note("detect", **dataclasses.asdict(result.settings)))
+        logger.info("%d events on %s", len(result.events), ", ".join(result.channels) or "no channel")
         levels_tab, levels = level_table(rec, ca, band, on_step=bar)
         history.append(processing_note("level_table", band_hz=list(band), window_deg=10.0, hop_deg=2.0))
     finally:
         bar.close()
     return Analysis(path, channels, rec, ca, spec, name, band, result, levels_tab, levels, tuple(notes), tuple(history))
+
+
+def _valves_only_with_tdc(spec: EngineSpec | None, ca: CrankAngle, notes: list[str]) -> EngineSpec | None:
+    """The engine for the detector, without its valve timing when firing TDC is
+    unknown: valve angles are relative to firing TDC, so labels against an
+    arbitrary angle 0 would be wrong (said once, here)."""
+    if spec is None or ca.tdc_source != "unknown":
+        return spec
+    notes.append("firing TDC unknown: events carry no valve labels (the valve timing is relative to firing TDC)")
+    return dataclasses.replace(spec, valves=None)  # type: ignore[arg-type]
+
+
+def no_events(settings: Any, ca: CrankAngle) -> EventsResult:
+    """An :class:`~slapsig.events.detector.EventsResult` without events, its
+    tables empty with their columns (a recording without vibration channels)."""
+    from slapsig.events.detector import CLUSTER_COLUMNS, DETECTION_COLUMNS, EVENT_COLUMNS, EventsResult
+
+    return EventsResult(
+        pd.DataFrame(columns=list(EVENT_COLUMNS)),
+        pd.DataFrame(columns=list(DETECTION_COLUMNS)),
+        pd.DataFrame(columns=list(CLUSTER_COLUMNS)),
+        {},
+        settings,
+        ca.n_cycles,
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -285,7 +319,10 @@ def write_analysis(a: Analysis, out: str | os.PathLike[str], *, overwrite: bool 
         result.clusters.to_csv(tmp / "clusters.csv", index=False)
         cycles.to_csv(tmp / "cycles.csv", index=False)
         write_float_table(a.levels_table, tmp / "levels.csv")
-        summary["figures"] = write_figures(tmp, a.recording, a.crank, result, a.levels_table, a.band, a.title)
+        # the figures show the event channels (traces, scalograms, levels, events): none without one
+        summary["figures"] = (
+            write_figures(tmp, a.recording, a.crank, result, a.levels_table, a.band, a.title) if result.channels else []
+        )
         summary["tables"] = list(TABLES)
         summary["report"] = "report.html"
         write_json(tmp / "summary.json", summary)
