@@ -1,6 +1,9 @@
+import warnings
+
 import numpy as np
 import pytest
 
+import slapsig
 from slapsig import Channel, Recording
 from slapsig.errors import ChannelError, SignalError
 from slapsig.io.recording import ArraySource, Calibration, ChannelInfo
@@ -73,3 +76,25 @@ def test_dataframe_needs_common_rate():
     assert df.shape == (100, 1) and df.index[1] == pytest.approx(0.01)
     with pytest.raises(SignalError, match="differ in sample rate"):
         rec.to_dataframe()
+
+
+def test_duration_is_the_span_of_the_sample_times():
+    # a 1 kHz channel over 0-12.4 s beside a channel of two samples 12.4 s apart (an MDF raster of its own):
+    # n / fs of the second is 24.8 s, but the recording spans 12.4 s
+    dense = Channel.from_array(np.zeros(12401), 1000.0, "dense")
+    two = Channel.from_array([1.0, 2.0], 1 / 12.4, "two")
+    rec = Recording((dense, two))
+    assert rec.duration == pytest.approx(12.4)
+    assert rec.t_last == pytest.approx(12.4) and rec.t_end == pytest.approx(24.8)
+    late = Channel.from_array(np.zeros(10), 10.0, "late", t0=2.0)
+    assert Recording((late,)).duration == pytest.approx(0.9)
+
+
+def test_real_mdf4_duration():
+    from conftest import real_file
+
+    pytest.importorskip("asammdf", reason="asammdf (extra slapsig[mdf]) is not installed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = slapsig.read(real_file("mdf", "ASAP2_Demo_V171.mf4"), nonfinite="keep")
+    assert rec.duration == pytest.approx(12.4, abs=0.02)  # the README's 12.4 s, not 24.8

@@ -478,11 +478,20 @@ class Recording:
 
     @property
     def t_end(self) -> float:
+        """Time just after the last sample of any channel (its t0 + n / fs) in s."""
         return max((c.t_end for c in self.channels), default=0.0)
 
     @property
+    def t_last(self) -> float:
+        """Time of the last sample of any channel in s."""
+        return max((c.t0 + (c.n - 1) / c.fs for c in self.channels if c.n), default=self.t_start)
+
+    @property
     def duration(self) -> float:
-        return self.t_end - self.t_start
+        """Span of the sample times in s: from the first sample of any channel to
+        the last of any (a channel of two samples 12.4 s apart spans 12.4 s,
+        not the 24.8 s of its n / fs)."""
+        return self.t_last - self.t_start
 
     def crop(self, tmin: float | None = None, tmax: float | None = None) -> Recording:
         """Return the part with ``tmin <= t < tmax`` of every channel (no data read)."""
