@@ -20,7 +20,9 @@ A channel map is a TOML file (contract in DESIGN.md, "Channel map")::
 Further channel keys: ``charge_gain`` + ``charge_gain_unit`` (charge
 amplifier, with a ``pC/bar`` sensitivity), ``unit`` (unit of the stored
 samples when the file gives none, or gives a wrong one), ``full_scale`` (WAV:
-volts at digital full scale, default 1 V), and for ``role = "encoder"``
+volts at digital full scale, default 1 V), ``input_range = [low, high]``
+(the acquisition's range in the stored unit, where the file does not say:
+samples there count as clipped, :func:`slapsig.io.quality`), and for ``role = "encoder"``
 ``pulses_per_rev``, ``missing_teeth``, ``tdc_offset_deg``.
 
 Calibration (:func:`calibrate`): with a sensitivity, the stored samples must
@@ -35,6 +37,7 @@ refuses ambiguous guesses with a message that shows how to write the map.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -82,6 +85,7 @@ _CHANNEL_KEYS = (
     "offset",
     "unit",
     "full_scale",
+    "input_range",
     "pulses_per_rev",
     "missing_teeth",
     "tdc_offset_deg",
@@ -111,6 +115,7 @@ class ChannelSpec:
     pulses_per_rev: int | None = None
     missing_teeth: int = 0
     tdc_offset_deg: float | None = None
+    input_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -381,6 +386,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         except UnitError as e:
             raise ChannelMapError(f"{where} unit: {e}") from None
     full_scale = float(_number(where, "full_scale", tbl["full_scale"], positive=True)) if "full_scale" in tbl else None
+    input_range = _input_range(where, tbl["input_range"]) if "input_range" in tbl else None
     enc_given = [k for k in _ENCODER_KEYS if k in tbl]
     if role != "encoder" and enc_given:
         raise ChannelMapError(f'{where}: {", ".join(enc_given)} only apply to role = "encoder"')
@@ -401,8 +407,32 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
     if side is not None and role not in SIDED_ROLES:
         raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
     return ChannelSpec(
-        name, source, role, side, sens, sens_unit, gain, gain_unit, offset, unit, full_scale, ppr, missing, tdc
+        name,
+        source,
+        role,
+        side,
+        sens,
+        sens_unit,
+        gain,
+        gain_unit,
+        offset,
+        unit,
+        full_scale,
+        ppr,
+        missing,
+        tdc,
+        input_range,
     )
+
+
+def _input_range(where: str, v: Any) -> tuple[float, float]:
+    """``input_range = [low, high]``: the acquisition's range in the stored unit (for clipping)."""
+    if not isinstance(v, list) or len(v) != 2:
+        raise ChannelMapError(f"{where} input_range = {v!r}: expected [low, high] in the stored unit, e.g. [-10, 10]")
+    lo, hi = (float(_number(where, "input_range", x)) for x in v)
+    if not lo < hi:
+        raise ChannelMapError(f"{where} input_range = {v!r}: low must be below high")
+    return lo, hi
 
 
 # -- matching map entries to file channels -------------------------------
@@ -614,6 +644,13 @@ def build_channels(raw: RawFile, cmap: ChannelMap | None) -> list[tuple[ChannelI
                     f"{used[rc.source]}] maps already; each file channel is one transducer: map it once"
                 )
             used[rc.source] = spec.name
+            if spec.input_range is not None:
+                if rc.stored_scale != 1.0 or rc.stored_offset != 0.0:
+                    raise ChannelMapError(
+                        f"{where} input_range: {raw.path.name} stores integer codes whose range the file gives "
+                        "(digital full scale); leave input_range out"
+                    )
+                rc = dataclasses.replace(rc, daq_range=spec.input_range)
             cal, unit = calibrate(rc, spec.role, spec, where)
             enc = (
                 EncoderInfo(spec.pulses_per_rev, spec.missing_teeth, spec.tdc_offset_deg)

@@ -2,8 +2,19 @@
 
 Clipping is not an error (a clipped slap still has its timing); it is
 flagged.  A sample counts as clipped when it belongs to a run of at least
-:data:`MIN_RUN` consecutive samples at the channel's exact minimum or
-maximum, or at/beyond the acquisition's input range when the file states it.
+:data:`MIN_RUN` consecutive samples
+
+- at or beyond the acquisition's input range, when the file (a TDMS range
+  property, a WAV's integer codes) or the channel map (``input_range``)
+  states it; or
+- at the record's exact minimum or maximum, when that extreme lies away
+  from zero (at least half the largest magnitude of the record) and the
+  channel is not stepped.  So a hammer force that is exactly zero between
+  hits (a zero-padded or triggered record) is not clipped at zero, and a
+  stepped channel (a value table, a set point, a digital line: at most
+  :data:`STEPPED_LEVELS` distinct values, or most samples between the
+  extremes equal to their predecessor) is not clipped at its highest step.
+
 Encoder and index channels are square waves that sit at their rails by
 design, and a constant channel has no range to clip against: both report no
 clipping.
@@ -18,7 +29,7 @@ import numpy as np
 from slapsig.io import raw as _raw
 from slapsig.io.recording import Channel
 
-__all__ = ["ChannelQuality", "quality", "MIN_RUN"]
+__all__ = ["ChannelQuality", "quality", "MIN_RUN", "STEPPED_LEVELS", "STEPPED_FRACTION", "AWAY_FROM_ZERO"]
 
 MIN_RUN = 3
 
@@ -97,6 +108,23 @@ def _si_range(channel: Channel) -> tuple[float, float] | None:
     return (min(a, b), max(a, b))
 
 
+#: A channel is stepped (piecewise constant: a value table, a set point, a
+#: digital line) when it takes at most this many distinct values ...
+STEPPED_LEVELS = 16
+#: ... or when more than this fraction of its samples between the extremes
+#: equal their predecessor; its extremes are then steps, not rails.
+STEPPED_FRACTION = 0.5
+#: An extreme counts as a rail only when its magnitude is at least this
+#: fraction of the record's largest magnitude (it lies away from zero).
+AWAY_FROM_ZERO = 0.5
+
+
+def _rails(lo: float, hi: float) -> tuple[bool, bool]:
+    """Whether a plateau at the record's minimum / maximum lies away from zero (module notes)."""
+    big = max(abs(lo), abs(hi))
+    return (lo != 0 and abs(lo) >= AWAY_FROM_ZERO * big), (hi != 0 and abs(hi) >= AWAY_FROM_ZERO * big)
+
+
 def quality(channel: Channel, *, block: int | None = None) -> ChannelQuality:
     """Range, non-finite and clipped samples of a channel, computed block-wise.
 
@@ -115,6 +143,7 @@ def quality(channel: Channel, *, block: int | None = None) -> ChannelQuality:
     n = channel.n
     lo, hi = np.inf, -np.inf
     n_bad = 0
+    levels: set[float] = set()
     for _, x in channel.iter_blocks(block):
         fin = np.isfinite(x)
         nf = int(fin.sum())
@@ -123,19 +152,34 @@ def quality(channel: Channel, *, block: int | None = None) -> ChannelQuality:
             xf = x if nf == x.size else x[fin]
             lo = min(lo, float(xf.min()))
             hi = max(hi, float(xf.max()))
+            if len(levels) <= STEPPED_LEVELS:
+                levels.update(np.unique(xf[:1024]).tolist())  # most channels show many levels at once
+                if len(levels) <= STEPPED_LEVELS:
+                    levels.update(np.unique(xf).tolist())
     rng = _si_range(channel)
     if not np.isfinite(lo):
         return ChannelQuality(float("nan"), float("nan"), n_bad, 0, 0.0, n, rng)
     if channel.role in ("encoder", "encoder_index") or (lo == hi and rng is None):
         return ChannelQuality(lo, hi, n_bad, 0, 0.0, n, rng)
-    top, bottom = _RunCounter(), _RunCounter()
+    low_rail, high_rail = _rails(lo, hi)
+    # runs at the extremes or the range (rails), and at the range alone (for a stepped channel)
+    top, bottom, top_rng, bottom_rng = _RunCounter(), _RunCounter(), _RunCounter(), _RunCounter()
+    inner = inner_repeats = 0
+    last = np.nan
     for _, x in channel.iter_blocks(block):
-        at_hi = x == hi
-        at_lo = x == lo
-        if rng is not None:
-            at_hi |= x >= rng[1]
-            at_lo |= x <= rng[0]
-        top.feed(at_hi)
-        bottom.feed(at_lo)
+        in_hi = x >= rng[1] if rng is not None else np.zeros(x.shape, dtype=bool)
+        in_lo = x <= rng[0] if rng is not None else np.zeros(x.shape, dtype=bool)
+        top_rng.feed(in_hi)
+        bottom_rng.feed(in_lo)
+        top.feed(in_hi | (x == hi) if high_rail else in_hi)
+        bottom.feed(in_lo | (x == lo) if low_rail else in_lo)
+        between = (x > lo) & (x < hi)
+        prev = np.concatenate(([last], x[:-1]))
+        inner += int(np.count_nonzero(between))
+        inner_repeats += int(np.count_nonzero(between & (x == prev)))
+        last = x[-1] if x.size else last
+    stepped = len(levels) <= STEPPED_LEVELS or inner_repeats > STEPPED_FRACTION * inner
+    if stepped:
+        top, bottom = top_rng, bottom_rng
     n_clip = top.finish() + (bottom.finish() if lo != hi else 0)
     return ChannelQuality(lo, hi, n_bad, n_clip, n_clip / n if n else 0.0, n, rng)
