@@ -151,3 +151,48 @@ def test_large_file_matches_pandas(tmp_path):
     assert [c.source for c in raw] == ["acc_ats"]  # only the wanted column (and time) is parsed
     assert raw[0].fs == 51200.0
     np.testing.assert_array_equal(raw[0].data.read(0, n), df["acc_ats [m/s^2]"].to_numpy())
+
+
+def test_unit_suffixes_in_column_names(tmp_path):
+    import warnings
+
+    t = np.arange(200) / 1000.0
+    df = pd.DataFrame(
+        {
+            "t_ms": t * 1e3,
+            "force_N": np.sin(t),
+            "accel_ms2": np.cos(t),
+            "p_bar": 1.0 + t,
+            "mic_Pa": t,
+            "vel_mm_s": t,
+            "acc_ts": t,  # thrust side, not a unit
+        }
+    )
+    p = tmp_path / "u.csv"
+    df.to_csv(p, index=False)
+    raw = read_delimited(p)
+    assert raw.properties["time_column"] == "t_ms"  # a time column in ms
+    assert raw[0].fs == pytest.approx(1000.0)
+    units = {c.source: c.unit for c in raw}
+    assert units == {
+        "force_N": "N",
+        "accel_ms2": "m/s^2",
+        "p_bar": "bar",
+        "mic_Pa": "Pa",
+        "vel_mm_s": "mm/s",
+        "acc_ts": "",
+    }
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        rec = slapsig.read(p)
+    roles = {c.name: (c.role, c.unit) for c in rec}
+    assert roles["force_N"] == ("force", "N") and roles["accel_ms2"] == ("acceleration", "m/s^2")
+    assert roles["p_bar"] == ("cylinder_pressure", "Pa") and roles["mic_Pa"] == ("sound_pressure", "Pa")
+    np.testing.assert_allclose(rec["p_bar"].data, (1.0 + t) * 1e5)
+    np.testing.assert_allclose(rec["vel_mm_s"].data, t * 1e-3)
+    # a column without a unit: the guess says how to give one
+    hint = next(str(m.message) for m in w if "'acc_ts'" in str(m.message))
+    assert "kept as role other" in hint and "'acc_ts [unit]', or a suffix such as acc_ts_ms2" in hint
+    # a channel map names the column as written
+    rec = slapsig.read(p, {"channels": {"f": {"source": "force_N", "role": "force"}}})
+    np.testing.assert_allclose(rec["f"].data, np.sin(t))

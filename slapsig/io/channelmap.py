@@ -91,6 +91,14 @@ _CHANNEL_KEYS = (
     "tdc_offset_deg",
 )
 _ENCODER_KEYS = ("pulses_per_rev", "missing_teeth", "tdc_offset_deg")
+#: Column-name unit suffixes to suggest per role (slapsig.io.delimited.UNIT_SUFFIXES).
+_EXAMPLE_SUFFIX = {
+    "acceleration": "ms2",
+    "sound_pressure": "Pa",
+    "cylinder_pressure": "bar",
+    "force": "N",
+    "velocity": "mm_s",
+}
 _EXAMPLE = (
     '[channels.acc_ts] source = "<file channel>", role = "acceleration", side = "TS", '
     'sensitivity = 10.2, sensitivity_unit = "mV/(m/s^2)"'
@@ -693,9 +701,15 @@ def _guess_channels(raw: RawFile) -> list[tuple[ChannelInfo, RawChannel]]:
             cal, unit = calibrate(rc, role, None, where)
         except ChannelMapError:
             was = role + (f" {side}" if side else "")
+            how = (
+                f" or write its unit into the column name ('{rc.name} [unit]', or a suffix such as "
+                f"{rc.name}_{_EXAMPLE_SUFFIX.get(role, 'V')})"
+                if raw.format == "csv" and not rc.unit
+                else ""
+            )
             reason = (
                 f"looks like {was} ({reason}) but unit {rc.unit or '(none)'!r} needs a sensitivity: "
-                "kept as role other; calibrate it in a channel map"
+                f"kept as role other; calibrate it in a channel map{how}"
             )
             role, side, enc = "other", None, None
             cal, unit = calibrate(rc, "other", None, where)

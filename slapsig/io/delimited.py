@@ -8,7 +8,9 @@ Detected from the first lines of the file:
   are written ``1,25``);
 - comment lines at the top (``#``, ``%`` or ``//``), kept as file properties;
 - a header row of channel names, with units written ``acc_ts [m/s^2]`` or
-  ``acc_ts (g)``, or in a second row of units;
+  ``acc_ts (g)``, as a suffix (``force_N``, ``accel_ms2``, ``p_bar``:
+  :data:`UNIT_SUFFIXES`; the column keeps its whole name), or in a second
+  row of units;
 - no header at all: columns are then named by their 1-based number, which
   is what a channel map's ``source`` (and ``[recording] time``) give.
 
@@ -32,7 +34,7 @@ from model.units import UnitError, parse_unit
 from slapsig.errors import FileFormatError
 from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, rate_from_times
 
-__all__ = ["read_delimited", "sniff"]
+__all__ = ["read_delimited", "sniff", "suffix_unit", "UNIT_SUFFIXES"]
 
 _HEAD_BYTES = 256 * 1024
 _COMMENTS = ("#", "%", "//")
@@ -51,6 +53,41 @@ class _Layout:
     names: list[str] | None  # header names (units stripped), or None
     units: list[str]
     raw_header: list[str] | None
+
+
+#: Unit suffixes of column names (``force_N``, ``accel_ms2``, ``p_bar``,
+#: ``mic_Pa``, ``t_ms``), as loggers and scripts write them, and the unit
+#: each stands for.  Case matters (``mPa`` is not ``MPa``); only these are
+#: read, so that ``acc_ts`` (thrust side) or ``cyl_p`` stay names.
+UNIT_SUFFIXES: dict[str, str] = {
+    **{u: u for u in ("N", "kN", "Pa", "kPa", "MPa", "hPa", "bar", "mbar", "psi", "g", "V", "mV", "uV", "pC")},
+    **{u: u for u in ("s", "ms", "us", "Hz", "rpm", "deg", "degC")},
+    "ms2": "m/s^2",
+    "mps2": "m/s^2",
+    "m_s2": "m/s^2",
+    "mss": "m/s^2",
+    "mps": "m/s",
+    "m_s": "m/s",
+    "mm_s": "mm/s",
+    "mmps": "mm/s",
+    "pa": "Pa",
+    "kpa": "kPa",
+}
+
+
+def suffix_unit(name: str) -> tuple[str, str]:
+    """``(base, unit)`` of a column name that ends in a unit suffix
+    (:data:`UNIT_SUFFIXES`, after ``_`` or a space), else ``(name, "")``."""
+    text = name.strip()
+    for sep in ("_", " "):
+        parts = text.split(sep)
+        for k in (2, 1):  # "accel_m_s2" before "accel_m_s2".split()[-1]
+            if len(parts) > k:
+                tail = "_".join(parts[-k:])
+                base = sep.join(parts[:-k]).strip()
+                if tail in UNIT_SUFFIXES and base:
+                    return base, UNIT_SUFFIXES[tail]
+    return text, ""
 
 
 def _read_head(path: Path) -> list[str]:
@@ -140,7 +177,7 @@ def sniff(path: str | os.PathLike[str]) -> _Layout:
             units.append(u.strip())
         else:
             names.append(f)
-            units.append("")
+            units.append(suffix_unit(f)[1])
     # skip = lines to drop before data in the raw file (comments, blanks, header, units row)
     header_line = lines.index(body[0], i)
     skip = header_line + 1
@@ -237,7 +274,10 @@ def read_delimited(
         t_idx = _column_index(layout, time, n_cols, p, "time")
     elif layout.names is not None and sample_rate_hz is None:
         for j, nm in enumerate(layout.names):
-            if nm.strip().lower().replace(" ", "_") in _TIME_NAMES:
+            base = suffix_unit(nm)[0] if layout.units[j] else nm
+            if nm.strip().lower().replace(" ", "_") in _TIME_NAMES or (
+                layout.units[j] and base.strip().lower() in _TIME_NAMES
+            ):
                 t_idx = j
                 break
     if t_idx is None and sample_rate_hz is None:
