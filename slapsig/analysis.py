@@ -123,6 +123,7 @@ def analyse(
     engine: str | None = None,
     band: tuple[float, float] = (450.0, 3500.0),
     speed_rpm: float | None = None,
+    allow_truncated: bool = False,
 ) -> Analysis:
     """Detect slap events in a recording and compute its levels (module docstring).
 
@@ -138,6 +139,8 @@ def analyse(
         Band in Hz (seed 004 section 7: 450-3500 Hz).
     speed_rpm : float, optional
         Nominal speed, where there is no encoder; default the map's.
+    allow_truncated : bool
+        Read what a truncated file holds instead of refusing it.
 
     Returns
     -------
@@ -155,7 +158,7 @@ def analyse(
     band = (float(band[0]), float(band[1]))
     notes: list[str] = []
     with collect_warnings() as caught:
-        rec = slapsig.read(path, channels)
+        rec = slapsig.read(path, channels, allow_truncated=allow_truncated)
     notes += [str(w) for w in caught]
     event_chans = [c for c in rec if c.role in ("acceleration", "sound_pressure")]
     for c in event_chans:  # refuse a rate that cannot carry the band before any work

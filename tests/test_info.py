@@ -9,7 +9,7 @@ from synth_engine import Motion, encoder_signal, index_signal
 
 from slapsig import datasets
 from slapsig.cli import main
-from slapsig.commands.info import CHANNEL_KEYS, CRANK_KEYS, JSON_KEYS, PRESSURE_KEYS
+from slapsig.commands.info import CHANNEL_KEYS, CRANK_KEYS, JSON_KEYS, PRESSURE_KEYS, summarise
 from slapsig.errors import SlapsigError
 
 
@@ -93,7 +93,6 @@ REAL_SUMMARIES = {
 #: ... and the one-line error of the others.
 REAL_ERRORS = {
     "faulty_tdms_01.tdms": "not a readable TDMS file",
-    ".npy": "unknown file type '.npy'",
     ".txt": "values are complex numbers",
 }
 
@@ -378,3 +377,43 @@ def test_info_pressure_without_crank_angle_says_why(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "  p_cyl  cylinder_pressure" in out and "shorter than one engine cycle" in out
     assert "pressure:    not evaluated without a crank angle (see above)" in out
+
+
+def test_info_reads_the_npy_impact_arrays_that_mobility_reads(tmp_path, capsys):
+    fs = 25600.0
+    t = np.arange(4096) / fs
+    force = 80.0 * np.exp(-0.5 * ((t - 0.01) / 1e-4) ** 2)
+    acc = np.sin(2 * np.pi * 900.0 * t) * np.exp(-30 * t)
+    np.save(tmp_path / "hit.npy", np.vstack([t, force, acc]))
+    assert main(["info", str(tmp_path / "hit.npy"), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["format"] == "npy"
+    got = [(c["name"], c["role"], c["unit"], c["fs_hz"], c["n_samples"]) for c in s["channels"]]
+    assert got == [("force", "force", "N", fs, 4096), ("acceleration", "acceleration", "m/s^2", fs, 4096)]
+    assert s["channels"][0]["max"] == pytest.approx(80.0, rel=1e-6)
+    assert s["channels"][0]["n_clipped"] == 0  # exactly zero between hits is not clipping
+    assert s["crank_angle"]["method"] is None and "no cylinder pressure" in s["crank_angle"]["reason"]
+
+
+def test_info_reads_the_real_pyfrf_measurements():
+    from conftest import real_file
+
+    s = summarise(str(real_file("pyfrf", "measurements_1.npy")))
+    c = {ch["name"]: ch for ch in s["channels"]}
+    assert c["force"]["fs_hz"] == pytest.approx(25600.0) and c["force"]["n_samples"] == 25600
+    assert 65.0 <= c["force"]["max"] <= 90.0  # the README says 69-89 N peaks (68.6 N here)
+
+
+def test_truncated_file_hint_names_the_cli_option(tmp_path, capsys):
+    from io_helpers import write_tdms
+
+    path = write_tdms(tmp_path / "r.tdms", {"G": {"a": (np.arange(1000.0), {"wf_increment": 1e-3})}})
+    cut = tmp_path / "cut.tdms"
+    cut.write_bytes(path.read_bytes()[:-7])
+    assert main(["info", str(cut)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "truncated TDMS file" in err[0] and "--allow-truncated" in err[0]
+    assert main(["info", str(cut), "--allow-truncated", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["channels"][0]["n_samples"] < 1000
+    assert any("truncated TDMS file, reading what is there" in w for w in s["warnings"])

@@ -54,6 +54,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="nominal speed, rpm, where there is no encoder (default: the map's)",
     )
+    parser.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="read what a truncated file (a crashed acquisition) holds instead of refusing it",
+    )
     parser.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
 
 
@@ -64,7 +69,14 @@ def run(args: argparse.Namespace) -> int:
     path, cmap = recording_or_demo(args.file, args.channels)
     check_output(args.out, overwrite=args.overwrite, inputs=[f for f in (path, cmap) if f])  # before any work
     s = write_analysis(
-        analyse(path, cmap, engine=args.engine, band=tuple(args.band), speed_rpm=args.rpm),
+        analyse(
+            path,
+            cmap,
+            engine=args.engine,
+            band=tuple(args.band),
+            speed_rpm=args.rpm,
+            allow_truncated=args.allow_truncated,
+        ),
         args.out,
         overwrite=args.overwrite,
     )

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -95,6 +96,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML)")
     parser.add_argument("--engine", default=None, help="bundled engine name or engine TOML (default: the map's)")
     parser.add_argument("--rpm", type=argtypes.rpm, default=None, help="nominal speed, rpm (default: the map's)")
+    parser.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="read what a truncated file (a crashed acquisition) holds instead of refusing it",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
         "--figure",
@@ -118,6 +124,7 @@ def summarise(
     engine: str | None = None,
     speed_rpm: float | None = None,
     figure: str | None = None,
+    allow_truncated: bool = False,
 ) -> dict[str, Any]:
     """The summary of a recording as a dict with :data:`JSON_KEYS`.
 
@@ -125,8 +132,9 @@ def summarise(
     prevent a crank angle (no encoder, a recording shorter than a cycle, an
     undecodable encoder) are reported under ``crank_angle.reason``.  With
     ``figure``, :func:`write_figure` draws the crank angle and pressure there.
+    An impact-test array (``.npy``, shape (3, N): time, force, response) is
+    read as ``slapsig mobility`` reads it.
     """
-    import slapsig
     from slapsig.crank.angle import crank_angle, pressure_channel
     from slapsig.crank.indicating import cov
     from slapsig.errors import ChannelError, SignalError
@@ -135,7 +143,7 @@ def summarise(
     notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rec = slapsig.read(path, channels, nonfinite="keep")
+        rec = _read(path, channels, allow_truncated)
     notes += [str(w.message) for w in caught if "guessed:" not in str(w.message)]  # guesses go in the table
     chans = []
     for c in rec:
@@ -212,7 +220,7 @@ def summarise(
     m = rec.meta
     return {
         "file": m.source_file,
-        "format": m.extra.get("format"),
+        "format": m.extra.get("format") or Path(path).suffix.lower().lstrip(".") or None,
         "description": _description(m.extra),
         "sha256": m.sha256,
         "channel_map": m.channel_map or None,
@@ -227,6 +235,22 @@ def summarise(
     }
 
 
+def _read(path: str, channels: str | None, allow_truncated: bool) -> Any:
+    """The recording: ``slapsig.read``, or ``mobility``'s loader for an impact-test ``.npy`` array."""
+    import slapsig
+
+    if Path(path).suffix.lower() == ".npy":
+        from slapsig.errors import ChannelMapError
+        from slapsig.mobility.io import load_hit_array
+
+        if channels is not None:
+            raise ChannelMapError(
+                f"{path}: a .npy impact-test array has fixed rows (time, force, response); leave out --channels"
+            )
+        return load_hit_array(path)
+    return slapsig.read(path, channels, nonfinite="keep", allow_truncated=allow_truncated)
+
+
 def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> None:
     """Speed against time, pressure cycles against crank angle and log p - log V
     of the mean cycle, as a PNG written atomically (temporary file, then rename).
@@ -237,7 +261,6 @@ def write_figure(path: str, rec: Any, ca: Any, engine: str | None = None) -> Non
         If ``path`` is the recording itself, or without a crank angle to draw.
     """
     import os
-    from pathlib import Path
 
     from slapsig.crank.angle import _resolve_geometry, pressure_channel, to_angle_grid
     from slapsig.crank.indicating import cylinder_volume_for
@@ -416,7 +439,9 @@ def run(args: argparse.Namespace) -> int:
     from slapsig.datasets import recording_or_demo
 
     path, cmap = recording_or_demo(args.file, args.channels)
-    s = summarise(path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure)
+    s = summarise(
+        path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure, allow_truncated=args.allow_truncated
+    )
     if args.json:
         from slapsig.output import dump_json
 
