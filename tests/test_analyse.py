@@ -153,8 +153,9 @@ def test_levels_equal_independent_computation(demo_out):
 @pytest.mark.xfail(
     strict=True,
     reason="written for the previous demo (slaps at 10, 175, 365, 545, 700 deg); the demo is now the synthetic "
-    "generator's model-driven recording (datasets/demo/README.md), on which today's detector finds about 40 % "
-    "of the events: to be rewritten with the detection issue's detector (branch detect)",
+    "generator's model-driven recording (datasets/demo/README.md: slaps at 14, 236, 392, 600, 698 deg), on which "
+    "the detector finds recall 0.53, precision 0.71 within 3 deg (the 392 and 600 deg slaps sit 7-10 deg after "
+    "EVC and IVC): to be rewritten for it with the detector's own tests",
 )
 def test_events_against_demo_ground_truth(matched):
     ev, truth, which, err = matched
@@ -207,8 +208,9 @@ def test_events_against_demo_ground_truth(matched):
 @pytest.mark.xfail(
     strict=True,
     reason="written for the previous demo (slaps at 10, 175, 365, 545, 700 deg); the demo is now the synthetic "
-    "generator's model-driven recording (datasets/demo/README.md), on which today's detector finds about 40 % "
-    "of the events: to be rewritten with the detection issue's detector (branch detect)",
+    "generator's model-driven recording (datasets/demo/README.md: slaps at 14, 236, 392, 600, 698 deg), on which "
+    "the detector finds recall 0.53, precision 0.71 within 3 deg (the 392 and 600 deg slaps sit 7-10 deg after "
+    "EVC and IVC): to be rewritten for it with the detector's own tests",
 )
 def test_repeatability_of_demo(demo_out):
     cl = pd.read_csv(demo_out / "clusters.csv")
