@@ -542,14 +542,24 @@ def _json(obj: Any) -> str:
     return json.dumps(obj, indent=1, sort_keys=False, allow_nan=True, default=str)
 
 
+def _is_demo(r: ValidationResult) -> bool:
+    from slapsig.datasets import path as dataset_path
+
+    demo = dataset_path("demo").resolve()
+    return demo in Path(r.analysis.path).resolve().parents
+
+
 def write_page(r: ValidationResult, s: dict[str, Any], folder: Path) -> Path:
     """``index.html`` in ``folder`` (module docstring)."""
     rep = Report(f"slapsig validate: {r.title}", toc=True)
     if s["synthetic"]:
-        rep.add_note(
-            "SYNTHETIC data: this recording was generated, not measured (datasets/demo). Its slap events were "
-            "placed by the model, so agreement shows that the pipeline works, not that the model is right."
-        )
+        text = "SYNTHETIC data: this recording was generated, not measured."
+        if _is_demo(r):
+            text += (
+                " It is the bundled demo (datasets/demo), whose slap events were placed by the transient model: "
+                "agreement shows that the pipeline works, not that the model is right."
+            )
+        rep.add_note(text)
     v = r.verdict
     rep.add_heading("Verdict")
     rep.add_verdict(v.status, v.headline, v.numbers, v.lines)
