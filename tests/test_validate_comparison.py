@@ -185,7 +185,7 @@ def test_verdict_right_model_agrees():
     assert v.status == "agrees"
     assert v.headline.startswith("The model's slap events agree with the recording:")
     assert "4 of the model's 6 predicted events" in v.headline
-    assert any("P2 ATS 18 deg (0 %)" in line and "P4 TS 286 deg (0 %)" in line for line in v.lines)
+    assert any("P2 ATS 18 deg (0 %, Lw 60 dB)" in line and "P4 TS 286 deg (0 %, Lw 55 dB)" in line for line in v.lines)
     labels = [k for k, _ in v.numbers]
     assert labels == ["detected slaps explained", "predicted events detected", "median onset error", "band-power lag"]
 
