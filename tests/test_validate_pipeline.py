@@ -19,8 +19,7 @@ import slapsig
 from slapsig.cli import main
 from slapsig.datasets import path as dataset_path
 from slapsig.output import MANIFEST
-from slapsig.validate.summary import COLUMNS
-from slapsig.validate.validation import TABLES
+from slapsig.validate.result import COLUMNS, TABLES
 
 pytestmark = pytest.mark.slow
 DEMO = dataset_path("demo")

@@ -115,7 +115,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from slapsig.validate.validation import ValidateSettings, validate
+    from slapsig.validate.result import ValidateSettings
+    from slapsig.validate.validation import validate
 
     structure: str | dict[str, str] | None = None
     if args.structure:

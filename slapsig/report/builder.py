@@ -258,7 +258,7 @@ class Report:
     def details(self, summary: str, *, open: bool = False) -> Iterator[Report]:
         """Parts added inside the block go into one collapsible ``<details>``
         section titled ``summary`` (open at first with ``open``)."""
-        part = {"kind": "details", "summary": str(summary), "open": bool(open), "parts": []}
+        part: dict[str, Any] = {"kind": "details", "summary": str(summary), "open": bool(open), "parts": []}
         outer = self._target
         outer.append(part)
         self._target = part["parts"]

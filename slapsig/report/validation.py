@@ -37,7 +37,7 @@ from slapsig.report import figures as F
 from slapsig.report.builder import Report
 
 if TYPE_CHECKING:
-    from slapsig.validate.validation import ValidationResult
+    from slapsig.validate.result import ValidationResult
 
 __all__ = ["write_figures", "write_page", "N_CYCLES_PLOTTED"]
 
@@ -158,19 +158,19 @@ def _levels_figure(r: ValidationResult, folder: Path) -> str | None:
                     )
             ax.set_ylabel(f"{name}\nSPL (dB re 20 uPa)", fontsize=8)
         else:
-            s = r.signals[name]
-            colour = F.SIDE_COLOURS.get(s.side, "tab:purple")
-            ax.plot(s.angle_deg, s.measured_db, color="k", lw=0.9, label="measured")
-            ax.plot(s.angle_deg, s.predicted_db, color=colour, lw=0.6, ls=":", label="predicted alone")
+            sig = r.signals[name]
+            colour = F.SIDE_COLOURS.get(sig.side, "tab:purple")
+            ax.plot(sig.angle_deg, sig.measured_db, color="k", lw=0.9, label="measured")
+            ax.plot(sig.angle_deg, sig.predicted_db, color=colour, lw=0.6, ls=":", label="predicted alone")
             ax.plot(
-                s.angle_deg,
-                s.predicted_seen_db,
+                sig.angle_deg,
+                sig.predicted_seen_db,
                 color=colour,
                 lw=0.9,
-                label=f"predicted in the measured background: r = {s.correlation:.2f}, best lag "
-                f"{s.lag_deg:+.0f} deg (r = {s.correlation_at_lag:.2f})",
+                label=f"predicted in the measured background: r = {sig.correlation:.2f}, best lag "
+                f"{sig.lag_deg:+.0f} deg (r = {sig.correlation_at_lag:.2f})",
             )
-            top = np.nanmax(np.concatenate([s.measured_db, s.predicted_db]))
+            top = np.nanmax(np.concatenate([sig.measured_db, sig.predicted_db]))
             ax.set_ylim(top - 45.0, top + 3.0)
             ax.set_ylabel(f"{name}\nband power\n(dB re (1 um/s^2)^2)", fontsize=8)
         ax.set_xlim(0.0, 720.0)
@@ -190,7 +190,8 @@ def _levels_figure(r: ValidationResult, folder: Path) -> str | None:
 def _model_figure(r: ValidationResult, folder: Path) -> str:
     tr = r.prediction.reference_traces()
     th = tr["crank_deg"].to_numpy(float)
-    clearance = r.analysis.spec.piston.clearance
+    spec = r.analysis.spec
+    clearance = spec.piston.clearance if spec is not None else float("nan")
     panels = []
     panels.append(
         (

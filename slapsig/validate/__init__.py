@@ -11,7 +11,7 @@
 The steps: the model's input from the recording (``model_input``), its
 prediction (``prediction``), the structural response (``structure``),
 signals (``signals``) and sound (``sound``), the verdict (``verdict``),
-summary and tables (``summary``).
+the result with its summary and tables (``result``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ if TYPE_CHECKING:
         match_events,
     )
     from slapsig.validate.reference import read_events
-    from slapsig.validate.validation import ValidateSettings, ValidationResult, validate, write_validation
+    from slapsig.validate.result import ValidateSettings, ValidationResult
+    from slapsig.validate.validation import validate, write_validation
 
 __all__ = [
     "validate",
@@ -50,7 +51,8 @@ __all__ = [
 # the names load on first use: the command line builds every command's parser
 # at start-up, and `slapsig score` needs only the matcher
 _WHERE = {
-    **dict.fromkeys(("validate", "ValidateSettings", "ValidationResult", "write_validation"), "validation"),
+    **dict.fromkeys(("validate", "write_validation"), "validation"),
+    **dict.fromkeys(("ValidateSettings", "ValidationResult"), "result"),
     **dict.fromkeys(
         ("DEFAULT_TOLERANCE_DEG", "MatchResult", "MatchSettings", "match_events", "class_recall", "chance_coverage"),
         "match",

@@ -82,7 +82,7 @@ class ModelInput:
     cycles: np.ndarray
     speed_rpm: float
     pegging: dict[str, Any] = field(default_factory=dict)
-    per_cycle: dict[str, list[float]] = field(default_factory=dict)
+    per_cycle: dict[str, list[Any]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
 
     @property
@@ -213,7 +213,7 @@ def model_input(
         src += f", pegged ({pegging['method']})"
     trace = PressureTrace(grid.crank_deg, values, rpm, src)
     net = imep(grid.crank_deg, values, spec.geometry, "net")
-    per_cycle = {
+    per_cycle: dict[str, list[Any]] = {
         "cycle": [int(c) for c in grid.cycles],
         "mean_rpm": [float(v) for v in rpm.mean(axis=1)],
         "min_rpm": [float(v) for v in rpm.min(axis=1)],

@@ -140,8 +140,9 @@ def predicted_spl_history(traces: pd.DataFrame, fs: float, band: tuple[float, fl
     y = bandpass(np.tile(x, 3), fs, band[0], band[1])
     angle = np.concatenate([th - th[0] + 720.0 * k for k in range(3)])
     full = spl_history_angle(y, angle, window_deg=WINDOW_DEG, hop_deg=HOP_DEG, ref=P_REF)
-    mid = (full.crank_deg >= 720.0) & (full.crank_deg < 1440.0)
-    return full.crank_deg[mid] - 720.0, full.level_db[mid]
+    centres = np.asarray(full.crank_deg, dtype=np.float64)  # windows in crank angle: their centres
+    mid = (centres >= 720.0) & (centres < 1440.0)
+    return centres[mid] - 720.0, full.level_db[mid]
 
 
 def measured_spl_history(levels: pd.DataFrame, microphone: str, cycles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -29,195 +29,27 @@ Everything runs under one progress bar.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from model.slap_events import MERGE_TOL_DEG
 from slapsig.errors import SignalError
 from slapsig.log import collect_warnings, logger, processing_note
-from slapsig.validate.match import DEFAULT_TOLERANCE_DEG
+from slapsig.validate.result import SIDES, TABLES, ValidateSettings, ValidationResult
 
 if TYPE_CHECKING:
     from slapsig.analysis import Analysis
     from slapsig.validate.match import MatchResult
-    from slapsig.validate.model_input import ModelInput
     from slapsig.validate.prediction import Prediction
     from slapsig.validate.signals import SideSignals
-    from slapsig.validate.sound import LevelGap, SoundComparison
+    from slapsig.validate.sound import SoundComparison
     from slapsig.validate.structure import StructureResponse
-    from slapsig.validate.verdict import Verdict
 
-__all__ = ["ValidateSettings", "ValidationResult", "validate", "write_validation", "TABLES", "SIDES"]
-
-SIDES = ("TS", "ATS")
-
-#: The tables :func:`write_validation` writes (README: column dictionary).
-TABLES = ("events.csv", "matches.csv", "classes.csv", "cycles.csv", "band_power.csv", "spl.csv", "model_traces.csv")
-
-
-@dataclass(frozen=True)
-class ValidateSettings:
-    """Settings of :func:`validate`.
-
-    Attributes
-    ----------
-    engine : str or None
-        Bundled engine name or engine TOML; default the channel map's.
-    mode : str
-        Model of the reference cycle: ``transient`` (default), ``lumped`` or
-        ``quasi-static`` (:data:`slapsig.validate.prediction.MODES`).
-    tolerance_deg : float
-        Matching tolerance, deg CA (:data:`slapsig.validate.match.DEFAULT_TOLERANCE_DEG`).
-    band : (float, float)
-        Band in Hz (seed 004 section 7).
-    structure : str, mapping or None
-        Structural response file for both sides, or ``{"TS": file, "ATS": file}``;
-        None: the engine spec's block (:mod:`slapsig.validate.structure`).
-    structure_kind : str or None
-        Kind of a text FRF (``accelerance``, ``mobility``, ``receptance``).
-    peg : str or None
-        Peg unpegged pressure (``intake`` or ``polytropic``); None refuses it.
-    spl_calibration : str, float or None
-        None (default, uncalibrated), ``"measured"`` or an offset in dB
-        added to the predicted SPL, labelled CALIBRATED.
-    transient : mapping
-        Transient settings replacing :data:`slapsig.validate.prediction.TRANSIENT_SETTINGS`.
-    merge_tol_deg : float
-        Predicted events of one side closer than this are one event, deg.
-    """
-
-    engine: str | None = None
-    mode: str = "transient"
-    tolerance_deg: float = DEFAULT_TOLERANCE_DEG
-    band: tuple[float, float] = (450.0, 3500.0)
-    structure: str | Mapping[str, str] | None = None
-    structure_kind: str | None = None
-    peg: str | None = None
-    spl_calibration: str | float | None = None
-    transient: Mapping[str, Any] = field(default_factory=dict)
-    merge_tol_deg: float = MERGE_TOL_DEG
-
-    def __post_init__(self) -> None:
-        from slapsig.validate.match import MatchSettings
-        from slapsig.validate.model_input import PEG_METHODS
-        from slapsig.validate.prediction import MODES
-
-        if self.mode not in MODES:
-            raise SignalError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
-        MatchSettings(self.tolerance_deg)  # checks it
-        if self.peg is not None and self.peg not in PEG_METHODS:
-            raise SignalError(f"peg {self.peg!r}: expected one of {', '.join(PEG_METHODS)} (or none)")
-        lo, hi = self.band
-        if not (0 < lo < hi):
-            raise SignalError(f"band {lo!r}-{hi!r} Hz: expected 0 < low < high")
-        if not (math.isfinite(self.merge_tol_deg) and 0 <= self.merge_tol_deg < self.tolerance_deg * 10):
-            raise SignalError(f"merge_tol_deg {self.merge_tol_deg!r}: expected a small angle >= 0 deg")
-
-    def summary(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["band"] = list(self.band)
-        d["transient"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dict(self.transient).items()}
-        if isinstance(self.structure, Mapping):
-            d["structure"] = dict(self.structure)
-        return d
-
-
-@dataclass(frozen=True, eq=False)
-class ValidationResult:
-    """Everything :func:`validate` compared (module docstring).
-
-    Attributes
-    ----------
-    analysis : Analysis
-    model_input : ModelInput
-    prediction : Prediction
-    detected : DataFrame
-        Detected events of the complete cycles in the events schema, every
-        label (the match's first table).
-    predicted : DataFrame
-        Predicted events (the match's second table).
-    match : MatchResult
-        Side-aware, one-to-one within the tolerance.
-    classes : DataFrame
-        Per predicted event class: the reference cycle's event and the fraction of cycles it was detected in.
-    chance : dict
-        Chance coverage of the predicted events (all, TS, ATS) and ``pooled``.
-    explained : dict
-        The share of detected slaps the model explains (:func:`explained`).
-    structure : dict of str to StructureResponse
-        Per side.
-    signals : dict of str to SideSignals
-        Per accelerometer channel.
-    sound : dict of str to SoundComparison
-        Per microphone.
-    gap : LevelGap
-    verdict : Verdict
-    settings : ValidateSettings
-    warnings, history : tuple of str
-    """
-
-    analysis: Analysis
-    model_input: ModelInput
-    prediction: Prediction
-    detected: pd.DataFrame
-    predicted: pd.DataFrame
-    match: MatchResult
-    classes: pd.DataFrame
-    chance: dict[str, float]
-    explained: dict[str, Any]
-    structure: dict[str, StructureResponse]
-    signals: dict[str, SideSignals]
-    sound: dict[str, SoundComparison]
-    gap: LevelGap
-    verdict: Verdict
-    settings: ValidateSettings
-    warnings: tuple[str, ...] = ()
-    history: tuple[str, ...] = ()
-
-    @property
-    def cycles(self) -> np.ndarray:
-        """The complete cycles compared."""
-        return self.prediction.cycles
-
-    @property
-    def title(self) -> str:
-        return self.analysis.title
-
-    def events_table(self) -> pd.DataFrame:
-        """Detected (every label) and predicted events of the complete cycles in
-        one table, sorted by crank angle: the events schema plus ``methods``,
-        ``event_class`` and ``matched`` (whether the event is in a pair).  The
-        detected rows keep the order of :attr:`detected` and the predicted
-        those of :attr:`predicted` (the pairs' ``index_a`` / ``index_b``)."""
-        from slapsig.events.schema import SCHEMA_COLUMNS
-
-        det = self.detected.copy()
-        det["matched"] = self.match.matched_a
-        pred = self.predicted.copy()
-        pred["matched"] = self.match.matched_b
-        cols = [*SCHEMA_COLUMNS, "methods", "event_class", "matched"]
-        for t in (det, pred):
-            for c in ("methods", "event_class"):
-                if c not in t.columns:
-                    t[c] = ""
-        det["_order"], pred["_order"] = np.arange(len(det)), np.arange(len(pred))
-        both = pd.concat([det[[*cols, "_order"]], pred[[*cols, "_order"]]], ignore_index=True)
-        both = both.sort_values(["source", "_order"], kind="stable")
-        both = both.sort_values("crank_deg_unwrapped", kind="stable")
-        return both.drop(columns="_order").reset_index(drop=True)
-
-    def summary(self) -> dict[str, Any]:
-        """The content of ``summary.json`` (without the list of files written)."""
-        from slapsig.validate.summary import summary
-
-        return summary(self)
+__all__ = ["validate", "write_validation", "explained", "ValidateSettings", "ValidationResult", "TABLES", "SIDES"]
 
 
 # --------------------------------------------------------------------------- steps
@@ -334,6 +166,8 @@ def _sound(a: Analysis, pred: Prediction, settings: ValidateSettings) -> dict[st
     from slapsig.validate.sound import compare_sound, predicted_spl_history
 
     spec = a.spec
+    if spec is None:
+        raise SignalError(f"{a.path}: no engine spec for the sound levels")
     traces = pred.reference_traces()
     hist = None
     if "predicted_signal_ts" in traces.columns:
@@ -439,8 +273,9 @@ def validate(
         settings = ValidateSettings(**kw)
     elif kw:
         settings = dataclasses.replace(settings, **kw)
-    path, channels = recording_or_demo(None if path is None else os.fspath(path), channels)
-    channels = None if channels is None else os.fspath(channels)
+    path, channels = recording_or_demo(
+        None if path is None else os.fspath(path), None if channels is None else os.fspath(channels)
+    )
     steps_after = 5 + 2 + (_WRITE_STEPS if out is not None else 0)  # input, model, match, sound, verdict; 2 sides
     holder: dict[str, Any] = {}
 
@@ -577,7 +412,7 @@ def write_validation(
     slapsig did not write is refused unless ``overwrite``)."""
     from slapsig.output import atomic_dir, write_json
     from slapsig.report.validation import write_figures, write_page
-    from slapsig.validate.summary import write_tables
+    from slapsig.validate.result import write_tables
 
     step = on_step or (lambda: None)
     summary = result.summary()
