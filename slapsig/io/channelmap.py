@@ -20,7 +20,9 @@ A channel map is a TOML file (contract in DESIGN.md, "Channel map")::
 Further channel keys: ``charge_gain`` + ``charge_gain_unit`` (charge
 amplifier, with a ``pC/bar`` sensitivity), ``unit`` (unit of the stored
 samples when the file gives none, or gives a wrong one), ``full_scale`` (WAV:
-volts at digital full scale, default 1 V), and for ``role = "encoder"``
+volts at digital full scale, default 1 V), ``input_range = [low, high]``
+(the acquisition's range in the stored unit, where the file does not say:
+samples there count as clipped, :func:`slapsig.io.quality`), and for ``role = "encoder"``
 ``pulses_per_rev``, ``missing_teeth``, ``tdc_offset_deg``.
 
 Calibration (:func:`calibrate`): with a sensitivity, the stored samples must
@@ -35,6 +37,7 @@ refuses ambiguous guesses with a message that shows how to write the map.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -47,7 +50,15 @@ from typing import Any
 from model.data import read_toml
 from model.units import UnitError, parse_unit, sensitivity_scale
 from slapsig.errors import ChannelError, ChannelGuessWarning, ChannelMapError
-from slapsig.io.guess import SIDED_ROLES, guess_role
+from slapsig.io.guess import SIDED_ROLES, guess_role, name_tokens
+from slapsig.io.limits import (
+    GENERIC_MAGNITUDE,
+    MAX_PULSES_PER_REV,
+    SI_MAGNITUDE,
+    SPEED_RPM,
+    TDC_OFFSET_DEG,
+    sensitivity_range,
+)
 from slapsig.io.raw import RawChannel, RawFile
 from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
 
@@ -74,11 +85,20 @@ _CHANNEL_KEYS = (
     "offset",
     "unit",
     "full_scale",
+    "input_range",
     "pulses_per_rev",
     "missing_teeth",
     "tdc_offset_deg",
 )
 _ENCODER_KEYS = ("pulses_per_rev", "missing_teeth", "tdc_offset_deg")
+#: Column-name unit suffixes to suggest per role (slapsig.io.delimited.UNIT_SUFFIXES).
+_EXAMPLE_SUFFIX = {
+    "acceleration": "ms2",
+    "sound_pressure": "Pa",
+    "cylinder_pressure": "bar",
+    "force": "N",
+    "velocity": "mm_s",
+}
 _EXAMPLE = (
     '[channels.acc_ts] source = "<file channel>", role = "acceleration", side = "TS", '
     'sensitivity = 10.2, sensitivity_unit = "mV/(m/s^2)"'
@@ -103,6 +123,7 @@ class ChannelSpec:
     pulses_per_rev: int | None = None
     missing_teeth: int = 0
     tdc_offset_deg: float | None = None
+    input_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -172,7 +193,15 @@ def as_channel_map(channels: str | os.PathLike[str] | ChannelMap | Mapping[str, 
 
 
 def _number(
-    where: str, key: str, v: Any, *, positive: bool = False, integer: bool = False, minimum: float | None = None
+    where: str,
+    key: str,
+    v: Any,
+    *,
+    positive: bool = False,
+    integer: bool = False,
+    minimum: float | None = None,
+    within: tuple[float, float] | None = None,
+    unit: str = "",
 ) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
@@ -183,7 +212,21 @@ def _number(
         raise ChannelMapError(f"{where} {key} = {v!r}: must be positive")
     if minimum is not None and v < minimum:
         raise ChannelMapError(f"{where} {key} = {v!r}: must be at least {minimum:g}")
+    if within is not None and not within[0] <= v <= within[1]:
+        u = f" {unit}" if unit else ""
+        raise ChannelMapError(f"{where} {key} = {v!r}: expected {within[0]:g} to {within[1]:g}{u}")
     return v
+
+
+def _check_sensitivity(where: str, role: str, sens: float, unit: str, s_si: float, raw_si: str, meas_si: str) -> None:
+    """Refuse a sensitivity no transducer of ``role`` has (:data:`slapsig.io.limits.SENSITIVITY`)."""
+    lo, hi = sensitivity_range(role, raw_si)
+    if not lo <= s_si <= hi:
+        gain = " with the charge gain" if raw_si == "V" and "C" in unit else ""
+        raise ChannelMapError(
+            f"{where} sensitivity = {sens!r} {unit}{gain} is {s_si:.3g} {raw_si}/({meas_si}); a {role} transducer has "
+            f"{lo:g} to {hi:g} {raw_si}/({meas_si}): check the value and its sensitivity_unit"
+        )
 
 
 def _string(where: str, key: str, v: Any) -> str:
@@ -219,7 +262,9 @@ def channel_map_from_dict(data: Mapping[str, Any], origin: str = "<dict>") -> Ch
     where = f"{top}: [recording]"
     _unknown(where, rec, _RECORDING_KEYS)
     engine = _string(where, "engine", rec["engine"]) if "engine" in rec else None
-    speed = float(_number(where, "speed_rpm", rec["speed_rpm"], positive=True)) if "speed_rpm" in rec else None
+    speed = None
+    if "speed_rpm" in rec:
+        speed = float(_number(where, "speed_rpm", rec["speed_rpm"], within=SPEED_RPM, unit="rpm"))
     torque = float(_number(where, "torque_nm", rec["torque_nm"])) if "torque_nm" in rec else None
     time: str | int | None = None
     if "time" in rec:
@@ -240,7 +285,55 @@ def channel_map_from_dict(data: Mapping[str, Any], origin: str = "<dict>") -> Ch
     if not isinstance(chans, Mapping) or not chans:
         raise ChannelMapError(f"{top}: no [channels.<name>] tables; add one per channel, e.g. {_EXAMPLE}")
     specs = [_channel_spec(top, name, tbl) for name, tbl in chans.items()]
+    _check_duplicate_sources(top, specs)
+    _check_sides(top, specs)
     return ChannelMap(tuple(specs), engine, speed, torque, time, fs, origin)
+
+
+def _check_duplicate_sources(top: str, specs: list[ChannelSpec]) -> None:
+    """Refuse two map entries that name the same source (each file channel is one transducer)."""
+    seen: dict[str, str] = {}
+    for sp in specs:
+        key = str(sp.source)
+        if key in seen:
+            raise ChannelMapError(
+                f"{top}: [channels.{seen[key]}] and [channels.{sp.name}] both have source = {sp.source!r}; "
+                "each file channel is one transducer: map it once"
+            )
+        seen[key] = sp.name
+
+
+def _check_sides(top: str, specs: list[ChannelSpec]) -> None:
+    """Warn when the sides cannot be what the map means: several transducers
+    of a role all on one side (none on the other, so no event can be told
+    apart by side), or a side against the channel's own name (``acc_ats`` on
+    TS).  Several transducers on one side are allowed: positions along the
+    liner are common."""
+    from slapsig.errors import DataWarning
+
+    for role in SIDED_ROLES:
+        sided = [sp for sp in specs if sp.role == role and sp.side is not None]
+        sides = {sp.side for sp in sided}
+        if len(sided) >= 2 and len(sides) == 1:
+            (side,) = sides
+            other = "ATS" if side == "TS" else "TS"
+            warnings.warn(
+                f"{top}: {', '.join(f'[channels.{sp.name}]' for sp in sided)} ({role}) are all on side {side}, "
+                f"none on {other}: events cannot be attributed to a side by comparing them; check the sides",
+                DataWarning,
+                stacklevel=4,
+            )
+    for sp in specs:
+        if sp.side is None:
+            continue
+        said = {t.upper() for t in name_tokens(sp.name) if t in ("ts", "ats")}
+        named = said.pop() if len(said) == 1 else None
+        if named is not None and named != sp.side:
+            warnings.warn(
+                f"{top}: [channels.{sp.name}] has side = {sp.side!r}, but its name says {named}; check the side",
+                DataWarning,
+                stacklevel=4,
+            )
 
 
 def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
@@ -280,7 +373,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         if gain_unit is not None:
             gain_unit = _string(where, "charge_gain_unit", gain_unit)
         try:
-            _, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
+            scale, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
         except UnitError as e:
             raise ChannelMapError(f"{where}: {e}") from None
         want = SI_UNITS.get(role)
@@ -289,6 +382,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
                 f"{where}: sensitivity_unit {sens_unit!r} measures {meas_si}, but role {role} is in {want}; "
                 f'give it per {want} (e.g. "mV/({want})") or change the role'
             )
+        _check_sensitivity(where, role, sens, sens_unit, 1.0 / scale, raw_si, meas_si)
     elif gain is not None or gain_unit is not None:
         raise ChannelMapError(f'{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = "pC/bar")')
     offset = float(_number(where, "offset", tbl["offset"])) if "offset" in tbl else 0.0
@@ -300,6 +394,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         except UnitError as e:
             raise ChannelMapError(f"{where} unit: {e}") from None
     full_scale = float(_number(where, "full_scale", tbl["full_scale"], positive=True)) if "full_scale" in tbl else None
+    input_range = _input_range(where, tbl["input_range"]) if "input_range" in tbl else None
     enc_given = [k for k in _ENCODER_KEYS if k in tbl]
     if role != "encoder" and enc_given:
         raise ChannelMapError(f'{where}: {", ".join(enc_given)} only apply to role = "encoder"')
@@ -311,17 +406,41 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
             raise ChannelMapError(
                 f"{where}: an encoder needs pulses_per_rev (tooth positions per revolution, missing ones included)"
             )
-        ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, minimum=1))
+        ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, within=(1, MAX_PULSES_PER_REV)))
         missing = int(_number(where, "missing_teeth", tbl.get("missing_teeth", 0), integer=True, minimum=0))
         if missing >= ppr:
             raise ChannelMapError(f"{where} missing_teeth = {missing}: must be less than pulses_per_rev = {ppr}")
         if "tdc_offset_deg" in tbl:
-            tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"]))
+            tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"], within=TDC_OFFSET_DEG, unit="deg"))
     if side is not None and role not in SIDED_ROLES:
         raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
     return ChannelSpec(
-        name, source, role, side, sens, sens_unit, gain, gain_unit, offset, unit, full_scale, ppr, missing, tdc
+        name,
+        source,
+        role,
+        side,
+        sens,
+        sens_unit,
+        gain,
+        gain_unit,
+        offset,
+        unit,
+        full_scale,
+        ppr,
+        missing,
+        tdc,
+        input_range,
     )
+
+
+def _input_range(where: str, v: Any) -> tuple[float, float]:
+    """``input_range = [low, high]``: the acquisition's range in the stored unit (for clipping)."""
+    if not isinstance(v, list) or len(v) != 2:
+        raise ChannelMapError(f"{where} input_range = {v!r}: expected [low, high] in the stored unit, e.g. [-10, 10]")
+    lo, hi = (float(_number(where, "input_range", x)) for x in v)
+    if not lo < hi:
+        raise ChannelMapError(f"{where} input_range = {v!r}: low must be below high")
+    return lo, hi
 
 
 # -- matching map entries to file channels -------------------------------
@@ -372,8 +491,24 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
     ------
     ChannelMapError
         When the stored unit cannot be turned into the role's SI unit (the
-        message says which key to give).
+        message says which key to give), or the map's offset is, in SI, far
+        beyond any value of the role (:data:`slapsig.io.limits.SI_MAGNITUDE`).
     """
+    cal, unit = _calibration(raw, role, spec, where)
+    if spec is not None and spec.offset:
+        si = abs(spec.offset / raw.stored_scale * cal.scale)
+        limit = SI_MAGNITUDE.get(role, GENERIC_MAGNITUDE)
+        if not si <= limit:
+            raise ChannelMapError(
+                f"{where} offset = {spec.offset!r} {cal.raw_unit or 'raw'} is {si:.3g} {unit} once calibrated; "
+                f"values of a {role} channel stay within +-{limit:g} {unit}: check the offset (it is in the stored "
+                "unit, subtracted before the sensitivity)"
+            )
+    return cal, unit
+
+
+def _calibration(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) -> tuple[Calibration, str]:
+    """:func:`calibrate` before the offset's check."""
     stored_unit = spec.unit if spec is not None and spec.unit else raw.unit
     # stored -> file unit: si = ((stored - off0) * s0 - map_offset) * rest
     s0, off0 = raw.stored_scale, raw.stored_offset
@@ -507,9 +642,23 @@ def build_channels(raw: RawFile, cmap: ChannelMap | None) -> list[tuple[ChannelI
     """
     if cmap is not None:
         out = []
+        used: dict[str, str] = {}
         for spec in cmap.channels:
             where = f"channel map {cmap.origin}: [channels.{spec.name}]"
             rc = find_source(raw, spec.source, where)
+            if rc.source in used:
+                raise ChannelMapError(
+                    f"{where} source = {spec.source!r} is {rc.source!r} of {raw.path}, which [channels."
+                    f"{used[rc.source]}] maps already; each file channel is one transducer: map it once"
+                )
+            used[rc.source] = spec.name
+            if spec.input_range is not None:
+                if rc.stored_scale != 1.0 or rc.stored_offset != 0.0:
+                    raise ChannelMapError(
+                        f"{where} input_range: {raw.path.name} stores integer codes whose range the file gives "
+                        "(digital full scale); leave input_range out"
+                    )
+                rc = dataclasses.replace(rc, daq_range=spec.input_range)
             cal, unit = calibrate(rc, spec.role, spec, where)
             enc = (
                 EncoderInfo(spec.pulses_per_rev, spec.missing_teeth, spec.tdc_offset_deg)
@@ -552,9 +701,15 @@ def _guess_channels(raw: RawFile) -> list[tuple[ChannelInfo, RawChannel]]:
             cal, unit = calibrate(rc, role, None, where)
         except ChannelMapError:
             was = role + (f" {side}" if side else "")
+            how = (
+                f" or write its unit into the column name ('{rc.name} [unit]', or a suffix such as "
+                f"{rc.name}_{_EXAMPLE_SUFFIX.get(role, 'V')})"
+                if raw.format == "csv" and not rc.unit
+                else ""
+            )
             reason = (
                 f"looks like {was} ({reason}) but unit {rc.unit or '(none)'!r} needs a sensitivity: "
-                "kept as role other; calibrate it in a channel map"
+                f"kept as role other; calibrate it in a channel map{how}"
             )
             role, side, enc = "other", None, None
             cal, unit = calibrate(rc, "other", None, where)
