@@ -124,6 +124,7 @@ def analyse(
     band: tuple[float, float] = (450.0, 3500.0),
     speed_rpm: float | None = None,
     allow_truncated: bool = False,
+    peg: str | None = None,
 ) -> Analysis:
     """Detect slap events in a recording and compute its levels (module docstring).
 
@@ -141,6 +142,9 @@ def analyse(
         Nominal speed, where there is no encoder; default the map's.
     allow_truncated : bool
         Read what a truncated file holds instead of refusing it.
+    peg : {"none", "intake", "absolute", "polytropic"}, optional
+        How to peg the cylinder pressure (:mod:`slapsig.crank.pegging`);
+        default the channel map's, else none (unpegged pressure is warned).
 
     Returns
     -------
@@ -174,10 +178,14 @@ def analyse(
     history = list(rec.history)
     try:
         with collect_warnings() as caught:
-            ca = crank_angle(rec, spec=spec, speed_rpm=speed_rpm)
+            ca = crank_angle(rec, spec=spec, speed_rpm=speed_rpm, peg=peg)
         notes += [str(w) for w in caught]
         notes += [w for w in ca.warnings if w not in notes]
         history.append(processing_note("crank_angle", method=ca.method, tdc_source=ca.tdc_source))
+        if ca.pegging is not None and ca.pegging.method != "none":
+            note = processing_note("peg_pressure", channel=ca.pegging.channel.name, method=ca.pegging.method)
+            rec = rec.with_channels([ca.pegging.channel], note)
+            history.append(note)
         if ca.n_cycles == 0:
             raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
         bar()
@@ -224,6 +232,22 @@ def no_events(settings: Any, ca: CrankAngle) -> EventsResult:
         settings,
         ca.n_cycles,
     )
+
+
+def _pressure(ca: CrankAngle) -> dict[str, Any] | None:
+    """The pressure's pegging in ``summary.json`` (None without a pegged or checked pressure)."""
+    pg = ca.pegging
+    if pg is None:
+        return None
+    return {
+        "channel": pg.channel.name,
+        "pegging": pg.method,
+        "pegging_offset_pa": float(np.mean(pg.offset_pa)),
+        "intake_level_pa": pg.intake_level_pa,
+        "unpegged": bool(pg.unpegged),
+        "peak_pressure_pa": float(ca.cycles["peak_pressure_pa"].mean()),
+        "peak_pressure_deg": float(ca.cycles["peak_pressure_deg"].mean()),
+    }
 
 
 def _versions() -> dict[str, str]:
@@ -273,6 +297,7 @@ def _summary(a: Analysis) -> dict[str, Any]:
             "tdc_uncertainty_deg": ca.tdc_uncertainty_deg,
             "tdc_source": ca.tdc_source,
         },
+        "pressure": _pressure(ca),
         "settings": {
             "band_hz": list(a.band),
             "detector": dataclasses.asdict(result.settings),

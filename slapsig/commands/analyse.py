@@ -22,6 +22,7 @@ from pathlib import Path
 
 from slapsig.analysis import analyse, write_analysis
 from slapsig.commands import argtypes
+from slapsig.io.recording import PEG_METHODS
 
 __all__ = ["add_arguments", "run"]
 
@@ -55,6 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="nominal speed, rpm, where there is no encoder (default: the map's)",
     )
     parser.add_argument(
+        "--peg",
+        choices=PEG_METHODS,
+        default=None,
+        help="peg the cylinder pressure: to the intake pressure near intake BDC, to an absolute transducer's "
+        "channel, or to a polytropic compression (default: the channel map's peg, else none)",
+    )
+    parser.add_argument(
         "--allow-truncated",
         action="store_true",
         help="read what a truncated file (a crashed acquisition) holds instead of refusing it",
@@ -76,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             band=tuple(args.band),
             speed_rpm=args.rpm,
             allow_truncated=args.allow_truncated,
+            peg=args.peg,
         ),
         args.out,
         overwrite=args.overwrite,

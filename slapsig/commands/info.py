@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from slapsig.commands import argtypes
+from slapsig.io.recording import PEG_METHODS
 
 __all__ = ["add_arguments", "run", "summarise", "JSON_KEYS"]
 
@@ -83,6 +84,10 @@ PRESSURE_KEYS = (
     "imep_net_pa",
     "imep_gross_cov",
     "imep_net_cov",
+    "pegging",
+    "pegging_offset_pa",
+    "intake_level_pa",
+    "unpegged",
 )
 
 
@@ -100,6 +105,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--allow-truncated",
         action="store_true",
         help="read what a truncated file (a crashed acquisition) holds instead of refusing it",
+    )
+    parser.add_argument(
+        "--peg",
+        choices=PEG_METHODS,
+        default=None,
+        help="peg the cylinder pressure: to the intake pressure near intake BDC, to an absolute transducer's "
+        "channel, or to a polytropic compression (default: the channel map's peg, else none)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
@@ -125,6 +137,7 @@ def summarise(
     speed_rpm: float | None = None,
     figure: str | None = None,
     allow_truncated: bool = False,
+    peg: str | None = None,
 ) -> dict[str, Any]:
     """The summary of a recording as a dict with :data:`JSON_KEYS`.
 
@@ -133,88 +146,33 @@ def summarise(
     undecodable encoder) are reported under ``crank_angle.reason``.  With
     ``figure``, :func:`write_figure` draws the crank angle and pressure there.
     An impact-test array (``.npy``, shape (3, N): time, force, response) is
-    read as ``slapsig mobility`` reads it.
+    read as ``slapsig mobility`` reads it.  ``peg`` pegs the cylinder
+    pressure (:mod:`slapsig.crank.pegging`; default the channel map's).
     """
-    from slapsig.crank.angle import crank_angle, pressure_channel
-    from slapsig.crank.indicating import cov
+    from slapsig.crank.angle import crank_angle
     from slapsig.errors import ChannelError, SignalError
-    from slapsig.io import quality
 
     notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         rec = _read(path, channels, allow_truncated)
     notes += [str(w.message) for w in caught if "guessed:" not in str(w.message)]  # guesses go in the table
-    chans = []
-    for c in rec:
-        q = quality(c)
-        chans.append(
-            {
-                "name": c.name,
-                "role": c.role,
-                "side": c.side,
-                "unit": c.unit,
-                "fs_hz": c.fs,
-                "t0_s": c.t0,
-                "n_samples": c.n,
-                "duration_s": c.duration,
-                "min": _finite(q.min),
-                "max": _finite(q.max),
-                "n_nan": q.n_nan,
-                "n_clipped": q.n_clipped,
-                "source": c.info.source,
-                "guessed": c.info.guessed,
-            }
-        )
     crank: dict[str, Any] = dict.fromkeys(CRANK_KEYS)
     crank["n_cycles"] = 0
     pressure: dict[str, Any] | None = None
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True):
             warnings.simplefilter("always")
-            ca = crank_angle(rec, spec=engine, speed_rpm=speed_rpm)
+            ca = crank_angle(rec, spec=engine, speed_rpm=speed_rpm, peg=peg)
         notes += list(ca.warnings)
     except (SignalError, ChannelError) as exc:
         crank["reason"] = " ".join(str(exc).split())
         ca = None
     if ca is not None:
-        tab = ca.cycles
-        crank.update(
-            {
-                "method": ca.method,
-                "n_cycles": ca.n_cycles,
-                "speed_rpm": ca.mean_rpm,  # the one mean speed (analyse reports the same)
-                "speed_min_rpm": float(tab["mean_rpm"].min()),
-                "speed_max_rpm": float(tab["mean_rpm"].max()),
-                "tdc_offset_deg": _finite(ca.tdc_offset_deg),
-                "tdc_uncertainty_deg": _finite(ca.tdc_uncertainty_deg),
-                "tdc_source": ca.tdc_source,
-                "firing_known": ca.firing_known,
-            }
-        )
-        if ca.encoder is not None:
-            e = ca.encoder
-            crank["encoder"] = {
-                "pulses_per_rev": e.pulses_per_rev,
-                "missing_teeth": e.missing_teeth,
-                "reference": e.reference,
-                "n_missing": e.n_missing,
-                "n_extra": e.n_extra,
-            }
-        pch = pressure_channel(rec, required=False)
-        if pch is not None and tab["peak_pressure_pa"].notna().any():
-            pressure = {
-                "channel": pch.name,
-                "peak_pressure_pa": _finite(tab["peak_pressure_pa"].mean()),
-                "peak_pressure_max_pa": _finite(tab["peak_pressure_pa"].max()),
-                "peak_pressure_deg": _finite(tab["peak_pressure_deg"].mean()),
-                "imep_gross_pa": _finite(tab["imep_gross_pa"].mean()),
-                "imep_net_pa": _finite(tab["imep_net_pa"].mean()),
-                "imep_gross_cov": _finite(cov(tab["imep_gross_pa"])),
-                "imep_net_cov": _finite(cov(tab["imep_net_pa"])),
-            }
-            if pressure["imep_net_pa"] is None:
-                notes.append("no engine geometry: IMEP not computed (name the engine in the map or with --engine)")
+        if ca.pegging is not None and ca.pegging.method != "none":
+            rec = rec.with_channels([ca.pegging.channel], f"pegged {ca.pegging.channel.name} ({ca.pegging.method})")
+        crank.update(_crank_summary(ca))
+        pressure = _pressure_summary(rec, ca, notes)
     if figure is not None:
         write_figure(figure, rec, ca, engine)
     m = rec.meta
@@ -228,11 +186,90 @@ def summarise(
         "nominal_speed_rpm": speed_rpm if speed_rpm is not None else m.speed_rpm,
         "torque_nm": m.torque_nm,
         "duration_s": rec.duration if len(rec) else 0.0,
-        "channels": chans,
+        "channels": [_channel_summary(c) for c in rec],
         "crank_angle": crank,
         "pressure": pressure,
         "warnings": notes,
     }
+
+
+def _channel_summary(c: Any) -> dict[str, Any]:
+    """One channel's row (:data:`CHANNEL_KEYS`): info and :func:`slapsig.io.quality`."""
+    from slapsig.io import quality
+
+    q = quality(c)
+    return {
+        "name": c.name,
+        "role": c.role,
+        "side": c.side,
+        "unit": c.unit,
+        "fs_hz": c.fs,
+        "t0_s": c.t0,
+        "n_samples": c.n,
+        "duration_s": c.duration,
+        "min": _finite(q.min),
+        "max": _finite(q.max),
+        "n_nan": q.n_nan,
+        "n_clipped": q.n_clipped,
+        "source": c.info.source,
+        "guessed": c.info.guessed,
+    }
+
+
+def _crank_summary(ca: Any) -> dict[str, Any]:
+    """The crank angle's entries (:data:`CRANK_KEYS` but ``reason``)."""
+    tab = ca.cycles
+    out: dict[str, Any] = {
+        "method": ca.method,
+        "n_cycles": ca.n_cycles,
+        "speed_rpm": ca.mean_rpm,  # the one mean speed (analyse reports the same)
+        "speed_min_rpm": float(tab["mean_rpm"].min()),
+        "speed_max_rpm": float(tab["mean_rpm"].max()),
+        "tdc_offset_deg": _finite(ca.tdc_offset_deg),
+        "tdc_uncertainty_deg": _finite(ca.tdc_uncertainty_deg),
+        "tdc_source": ca.tdc_source,
+        "firing_known": ca.firing_known,
+        "encoder": None,
+    }
+    if ca.encoder is not None:
+        e = ca.encoder
+        out["encoder"] = {
+            "pulses_per_rev": e.pulses_per_rev,
+            "missing_teeth": e.missing_teeth,
+            "reference": e.reference,
+            "n_missing": e.n_missing,
+            "n_extra": e.n_extra,
+        }
+    return out
+
+
+def _pressure_summary(rec: Any, ca: Any, notes: list[str]) -> dict[str, Any] | None:
+    """Peak pressure, IMEP and pegging (:data:`PRESSURE_KEYS`), or None without pressure cycles."""
+    from slapsig.crank.angle import pressure_channel
+    from slapsig.crank.indicating import cov
+
+    tab = ca.cycles
+    pch = pressure_channel(rec, required=False)
+    if pch is None or not tab["peak_pressure_pa"].notna().any():
+        return None
+    pg = ca.pegging
+    out = {
+        "channel": pch.name,
+        "peak_pressure_pa": _finite(tab["peak_pressure_pa"].mean()),
+        "peak_pressure_max_pa": _finite(tab["peak_pressure_pa"].max()),
+        "peak_pressure_deg": _finite(tab["peak_pressure_deg"].mean()),
+        "imep_gross_pa": _finite(tab["imep_gross_pa"].mean()),
+        "imep_net_pa": _finite(tab["imep_net_pa"].mean()),
+        "imep_gross_cov": _finite(cov(tab["imep_gross_pa"])),
+        "imep_net_cov": _finite(cov(tab["imep_net_pa"])),
+        "pegging": pg.method if pg is not None else None,
+        "pegging_offset_pa": _finite(np.mean(pg.offset_pa)) if pg is not None else None,
+        "intake_level_pa": _finite(pg.intake_level_pa) if pg is not None else None,
+        "unpegged": pg.unpegged if pg is not None else None,
+    }
+    if out["imep_net_pa"] is None:
+        notes.append("no engine geometry: IMEP not computed (name the engine in the map or with --engine)")
+    return out
 
 
 def _read(path: str, channels: str | None, allow_truncated: bool) -> Any:
@@ -417,6 +454,13 @@ def render(s: dict[str, Any]) -> str:
             f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
             f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg"
         )
+        if p["pegging"] is not None:
+            level = f"{p['intake_level_pa'] / 1e5:.3g} bar near intake BDC"
+            if p["pegging"] == "none":
+                peg = f"none ({level}{': looks unpegged, see the notes' if p['unpegged'] else ''})"
+            else:
+                peg = f"{p['pegging']}, mean offset {p['pegging_offset_pa'] / 1e5:+.3g} bar ({level})"
+            out.append(f"pegging:     {peg}")
         if p["imep_net_pa"] is not None:
             out.append(
                 f"IMEP:        net {p['imep_net_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_net_cov']), '.2f')} %), "
@@ -440,7 +484,13 @@ def run(args: argparse.Namespace) -> int:
 
     path, cmap = recording_or_demo(args.file, args.channels)
     s = summarise(
-        path, cmap, engine=args.engine, speed_rpm=args.rpm, figure=args.figure, allow_truncated=args.allow_truncated
+        path,
+        cmap,
+        engine=args.engine,
+        speed_rpm=args.rpm,
+        figure=args.figure,
+        allow_truncated=args.allow_truncated,
+        peg=args.peg,
     )
     if args.json:
         from slapsig.output import dump_json

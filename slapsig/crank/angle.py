@@ -38,6 +38,7 @@ include.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -47,9 +48,10 @@ from scipy.signal import find_peaks
 from model.spec import EngineSpec, Geometry
 from slapsig.crank.cycles import AngleGrid, channel_span, complete_cycles, cycle_table, to_angle_grid
 from slapsig.crank.encoder import BLOCK, EncoderDecode, decode, tooth_kinematics
-from slapsig.crank.indicating import TdcEstimate, estimate_tdc
+from slapsig.crank.indicating import Pegging, TdcEstimate, estimate_tdc
+from slapsig.crank.pegging import INTAKE_LEVEL_PA, peg_pressure
 from slapsig.crank.timing import CrankAngle, from_knots, normalised
-from slapsig.errors import ChannelError, CrankAngleWarning, SignalError
+from slapsig.errors import ChannelError, CrankAngleWarning, DataWarning, SignalError
 from slapsig.io.limits import SPEED_RPM, TDC_OFFSET_DEG, check_range
 from slapsig.io.recording import Channel, Recording
 
@@ -299,6 +301,7 @@ def crank_angle(
     step_deg: float = 0.5,
     smooth_angle: bool = True,
     block: int = BLOCK,
+    peg: str | None = None,
 ) -> CrankAngle:
     """Crank angle, speed, firing TDC and cycles of a recording.
 
@@ -332,6 +335,12 @@ def crank_angle(
         processed block by block, so that memory is bounded by the edges, the
         cycles and a block, not by the record's length (with an encoder; the
         pressure-only fallback reads the pressure channel whole).
+    peg : {"none", "intake", "absolute", "polytropic"}, optional
+        How to peg the cylinder pressure (:mod:`slapsig.crank.pegging`);
+        default the channel map's ``peg``, else none.  The cycle table's
+        peak pressures are then those of the pegged pressure, and
+        ``CrankAngle.pegging`` holds the pegged channel.  Unpegged pressure
+        is warned (:class:`~slapsig.errors.DataWarning`).
 
     Returns
     -------
@@ -479,10 +488,7 @@ def crank_angle(
             "(angle 0 is the first sample, not firing TDC)",
         )
 
-    table = cycle_table(ca, pch, geometry, step_deg=step_deg, block=block, firing_tdc=source != "unknown")
-    if table.empty:
-        raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
-    return CrankAngle(
+    final = CrankAngle(
         method=method,
         knot_time_s=ca.knot_time_s,
         knot_deg=ca.knot_deg,
@@ -494,8 +500,42 @@ def crank_angle(
         tdc_uncertainty_deg=unc if source != "unknown" else None,
         tdc_source=source,
         firing_known=firing_known,
-        cycles=table,
-        warnings=tuple(msgs),
         encoder=dec,
         tdc=tdc_est,
     )
+    pegging = _peg(rec, final, pch, peg, geometry, msgs) if pch is not None else None
+    pressure_used = pegging.channel if pegging is not None else pch
+    table = cycle_table(final, pressure_used, geometry, step_deg=step_deg, block=block, firing_tdc=source != "unknown")
+    if table.empty:
+        raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
+    return dataclasses.replace(final, cycles=table, warnings=tuple(msgs), pegging=pegging)
+
+
+def _peg(
+    rec: Recording, ca: CrankAngle, pch: Channel, peg: str | None, geometry: Geometry | None, msgs: list[str]
+) -> Pegging | None:
+    """The pressure pegged as asked (``peg``, else the channel map's), or
+    checked for being unpegged; None where firing TDC is unknown (said)."""
+    method = peg or (pch.info.peg.method if pch.info.peg is not None else "none")
+    if ca.tdc_source == "unknown":
+        if method != "none":
+            _warn(msgs, f"pressure {pch.name!r} not pegged: {method} pegging needs firing TDC, which is unknown")
+        return None
+    try:
+        pg = peg_pressure(rec, ca, pch, method, geometry=geometry)
+    except SignalError:
+        if method == "none":  # only the check: nothing to say where it cannot be made
+            return None
+        raise
+    if pg.note:
+        _warn(msgs, f"pegging {pch.name!r}: {pg.note}")
+    if pg.unpegged:
+        lo, hi = INTAKE_LEVEL_PA
+        text = (
+            f"pressure {pch.name!r} looks unpegged: its level near intake BDC is {pg.intake_level_pa / 1e5:.3g} bar, "
+            f"where an absolute cylinder pressure is {lo / 1e5:g}-{hi / 1e5:g} bar; peg it with --peg "
+            'intake|absolute|polytropic, or peg = "..." in its channel-map table'
+        )
+        msgs.append(text)
+        warnings.warn(text, DataWarning, stacklevel=3)
+    return pg

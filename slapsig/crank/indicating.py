@@ -33,9 +33,11 @@ from model import cylinder_pressure as _model_pressure
 from model.quasistatic import gas_force as _model_gas_force
 from model.spec import Geometry
 from slapsig.errors import SignalError
+from slapsig.io.recording import Channel
 
 __all__ = [
     "Pegged",
+    "Pegging",
     "Imep",
     "PolytropicFit",
     "cylinder_volume",
@@ -79,6 +81,38 @@ class Pegged:
     pressure: np.ndarray
     offset_pa: np.ndarray
     method: str
+
+
+@dataclass(frozen=True, eq=False)
+class Pegging:
+    """How a recording's cylinder pressure was pegged (:func:`slapsig.crank.pegging.peg_pressure`).
+
+    Attributes
+    ----------
+    method : str
+        ``"none"``, ``"intake"``, ``"absolute"`` or ``"polytropic"``.
+    offset_pa : ndarray
+        Offset added to each pegged cycle (zeros for ``"none"``).
+    cycles : ndarray of int
+        The cycles pegged (or checked).
+    intake_level_pa : float
+        Mean pressure within 5 deg of intake BDC, after pegging.
+    unpegged : bool
+        Whether the pressure looks unpegged: not pegged, and its intake level
+        is not that of an absolute pressure.
+    channel : Channel
+        The pegged pressure channel (the channel itself for ``"none"``).
+    note : str
+        What was assumed, if anything.
+    """
+
+    method: str
+    offset_pa: np.ndarray
+    cycles: np.ndarray
+    intake_level_pa: float
+    unpegged: bool
+    channel: Channel
+    note: str = ""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ import pandas as pd
 from scipy.interpolate import CubicSpline
 
 from slapsig.crank.encoder import EncoderDecode
-from slapsig.crank.indicating import TdcEstimate
+from slapsig.crank.indicating import Pegging, TdcEstimate
 from slapsig.io.recording import Channel
 
 __all__ = ["CrankAngle", "CYCLE_COLUMNS", "from_knots", "normalised"]
@@ -80,6 +80,9 @@ class CrankAngle:
         Everything assumed or repaired on the way.
     encoder : EncoderDecode or None
     tdc : TdcEstimate or None
+    pegging : Pegging or None
+        How the cylinder pressure was pegged (or checked for being unpegged),
+        with the pegged channel; None without pressure or firing TDC.
     """
 
     method: str
@@ -97,6 +100,7 @@ class CrankAngle:
     warnings: tuple[str, ...] = ()
     encoder: EncoderDecode | None = None
     tdc: TdcEstimate | None = None
+    pegging: Pegging | None = None
 
     # -- interpolants ---------------------------------------------------
     @functools.cached_property

@@ -22,8 +22,11 @@ amplifier, with a ``pC/bar`` sensitivity), ``unit`` (unit of the stored
 samples when the file gives none, or gives a wrong one), ``full_scale`` (WAV:
 volts at digital full scale, default 1 V), ``input_range = [low, high]``
 (the acquisition's range in the stored unit, where the file does not say:
-samples there count as clipped, :func:`slapsig.io.quality`), and for ``role = "encoder"``
-``pulses_per_rev``, ``missing_teeth``, ``tdc_offset_deg``.
+samples there count as clipped, :func:`slapsig.io.quality`), for ``role = "encoder"``
+``pulses_per_rev``, ``missing_teeth``, ``tdc_offset_deg``, and for ``role =
+"cylinder_pressure"`` its pegging (:mod:`slapsig.crank.pegging`): ``peg =
+"intake" | "absolute" | "polytropic" | "none"`` with ``intake_pressure_pa``,
+``peg_channel`` (the map's absolute transducer) or ``polytropic_exponent``.
 
 Calibration (:func:`calibrate`): with a sensitivity, the stored samples must
 be in its raw unit (volts; a file without a unit is taken as the SI raw unit,
@@ -60,7 +63,16 @@ from slapsig.io.limits import (
     sensitivity_range,
 )
 from slapsig.io.raw import RawChannel, RawFile
-from slapsig.io.recording import ROLES, SI_UNITS, SIDES, Calibration, ChannelInfo, EncoderInfo
+from slapsig.io.recording import (
+    PEG_METHODS,
+    ROLES,
+    SI_UNITS,
+    SIDES,
+    Calibration,
+    ChannelInfo,
+    EncoderInfo,
+    PegInfo,
+)
 
 __all__ = [
     "ChannelSpec",
@@ -86,11 +98,16 @@ _CHANNEL_KEYS = (
     "unit",
     "full_scale",
     "input_range",
+    "peg",
+    "intake_pressure_pa",
+    "peg_channel",
+    "polytropic_exponent",
     "pulses_per_rev",
     "missing_teeth",
     "tdc_offset_deg",
 )
 _ENCODER_KEYS = ("pulses_per_rev", "missing_teeth", "tdc_offset_deg")
+_PEG_KEYS = ("peg", "intake_pressure_pa", "peg_channel", "polytropic_exponent")
 #: Column-name unit suffixes to suggest per role (slapsig.io.delimited.UNIT_SUFFIXES).
 _EXAMPLE_SUFFIX = {
     "acceleration": "ms2",
@@ -124,6 +141,7 @@ class ChannelSpec:
     missing_teeth: int = 0
     tdc_offset_deg: float | None = None
     input_range: tuple[float, float] | None = None
+    peg: PegInfo | None = None
 
 
 @dataclass(frozen=True)
@@ -430,7 +448,36 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         missing,
         tdc,
         input_range,
+        _peg(where, role, tbl),
     )
+
+
+def _peg(where: str, role: str, tbl: Mapping[str, Any]) -> PegInfo | None:
+    """The pegging keys of a cylinder-pressure channel (:class:`~slapsig.io.recording.PegInfo`)."""
+    given = [k for k in _PEG_KEYS if k in tbl]
+    if not given:
+        return None
+    if role != "cylinder_pressure":
+        raise ChannelMapError(f'{where}: {", ".join(given)} only apply to role = "cylinder_pressure"')
+    method = tbl.get("peg", "none")
+    if method not in PEG_METHODS:
+        raise ChannelMapError(f"{where} peg = {method!r}: expected one of {', '.join(map(repr, PEG_METHODS))}")
+    need = {"intake": "intake_pressure_pa", "absolute": "peg_channel", "polytropic": "polytropic_exponent"}
+    stray = [k for k in given if k != "peg" and k != need.get(method)]
+    if stray:
+        raise ChannelMapError(f"{where}: {', '.join(stray)} do not apply to peg = {method!r}")
+    p_in = tbl.get("intake_pressure_pa")
+    if p_in is not None:
+        p_in = float(_number(where, "intake_pressure_pa", p_in, within=(1e3, 1e7), unit="Pa"))
+    ch = _string(where, "peg_channel", tbl["peg_channel"]) if "peg_channel" in tbl else None
+    if method == "absolute" and ch is None:
+        raise ChannelMapError(
+            f'{where}: peg = "absolute" needs peg_channel = "<name>", the map\'s channel of the absolute transducer'
+        )
+    n = tbl.get("polytropic_exponent")
+    if n is not None:
+        n = float(_number(where, "polytropic_exponent", n, within=(1.0, 1.8)))
+    return PegInfo(method, p_in, ch, n)
 
 
 def _input_range(where: str, v: Any) -> tuple[float, float]:
@@ -675,6 +722,7 @@ def build_channels(raw: RawFile, cmap: ChannelMap | None) -> list[tuple[ChannelI
                 source=rc.source,
                 calibration=cal,
                 encoder=enc,
+                peg=spec.peg,
             )
             out.append((info, rc))
         return out

@@ -31,6 +31,8 @@ __all__ = [
     "SI_UNITS",
     "Calibration",
     "EncoderInfo",
+    "PEG_METHODS",
+    "PegInfo",
     "ChannelInfo",
     "DataSource",
     "ArraySource",
@@ -128,6 +130,39 @@ class EncoderInfo:
     tdc_offset_deg: float | None = None
 
 
+#: How a cylinder-pressure channel is pegged (:mod:`slapsig.crank.pegging`).
+PEG_METHODS: tuple[str, ...] = ("none", "intake", "absolute", "polytropic")
+
+
+@dataclass(frozen=True)
+class PegInfo:
+    """How to peg a ``cylinder_pressure`` channel (from the channel map).
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`PEG_METHODS`: ``"none"`` (the transducer is absolute),
+        ``"intake"`` (to ``intake_pressure_pa`` near intake BDC),
+        ``"absolute"`` (to the absolute transducer ``channel``) or
+        ``"polytropic"`` (compression polytropic with ``exponent``).
+    intake_pressure_pa : float or None
+        Intake pegging: the pressure near intake BDC (None: 101325 Pa, assumed).
+    channel : str or None
+        Absolute pegging: the recording's channel of the absolute transducer (Pa).
+    exponent : float or None
+        Polytropic pegging: the exponent (None: 1.32, assumed).
+    """
+
+    method: str = "none"
+    intake_pressure_pa: float | None = None
+    channel: str | None = None
+    exponent: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.method not in PEG_METHODS:
+            raise ChannelError(f"pegging method {self.method!r} unknown; expected one of {', '.join(PEG_METHODS)}")
+
+
 @dataclass(frozen=True)
 class ChannelInfo:
     """The validated info record of one channel (cf. MNE's ``info['chs']``).
@@ -154,6 +189,8 @@ class ChannelInfo:
         Raw-to-SI calibration.
     encoder : EncoderInfo or None
         Encoder properties for ``encoder`` channels.
+    peg : PegInfo or None
+        How to peg a ``cylinder_pressure`` channel (None: not said).
     guessed : str
         Empty when role and side came from a channel map; otherwise how they
         were guessed (reported by ``slapsig info``).
@@ -169,6 +206,7 @@ class ChannelInfo:
     calibration: Calibration = field(default_factory=Calibration)
     encoder: EncoderInfo | None = None
     guessed: str = ""
+    peg: PegInfo | None = None
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
