@@ -227,3 +227,91 @@ def test_levels_and_edges_block_wise_equal_numpy_one_shot():
     neg = threshold_edges(-x, FS)
     np.testing.assert_array_equal(fall.times, neg.times)
     assert (fall.low, fall.high) == (-neg.high, -neg.low)
+
+
+# ---------------------------------------------------------------- tooth pitch
+def _imperfect_wheel(motion, t, ppr=60, missing=2, gap_error=0.09, tooth_sd=0.003, seed=3):
+    """A band-limited 0-5 V pulse train of a wheel whose teeth are off their nominal pitch:
+    random per-tooth errors and a gap ``gap_error`` longer than its nominal (missing + 1) pitches.
+    Returns the signal and each tooth position's true angle within the revolution (deg)."""
+    rng = np.random.default_rng(seed)
+    nominal = np.r_[missing + 1.0, np.zeros(missing), np.ones(ppr - missing - 1)]
+    span = nominal * (1.0 + rng.normal(0.0, tooth_sd, ppr))
+    span[0] = (missing + 1.0) * (1.0 + gap_error)
+    span[1 : missing + 1] = 0.0
+    span *= ppr / span.sum()
+    edges = np.concatenate(([0.0], np.cumsum(span)))  # in nominal pitches; tooth k's edge at edges[k]
+    starts = np.flatnonzero(nominal > 0)
+    theta = motion.theta(t) / (360.0 / ppr)  # shaft angle in nominal pitches
+    rev = np.floor(theta / ppr)
+    within = theta - rev * ppr
+    knots = np.r_[edges[starts], float(ppr)]
+    q = rev * ppr + np.interp(within, knots, np.r_[starts, ppr].astype(float))  # tooth phase: integer at an edge
+    s = np.sin(2 * np.pi * q)
+    absent = np.isin(np.floor(q).astype(np.int64) % ppr, np.arange(1, missing + 1))
+    u = np.where(absent, -np.tanh(2.5 * np.abs(s)), np.tanh(2.5 * s))
+    return 2.5 + 2.5 * u / np.tanh(2.5), edges[:-1] * (360.0 / ppr), span
+
+
+def test_tooth_pitch_correction_removes_the_gap_spikes():
+    from synth_engine import Motion
+
+    from slapsig.crank.encoder import tooth_kinematics
+
+    fs = 51200.0
+    # speed changing +-1 % per cycle and +-0.5 % twice per revolution (synchronous with the wheel)
+    motion = Motion(3000.0, theta0_deg=0.0, fluct=((0.01, 1.0, 0.3), (0.005, 4.0, 1.1)))
+    t = np.arange(int(0.8 * fs)) / fs  # 40 revolutions
+    x, _, span = _imperfect_wheel(motion, t)
+    ch = Channel.from_array(x, fs, "enc", role="encoder", encoder=EncoderInfo(60, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        raw = decode(ch, pitch_correction=False)
+        dec = decode(ch)
+    p = dec.pitch
+    assert p.applied and p.n_revolutions >= 35 and p.repeatability > 0.95
+    # the decode counts slots from its first edge, the wheel from the tooth before its gap
+    # (3 positions before the reference mark)
+    learned = np.roll(p.span, int(np.rint(dec.position[0])) + 3)
+    assert learned[0] == pytest.approx(span[0], abs=0.01)  # the gap: 3.26 pitches, not 3
+    teeth = slice(3, None)
+    assert np.corrcoef(learned[teeth], span[teeth])[0, 1] > 0.7  # the teeth's own 0.3 % errors, as learned
+    assert p.max_error == pytest.approx(0.085, abs=0.01)
+    # the edges at their true angles: 0.43 deg rms off without the correction, a tenth of that with it
+    true = motion.theta(dec.edge_times) - motion.theta(dec.reference_times[0])
+    rms = [float(np.std((d.angle_deg - true + 180.0) % 360.0 - 180.0)) for d in (raw, dec)]
+    assert rms[0] > 0.3 and rms[1] < 0.06, rms
+    # the speed: +-8 % spikes at every gap without the correction, under 0.6 % with it
+    worst = []
+    for d in (raw, dec):
+        kin = tooth_kinematics(d)
+        rel = kin.speed_rad_s / motion.speed_rad_s(kin.time_s) - 1.0
+        worst.append(float(np.max(np.abs(rel[40:-40]))))
+    assert worst[0] > 0.05 and worst[1] < 0.006, worst
+
+
+def test_a_perfect_wheel_is_left_as_it_is():
+    from synth_engine import Motion, encoder_signal
+
+    fs = 51200.0
+    motion = Motion(3000.0, fluct=((0.01, 1.0, 0.3),))
+    t = np.arange(int(0.8 * fs)) / fs
+    ch = Channel.from_array(
+        encoder_signal(motion, t, 60, missing_teeth=2), fs, "enc", role="encoder", encoder=EncoderInfo(60, 2)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dec = decode(ch)
+    assert dec.pitch is not None and not dec.pitch.applied and dec.pitch.max_error < 0.005
+    assert dec.corrected_position is dec.position
+
+
+def test_levels_are_those_of_the_pulse_train():
+    # EncoderDecode.levels used to stay (0.0, 1.0)
+    fs = 20000.0
+    t = np.arange(4000) / fs
+    x = np.where((t * 1000.0) % 1.0 < 0.5, 4.8, 0.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dec = decode(x, fs, 10)
+    assert dec.levels == (0.3, 4.8)

@@ -239,6 +239,9 @@ def _crank_summary(ca: Any) -> dict[str, Any]:
             "reference": e.reference,
             "n_missing": e.n_missing,
             "n_extra": e.n_extra,
+            "pitch_corrected": bool(e.pitch is not None and e.pitch.applied),
+            "pitch_max_error": e.pitch.max_error if e.pitch is not None and e.pitch.applied else None,
+            "pitch_revolutions": e.pitch.n_revolutions if e.pitch is not None else None,
         }
     return out
 
@@ -420,6 +423,11 @@ def render(s: dict[str, Any]) -> str:
             how += f", {wheel} pulses/rev, reference {e['reference']}"
             if e["n_missing"] or e["n_extra"]:
                 how += f", repaired {e['n_missing']} missing / {e['n_extra']} extra pulses"
+            if e.get("pitch_corrected"):
+                how += (
+                    f", tooth pitch corrected (learned over {e['pitch_revolutions']} revolutions; the largest slot "
+                    f"{100 * e['pitch_max_error']:.2g} % off nominal)"
+                )
         out.append(f"crank angle: {how}")
         out.append(
             f"speed:       {ca['speed_rpm']:.1f} rpm mean over the complete cycles "

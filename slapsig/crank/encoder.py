@@ -35,6 +35,7 @@ memory is bounded by a block and the edges whatever the record's length):
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import median_filter
 from scipy.signal import savgol_coeffs, savgol_filter
 
+from slapsig.crank.pitch import MIN_REVOLUTIONS, ToothPitch, corrected_positions, learn_pitch
 from slapsig.errors import ChannelError, CrankAngleWarning, EncoderError
 from slapsig.io.recording import Channel
 
@@ -129,6 +131,9 @@ class EncoderDecode:
         (low, high) levels of the pulse train.
     warnings : tuple of str
         What was repaired or assumed.
+    pitch : ToothPitch or None
+        The wheel's learned tooth pitch (:func:`slapsig.crank.pitch.learn_pitch`;
+        None with too few revolutions or when not asked for).
     """
 
     edge_times: np.ndarray
@@ -142,11 +147,25 @@ class EncoderDecode:
     repairs: tuple[Repair, ...] = ()
     levels: tuple[float, float] = (0.0, 1.0)
     warnings: tuple[str, ...] = field(default=())
+    pitch: ToothPitch | None = None
+
+    @property
+    def corrected_position(self) -> np.ndarray:
+        """Position of each edge in nominal tooth pitches with the wheel's
+        tooth-pitch correction (:mod:`slapsig.crank.pitch`) where it is
+        applied, 0 at the first reference mark; else :attr:`position`."""
+        if self.pitch is None or not self.pitch.applied:
+            return self.position
+        p_ref = -float(self.position[0])  # where the reference lies, counted from the first edge
+        base = self.position + p_ref
+        th = corrected_positions(np.concatenate((base, [p_ref])), self.pitch.span, self.pitch.nominal)
+        return th[:-1] - th[-1]
 
     @property
     def angle_deg(self) -> np.ndarray:
-        """Unwrapped shaft angle of each edge in degrees, 0 at the first reference mark."""
-        return self.position * (360.0 / self.pulses_per_rev)
+        """Unwrapped shaft angle of each edge in degrees, 0 at the first reference
+        mark (tooth-pitch corrected where the correction is applied)."""
+        return self.corrected_position * (360.0 / self.pulses_per_rev)
 
     @property
     def revolution(self) -> np.ndarray:
@@ -488,6 +507,7 @@ def decode(
     max_repair_fraction: float = 0.01,
     name: str | None = None,
     block: int = BLOCK,
+    pitch_correction: bool | str = "auto",
 ) -> EncoderDecode:
     """Decode an encoder pulse train into tooth edges counted from a reference.
 
@@ -521,6 +541,11 @@ def decode(
     block : int
         Samples of a channel read at a time (:func:`threshold_edges`; memory
         stays bounded, the result does not depend on it).
+    pitch_correction : {"auto", True, False}
+        Learn the wheel's tooth pitch over its revolutions
+        (:mod:`slapsig.crank.pitch`) and correct the angles with it: where
+        the errors stand out of the edge-timing noise (``"auto"``), always
+        (with enough revolutions), or never.
 
     Returns
     -------
@@ -534,6 +559,78 @@ def decode(
     ChannelError
         If the wheel (``pulses_per_rev``) is unknown.
     """
+    if pitch_correction not in ("auto", True, False):
+        raise EncoderError(f"pitch_correction {pitch_correction!r}: expected 'auto', True or False")
+    x, fs, t0, name, ppr, missing_teeth = _wheel(encoder, fs, t0, pulses_per_rev, missing_teeth, name)
+    found = threshold_edges(x, fs, t0=t0, hysteresis=hysteresis, edge=edge, name=name, block=block)
+    raw = found.times
+    if raw.size < 8:
+        raise EncoderError(
+            f"channel {name!r}: only {raw.size} pulses found; an encoder needs many (check the channel and its levels)"
+        )
+    warn: list[str] = []
+    samples_per_tooth = float(np.median(np.diff(raw))) * fs
+    if samples_per_tooth < 4.0:
+        warn.append(
+            f"encoder {name!r}: pulses only {samples_per_tooth:.2g} samples apart; edges are unreliable "
+            "(record the encoder faster, or use fewer pulses per revolution)"
+        )
+    c = _count_teeth(raw, name, ppr, missing_teeth, max_repair_fraction)
+    if missing_teeth > 0:
+        ref = _gap_reference(c, name, ppr, missing_teeth)
+    elif index is not None:
+        ref = _index_reference(c, index, fs, t0, index_fs, index_t0, hysteresis, ppr, block, warn)
+    else:
+        ref = _Reference(0.0, np.empty(0), "none", 0, None)
+        warn.append(
+            f"encoder {name!r} has no reference mark (no index channel, no missing teeth): the angle counts "
+            "from its first pulse"
+        )
+    n_missing, repairs = _missing_pulses(c, ref, missing_teeth)
+    _refuse_if_too_many(name, n_missing, c.extra.size, c.irregular, c.edges, repairs, max_repair_fraction)
+    n_irregular = int(c.irregular.sum())
+    if n_missing or c.extra.size or n_irregular:
+        where = np.sort(np.array([rp.time_s for rp in repairs] + list(c.edges[1:][c.irregular])))
+        warn.append(
+            f"encoder {name!r}: repaired {n_missing} missing and {c.extra.size} extra pulses"
+            + (f", {n_irregular} irregular intervals" if n_irregular else "")
+            + f" at {_where(where)}"
+        )
+    pitch = learn_pitch(c.edges, c.pos, ppr) if pitch_correction is not False else None
+    if pitch is not None and pitch_correction is True:
+        pitch = dataclasses.replace(pitch, applied=pitch.n_revolutions >= MIN_REVOLUTIONS)
+    if pitch is not None and pitch.applied:
+        warn.append(
+            f"encoder {name!r}: tooth-pitch correction learned over {pitch.n_revolutions} revolutions applied "
+            f"(the largest slot {100 * pitch.max_error:.2g} % off its nominal pitch)"
+        )
+    for w in warn:
+        warnings.warn(w, CrankAngleWarning, stacklevel=2)
+    return EncoderDecode(
+        edge_times=c.edges,
+        position=c.pos - ref.position,
+        pulses_per_rev=ppr,
+        missing_teeth=missing_teeth,
+        reference=ref.kind,
+        reference_times=ref.times,
+        n_missing=n_missing,
+        n_extra=int(c.extra.size),
+        repairs=tuple(sorted(repairs, key=lambda rp: rp.time_s)),
+        levels=(found.low, found.high),
+        warnings=tuple(warn),
+        pitch=pitch,
+    )
+
+
+def _wheel(
+    encoder: Channel | np.ndarray,
+    fs: float | None,
+    t0: float | None,
+    pulses_per_rev: int | None,
+    missing_teeth: int | None,
+    name: str | None,
+) -> tuple[Channel | np.ndarray, float, float, str, int, int]:
+    """The samples, rate, start, name and wheel of an encoder (a channel brings its own), checked."""
     if isinstance(encoder, Channel):
         info = encoder.info
         name = name or encoder.name
@@ -561,19 +658,38 @@ def decode(
             f"channel {name!r}: pulses_per_rev {ppr} / missing_teeth {missing_teeth} impossible; expected "
             "pulses_per_rev >= 1 and 0 <= missing_teeth < pulses_per_rev/2"
         )
+    return x, float(fs), t0, name, ppr, missing_teeth
 
-    raw = threshold_edges(x, fs, t0=t0, hysteresis=hysteresis, edge=edge, name=name, block=block).times
-    if raw.size < 8:
-        raise EncoderError(
-            f"channel {name!r}: only {raw.size} pulses found; an encoder needs many (check the channel and its levels)"
-        )
-    warn: list[str] = []
-    samples_per_tooth = float(np.median(np.diff(raw))) * fs
-    if samples_per_tooth < 4.0:
-        warn.append(
-            f"encoder {name!r}: pulses only {samples_per_tooth:.2g} samples apart; edges are unreliable "
-            "(record the encoder faster, or use fewer pulses per revolution)"
-        )
+
+@dataclass(frozen=True)
+class _Teeth:
+    """Edges counted into tooth positions (decode, module notes step 4)."""
+
+    edges: np.ndarray  # kept edge times
+    extra: np.ndarray  # times of the extra pulses removed
+    n: np.ndarray  # tooth positions each interval spans
+    irregular: np.ndarray  # intervals far from a whole number of teeth
+    pos: np.ndarray  # integer position of each edge from the first
+    repairs: list[Repair]  # the extra pulses
+
+
+@dataclass(frozen=True)
+class _Reference:
+    """Where the reference mark lies: ``position`` from the first edge, the
+    marks' ``times``, its ``kind``, the missing positions the wheel's gaps
+    account for, and the interval of each gap (gap wheels)."""
+
+    position: float
+    times: np.ndarray
+    kind: str
+    gap_missing: int
+    gap_intervals: np.ndarray | None
+
+
+def _count_teeth(raw: np.ndarray, name: str, ppr: int, missing_teeth: int, max_repair_fraction: float) -> _Teeth:
+    """Remove extra pulses, count the tooth positions of each interval, and
+    refuse early when there are too many anomalies for a reference search
+    (the gaps of a missing-tooth wheel counted as expected)."""
     local = _LocalInterval(raw)
     e, extra_t = _remove_extras(raw, local)
     r = local.ratio(e)
@@ -581,9 +697,6 @@ def decode(
     irregular = np.abs(r - n) > IRREGULAR_TOL
     pos = np.concatenate(([0], np.cumsum(n)))  # integer positions from the first edge
     repairs: list[Repair] = [Repair(float(t), "extra") for t in extra_t]
-
-    # too many anomalies make the reference search meaningless: check first,
-    # counting the gaps of a missing-tooth wheel as expected
     approx_gaps = missing_teeth * int(round(pos[-1] / ppr)) if missing_teeth else 0
     early = [Repair(float(e[i + 1]), "missing", int(n[i] - 1)) for i in np.flatnonzero(n > 1 + missing_teeth)[:10]]
     _refuse_if_too_many(
@@ -595,117 +708,100 @@ def decode(
         repairs + early,
         max_repair_fraction,
     )
+    return _Teeth(e, extra_t, n, irregular, pos, repairs)
 
-    # -- reference and missing pulses ---------------------------------
-    gap_missing = 0
-    if missing_teeth > 0:
-        m = missing_teeth
-        cand = np.flatnonzero(n >= m + 1)
-        if cand.size == 0:
-            raise EncoderError(
-                f"channel {name!r}: no gap of the {ppr}-{m} wheel found in {e.size} pulses; check missing_teeth "
-                "and pulses_per_rev in the channel map"
-            )
-        phase = np.bincount(pos[cand] % ppr, minlength=ppr)
-        # a pulse missing right before the gap moves its start one tooth back:
-        # vote over the gap start and the tooth before it
-        s0 = int(np.argmax(phase + 0.5 * np.roll(phase, 1)))
-        gaps = s0 + ppr * np.arange(-1, pos[-1] // ppr + 2)
-        gaps = gaps[(gaps >= pos[0]) & (gaps + m + 1 <= pos[-1])]
-        # the interval that starts at or before each gap must end after it
-        k = np.searchsorted(pos, gaps, side="right") - 1
-        covered = pos[k + 1] >= gaps + m + 1
-        if not covered.all():
-            bad = e[k[~covered]]
-            raise EncoderError(
-                f"channel {name!r}: {int((~covered).sum())} of {gaps.size} gaps of the {ppr}-{m} wheel hold pulses "
-                f"({_where(bad)}): the tooth count is inconsistent (extra pulses or wrong pulses_per_rev)"
-            )
-        gap_missing = m * gaps.size
-        refs = s0 + m + 1 + ppr * np.arange(-1, pos[-1] // ppr + 2)
-        p_ref = float(refs[refs >= pos[0]][0])
-        ref_times = e[np.isin(pos, refs)]
-        reference = "gap"
-    elif index is not None:
-        if isinstance(index, Channel):
-            ix, ifs, it0, iname = index, index.fs, index.t0, index.name
-        else:
-            ix, ifs = np.asarray(index, dtype=np.float64), fs if index_fs is None else index_fs
-            it0, iname = (t0 if index_t0 is None else index_t0), "index"
-        ti = threshold_edges(ix, ifs, t0=it0, hysteresis=hysteresis, edge="rising", name=iname, block=block).times
-        ti = ti[(ti >= e[0]) & (ti <= e[-1])]
-        if ti.size == 0:
-            raise EncoderError(
-                f"channel {iname!r}: no index pulse within the encoder pulses ({e[0]:.6g}-{e[-1]:.6g} s); "
-                "check the index channel"
-            )
-        pi = np.interp(ti, e, pos.astype(np.float64))
-        if ti.size > 1:
-            dp = np.diff(pi)
-            revs = np.rint(dp / ppr)
-            off = np.abs(dp - revs * ppr)
-            wrong = (revs < 1) | (off > 0.5)
-            if wrong.any():
-                gaps = dp[wrong]
-                shown = ", ".join(f"{g:.4g}" for g in gaps[:5]) + (
-                    f" and {gaps.size - 5} more" if gaps.size > 5 else ""
-                )
-                raise EncoderError(
-                    f"channel {iname!r}: index pulses {shown} encoder teeth apart (typically {np.median(dp):.4g}) "
-                    f"ending at {_where(ti[1:][wrong])}, not a multiple of pulses_per_rev = {ppr}; check "
-                    "pulses_per_rev in the channel map, and the index and encoder signals there"
-                )
-            if (revs > 1).any():
-                warn.append(f"index channel {iname!r}: {int((revs - 1).sum())} index pulses missing")
-        j = np.rint((pi - pi[0]) / ppr)
-        p_ref = float(np.mean(pi - j * ppr))
-        ref_times = ti
-        reference = "index"
-    else:
-        p_ref = 0.0
-        ref_times = np.empty(0)
-        reference = "none"
-        warn.append(
-            f"encoder {name!r} has no reference mark (no index channel, no missing teeth): the angle counts "
-            "from its first pulse"
+
+def _gap_reference(c: _Teeth, name: str, ppr: int, m: int) -> _Reference:
+    """The reference of a missing-tooth wheel: the first edge after its gap."""
+    e, n, pos = c.edges, c.n, c.pos
+    cand = np.flatnonzero(n >= m + 1)
+    if cand.size == 0:
+        raise EncoderError(
+            f"channel {name!r}: no gap of the {ppr}-{m} wheel found in {e.size} pulses; check missing_teeth "
+            "and pulses_per_rev in the channel map"
         )
+    phase = np.bincount(pos[cand] % ppr, minlength=ppr)
+    # a pulse missing right before the gap moves its start one tooth back:
+    # vote over the gap start and the tooth before it
+    s0 = int(np.argmax(phase + 0.5 * np.roll(phase, 1)))
+    gaps = s0 + ppr * np.arange(-1, pos[-1] // ppr + 2)
+    gaps = gaps[(gaps >= pos[0]) & (gaps + m + 1 <= pos[-1])]
+    # the interval that starts at or before each gap must end after it
+    k = np.searchsorted(pos, gaps, side="right") - 1
+    covered = pos[k + 1] >= gaps + m + 1
+    if not covered.all():
+        bad = e[k[~covered]]
+        raise EncoderError(
+            f"channel {name!r}: {int((~covered).sum())} of {gaps.size} gaps of the {ppr}-{m} wheel hold pulses "
+            f"({_where(bad)}): the tooth count is inconsistent (extra pulses or wrong pulses_per_rev)"
+        )
+    refs = s0 + m + 1 + ppr * np.arange(-1, pos[-1] // ppr + 2)
+    p_ref = float(refs[refs >= pos[0]][0])
+    return _Reference(p_ref, e[np.isin(pos, refs)], "gap", m * gaps.size, k)
 
+
+def _index_reference(
+    c: _Teeth,
+    index: Channel | np.ndarray,
+    fs: float,
+    t0: float,
+    index_fs: float | None,
+    index_t0: float | None,
+    hysteresis: float,
+    ppr: int,
+    block: int,
+    warn: list[str],
+) -> _Reference:
+    """The reference given by an index channel's rising edges (between teeth, interpolated)."""
+    e, pos = c.edges, c.pos
+    if isinstance(index, Channel):
+        ix, ifs, it0, iname = index, index.fs, index.t0, index.name
+    else:
+        ix, ifs = np.asarray(index, dtype=np.float64), fs if index_fs is None else index_fs
+        it0, iname = (t0 if index_t0 is None else index_t0), "index"
+    ti = threshold_edges(ix, ifs, t0=it0, hysteresis=hysteresis, edge="rising", name=iname, block=block).times
+    ti = ti[(ti >= e[0]) & (ti <= e[-1])]
+    if ti.size == 0:
+        raise EncoderError(
+            f"channel {iname!r}: no index pulse within the encoder pulses ({e[0]:.6g}-{e[-1]:.6g} s); "
+            "check the index channel"
+        )
+    pi = np.interp(ti, e, pos.astype(np.float64))
+    if ti.size > 1:
+        dp = np.diff(pi)
+        revs = np.rint(dp / ppr)
+        off = np.abs(dp - revs * ppr)
+        wrong = (revs < 1) | (off > 0.5)
+        if wrong.any():
+            gaps = dp[wrong]
+            shown = ", ".join(f"{g:.4g}" for g in gaps[:5]) + (f" and {gaps.size - 5} more" if gaps.size > 5 else "")
+            raise EncoderError(
+                f"channel {iname!r}: index pulses {shown} encoder teeth apart (typically {np.median(dp):.4g}) "
+                f"ending at {_where(ti[1:][wrong])}, not a multiple of pulses_per_rev = {ppr}; check "
+                "pulses_per_rev in the channel map, and the index and encoder signals there"
+            )
+        if (revs > 1).any():
+            warn.append(f"index channel {iname!r}: {int((revs - 1).sum())} index pulses missing")
+    j = np.rint((pi - pi[0]) / ppr)
+    return _Reference(float(np.mean(pi - j * ppr)), ti, "index", 0, None)
+
+
+def _missing_pulses(c: _Teeth, ref: _Reference, missing_teeth: int) -> tuple[int, list[Repair]]:
+    """Pulses found missing (the wheel's gaps excluded) and every repair."""
+    n, e = c.n, c.edges
     miss_at = np.flatnonzero(n > 1)
-    n_missing = int((n - 1).sum()) - gap_missing
-    if missing_teeth > 0:
+    n_missing = int((n - 1).sum()) - ref.gap_missing
+    if missing_teeth > 0 and ref.gap_intervals is not None:
         is_gap = np.zeros(n.size, bool)
-        is_gap[k] = True
+        is_gap[ref.gap_intervals] = True
         # intervals at a gap carry m positions of the wheel itself
         extra_gap = n - 1 - np.where(is_gap, missing_teeth, 0)
         miss_at = np.flatnonzero(extra_gap > 0)
         counts = extra_gap[miss_at]
     else:
         counts = n[miss_at] - 1
-    repairs += [Repair(float(e[i + 1]), "missing", int(c)) for i, c in zip(miss_at, counts, strict=True)]
-    n_extra = int(extra_t.size)
-    _refuse_if_too_many(name, n_missing, n_extra, irregular, e, repairs, max_repair_fraction)
-    n_irregular = int(irregular.sum())
-    if n_missing or n_extra or n_irregular:
-        where = np.sort(np.array([rp.time_s for rp in repairs] + list(e[1:][irregular])))
-        warn.append(
-            f"encoder {name!r}: repaired {n_missing} missing and {n_extra} extra pulses"
-            + (f", {n_irregular} irregular intervals" if n_irregular else "")
-            + f" at {_where(where)}"
-        )
-    for w in warn:
-        warnings.warn(w, CrankAngleWarning, stacklevel=2)
-    return EncoderDecode(
-        edge_times=e,
-        position=pos - p_ref,
-        pulses_per_rev=ppr,
-        missing_teeth=missing_teeth,
-        reference=reference,
-        reference_times=ref_times,
-        n_missing=n_missing,
-        n_extra=n_extra,
-        repairs=tuple(sorted(repairs, key=lambda rp: rp.time_s)),
-        warnings=tuple(warn),
-    )
+    repairs = c.repairs + [Repair(float(e[i + 1]), "missing", int(k)) for i, k in zip(miss_at, counts, strict=True)]
+    return n_missing, repairs
 
 
 def _refuse_if_too_many(
@@ -795,13 +891,18 @@ def tooth_kinematics(
     ToothKinematics
     """
     step = 360.0 / dec.pulses_per_rev
-    base = np.rint(dec.position - dec.position[0]).astype(np.int64)
-    full = np.arange(base[-1] + 1)
-    if full.size == base.size:
-        t = dec.edge_times.copy()
+    pos = dec.corrected_position
+    if pos is not dec.position:  # tooth-pitch corrected: the edges lie off the uniform grid
+        full = np.arange(np.floor(pos[-1] - pos[0] + 1e-9) + 1)
+        t = CubicSpline(pos - pos[0], dec.edge_times)(full)
     else:
-        t = CubicSpline(base.astype(np.float64), dec.edge_times)(full.astype(np.float64))
-        t[base] = dec.edge_times
+        base = np.rint(dec.position - dec.position[0]).astype(np.int64)
+        full = np.arange(base[-1] + 1)
+        if full.size == base.size:
+            t = dec.edge_times.copy()
+        else:
+            t = CubicSpline(base.astype(np.float64), dec.edge_times)(full.astype(np.float64))
+            t[base] = dec.edge_times
     dth = np.radians(step)
     d2 = np.diff(t, 2)
     sigma_t = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0) if d2.size else 0.0
@@ -820,7 +921,7 @@ def tooth_kinematics(
     return ToothKinematics(
         time_s=t,
         smooth_time_s=savgol_filter(t, w1, polyorder, deriv=0),
-        angle_deg=(full + dec.position[0]) * step,
+        angle_deg=(full + pos[0]) * step,
         speed_rad_s=speed,
         accel_rad_s2=-t2 / t1**3,
         window_deg=w1 * step,
