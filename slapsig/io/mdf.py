@@ -21,16 +21,20 @@ slices (``MDF.get(record_offset=, record_count=)``) as they are used.
 from __future__ import annotations
 
 import collections
+import contextlib
+import logging
 import os
 import struct
+import warnings
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from slapsig.errors import FileFormatError, MissingDependencyError
+from slapsig.errors import DataWarning, FileFormatError, MissingDependencyError
 from slapsig.io.raw import OpenFiles, RawChannel, RawFile, check_file, plain_properties, rate_from_times
 from slapsig.io.recording import ArraySource
 
@@ -74,12 +78,70 @@ def _errors() -> tuple[type[BaseException], ...]:
     return (*_LIB_ERRORS, MdfException)
 
 
+class _Collect(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def _asammdf_logs(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Keep asammdf's log lines off stderr (it prints them itself): what it
+    reports while a file is read (a damaged block skipped) becomes one
+    :class:`~slapsig.errors.DataWarning`; a failure is reported by the error."""
+    log = logging.getLogger("asammdf")
+    own = [h for h in log.handlers if isinstance(h, logging.StreamHandler)]
+    levels = [h.level for h in own]
+    for h in own:
+        h.setLevel(logging.CRITICAL + 1)
+    sink = _Collect()
+    log.addHandler(sink)
+    ok = False
+    try:
+        yield
+        ok = True
+    finally:
+        log.removeHandler(sink)
+        for h, lv in zip(own, levels, strict=True):
+            h.setLevel(lv)
+        if ok and sink.messages:
+            shown = "; ".join(dict.fromkeys(sink.messages))
+            warnings.warn(f"{Path(path).name}: asammdf reports {shown}", DataWarning, stacklevel=3)
+
+
 def _open_mdf(path: str) -> Any:
     asammdf = _asammdf(Path(path))
     try:
-        return asammdf.MDF(path)
+        with _asammdf_logs(path):
+            return asammdf.MDF(path)
     except _errors() as e:
-        raise FileFormatError(f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})") from e
+        message = f"{path}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})"
+        e.__traceback__ = None  # its frames hold the half-made MDF object
+    _collect_quietly()
+    raise FileFormatError(message)
+
+
+def _collect_quietly() -> None:
+    """Collect the MDF object asammdf left half made: its ``__del__`` fails
+    (AttributeError on the file it never opened) and would print a traceback
+    under the one error line of the command line."""
+    import gc
+    import sys
+
+    old = sys.unraisablehook
+
+    def hook(u: Any) -> None:
+        if not (u.exc_type is AttributeError and "MDF" in type(u.object).__qualname__ + repr(u.object)):
+            old(u)
+
+    sys.unraisablehook = hook
+    try:
+        gc.collect()
+    finally:
+        sys.unraisablehook = old
 
 
 #: Open ``MDF`` objects shared by the channels reading them.
@@ -102,14 +164,15 @@ class MdfSource:
             return np.empty(0, dtype=np.float64)
         m = _files.get(self.path)
         try:
-            s = m.get(
-                group=self.group,
-                index=self.index,
-                raw=self.raw,
-                record_offset=start,
-                record_count=stop - start,
-                samples_only=True,
-            )[0]
+            with _asammdf_logs(self.path):
+                s = m.get(
+                    group=self.group,
+                    index=self.index,
+                    raw=self.raw,
+                    record_offset=start,
+                    record_count=stop - start,
+                    samples_only=True,
+                )[0]
         except _errors() as e:
             raise FileFormatError(
                 f"{self.path}: samples {start}-{stop} of group {self.group} channel {self.index} cannot be read "
@@ -163,17 +226,18 @@ def read_mdf(path: str | os.PathLike[str], *, resample_hz: float | None = None, 
         raise FileFormatError(f"text_channels={text_channels!r}: expected 'skip' or 'raw'")
     m = _files.get(p)
     try:
-        groups = list(m.groups)
-        labels = _group_labels(groups)
-        masters = getattr(m, "masters_db", {})
-        scan = _Scan()
-        for gi, grp in enumerate(groups):
-            _scan_group(m, p, gi, grp, labels[gi], masters.get(gi), resample_hz, text_channels, scan)
+        with _asammdf_logs(p):
+            groups = list(m.groups)
+            labels = _group_labels(groups)
+            masters = getattr(m, "masters_db", {})
+            scan = _Scan()
+            for gi, grp in enumerate(groups):
+                _scan_group(m, p, gi, grp, labels[gi], masters.get(gi), resample_hz, text_channels, scan)
+            chans = _raw_channels(m, p, labels, scan.found)
     except FileFormatError:
         raise
     except _errors() as e:  # a block that asammdf trips over past opening
         raise FileFormatError(f"{p}: not a readable MDF file (asammdf: {str(e).strip() or type(e).__name__})") from e
-    chans = _raw_channels(m, p, labels, scan.found)
     return RawFile(p, "mdf", chans, _file_properties(m), scan.skipped, frozenset(scan.damaged))
 
 

@@ -15,14 +15,30 @@ used); scipy reads 24-bit files into memory (left-justified int32).
 from __future__ import annotations
 
 import os
+import struct
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from slapsig.errors import FileFormatError
+from slapsig.errors import DataWarning, FileFormatError
 from slapsig.io.raw import RawChannel, RawFile, check_file
 
 __all__ = ["read_wav"]
+
+#: What scipy's WAV reader raises on a corrupt or truncated file.
+_SCIPY_ERRORS: tuple[type[BaseException], ...] = (
+    ValueError,
+    OSError,
+    EOFError,
+    struct.error,
+    IndexError,
+    KeyError,
+    TypeError,
+    OverflowError,
+    MemoryError,
+    UnboundLocalError,  # scipy 1.x returns a rate it never read when a file has data but no fmt chunk
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,15 +69,22 @@ def read_wav(path: str | os.PathLike[str]) -> RawFile:
     from scipy.io import wavfile
 
     p = check_file(path)
-    try:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", wavfile.WavFileWarning)
         try:
-            fs, data = wavfile.read(p, mmap=True)
-        except ValueError as e:
-            if "not compatible" not in str(e):  # 24-bit: no memory map
-                raise
-            fs, data = wavfile.read(p)
-    except Exception as e:
-        raise FileFormatError(f"{p}: not a readable WAV file (scipy: {str(e).strip() or type(e).__name__})") from e
+            try:
+                fs, data = wavfile.read(p, mmap=True)
+            except ValueError as e:
+                if "not compatible" not in str(e):  # 24-bit: no memory map
+                    raise
+                fs, data = wavfile.read(p)
+        except _SCIPY_ERRORS as e:
+            raise FileFormatError(f"{p}: not a readable WAV file (scipy: {str(e).strip() or type(e).__name__})") from e
+    for w in caught:  # scipy's own warnings (a chunk it does not know, a header it repairs) say the file is odd
+        if issubclass(w.category, wavfile.WavFileWarning):
+            warnings.warn(f"{p.name}: {w.message} (scipy)", DataWarning, stacklevel=3)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if data.size == 0 or data.shape[0] < 2:
         raise FileFormatError(f"{p}: the WAV file holds {data.shape[0] if data.ndim else 0} samples; nothing to read")
     kind, bits = data.dtype.kind, data.dtype.itemsize * 8
