@@ -8,13 +8,21 @@ pressure: pegging, IMEP, polytropic fits (:mod:`~slapsig.crank.indicating`).
 
 from __future__ import annotations
 
-from slapsig.crank.angle import crank_angle, estimate_tdc, pressure_channel, pressure_cycles, pressure_trace
+from slapsig.crank.angle import (
+    CrankAngleSettings,
+    crank_angle,
+    estimate_tdc,
+    pressure_channel,
+    pressure_cycles,
+    pressure_trace,
+)
 from slapsig.crank.cycles import AngleGrid, complete_cycles, cycle_table, to_angle_grid
 from slapsig.crank.encoder import EncoderDecode, ToothKinematics, decode, tooth_kinematics
 from slapsig.crank.timing import CrankAngle, TdcEstimate
 
 __all__ = [
     "CrankAngle",
+    "CrankAngleSettings",
     "TdcEstimate",
     "AngleGrid",
     "EncoderDecode",

@@ -40,7 +40,9 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import find_peaks
@@ -56,6 +58,7 @@ from slapsig.io.limits import SPEED_RPM, TDC_OFFSET_DEG, check_range
 from slapsig.io.recording import Channel, Recording
 
 __all__ = [
+    "CrankAngleSettings",
     "CrankAngle",
     "TdcEstimate",
     "AngleGrid",
@@ -286,6 +289,51 @@ def _period_from_autocorrelation(x: np.ndarray, fs: float, name: str) -> float:
     return lag / fsd
 
 
+@dataclass(frozen=True)
+class CrankAngleSettings:
+    """How :func:`crank_angle` works (its keyword arguments of the same names override these).
+
+    Attributes
+    ----------
+    window_deg, accel_window_deg : float
+        Smoothing windows of speed and acceleration (encoder).
+    max_repair_fraction : float
+        See :func:`slapsig.crank.encoder.decode`.
+    step_deg : float
+        Crank-angle grid step for TDC estimation and IMEP.
+    smooth_angle : bool
+        Interpolate the angle through the tooth times smoothed over
+        ``window_deg`` (averages edge-timing noise, e.g. the +-1/2 sample of
+        sharp TTL edges) rather than through the raw edges.
+    block : int
+        Samples read at a time (memory bounded by a block, not the record).
+    pitch_correction : {"auto", True, False}
+        Tooth-pitch correction of the encoder wheel (:mod:`slapsig.crank.pitch`).
+    """
+
+    window_deg: float = 36.0
+    accel_window_deg: float = 90.0
+    max_repair_fraction: float = 0.01
+    step_deg: float = 0.5
+    smooth_angle: bool = True
+    block: int = BLOCK
+    pitch_correction: bool | str = "auto"
+
+
+@dataclass
+class _Found:
+    """What one way of getting the angle found (:func:`crank_angle`'s steps)."""
+
+    method: str
+    ca: CrankAngle
+    source: str = "unknown"
+    tdc_offset: float | None = None
+    uncertainty: float | None = None
+    firing_known: bool = False
+    tdc: TdcEstimate | None = None
+    encoder: EncoderDecode | None = None
+
+
 def crank_angle(
     rec: Recording,
     *,
@@ -295,13 +343,9 @@ def crank_angle(
     encoder: str | None = None,
     index: str | None = None,
     pressure: str | None = None,
-    window_deg: float = 36.0,
-    accel_window_deg: float = 90.0,
-    max_repair_fraction: float = 0.01,
-    step_deg: float = 0.5,
-    smooth_angle: bool = True,
-    block: int = BLOCK,
+    settings: CrankAngleSettings | None = None,
     peg: str | None = None,
+    **options: Any,
 ) -> CrankAngle:
     """Crank angle, speed, firing TDC and cycles of a recording.
 
@@ -319,28 +363,17 @@ def crank_angle(
     encoder, index, pressure : str, optional
         Channel names; default the first channel of role ``encoder``,
         ``encoder_index`` and ``cylinder_pressure``.
-    window_deg, accel_window_deg : float
-        Smoothing windows of speed and acceleration (encoder).
-    smooth_angle : bool
-        Interpolate the angle through the tooth times smoothed over
-        ``window_deg`` (default; averages edge-timing noise, e.g. the
-        +-1/2 sample of sharp TTL edges) rather than through the raw edges
-        (exact where the edges are exact, but carries their noise).
-    max_repair_fraction : float
-        See :func:`slapsig.crank.encoder.decode`.
-    step_deg : float
-        Crank-angle grid step for TDC estimation and IMEP.
-    block : int
-        Samples read at a time: the encoder, index and pressure channels are
-        processed block by block, so that memory is bounded by the edges, the
-        cycles and a block, not by the record's length (with an encoder; the
-        pressure-only fallback reads the pressure channel whole).
+    settings : CrankAngleSettings, optional
+        How it works (windows, grid step, block size, pitch correction).
     peg : {"none", "intake", "absolute", "polytropic"}, optional
         How to peg the cylinder pressure (:mod:`slapsig.crank.pegging`);
         default the channel map's ``peg``, else none.  The cycle table's
         peak pressures are then those of the pegged pressure, and
         ``CrankAngle.pegging`` holds the pegged channel.  Unpegged pressure
         is warned (:class:`~slapsig.errors.DataWarning`).
+    **options
+        Fields of :class:`CrankAngleSettings` (``window_deg=``, ``step_deg=``,
+        ``block=`` ...), which override ``settings``.
 
     Returns
     -------
@@ -350,165 +383,200 @@ def crank_angle(
     ------
     SignalError
         Shorter than one cycle, no way to get an angle (no encoder, pressure
-        or nominal speed), pressure unusable.
+        or nominal speed), pressure unusable, an unknown option.
     EncoderError
         Undecodable encoder.
     ChannelError
         A named channel is absent.
     """
+    unknown = sorted(set(options) - {f.name for f in dataclasses.fields(CrankAngleSettings)})
+    if unknown:
+        raise SignalError(f"crank_angle: unknown option(s) {', '.join(unknown)}; see CrankAngleSettings")
+    st = dataclasses.replace(settings or CrankAngleSettings(), **options)
     msgs: list[str] = []
     geometry = _resolve_geometry(rec, spec)
     pch = pressure_channel(rec, pressure, required=False)
     ech = _pick(rec, encoder, "encoder")
-    ich = _pick(rec, index, "encoder_index")
     src = rec.meta.source_file or "recording"
     nominal = _plausible_speed(speed_rpm if speed_rpm is not None else rec.meta.speed_rpm, src)
-    t_origin = min((c.t0 for c in rec), default=0.0)
-    tdc_est: TdcEstimate | None = None
-    dec: EncoderDecode | None = None
-    unc: float | None = None
-    firing_known = False
-    tdc_fit_geometry = geometry
-    if pch is not None and geometry is None:
-        tdc_fit_geometry = GENERIC_GEOMETRY
-
     if ech is not None:
-        method = "encoder"
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            dec = decode(ech, index=ich, max_repair_fraction=max_repair_fraction, block=block)
-        for w in caught:
-            _warn(msgs, str(w.message))
-        kin = tooth_kinematics(dec, window_deg=window_deg, accel_window_deg=accel_window_deg)
-        span = (float(dec.edge_times[0]), float(dec.edge_times[-1]))
-        _check_length(span, dec.mean_speed_rpm, f"encoder {ech.name!r} of {src}")
-        if nominal and not 0.8 < dec.mean_speed_rpm / nominal < 1.25:
-            _warn(
-                msgs,
-                f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
-                f"{nominal:.0f} rpm: check pulses_per_rev in the channel map",
-            )
-        if smooth_angle:
-            knots = (kin.smooth_time_s, kin.angle_deg)
-        else:
-            knots = (dec.edge_times, dec.angle_deg)
-        shaft = CrankAngle(
-            "encoder", knots[0], knots[1], kin.time_s, kin.speed_rad_s, kin.accel_rad_s2, span, encoder=dec
+        f = _from_encoder(
+            rec, ech, _pick(rec, index, "encoder_index"), pch, geometry, tdc_offset_deg, nominal, st, msgs
         )
-        offset = tdc_offset_deg
-        if offset is None and ech.info.encoder is not None:
-            offset = ech.info.encoder.tdc_offset_deg
-        if offset is not None and not check_range(offset, *TDC_OFFSET_DEG):
-            raise SignalError(
-                f"encoder {ech.name!r}: tdc_offset_deg {offset!r} is not an angle within "
-                f"{TDC_OFFSET_DEG[0]:g} to {TDC_OFFSET_DEG[1]:g} deg (the reference mark's angle after firing TDC)"
-            )
-        if offset is not None and dec.reference == "none":
-            _warn(msgs, f"tdc_offset_deg {offset:g} ignored: encoder {ech.name!r} has no reference mark")
-            offset = None
-        if offset is not None:
-            shift = float(offset)
-            unc = 0.0
-            source = "given"
-            if pch is not None:
-                try:
-                    shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch, block)
-                    firing_known = True
-                except SignalError as exc:
-                    _warn(msgs, f"which revolution fires is unknown ({exc})")
-            else:
-                _warn(
-                    msgs,
-                    "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
-                    f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)",
-                )
-        elif pch is not None:
-            if geometry is None:
-                _warn(msgs, _GENERIC_GEOMETRY_NOTE)
-            try:
-                shift, tdc_est = _tdc_from_pressure(shaft, pch, tdc_fit_geometry, step_deg, msgs, block)
-                unc = tdc_est.uncertainty_deg
-                source = "pressure"
-                firing_known = True
-            except SignalError as exc:  # the encoder still gives angle and speed
-                shift, source = 0.0, "unknown"
-                _warn(msgs, f"TDC unknown: {exc}; crank angle 0 is the encoder's reference mark, not firing TDC")
-        else:
-            shift = 0.0
-            source = "unknown"
-            _warn(
-                msgs,
-                "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
-                "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)") + ", not firing TDC",
-            )
-        ca = normalised(shaft.shifted(shift), t_origin)
-        tdc_offset = float(np.mod(shift, 360.0)) if source != "unknown" and dec.reference != "none" else None
-        if source == "pressure" and dec.reference == "none":
-            tdc_offset = None
     elif pch is not None:
-        method = "pressure"
-        span = channel_span(pch)
-        if nominal is not None:
-            _check_length(span, nominal, f"channel {pch.name!r} of {src}")
-        t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
-        if geometry is None:
-            _warn(msgs, _GENERIC_GEOMETRY_NOTE)
-        prov = from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
-        _check_length(span, prov.mean_rpm, f"channel {pch.name!r} of {src}")
-        try:
-            grid = to_angle_grid(pch, prov, step_deg)
-        except SignalError as exc:
-            raise SignalError(f"cannot estimate firing TDC: {exc}") from None
-        tdc_est = estimate_tdc(grid.crank_deg, grid.values, tdc_fit_geometry)
-        ca = normalised(prov.shifted(-tdc_est.shift_deg), t_origin)
-        unc = tdc_est.uncertainty_deg
-        source = "pressure"
-        firing_known = True
-        tdc_offset = None
-        _warn(
-            msgs,
-            f"no encoder: crank angle from the cylinder pressure of {pch.name!r}; the speed is resolved per cycle only",
-        )
+        f = _from_pressure(rec, pch, geometry, nominal, st, msgs)
     else:
-        method = "nominal"
-        if nominal is None:
-            raise SignalError(
-                f"{src}: no encoder, no cylinder pressure and no nominal speed, so no crank angle; give speed_rpm in "
-                "the channel map's [recording] table or map an encoder channel"
-            )
-        spans = [channel_span(c) for c in rec]
-        span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0.0, 0.0)
-        _check_length(span, nominal, src)
-        ca = from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
-        source = "unknown"
-        tdc_offset = None
-        _warn(
-            msgs,
-            f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
-            "(angle 0 is the first sample, not firing TDC)",
-        )
-
+        f = _from_nominal(rec, nominal, msgs)
     final = CrankAngle(
-        method=method,
-        knot_time_s=ca.knot_time_s,
-        knot_deg=ca.knot_deg,
-        speed_time_s=ca.speed_time_s,
-        speed_knots_rad_s=ca.speed_knots_rad_s,
-        accel_knots_rad_s2=ca.accel_knots_rad_s2,
-        span=ca.span,
-        tdc_offset_deg=tdc_offset,
-        tdc_uncertainty_deg=unc if source != "unknown" else None,
-        tdc_source=source,
-        firing_known=firing_known,
-        encoder=dec,
-        tdc=tdc_est,
+        method=f.method,
+        knot_time_s=f.ca.knot_time_s,
+        knot_deg=f.ca.knot_deg,
+        speed_time_s=f.ca.speed_time_s,
+        speed_knots_rad_s=f.ca.speed_knots_rad_s,
+        accel_knots_rad_s2=f.ca.accel_knots_rad_s2,
+        span=f.ca.span,
+        tdc_offset_deg=f.tdc_offset,
+        tdc_uncertainty_deg=f.uncertainty if f.source != "unknown" else None,
+        tdc_source=f.source,
+        firing_known=f.firing_known,
+        encoder=f.encoder,
+        tdc=f.tdc,
     )
     pegging = _peg(rec, final, pch, peg, geometry, msgs) if pch is not None else None
     pressure_used = pegging.channel if pegging is not None else pch
-    table = cycle_table(final, pressure_used, geometry, step_deg=step_deg, block=block, firing_tdc=source != "unknown")
+    table = cycle_table(
+        final, pressure_used, geometry, step_deg=st.step_deg, block=st.block, firing_tdc=f.source != "unknown"
+    )
     if table.empty:
         raise SignalError(f"{src}: no complete engine cycle (720 deg) in the recording; record at least one")
     return dataclasses.replace(final, cycles=table, warnings=tuple(msgs), pegging=pegging)
+
+
+def _t_origin(rec: Recording) -> float:
+    return min((c.t0 for c in rec), default=0.0)
+
+
+def _from_encoder(
+    rec: Recording,
+    ech: Channel,
+    ich: Channel | None,
+    pch: Channel | None,
+    geometry: Geometry | None,
+    tdc_offset_deg: float | None,
+    nominal: float | None,
+    st: CrankAngleSettings,
+    msgs: list[str],
+) -> _Found:
+    """The angle from a shaft encoder; firing TDC given (and which revolution
+    fires from the pressure), or estimated from the pressure, or unknown."""
+    src = rec.meta.source_file or "recording"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dec = decode(
+            ech,
+            index=ich,
+            max_repair_fraction=st.max_repair_fraction,
+            block=st.block,
+            pitch_correction=st.pitch_correction,
+        )
+    for w in caught:
+        _warn(msgs, str(w.message))
+    kin = tooth_kinematics(dec, window_deg=st.window_deg, accel_window_deg=st.accel_window_deg)
+    span = (float(dec.edge_times[0]), float(dec.edge_times[-1]))
+    _check_length(span, dec.mean_speed_rpm, f"encoder {ech.name!r} of {src}")
+    if nominal and not 0.8 < dec.mean_speed_rpm / nominal < 1.25:
+        _warn(
+            msgs,
+            f"encoder {ech.name!r} gives {dec.mean_speed_rpm:.0f} rpm, the nominal speed is "
+            f"{nominal:.0f} rpm: check pulses_per_rev in the channel map",
+        )
+    knots = (kin.smooth_time_s, kin.angle_deg) if st.smooth_angle else (dec.edge_times, dec.angle_deg)
+    shaft = CrankAngle("encoder", knots[0], knots[1], kin.time_s, kin.speed_rad_s, kin.accel_rad_s2, span, encoder=dec)
+    offset = _given_offset(ech, dec, tdc_offset_deg, msgs)
+    f = _Found("encoder", shaft, encoder=dec)
+    if offset is not None:
+        shift = float(offset)
+        f.uncertainty, f.source = 0.0, "given"
+        if pch is not None:
+            try:
+                shift += 360.0 * _firing_revolution(shaft.shifted(shift), pch, st.block)
+                f.firing_known = True
+            except SignalError as exc:
+                _warn(msgs, f"which revolution fires is unknown ({exc})")
+        else:
+            _warn(
+                msgs,
+                "no cylinder pressure: which revolution fires is unknown; assumed the one whose reference "
+                f"mark comes first is the power stroke (reference at {offset:g} deg after firing TDC)",
+            )
+    elif pch is not None:
+        if geometry is None:
+            _warn(msgs, _GENERIC_GEOMETRY_NOTE)
+        try:
+            shift, f.tdc = _tdc_from_pressure(shaft, pch, geometry or GENERIC_GEOMETRY, st.step_deg, msgs, st.block)
+            f.uncertainty, f.source, f.firing_known = f.tdc.uncertainty_deg, "pressure", True
+        except SignalError as exc:  # the encoder still gives angle and speed
+            shift = 0.0
+            _warn(msgs, f"TDC unknown: {exc}; crank angle 0 is the encoder's reference mark, not firing TDC")
+    else:
+        shift = 0.0
+        _warn(
+            msgs,
+            "TDC unknown: no tdc_offset_deg and no cylinder pressure; crank angle 0 is the encoder's "
+            "reference mark" + ("" if dec.reference != "none" else " (here its first pulse)") + ", not firing TDC",
+        )
+    f.ca = normalised(shaft.shifted(shift), _t_origin(rec))
+    if f.source != "unknown" and dec.reference != "none":
+        f.tdc_offset = float(np.mod(shift, 360.0))
+    return f
+
+
+def _given_offset(ech: Channel, dec: EncoderDecode, tdc_offset_deg: float | None, msgs: list[str]) -> float | None:
+    """The reference mark's angle after firing TDC, as given (argument, else the
+    channel map), checked; None when not given or the encoder has no reference."""
+    offset = tdc_offset_deg
+    if offset is None and ech.info.encoder is not None:
+        offset = ech.info.encoder.tdc_offset_deg
+    if offset is not None and not check_range(offset, *TDC_OFFSET_DEG):
+        raise SignalError(
+            f"encoder {ech.name!r}: tdc_offset_deg {offset!r} is not an angle within "
+            f"{TDC_OFFSET_DEG[0]:g} to {TDC_OFFSET_DEG[1]:g} deg (the reference mark's angle after firing TDC)"
+        )
+    if offset is not None and dec.reference == "none":
+        _warn(msgs, f"tdc_offset_deg {offset:g} ignored: encoder {ech.name!r} has no reference mark")
+        offset = None
+    return offset
+
+
+def _from_pressure(
+    rec: Recording,
+    pch: Channel,
+    geometry: Geometry | None,
+    nominal: float | None,
+    st: CrankAngleSettings,
+    msgs: list[str],
+) -> _Found:
+    """The angle from the cylinder-pressure peaks (no encoder): per-cycle speed, TDC from the polytropic fit."""
+    src = rec.meta.source_file or "recording"
+    span = channel_span(pch)
+    if nominal is not None:
+        _check_length(span, nominal, f"channel {pch.name!r} of {src}")
+    t_pk, cyc = _pressure_peaks(pch, nominal, msgs)
+    if geometry is None:
+        _warn(msgs, _GENERIC_GEOMETRY_NOTE)
+    prov = from_knots("pressure", t_pk, 720.0 * cyc + _PEAK_AFTER_TDC_DEG, span)
+    _check_length(span, prov.mean_rpm, f"channel {pch.name!r} of {src}")
+    try:
+        grid = to_angle_grid(pch, prov, st.step_deg)
+    except SignalError as exc:
+        raise SignalError(f"cannot estimate firing TDC: {exc}") from None
+    tdc = estimate_tdc(grid.crank_deg, grid.values, geometry or GENERIC_GEOMETRY)
+    _warn(
+        msgs,
+        f"no encoder: crank angle from the cylinder pressure of {pch.name!r}; the speed is resolved per cycle only",
+    )
+    ca = normalised(prov.shifted(-tdc.shift_deg), _t_origin(rec))
+    return _Found("pressure", ca, "pressure", None, tdc.uncertainty_deg, True, tdc)
+
+
+def _from_nominal(rec: Recording, nominal: float | None, msgs: list[str]) -> _Found:
+    """A constant nominal speed from the first sample (no encoder, no pressure); TDC unknown."""
+    src = rec.meta.source_file or "recording"
+    if nominal is None:
+        raise SignalError(
+            f"{src}: no encoder, no cylinder pressure and no nominal speed, so no crank angle; give speed_rpm in "
+            "the channel map's [recording] table or map an encoder channel"
+        )
+    spans = [channel_span(c) for c in rec]
+    span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0.0, 0.0)
+    _check_length(span, nominal, src)
+    ca = from_knots("nominal", np.array(span), np.array([0.0, 6.0 * nominal * (span[1] - span[0])]), span)
+    _warn(
+        msgs,
+        f"no encoder and no cylinder pressure: crank angle from the nominal {nominal:g} rpm; TDC unknown "
+        "(angle 0 is the first sample, not firing TDC)",
+    )
+    return _Found("nominal", ca)
 
 
 def _peg(

@@ -355,54 +355,13 @@ def _check_sides(top: str, specs: list[ChannelSpec]) -> None:
 
 
 def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
+    """One ``[channels.<name>]`` table, validated."""
     where = f"{top}: [channels.{name}]"
     if not isinstance(tbl, Mapping):
         raise ChannelMapError(f"{where} must be a table with source and role")
     _unknown(where, tbl, _CHANNEL_KEYS)
-    if "source" not in tbl:
-        raise ChannelMapError(f"{where}: missing source (the file's channel name, or column number)")
-    src = tbl["source"]
-    if isinstance(src, int) and not isinstance(src, bool):
-        source: str | int = int(_number(where, "source", src, integer=True, minimum=1))
-    else:
-        source = _string(where, "source", src)
-    if "role" not in tbl:
-        raise ChannelMapError(f"{where}: missing role; expected one of {', '.join(ROLES)}")
-    role = tbl["role"]
-    if role not in ROLES:
-        raise ChannelMapError(f"{where} role = {role!r}: expected one of {', '.join(ROLES)}")
-    side = tbl.get("side")
-    if side is not None:
-        if not isinstance(side, str) or side.upper() not in SIDES:
-            raise ChannelMapError(f'{where} side = {side!r}: expected "TS" or "ATS" (or leave it out)')
-        side = side.upper()
-    sens = tbl.get("sensitivity")
-    sens_unit = tbl.get("sensitivity_unit")
-    if (sens is None) != (sens_unit is None):
-        raise ChannelMapError(f'{where}: give sensitivity and sensitivity_unit together (e.g. 10.2 and "mV/(m/s^2)")')
-    gain, gain_unit = tbl.get("charge_gain"), tbl.get("charge_gain_unit")
-    if sens is not None:
-        if role in ("encoder", "encoder_index"):
-            raise ChannelMapError(f"{where}: an {role} channel takes no sensitivity (pulses are used as stored)")
-        sens = float(_number(where, "sensitivity", sens, positive=True))
-        sens_unit = _string(where, "sensitivity_unit", sens_unit)
-        if gain is not None:
-            gain = float(_number(where, "charge_gain", gain, positive=True))
-        if gain_unit is not None:
-            gain_unit = _string(where, "charge_gain_unit", gain_unit)
-        try:
-            scale, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
-        except UnitError as e:
-            raise ChannelMapError(f"{where}: {e}") from None
-        want = SI_UNITS.get(role)
-        if want is not None and meas_si != want:
-            raise ChannelMapError(
-                f"{where}: sensitivity_unit {sens_unit!r} measures {meas_si}, but role {role} is in {want}; "
-                f'give it per {want} (e.g. "mV/({want})") or change the role'
-            )
-        _check_sensitivity(where, role, sens, sens_unit, 1.0 / scale, raw_si, meas_si)
-    elif gain is not None or gain_unit is not None:
-        raise ChannelMapError(f'{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = "pC/bar")')
+    source, role, side = _identity(where, tbl)
+    sens, sens_unit, gain, gain_unit = _sensitivity(where, role, tbl)
     offset = float(_number(where, "offset", tbl["offset"])) if "offset" in tbl else 0.0
     unit = tbl.get("unit")
     if unit is not None:
@@ -413,25 +372,7 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
             raise ChannelMapError(f"{where} unit: {e}") from None
     full_scale = float(_number(where, "full_scale", tbl["full_scale"], positive=True)) if "full_scale" in tbl else None
     input_range = _input_range(where, tbl["input_range"]) if "input_range" in tbl else None
-    enc_given = [k for k in _ENCODER_KEYS if k in tbl]
-    if role != "encoder" and enc_given:
-        raise ChannelMapError(f'{where}: {", ".join(enc_given)} only apply to role = "encoder"')
-    ppr = None
-    missing = 0
-    tdc = None
-    if role == "encoder":
-        if "pulses_per_rev" not in tbl:
-            raise ChannelMapError(
-                f"{where}: an encoder needs pulses_per_rev (tooth positions per revolution, missing ones included)"
-            )
-        ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, within=(1, MAX_PULSES_PER_REV)))
-        missing = int(_number(where, "missing_teeth", tbl.get("missing_teeth", 0), integer=True, minimum=0))
-        if missing >= ppr:
-            raise ChannelMapError(f"{where} missing_teeth = {missing}: must be less than pulses_per_rev = {ppr}")
-        if "tdc_offset_deg" in tbl:
-            tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"], within=TDC_OFFSET_DEG, unit="deg"))
-    if side is not None and role not in SIDED_ROLES:
-        raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
+    ppr, missing, tdc = _encoder_keys(where, role, tbl)
     return ChannelSpec(
         name,
         source,
@@ -450,6 +391,85 @@ def _channel_spec(top: str, name: str, tbl: Any) -> ChannelSpec:
         input_range,
         _peg(where, role, tbl),
     )
+
+
+def _identity(where: str, tbl: Mapping[str, Any]) -> tuple[str | int, str, str | None]:
+    """A channel table's source, role and side."""
+    if "source" not in tbl:
+        raise ChannelMapError(f"{where}: missing source (the file's channel name, or column number)")
+    src = tbl["source"]
+    if isinstance(src, int) and not isinstance(src, bool):
+        source: str | int = int(_number(where, "source", src, integer=True, minimum=1))
+    else:
+        source = _string(where, "source", src)
+    if "role" not in tbl:
+        raise ChannelMapError(f"{where}: missing role; expected one of {', '.join(ROLES)}")
+    role = tbl["role"]
+    if role not in ROLES:
+        raise ChannelMapError(f"{where} role = {role!r}: expected one of {', '.join(ROLES)}")
+    side = tbl.get("side")
+    if side is not None:
+        if not isinstance(side, str) or side.upper() not in SIDES:
+            raise ChannelMapError(f'{where} side = {side!r}: expected "TS" or "ATS" (or leave it out)')
+        side = side.upper()
+        if role not in SIDED_ROLES:
+            raise ChannelMapError(f"{where}: role {role} has no side; sides apply to {', '.join(SIDED_ROLES)}")
+    return source, role, side
+
+
+def _sensitivity(
+    where: str, role: str, tbl: Mapping[str, Any]
+) -> tuple[float | None, str | None, float | None, str | None]:
+    """Sensitivity, its unit and the charge gain with its unit, checked against the role and its range."""
+    sens, sens_unit = tbl.get("sensitivity"), tbl.get("sensitivity_unit")
+    gain, gain_unit = tbl.get("charge_gain"), tbl.get("charge_gain_unit")
+    if (sens is None) != (sens_unit is None):
+        raise ChannelMapError(f'{where}: give sensitivity and sensitivity_unit together (e.g. 10.2 and "mV/(m/s^2)")')
+    if sens is None:
+        if gain is not None or gain_unit is not None:
+            raise ChannelMapError(f'{where}: charge_gain needs a charge sensitivity (e.g. sensitivity_unit = "pC/bar")')
+        return None, None, None, None
+    if role in ("encoder", "encoder_index"):
+        raise ChannelMapError(f"{where}: an {role} channel takes no sensitivity (pulses are used as stored)")
+    sens = float(_number(where, "sensitivity", sens, positive=True))
+    sens_unit = _string(where, "sensitivity_unit", sens_unit)
+    if gain is not None:
+        gain = float(_number(where, "charge_gain", gain, positive=True))
+    if gain_unit is not None:
+        gain_unit = _string(where, "charge_gain_unit", gain_unit)
+    try:
+        scale, raw_si, meas_si = sensitivity_scale(sens, sens_unit, gain, gain_unit)
+    except UnitError as e:
+        raise ChannelMapError(f"{where}: {e}") from None
+    want = SI_UNITS.get(role)
+    if want is not None and meas_si != want:
+        raise ChannelMapError(
+            f"{where}: sensitivity_unit {sens_unit!r} measures {meas_si}, but role {role} is in {want}; "
+            f'give it per {want} (e.g. "mV/({want})") or change the role'
+        )
+    _check_sensitivity(where, role, sens, sens_unit, 1.0 / scale, raw_si, meas_si)
+    return sens, sens_unit, gain, gain_unit
+
+
+def _encoder_keys(where: str, role: str, tbl: Mapping[str, Any]) -> tuple[int | None, int, float | None]:
+    """An encoder's pulses_per_rev, missing_teeth and tdc_offset_deg (refused for other roles)."""
+    enc_given = [k for k in _ENCODER_KEYS if k in tbl]
+    if role != "encoder":
+        if enc_given:
+            raise ChannelMapError(f'{where}: {", ".join(enc_given)} only apply to role = "encoder"')
+        return None, 0, None
+    if "pulses_per_rev" not in tbl:
+        raise ChannelMapError(
+            f"{where}: an encoder needs pulses_per_rev (tooth positions per revolution, missing ones included)"
+        )
+    ppr = int(_number(where, "pulses_per_rev", tbl["pulses_per_rev"], integer=True, within=(1, MAX_PULSES_PER_REV)))
+    missing = int(_number(where, "missing_teeth", tbl.get("missing_teeth", 0), integer=True, minimum=0))
+    if missing >= ppr:
+        raise ChannelMapError(f"{where} missing_teeth = {missing}: must be less than pulses_per_rev = {ppr}")
+    tdc = None
+    if "tdc_offset_deg" in tbl:
+        tdc = float(_number(where, "tdc_offset_deg", tbl["tdc_offset_deg"], within=TDC_OFFSET_DEG, unit="deg"))
+    return ppr, missing, tdc
 
 
 def _peg(where: str, role: str, tbl: Mapping[str, Any]) -> PegInfo | None:
@@ -554,90 +574,118 @@ def calibrate(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) 
     return cal, unit
 
 
-def _calibration(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) -> tuple[Calibration, str]:
-    """:func:`calibrate` before the offset's check."""
-    stored_unit = spec.unit if spec is not None and spec.unit else raw.unit
+@dataclass(frozen=True)
+class _Stored:
+    """How a raw channel's stored values read in the file's unit: ``(stored - offset) * s0``
+    is the file unit ``unit``, the map's offset included; ``note`` and ``offset_note`` describe them."""
+
+    unit: str
+    s0: float
+    offset: float
+    note: str
+    offset_note: str
+
+
+def _stored(raw: RawChannel, spec: ChannelSpec | None) -> _Stored:
+    """The stored unit, scale and offset (a WAV's full scale turned into volts where the map says)."""
+    unit = spec.unit if spec is not None and spec.unit else raw.unit
     # stored -> file unit: si = ((stored - off0) * s0 - map_offset) * rest
     s0, off0 = raw.stored_scale, raw.stored_offset
     map_offset = spec.offset if spec is not None else 0.0
-    offset = off0 + map_offset / s0
-    desc_off = f", offset {map_offset:g} {stored_unit or 'raw'}" if map_offset else ""
-    full_scale_note = ""
-    if stored_unit == "FS" and spec is not None and (spec.full_scale or spec.sensitivity is not None):
+    offset_note = f", offset {map_offset:g} {unit or 'raw'}" if map_offset else ""
+    note = ""
+    if unit == "FS" and spec is not None and (spec.full_scale or spec.sensitivity is not None):
         # WAV: normalised to digital full scale; full_scale says how many volts that is
         fsv = spec.full_scale or 1.0
         s0 *= fsv
-        offset = off0 + map_offset / s0
-        full_scale_note = f"full scale = {fsv:g} V{'' if spec.full_scale else ' (assumed; give full_scale)'}; "
-        stored_unit = "V"
+        note = f"full scale = {fsv:g} V{'' if spec.full_scale else ' (assumed; give full_scale)'}; "
+        unit = "V"
+    return _Stored(unit, s0, off0 + map_offset / s0, note, offset_note)
 
+
+def _calibration(raw: RawChannel, role: str, spec: ChannelSpec | None, where: str) -> tuple[Calibration, str]:
+    """:func:`calibrate` before the offset's check."""
+    st = _stored(raw, spec)
     if spec is not None and spec.sensitivity is not None:
-        scale, raw_si, meas_si = sensitivity_scale(
-            spec.sensitivity, spec.sensitivity_unit or "", spec.charge_gain, spec.charge_gain_unit
-        )
-        gain = f" with charge gain {spec.charge_gain:g} {spec.charge_gain_unit}" if spec.charge_gain else ""
-        desc = f"{full_scale_note}sensitivity {spec.sensitivity:g} {spec.sensitivity_unit}{gain}{desc_off}"
-        if not stored_unit:
-            factor = 1.0
-            desc += f"; the file gives no unit: stored samples taken as {raw_si}"
-        else:
-            try:
-                u = parse_unit(stored_unit)
-            except UnitError:
-                raise ChannelMapError(
-                    f"{where}: the stored unit {stored_unit!r} of {raw.source!r} is unknown; "
-                    f'say what it is with unit = "{raw_si}" (or "m{raw_si}")'
-                ) from None
-            if u.si == raw_si:
-                factor = u.factor
-            elif u.si == meas_si:
-                raise ChannelMapError(
-                    f"{where}: {raw.source!r} is stored in {stored_unit!r}, already {meas_si}; "
-                    "drop sensitivity and sensitivity_unit (the file is calibrated)"
-                )
-            else:
-                need = (
-                    " (a charge amplifier: add charge_gain and charge_gain_unit)"
-                    if raw_si == "C" and u.si == "V"
-                    else ""
-                )
-                raise ChannelMapError(
-                    f"{where}: {raw.source!r} is stored in {stored_unit!r} ({u.si}) but sensitivity_unit "
-                    f"{spec.sensitivity_unit!r} expects {raw_si}{need}"
-                )
-        unit = meas_si if role == "other" else SI_UNITS[role]
-        return Calibration(
-            scale=s0 * factor * scale, offset=offset, raw_unit=stored_unit or raw_si, description=desc
-        ), unit
-
+        return _with_sensitivity(raw, role, spec, st, where)
     if role == "other":
         return Calibration(
-            scale=s0, offset=offset, raw_unit=stored_unit, description=f"{full_scale_note}as stored{desc_off}".strip()
-        ), stored_unit
-    want = SI_UNITS[role]
+            scale=st.s0, offset=st.offset, raw_unit=st.unit, description=f"{st.note}as stored{st.offset_note}".strip()
+        ), st.unit
     try:
-        u = parse_unit(stored_unit) if stored_unit else None
+        u = parse_unit(st.unit) if st.unit else None
     except UnitError:
         u = None
     if role in ("encoder", "encoder_index"):
         if u is not None and u.si == "V":
             return Calibration(
-                scale=s0 * u.factor,
-                offset=offset,
-                raw_unit=stored_unit,
-                description=f"{full_scale_note}unit {stored_unit} -> V{desc_off}",
+                scale=st.s0 * u.factor,
+                offset=st.offset,
+                raw_unit=st.unit,
+                description=f"{st.note}unit {st.unit} -> V{st.offset_note}",
             ), "V"
         return Calibration(
-            scale=s0,
-            offset=offset,
-            raw_unit=stored_unit,
-            description=f"{full_scale_note}levels as stored{f' ({stored_unit})' if stored_unit else ''}{desc_off}",
+            scale=st.s0,
+            offset=st.offset,
+            raw_unit=st.unit,
+            description=f"{st.note}levels as stored{f' ({st.unit})' if st.unit else ''}{st.offset_note}",
         ), "V"
+    want = SI_UNITS[role]
     if u is not None and u.si == want:
-        text = f"unit {stored_unit} -> {want}" if u.factor != 1.0 else f"unit {stored_unit}"
+        text = f"unit {st.unit} -> {want}" if u.factor != 1.0 else f"unit {st.unit}"
         return Calibration(
-            scale=s0 * u.factor, offset=offset, raw_unit=stored_unit, description=f"{full_scale_note}{text}{desc_off}"
+            scale=st.s0 * u.factor,
+            offset=st.offset,
+            raw_unit=st.unit,
+            description=f"{st.note}{text}{st.offset_note}",
         ), want
+    raise _uncalibratable(raw, role, st.unit, u, where)
+
+
+def _with_sensitivity(
+    raw: RawChannel, role: str, spec: ChannelSpec, st: _Stored, where: str
+) -> tuple[Calibration, str]:
+    """The calibration by the map's sensitivity: the stored unit must be its raw unit (or none)."""
+    scale, raw_si, meas_si = sensitivity_scale(
+        spec.sensitivity or 0.0, spec.sensitivity_unit or "", spec.charge_gain, spec.charge_gain_unit
+    )
+    gain = f" with charge gain {spec.charge_gain:g} {spec.charge_gain_unit}" if spec.charge_gain else ""
+    desc = f"{st.note}sensitivity {spec.sensitivity:g} {spec.sensitivity_unit}{gain}{st.offset_note}"
+    if not st.unit:
+        factor = 1.0
+        desc += f"; the file gives no unit: stored samples taken as {raw_si}"
+    else:
+        try:
+            u = parse_unit(st.unit)
+        except UnitError:
+            raise ChannelMapError(
+                f"{where}: the stored unit {st.unit!r} of {raw.source!r} is unknown; "
+                f'say what it is with unit = "{raw_si}" (or "m{raw_si}")'
+            ) from None
+        if u.si == raw_si:
+            factor = u.factor
+        elif u.si == meas_si:
+            raise ChannelMapError(
+                f"{where}: {raw.source!r} is stored in {st.unit!r}, already {meas_si}; "
+                "drop sensitivity and sensitivity_unit (the file is calibrated)"
+            )
+        else:
+            need = (
+                " (a charge amplifier: add charge_gain and charge_gain_unit)" if raw_si == "C" and u.si == "V" else ""
+            )
+            raise ChannelMapError(
+                f"{where}: {raw.source!r} is stored in {st.unit!r} ({u.si}) but sensitivity_unit "
+                f"{spec.sensitivity_unit!r} expects {raw_si}{need}"
+            )
+    unit = meas_si if role == "other" else SI_UNITS[role]
+    return Calibration(
+        scale=st.s0 * factor * scale, offset=st.offset, raw_unit=st.unit or raw_si, description=desc
+    ), unit
+
+
+def _uncalibratable(raw: RawChannel, role: str, stored_unit: str, u: Any, where: str) -> ChannelMapError:
+    """The error for a channel whose stored unit is not of the role's dimension (says what to give)."""
+    want = SI_UNITS[role]
     if stored_unit == "FS":
         problem = "WAV samples are fractions of digital full scale"
     elif not stored_unit:
@@ -653,7 +701,7 @@ def _calibration(raw: RawChannel, role: str, spec: ChannelSpec | None, where: st
         "force": "mV/N",
         "velocity": "mV/(mm/s)",
     }[role]
-    raise ChannelMapError(
+    return ChannelMapError(
         f"{where}: {raw.source!r} cannot be calibrated to {want} for role {role}: {problem}; "
         f'give sensitivity and sensitivity_unit (e.g. "{example}"), or unit = "..." if it is already '
         f"{want} in another unit"

@@ -33,6 +33,7 @@ import numpy as np
 from model.units import UnitError, parse_unit
 from slapsig.errors import FileFormatError
 from slapsig.io.raw import RawChannel, RawFile, check_file, nice_rate, rate_from_times
+from slapsig.io.recording import ArraySource
 
 __all__ = ["read_delimited", "sniff", "suffix_unit", "UNIT_SUFFIXES"]
 
@@ -246,8 +247,6 @@ def read_delimited(
         named), no time base, a time column that is not increasing or
         uniform.
     """
-    import pandas as pd
-
     p = check_file(path)
     layout = sniff(p)
     if delimiter is not None or decimal is not None:
@@ -267,24 +266,7 @@ def read_delimited(
             f"(delimiter {_show(layout.delimiter)}); fix the header or give delimiter="
         )
     names = layout.names or [str(k + 1) for k in range(n_cols)]
-
-    # time base
-    t_idx: int | None = None
-    if time is not None:
-        t_idx = _column_index(layout, time, n_cols, p, "time")
-    elif layout.names is not None and sample_rate_hz is None:
-        for j, nm in enumerate(layout.names):
-            base = suffix_unit(nm)[0] if layout.units[j] else nm
-            if nm.strip().lower().replace(" ", "_") in _TIME_NAMES or (
-                layout.units[j] and base.strip().lower() in _TIME_NAMES
-            ):
-                t_idx = j
-                break
-    if t_idx is None and sample_rate_hz is None:
-        raise FileFormatError(
-            f"{p}: no time column found (columns: {', '.join(repr(n) for n in names[:12])}); say which column "
-            "is time with [recording] time = <name or number> in the channel map, or give sample_rate_hz"
-        )
+    t_idx = _time_index(p, layout, names, time, sample_rate_hz)
     wanted: list[int] | None = None
     if usecols:
         try:
@@ -294,11 +276,69 @@ def read_delimited(
             )
         except FileFormatError:
             wanted = None  # an unknown source is reported with the list of channels, later
+    cols = _numeric_columns(p, layout, names, wanted)
+    if sample_rate_hz is not None:
+        fs, t0 = nice_rate(float(sample_rate_hz)), 0.0
+    else:
+        assert t_idx is not None
+        fs, t0 = _time_base(p, cols[t_idx], layout.units[t_idx], names[t_idx])
+    chans = []
+    for j, arr in cols.items():
+        if j == t_idx:
+            continue
+        arr.setflags(write=False)
+        nm = names[j] if names[j].strip() else str(j + 1)
+        aliases = tuple(a for a in {str(j + 1), (layout.raw_header or [""] * n_cols)[j]} if a and a != nm)
+        chans.append(
+            RawChannel(
+                source=nm,
+                name=nm if layout.names is not None else f"col{j + 1}",
+                unit=layout.units[j],
+                fs=fs,
+                t0=t0,
+                data=ArraySource(arr),
+                aliases=aliases,
+            )
+        )
     sep = layout.delimiter
+    props: dict[str, Any] = {"delimiter": "whitespace" if sep == r"\s+" else sep, "decimal": layout.decimal}
+    if layout.comments:
+        props["comments"] = list(layout.comments)
+    if t_idx is not None and sample_rate_hz is None:
+        props["time_column"] = names[t_idx]
+    return RawFile(p, "csv", chans, props, {})
+
+
+def _time_index(
+    p: Path, layout: _Layout, names: list[str], time: str | int | None, sample_rate_hz: float | None
+) -> int | None:
+    """The time column: the one named, else one named like time; None with a sample rate instead."""
+    if time is not None:
+        return _column_index(layout, time, len(layout.units), p, "time")
+    if layout.names is not None and sample_rate_hz is None:
+        for j, nm in enumerate(layout.names):
+            base = suffix_unit(nm)[0] if layout.units[j] else nm
+            if nm.strip().lower().replace(" ", "_") in _TIME_NAMES or (
+                layout.units[j] and base.strip().lower() in _TIME_NAMES
+            ):
+                return j
+    if sample_rate_hz is None:
+        raise FileFormatError(
+            f"{p}: no time column found (columns: {', '.join(repr(n) for n in names[:12])}); say which column "
+            "is time with [recording] time = <name or number> in the channel map, or give sample_rate_hz"
+        )
+    return None
+
+
+def _numeric_columns(p: Path, layout: _Layout, names: list[str], wanted: list[int] | None) -> dict[int, np.ndarray]:
+    """The columns ``wanted`` (default all) as float64 arrays, by pandas' C parser;
+    a value that is no number is refused with its row and column."""
+    import pandas as pd
+
     try:
         df = pd.read_csv(
             p,
-            sep=sep,
+            sep=layout.delimiter,
             decimal=layout.decimal,
             header=None,
             skiprows=layout.skip,
@@ -315,8 +355,8 @@ def read_delimited(
         )
     except pd.errors.EmptyDataError:
         raise FileFormatError(f"{p}: no numeric rows under the header") from None
-    except (pd.errors.ParserError, ValueError) as e:
-        raise FileFormatError(f"{p}: cannot parse as delimited text ({str(e).strip()})") from None
+    except (pd.errors.ParserError, ValueError, OverflowError, MemoryError) as e:
+        raise FileFormatError(f"{p}: cannot parse as delimited text ({str(e).strip() or type(e).__name__})") from None
     if df.shape[0] == 0:
         raise FileFormatError(f"{p}: no numeric rows under the header")
     cols: dict[int, np.ndarray] = {}
@@ -342,42 +382,16 @@ def read_delimited(
     for j in list(cols):
         if np.isnan(cols[j]).all() and (layout.names is None or not layout.names[j].strip()):
             del cols[j]
+    return cols
 
-    if sample_rate_hz is not None:
-        fs, t0 = nice_rate(float(sample_rate_hz)), 0.0
-    else:
-        assert t_idx is not None
-        tu = layout.units[t_idx] or "s"
-        try:
-            unit = parse_unit(tu)
-        except UnitError:
-            unit = parse_unit("s")
-        if unit.si != "s":
-            raise FileFormatError(f"{p}: time column {names[t_idx]!r} is in {tu!r}, not a unit of time")
-        fs, t0 = rate_from_times(cols[t_idx] * unit.factor, f"{p}: time column {names[t_idx]!r}")
-    chans = []
-    for j, arr in cols.items():
-        if j == t_idx:
-            continue
-        arr.setflags(write=False)
-        from slapsig.io.recording import ArraySource
 
-        nm = names[j] if names[j].strip() else str(j + 1)
-        aliases = tuple(a for a in {str(j + 1), (layout.raw_header or [""] * n_cols)[j]} if a and a != nm)
-        chans.append(
-            RawChannel(
-                source=nm,
-                name=nm if layout.names is not None else f"col{j + 1}",
-                unit=layout.units[j],
-                fs=fs,
-                t0=t0,
-                data=ArraySource(arr),
-                aliases=aliases,
-            )
-        )
-    props: dict[str, Any] = {"delimiter": "whitespace" if sep == r"\s+" else sep, "decimal": layout.decimal}
-    if layout.comments:
-        props["comments"] = list(layout.comments)
-    if t_idx is not None and sample_rate_hz is None:
-        props["time_column"] = names[t_idx]
-    return RawFile(p, "csv", chans, props, {})
+def _time_base(p: Path, t: np.ndarray, unit_text: str, name: str) -> tuple[float, float]:
+    """Sample rate and start of a time column in its unit (s when it gives none)."""
+    tu = unit_text or "s"
+    try:
+        unit = parse_unit(tu)
+    except UnitError:
+        unit = parse_unit("s")
+    if unit.si != "s":
+        raise FileFormatError(f"{p}: time column {name!r} is in {tu!r}, not a unit of time")
+    return rate_from_times(t * unit.factor, f"{p}: time column {name!r}")
