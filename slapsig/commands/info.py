@@ -385,10 +385,17 @@ def render(s: dict[str, Any]) -> str:
         op.append(f"{s['torque_nm']:g} N m")
     out.append(f"operating:   {', '.join(op) if op else 'not given'}")
     out.append(f"duration:    {s['duration_s']:.6g} s")
-    out.append("")
-    out.append(f"channels ({len(s['channels'])}):")
+    out += ["", f"channels ({len(s['channels'])}):", *_render_channels(s["channels"]), ""]
+    out += _render_crank(s["crank_angle"])
+    out += _render_pressure(s["pressure"], s["channels"], s["crank_angle"])
+    if s["warnings"]:
+        out += ["", "notes:", *[f"  - {w}" for w in s["warnings"]]]
+    return "\n".join(out)
+
+
+def _render_channels(channels: list[dict[str, Any]]) -> list[str]:
     rows = [["name", "role", "side", "unit", "rate Hz", "duration s", "min", "max", "clipped", "NaN", "guessed"]]
-    for c in s["channels"]:
+    for c in channels:
         rows.append(
             [
                 c["name"],
@@ -404,83 +411,78 @@ def render(s: dict[str, Any]) -> str:
                 c["guessed"] or "-",
             ]
         )
-    out += _table(rows)
-    out.append("")
-    ca = s["crank_angle"]
+    return _table(rows)
+
+
+def _render_crank(ca: dict[str, Any]) -> list[str]:
     if ca["method"] is None:
-        out.append(f"crank angle: none ({ca['reason']})")
-        out.append("speed:       not detected")
-        out.append("cycles:      none")
-    else:
-        how = {
-            "encoder": "shaft encoder",
-            "pressure": "cylinder-pressure peaks (no encoder)",
-            "nominal": "nominal speed (no encoder, no pressure)",
-        }[ca["method"]]
-        if ca["encoder"]:
-            e = ca["encoder"]
-            wheel = f"{e['pulses_per_rev']}-{e['missing_teeth']}" if e["missing_teeth"] else str(e["pulses_per_rev"])
-            how += f", {wheel} pulses/rev, reference {e['reference']}"
-            if e["n_missing"] or e["n_extra"]:
-                how += f", repaired {e['n_missing']} missing / {e['n_extra']} extra pulses"
-            if e.get("pitch_corrected"):
-                how += (
-                    f", tooth pitch corrected (learned over {e['pitch_revolutions']} revolutions; the largest slot "
-                    f"{100 * e['pitch_max_error']:.2g} % off nominal)"
-                )
-        out.append(f"crank angle: {how}")
-        out.append(
-            f"speed:       {ca['speed_rpm']:.1f} rpm mean over the complete cycles "
-            f"({ca['speed_min_rpm']:.1f}-{ca['speed_max_rpm']:.1f} rpm)"
-        )
-        out.append(f"cycles:      {ca['n_cycles']} complete")
-        if ca["tdc_source"] == "given":
-            tdc = f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC (given)"
-            if not ca["firing_known"]:
-                tdc += "; firing revolution unknown (no pressure)"
-        elif ca["tdc_source"] == "pressure":
-            where = (
-                f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC"
-                if ca["tdc_offset_deg"] is not None
-                else "firing TDC"
+        return [f"crank angle: none ({ca['reason']})", "speed:       not detected", "cycles:      none"]
+    how = {
+        "encoder": "shaft encoder",
+        "pressure": "cylinder-pressure peaks (no encoder)",
+        "nominal": "nominal speed (no encoder, no pressure)",
+    }[ca["method"]]
+    if ca["encoder"]:
+        e = ca["encoder"]
+        wheel = f"{e['pulses_per_rev']}-{e['missing_teeth']}" if e["missing_teeth"] else str(e["pulses_per_rev"])
+        how += f", {wheel} pulses/rev, reference {e['reference']}"
+        if e["n_missing"] or e["n_extra"]:
+            how += f", repaired {e['n_missing']} missing / {e['n_extra']} extra pulses"
+        if e.get("pitch_corrected"):
+            how += (
+                f", tooth pitch corrected (learned over {e['pitch_revolutions']} revolutions; the largest slot "
+                f"{100 * e['pitch_max_error']:.2g} % off nominal)"
             )
-            tdc = f"{where}, estimated from the pressure +- {ca['tdc_uncertainty_deg']:.2f} deg (95 %)"
-        else:
-            tdc = "unknown (angle 0 is not firing TDC)"
-        out.append(f"firing TDC:  {tdc}")
-    p = s["pressure"]
+    if ca["tdc_source"] == "given":
+        tdc = f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC (given)"
+        if not ca["firing_known"]:
+            tdc += "; firing revolution unknown (no pressure)"
+    elif ca["tdc_source"] == "pressure":
+        where = (
+            f"reference mark {ca['tdc_offset_deg']:.2f} deg after firing TDC"
+            if ca["tdc_offset_deg"] is not None
+            else "firing TDC"
+        )
+        tdc = f"{where}, estimated from the pressure +- {ca['tdc_uncertainty_deg']:.2f} deg (95 %)"
+    else:
+        tdc = "unknown (angle 0 is not firing TDC)"
+    return [
+        f"crank angle: {how}",
+        f"speed:       {ca['speed_rpm']:.1f} rpm mean over the complete cycles "
+        f"({ca['speed_min_rpm']:.1f}-{ca['speed_max_rpm']:.1f} rpm)",
+        f"cycles:      {ca['n_cycles']} complete",
+        f"firing TDC:  {tdc}",
+    ]
+
+
+def _render_pressure(p: dict[str, Any] | None, channels: list[dict[str, Any]], ca: dict[str, Any]) -> list[str]:
     if p is None:
-        if not any(c["role"] == "cylinder_pressure" for c in s["channels"]):
+        if not any(c["role"] == "cylinder_pressure" for c in channels):
             why = "no cylinder-pressure channel"
         elif ca["method"] is None:
             why = "not evaluated without a crank angle (see above)"
         else:
             why = "no complete cycle"
-        out.append(f"pressure:    {why}")
-    else:
-        out.append(
-            f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
-            f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg"
-        )
-        if p["pegging"] is not None:
-            level = f"{p['intake_level_pa'] / 1e5:.3g} bar near intake BDC"
-            if p["pegging"] == "none":
-                peg = f"none ({level}{': looks unpegged, see the notes' if p['unpegged'] else ''})"
-            else:
-                peg = f"{p['pegging']}, mean offset {p['pegging_offset_pa'] / 1e5:+.3g} bar ({level})"
-            out.append(f"pegging:     {peg}")
-        if p["imep_net_pa"] is not None:
-            out.append(
-                f"IMEP:        net {p['imep_net_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_net_cov']), '.2f')} %), "
-                f"gross {p['imep_gross_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_gross_cov']), '.2f')} %)"
-            )
+        return [f"pressure:    {why}"]
+    out = [
+        f"pressure:    peak {p['peak_pressure_pa'] / 1e5:.2f} bar mean "
+        f"(max {p['peak_pressure_max_pa'] / 1e5:.2f} bar) at {p['peak_pressure_deg']:.1f} deg"
+    ]
+    if p["pegging"] is not None:
+        level = f"{p['intake_level_pa'] / 1e5:.3g} bar near intake BDC"
+        if p["pegging"] == "none":
+            peg = f"none ({level}{': looks unpegged, see the notes' if p['unpegged'] else ''})"
         else:
-            out.append("IMEP:        not computed (no engine geometry)")
-    if s["warnings"]:
-        out.append("")
-        out.append("notes:")
-        out += [f"  - {w}" for w in s["warnings"]]
-    return "\n".join(out)
+            peg = f"{p['pegging']}, mean offset {p['pegging_offset_pa'] / 1e5:+.3g} bar ({level})"
+        out.append(f"pegging:     {peg}")
+    if p["imep_net_pa"] is not None:
+        out.append(
+            f"IMEP:        net {p['imep_net_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_net_cov']), '.2f')} %), "
+            f"gross {p['imep_gross_pa'] / 1e5:.3f} bar (COV {_num(_pct(p['imep_gross_cov']), '.2f')} %)"
+        )
+    else:
+        out.append("IMEP:        not computed (no engine geometry)")
+    return out
 
 
 def _pct(x: float | None) -> float | None:

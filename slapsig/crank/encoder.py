@@ -395,6 +395,18 @@ def threshold_edges(
     mid = 0.5 * (low + high)
     half = 0.5 * hysteresis * (high - low)
     th_lo, th_hi = mid - half, mid + half
+    out = _schmitt_edges(read, n, block, (th_lo, th_hi), mid, t0, float(fs))
+    sign = -1.0 if edge == "falling" else 1.0
+    lo_hi = sorted((sign * low, sign * high))
+    ths = sorted((sign * th_lo, sign * th_hi))
+    return Edges(out, lo_hi[0], lo_hi[1], (ths[0], ths[1]))
+
+
+def _schmitt_edges(
+    read: _Reader, n: int, block: int, thresholds: tuple[float, float], mid: float, t0: float, fs: float
+) -> np.ndarray:
+    """Sub-sample times of the rising edges (module notes, steps 2-3), block by block."""
+    th_lo, th_hi = thresholds
     times = []
     state = -1  # Schmitt-trigger state after the last event (1 high, 0 low)
     cross_j = np.empty(0, dtype=np.int64)  # last upward crossing of the mid level so far: its sample ...
@@ -430,11 +442,7 @@ def threshold_edges(
             times.append(t0 + cross_pos[np.searchsorted(cross_j, rising - 1, side="right") - 1] / fs)
         cross_j, cross_pos = cross_j[-1:], cross_pos[-1:]
         prev = blk[-1:]
-    sign = -1.0 if edge == "falling" else 1.0
-    lo_hi = sorted((sign * low, sign * high))
-    ths = sorted((sign * th_lo, sign * th_hi))
-    out = np.concatenate(times) if times else np.empty(0)
-    return Edges(out, lo_hi[0], lo_hi[1], (ths[0], ths[1]))
+    return np.concatenate(times) if times else np.empty(0)
 
 
 # ---------------------------------------------------------------------------

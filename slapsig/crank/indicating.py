@@ -454,74 +454,76 @@ def fit_polytropic(
     windows = tuple((float(a), float(b)) for a, b in windows)
     masks = [_window(th, a, b, "polytropic-fit") for a, b in windows]
     sel = [np.flatnonzero(m) for m in masks]
-    ang = [th[s] for s in sel]
-    nw = len(windows)
-    flat = p.reshape(-1, th.size)
-    out = {k: [] for k in ("a", "k", "n", "s", "sd", "rms")}
-    nvar = nw if n is None else 0
-    for row in flat:
-        ys = [row[s] for s in sel]
-        y = np.concatenate(ys)
-
-        def design(x: np.ndarray, y: np.ndarray = y) -> np.ndarray:
-            shift = x[0] if fit_tdc else 0.0
-            exps = x[1 if fit_tdc else 0 :] if n is None else np.full(nw, n)
-            cols = [np.ones(y.size)]
-            start = 0
-            for i, a_ in enumerate(ang):
-                col = np.zeros(y.size)
-                col[start : start + a_.size] = _model_pressure.cylinder_volume(g, a_ - shift) ** (-exps[i])
-                cols.append(col)
-                start += a_.size
-            return np.column_stack(cols)
-
-        def solve(x: np.ndarray, y: np.ndarray = y) -> tuple[np.ndarray, np.ndarray]:
-            m = design(x)
-            scale = np.abs(m).max(axis=0)
-            c, *_ = np.linalg.lstsq(m / scale, y, rcond=None)
-            c = c / scale
-            return c, m @ c - y
-
-        s0, n0 = (0.0, [1.3] * nw) if start is None else (float(start[0]), list(start[1]))
-        x0 = ([min(max(s0, -max_shift_deg), max_shift_deg)] if fit_tdc else []) + [min(max(v, 1.0), 1.8) for v in n0][
-            :nvar
-        ]
-        if x0:
-            lo = ([-max_shift_deg] if fit_tdc else []) + [1.0] * nvar
-            hi = ([max_shift_deg] if fit_tdc else []) + [1.8] * nvar
-            sol = least_squares(lambda x: solve(x)[1], x0, bounds=(lo, hi), x_scale=[1.0] * fit_tdc + [0.05] * nvar)
-            x = sol.x
-            dof = max(y.size - len(x) - nw - 1, 1)
-            s2 = float(np.sum(sol.fun**2)) / dof
-            if fit_tdc:
-                jtj = sol.jac.T @ sol.jac
-                try:
-                    sd = float(np.sqrt(np.linalg.inv(jtj)[0, 0] * s2))
-                except np.linalg.LinAlgError:
-                    sd = float("inf")
-            else:
-                sd = float("nan")
-        else:
-            x = np.empty(0)
-            sd = float("nan")
-        c, res = solve(x)
-        exps = (x[1:] if fit_tdc else x) if n is None else np.full(nw, n)
-        out["a"].append(-c[0])
-        out["k"].append(c[1:])
-        out["n"].append(exps)
-        out["s"].append(x[0] if fit_tdc else 0.0)
-        out["sd"].append(sd)
-        out["rms"].append(float(np.sqrt(np.mean(res**2))))
+    fits = [_fit_one(row, g, th, sel, n, fit_tdc, max_shift_deg, start) for row in p.reshape(-1, th.size)]
     shape = p.shape[:-1]
+    nw = len(windows)
     return PolytropicFit(
-        offset_pa=np.asarray(out["a"]).reshape(shape),
-        k=np.asarray(out["k"]).reshape(shape + (nw,)),
-        n=np.asarray(out["n"]).reshape(shape + (nw,)),
-        tdc_shift_deg=np.asarray(out["s"]).reshape(shape),
-        tdc_shift_sd_deg=np.asarray(out["sd"]).reshape(shape),
-        rms_pa=np.asarray(out["rms"]).reshape(shape),
+        offset_pa=np.asarray([f[0] for f in fits]).reshape(shape),
+        k=np.asarray([f[1] for f in fits]).reshape(shape + (nw,)),
+        n=np.asarray([f[2] for f in fits]).reshape(shape + (nw,)),
+        tdc_shift_deg=np.asarray([f[3] for f in fits]).reshape(shape),
+        tdc_shift_sd_deg=np.asarray([f[4] for f in fits]).reshape(shape),
+        rms_pa=np.asarray([f[5] for f in fits]).reshape(shape),
         windows=windows,
     )
+
+
+def _fit_one(
+    row: np.ndarray,
+    g: Geometry,
+    th: np.ndarray,
+    sel: list[np.ndarray],
+    n: float | None,
+    fit_tdc: bool,
+    max_shift_deg: float,
+    start: tuple[float, Sequence[float]] | None,
+) -> tuple[float, np.ndarray, np.ndarray, float, float, float]:
+    """The fit of one cycle (:func:`fit_polytropic`): offset, K_i, n_i, shift, its sd and the rms residual."""
+    nw = len(sel)
+    ang = [th[s] for s in sel]
+    y = np.concatenate([row[s] for s in sel])
+    nvar = nw if n is None else 0
+
+    def design(x: np.ndarray) -> np.ndarray:
+        shift = x[0] if fit_tdc else 0.0
+        exps = x[1 if fit_tdc else 0 :] if n is None else np.full(nw, n)
+        cols = [np.ones(y.size)]
+        at = 0
+        for i, a_ in enumerate(ang):
+            col = np.zeros(y.size)
+            col[at : at + a_.size] = _model_pressure.cylinder_volume(g, a_ - shift) ** (-exps[i])
+            cols.append(col)
+            at += a_.size
+        return np.column_stack(cols)
+
+    def solve(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # a and K_i enter linearly: solved exactly for each (shift, n_i) (variable projection)
+        m = design(x)
+        scale = np.abs(m).max(axis=0)
+        c, *_ = np.linalg.lstsq(m / scale, y, rcond=None)
+        c = c / scale
+        return c, m @ c - y
+
+    s0, n0 = (0.0, [1.3] * nw) if start is None else (float(start[0]), list(start[1]))
+    x0 = ([min(max(s0, -max_shift_deg), max_shift_deg)] if fit_tdc else []) + [min(max(v, 1.0), 1.8) for v in n0][:nvar]
+    sd = float("nan")
+    if x0:
+        lo = ([-max_shift_deg] if fit_tdc else []) + [1.0] * nvar
+        hi = ([max_shift_deg] if fit_tdc else []) + [1.8] * nvar
+        sol = least_squares(lambda x: solve(x)[1], x0, bounds=(lo, hi), x_scale=[1.0] * fit_tdc + [0.05] * nvar)
+        x = sol.x
+        if fit_tdc:
+            dof = max(y.size - len(x) - nw - 1, 1)
+            s2 = float(np.sum(sol.fun**2)) / dof
+            try:
+                sd = float(np.sqrt(np.linalg.inv(sol.jac.T @ sol.jac)[0, 0] * s2))
+            except np.linalg.LinAlgError:
+                sd = float("inf")
+    else:
+        x = np.empty(0)
+    c, res = solve(x)
+    exps = (x[1:] if fit_tdc else x) if n is None else np.full(nw, n)
+    return -c[0], c[1:], exps, (x[0] if fit_tdc else 0.0), sd, float(np.sqrt(np.mean(res**2)))
 
 
 def fit_polytropic_for(geometry: Geometry, crank_deg: np.ndarray, pressure: np.ndarray, **kw) -> PolytropicFit:
