@@ -315,3 +315,19 @@ def test_levels_are_those_of_the_pulse_train():
         warnings.simplefilter("ignore")
         dec = decode(x, fs, 10)
     assert dec.levels == (0.3, 4.8)
+
+
+def test_sampling_quantisation_that_repeats_every_revolution_is_not_taken_for_the_wheel():
+    # a perfect 60-2 wheel as a sharp square wave at exactly 400 samples per revolution: every tooth's edge
+    # falls on the same sample phase each revolution, so its +-1/2 sample pattern repeats like a wheel's error
+    fs = 20000.0
+    t = np.arange(int(0.4 * fs)) / fs
+    teeth = 3000.0 * t  # 3000 rpm, 60 teeth
+    x = np.where(np.floor(teeth) % 60 >= 58, 0.0, np.where((teeth % 1.0) < 0.5, 5.0, 0.0))
+    ch = Channel.from_array(x, fs, "enc", role="encoder", encoder=EncoderInfo(60, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dec = decode(ch)
+    p = dec.pitch
+    assert p.repeatability > 0.95 and p.chi2 > 10 * p.dof  # significant and repeatable ...
+    assert not p.applied  # ... but within a sample or so: not the wheel's

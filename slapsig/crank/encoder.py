@@ -604,7 +604,7 @@ def decode(
             + (f", {n_irregular} irregular intervals" if n_irregular else "")
             + f" at {_where(where)}"
         )
-    pitch = learn_pitch(c.edges, c.pos, ppr) if pitch_correction is not False else None
+    pitch = learn_pitch(c.edges, c.pos, ppr, fs) if pitch_correction is not False else None
     if pitch is not None and pitch_correction is True:
         pitch = dataclasses.replace(pitch, applied=pitch.n_revolutions >= MIN_REVOLUTIONS)
     if pitch is not None and pitch.applied:

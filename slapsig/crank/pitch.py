@@ -30,8 +30,8 @@ from nominal over their standard errors), when the two halves of the record
 learn the same errors (:data:`REPEATABILITY`, the correlation of their
 deviations: a wheel's errors repeat, noise does not, nor does the pattern of
 sampling quantisation once the speed varies), when some slot is off by
-:data:`MIN_ERROR` or more, and when at least :data:`MIN_REVOLUTIONS`
-revolutions were seen.  A perfect wheel (a synthetic one) is left as it is.
+:data:`MIN_ERROR` or more and by :data:`MIN_SAMPLES` samples or more,
+and when at least :data:`MIN_REVOLUTIONS` revolutions were seen.  A perfect wheel (a synthetic one) is left as it is.
 
 Smooth, low-order patterns of pitch error (an eccentric wheel) cannot be
 told from speed fluctuations in one recording and stay in the speed; what
@@ -54,6 +54,7 @@ __all__ = [
     "SIGNIFICANCE",
     "REPEATABILITY",
     "MIN_ERROR",
+    "MIN_SAMPLES",
 ]
 
 #: Reach of each one-sided speed fit in degrees: short enough that a quadratic
@@ -72,6 +73,10 @@ REPEATABILITY = 0.8
 #: nominal pitch (relatively): a wheel within 0.5 % everywhere gains a few
 #: hundredths of a degree at most.
 MIN_ERROR = 0.005
+#: ... and by at least this many samples: edge detection on sharp edges does
+#: not resolve less, and at a constant speed its quantisation repeats every
+#: revolution like a wheel's error would.
+MIN_SAMPLES = 1.5
 
 
 @dataclass(frozen=True)
@@ -184,7 +189,7 @@ def _slot_means(
     return mean, se, cnt
 
 
-def learn_pitch(edge_times: np.ndarray, base: np.ndarray, ppr: int) -> ToothPitch | None:
+def learn_pitch(edge_times: np.ndarray, base: np.ndarray, ppr: int, fs: float | None = None) -> ToothPitch | None:
     """Learn the tooth pitch of a decoded wheel (module notes).
 
     Parameters
@@ -197,6 +202,11 @@ def learn_pitch(edge_times: np.ndarray, base: np.ndarray, ppr: int) -> ToothPitc
         missing pulse).
     ppr : int
         Tooth positions per revolution.
+    fs : float, optional
+        The encoder's sample rate: the correction is applied only where some
+        slot is off by :data:`MIN_SAMPLES` samples or more, which edge
+        detection on sharp edges resolves (a pattern of quantisation that
+        repeats every revolution at a constant speed is not the wheel's).
 
     Returns
     -------
@@ -234,8 +244,18 @@ def learn_pitch(edge_times: np.ndarray, base: np.ndarray, ppr: int) -> ToothPitc
         and chi2 > dof + SIGNIFICANCE * np.sqrt(2.0 * dof)
         and bool(rep >= REPEATABILITY)
         and result.max_error >= MIN_ERROR
+        and _largest_shift_samples(result, t, base, fs) >= MIN_SAMPLES
     )
     return dataclasses.replace(result, applied=bool(applied))
+
+
+def _largest_shift_samples(pitch: ToothPitch, t: np.ndarray, base: np.ndarray, fs: float | None) -> float:
+    """The largest slot deviation from nominal in samples (infinite without a sample rate)."""
+    if fs is None or not fs > 0:
+        return float("inf")
+    used = pitch.nominal > 0
+    samples_per_pitch = (t[-1] - t[0]) / (base[-1] - base[0]) * fs
+    return float(np.max(np.abs(pitch.span[used] - pitch.nominal[used]))) * samples_per_pitch
 
 
 def _learn(
