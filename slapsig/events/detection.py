@@ -356,6 +356,19 @@ class EventsResult:
     valves: dict[str, float] = field(default_factory=dict)
     acoustic_delays: dict[str, float] = field(default_factory=dict)
 
+    @classmethod
+    def empty(cls, settings: DetectSettings, n_cycles: int) -> EventsResult:
+        """A result without events, its tables empty with their columns (a
+        recording without vibration channels)."""
+        return cls(
+            pd.DataFrame(columns=list(EVENT_COLUMNS)),
+            pd.DataFrame(columns=list(DETECTION_COLUMNS)),
+            pd.DataFrame(columns=list(_cl.CLUSTER_COLUMNS)),
+            {},
+            settings,
+            n_cycles,
+        )
+
     def to_csv(self, path: Any) -> None:
         """Write the events table as CSV."""
         self.events.to_csv(path, index=False)
