@@ -273,7 +273,8 @@ def test_written_case_round_trips(tmp_path):
     rec = generate(EngineSignalSpec(duration_s=0.3, rpm=3500.0, seed=3, knock_fraction=0.5))
     out = tmp_path / "case"
     paths = write_case(rec, out)
-    assert sorted(p.name for p in out.iterdir()) == sorted(CASE_FILES)
+    # the case's files, and the manifest that says slapsig wrote them (slapsig.output)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*CASE_FILES, ".slapsig-manifest.json"])
     tdms = TdmsFile.read(paths["recording"])
     for name, (_, _, source) in slapsig.synthetic.CHANNELS.items():
         np.testing.assert_array_equal(tdms["Measurement"][source][:], rec.volts[name])
@@ -302,7 +303,7 @@ def test_written_case_round_trips(tmp_path):
     other = tmp_path / "mine"
     other.mkdir()
     (other / "notes.txt").write_text("keep")
-    with pytest.raises(SlapsigError, match="did not write"):
+    with pytest.raises(SlapsigError, match="not written by slapsig"):
         write_case(rec, other)
     assert (other / "notes.txt").read_text() == "keep" and len(list(other.iterdir())) == 1
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from slapsig.errors import SlapsigError
 from slapsig.synthetic.generate import CHANNELS, TDMS_GROUP, SyntheticRecording
 
 __all__ = ["CASE_FILES", "channel_map_text", "write_case"]
@@ -58,41 +57,23 @@ def channel_map_text(rec: SyntheticRecording) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _check_target(out: Path) -> None:
-    if not out.exists():
-        return
-    if not out.is_dir():
-        raise SlapsigError(f"{out} exists and is not a folder; give a new folder for the synthetic case")
-    entries = sorted(p.name for p in out.iterdir())
-    foreign = [e for e in entries if e not in CASE_FILES]
-    ours = False
-    if not foreign and "truth.json" in entries:
-        try:
-            ours = json.loads((out / "truth.json").read_text(encoding="utf-8")).get("generator") == "slapsig.synthetic"
-        except (OSError, ValueError, AttributeError):
-            ours = False
-    if entries and (foreign or not ours):
-        shown = ", ".join(foreign[:5] or entries[:5])
-        raise SlapsigError(
-            f"{out} holds files this generator did not write ({shown}); give an empty or new folder "
-            "(an earlier synthetic case there is replaced)"
-        )
-
-
 def write_case(rec: SyntheticRecording, out: str | os.PathLike[str]) -> dict[str, Path]:
     """Write ``rec`` into the folder ``out`` (module docstring); returns the files' paths.
+
+    The folder is written as every slapsig output is (:func:`slapsig.output.atomic_dir`):
+    a folder slapsig did not write is refused, and a rerun replaces only the
+    files slapsig wrote there.
 
     Raises
     ------
     SlapsigError
-        ``out`` is a file, or a folder with files this generator did not write.
+        ``out`` is a file, or a folder with files slapsig did not write.
     """
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
     from slapsig.output import atomic_dir, write_json
 
     out = Path(out)
-    _check_target(out)
     spec = rec.spec
     start = np.datetime64("2026-01-01T12:00:00.000000")
     root = RootObject(
