@@ -28,6 +28,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("simulate", "slapsig.commands.simulate", "run the tribodynamic model for an engine and operating point"),
     ("mobility", "slapsig.commands.mobility", "FRFs and dynamic mass/stiffness/damping from hammer or shaker data"),
     ("score", "slapsig.commands.score", "score detected events against reference events (one-to-one by crank angle)"),
+    ("batch", "slapsig.commands.batch", "analyse many recordings on a dask cluster: reports, batch.csv, trends"),
 )
 
 EXIT_BAD_INPUT = 2

@@ -1,0 +1,78 @@
+"""Analyse many recordings at once, each one a task on a dask cluster.
+
+  slapsig batch 'runs/*.tdms' --channels runs/map.toml --out runs-batch
+  slapsig batch 'day1/**/*.tdms' day2/run07.tdms --channels map.toml --workers 4
+  slapsig batch 'runs/*.tdms' --channels map.toml --scheduler tcp://10.0.0.5:8786 --out /shared/batch
+
+Globs are expanded by slapsig (quote them); without --scheduler a local
+cluster of --workers processes (default: one per CPU) runs on this machine,
+loopback only; --workers 0 runs the recordings here, one after another.
+Each recording's report goes into its own folder under --out; the batch
+writes batch.csv (one row per recording: operating point, events per cycle
+per side, F1 against the model, measured and predicted SPL, status and the
+one-line error of a failure), batch_events.csv, trend figures, index.html
+and batch.json (see slapsig.batch.runner).  A failed recording does not stop
+the others.  A rerun skips recordings whose folder is complete and up to
+date (their inputs' sha256 and the settings), unless --force.
+Exit 0 when every recording succeeded or was up to date, 1 when some failed
+(see batch.csv), 2 on bad input before any recording ran.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["add_arguments", "run"]
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of worker processes >= 0")
+    return n
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("globs", nargs="+", metavar="GLOB", help="recordings or quoted globs ('runs/**/*.tdms')")
+    parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML) of every recording")
+    parser.add_argument(
+        "--engine", default=None, metavar="NAME|TOML", help="bundled engine name or engine TOML (default: the map's)"
+    )
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="a running dask scheduler (default: a local cluster)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=_workers,
+        default=None,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per CPU; 0: in this process)",
+    )
+    parser.add_argument("--out", default="batch", metavar="DIR", help="batch folder (default ./batch)")
+    parser.add_argument("--force", action="store_true", help="recompute recordings that are up to date")
+
+
+def run(args: argparse.Namespace) -> int:
+    from slapsig.batch import run_batch
+
+    res = run_batch(
+        args.globs,
+        channels=args.channels,
+        engine=args.engine,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        out=args.out,
+        force=args.force,
+    )
+    for _, row in res.errors.iterrows():
+        named = row["recording"] in row["error"] or str(res.out) in row["error"]
+        print(f"error: {row['error'] if named else row['recording'] + ': ' + row['error']}", file=sys.stderr)
+    print(
+        f"{len(res.table)} recordings: {res.count('ok')} analysed, {res.count('skipped')} up to date, "
+        f"{res.count('error')} failed; written to {res.out}: {', '.join(res.files)} and one folder per recording"
+    )
+    return 1 if res.count("error") else 0
