@@ -170,6 +170,9 @@ def folder_names(paths: Sequence[Path]) -> list[str]:
 
 
 def _check_out(out: Path, recordings: Sequence[Path]) -> None:
+    for p in recordings:
+        if out == p or out in p.parents:
+            raise SlapsigError(f"the recording {p} lies inside --out {out}; choose an --out outside the inputs")
     if out.exists() and not out.is_dir():
         raise SlapsigError(f"--out {out} exists and is not a folder; choose another")
     if out.is_dir() and any(out.iterdir()) and not (out / _MARK).is_file():
@@ -177,9 +180,6 @@ def _check_out(out: Path, recordings: Sequence[Path]) -> None:
             f"--out {out} exists, is not empty and is not a slapsig batch folder (no {_MARK}); "
             "choose a new or empty folder so that nothing of yours is overwritten"
         )
-    for p in recordings:
-        if out == p or out in p.parents:
-            raise SlapsigError(f"the recording {p} lies inside --out {out}; choose an --out outside the inputs")
 
 
 def _check_settings(channels: str | os.PathLike[str] | None, engine: str | None) -> tuple[str | None, str | None]:
