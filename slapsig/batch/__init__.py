@@ -20,6 +20,23 @@ from __future__ import annotations
 
 from slapsig.batch.cluster import ClusterSettings
 from slapsig.batch.runner import BatchResult, expand_inputs, run_batch
+from slapsig.batch.sweep import RESULT_COLUMNS as SWEEP_COLUMNS
+from slapsig.batch.sweep import SweepResult, sweep, write_sweep
+from slapsig.batch.sweepfile import SweepCase, SweepFileError, SweepSpec, load_sweep
 from slapsig.batch.task import COLUMNS as BATCH_COLUMNS
 
-__all__ = ["run_batch", "BatchResult", "expand_inputs", "BATCH_COLUMNS", "ClusterSettings"]
+__all__ = [
+    "run_batch",
+    "BatchResult",
+    "expand_inputs",
+    "BATCH_COLUMNS",
+    "ClusterSettings",
+    "sweep",
+    "write_sweep",
+    "load_sweep",
+    "SweepSpec",
+    "SweepCase",
+    "SweepResult",
+    "SweepFileError",
+    "SWEEP_COLUMNS",
+]

@@ -22,7 +22,7 @@ from typing import Any
 
 from slapsig.errors import MissingDependencyError, SlapsigError
 
-__all__ = ["ClusterSettings", "client", "run_tasks", "usable_cpus"]
+__all__ = ["ClusterSettings", "client", "run_tasks", "usable_cpus", "quiet_in_worker"]
 
 
 @dataclass(frozen=True)
@@ -162,3 +162,18 @@ def run_tasks(
     finally:
         c.cancel([f for f in futures if not f.done()])
     return out
+
+
+def quiet_in_worker() -> None:
+    """Progress bars off inside a dask worker (the batch has its own bar;
+    workers' bars would interleave on the terminal); in this process the
+    caller's setting holds."""
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return
+    from slapsig.progress import set_enabled
+
+    set_enabled(False)

@@ -74,7 +74,7 @@ import pandas as pd
 from slapsig.batch.task import CLUSTER_COLUMNS, COLUMNS, RecordingTask
 from slapsig.errors import SlapsigError
 
-__all__ = ["run_batch", "BatchResult", "expand_inputs", "folder_names", "BATCH_FILES"]
+__all__ = ["run_batch", "BatchResult", "expand_inputs", "folder_names", "resolve_engine", "BATCH_FILES"]
 
 #: Files the batch writes into its folder besides the recordings' folders.
 BATCH_FILES = ("batch.csv", "batch_events.csv", "spl_trend.png", "event_angle_trend.png", "index.html", "batch.json")
@@ -182,21 +182,31 @@ def _check_out(out: Path, recordings: Sequence[Path]) -> None:
         )
 
 
+def resolve_engine(engine: str) -> str:
+    """An engine as a worker needs it: a bundled name stays a name, a file
+    becomes its full path (so that a worker elsewhere finds it).
+
+    Raises
+    ------
+    SpecError
+        Neither a bundled engine nor an existing file.
+    """
+    from model.spec import engine_path
+
+    p = engine_path(engine)
+    return str(p.resolve()) if Path(engine).suffix.lower() == ".toml" or Path(engine).exists() else engine
+
+
 def _check_settings(channels: str | os.PathLike[str] | None, engine: str | None) -> tuple[str | None, str | None]:
     """Channel map and engine checked once, before any task: a bad one is the
     whole batch's error.  Returns them resolved for the workers."""
-    from model.spec import engine_path
     from slapsig.io.channelmap import load_channel_map
 
     cmap = None
     if channels is not None:
         load_channel_map(channels)
         cmap = str(Path(channels).resolve())
-    if engine is not None:
-        p = engine_path(engine)
-        # a bundled name stays a name; a file is passed by its full path
-        engine = str(p.resolve()) if Path(engine).suffix.lower() == ".toml" or Path(engine).exists() else engine
-    return cmap, engine
+    return cmap, (None if engine is None else resolve_engine(engine))
 
 
 def run_batch(

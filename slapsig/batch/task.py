@@ -205,9 +205,10 @@ def run_recording(task: RecordingTask) -> dict[str, Any]:
     complete and up to date, unless ``task.force``.  Never raises for a
     failure of the recording: its row says ``error`` and why.
     """
+    from slapsig.batch.cluster import quiet_in_worker
     from slapsig.batch.record import current_record, foreign_files, write_record
 
-    _quiet_in_worker()
+    quiet_in_worker()
     folder = Path(task.folder)
     settings = task.settings()
     if not task.force:
@@ -234,17 +235,3 @@ def run_recording(task: RecordingTask) -> dict[str, Any]:
     row = _row(task, "ok", "", **values)
     write_record(folder, task.recording, settings, inputs, row, clusters)
     return {"row": row, "clusters": clusters}
-
-
-def _quiet_in_worker() -> None:
-    """Progress bars off inside a dask worker (the batch has its own bar;
-    workers' bars would interleave on the terminal)."""
-    try:
-        from distributed import get_worker
-
-        get_worker()
-    except (ImportError, ValueError):
-        return  # in this process: the caller's settings hold
-    from slapsig.progress import set_enabled
-
-    set_enabled(False)

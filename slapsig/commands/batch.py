@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "run", "run_sweep"]
 
 
 def _workers(text: str) -> int:
@@ -74,5 +75,34 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{len(res.table)} recordings: {res.count('ok')} analysed, {res.count('skipped')} up to date, "
         f"{res.count('error')} failed; written to {res.out}: {', '.join(res.files)} and one folder per recording"
+    )
+    return 1 if res.count("error") else 0
+
+
+def run_sweep(args: argparse.Namespace, overrides: dict[str, Any], settings: dict[str, Any]) -> int:
+    """``slapsig simulate --sweep FILE.toml``: the sweep with the simulate
+    options (``--set`` split into ``overrides`` and ``settings``) as its base
+    (slapsig.batch.sweepfile); exit 1 when a case failed."""
+    from slapsig.batch.sweep import sweep
+    from slapsig.batch.sweepfile import load_sweep
+
+    spec = load_sweep(
+        args.sweep,
+        engine=args.engine,
+        mode=args.mode,
+        cycles=args.cycles,
+        rpm=args.rpm,
+        torque=args.torque,
+        pressure=args.pressure,
+        overrides=overrides,
+        settings=settings,
+    )
+    res = sweep(spec, out=args.out)
+    for _, row in res.table[res.table["status"] == "error"].iterrows():
+        print(f"error: case {row['case']} ({row['name']}): {row['error']}", file=sys.stderr)
+    print(
+        f"{len(res.table)} cases of {spec.engine}, {spec.mode}, {spec.cycles} cycle(s) each, sweeping "
+        f"{', '.join(spec.swept) or 'nothing (one value each)'}: {res.count('ok')} ok, {res.count('error')} failed; "
+        f"written to {res.out}: {', '.join(res.files)}"
     )
     return 1 if res.count("error") else 0

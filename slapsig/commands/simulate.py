@@ -63,6 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="spec override (dotted key, e.g. piston.clearance=20um) or setting (e.g. step_deg=0.5, "
         "grid=40,20 in transient mode)",
     )
+    parser.add_argument(
+        "--sweep",
+        default=None,
+        metavar="FILE.toml",
+        help="run a parameter sweep defined in FILE.toml on a dask cluster, the options above its base "
+        "(see slapsig.batch.sweepfile); writes sweep.csv, events.csv and a figure per swept parameter",
+    )
 
 
 def _value(text: str) -> Any:
@@ -287,6 +294,10 @@ def run(args: argparse.Namespace) -> int:
     from slapsig.progress import enabled as progress_enabled
 
     overrides, settings = parse_sets(args.sets)
+    if args.sweep:  # many cases on a dask cluster, these options their base (slapsig.batch.sweep)
+        from slapsig.commands.batch import run_sweep
+
+        return run_sweep(args, overrides, settings)
     inputs: list[str] = []
     if args.pressure:
         inputs.append(args.pressure)
