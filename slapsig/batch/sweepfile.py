@@ -379,10 +379,10 @@ def sweep_spec(
             speed = merged.get("rpm", b["rpm"])
             speed = spec.operating.speed_rpm if speed is None else float(speed)
             tq = merged.get("torque", b["torque"])
-            values = {}
-            for k in listed:
-                if k in merged:
-                    values[k] = _si(spec, k) if "." in k else merged[k]
+            # every listed key's value in this case: a spec key as the spec holds it, also where this case
+            # leaves it at the engine's value; a setting as given (None: the model's default)
+            values = {k: _si(spec, k) if "." in k else merged.get(k) for k in listed}
+            values.update({k: v for k, v in (("rpm", speed), ("torque", tq)) if k in values})
             runs.append(
                 SweepCase(
                     case=len(runs),
