@@ -235,3 +235,44 @@ def test_cli(cluster, lumped, tmp_path, capsys):
     assert main(["simulate", "--engine", ENGINE, "--rpm", "3500", "--sweep", str(tmp_path / "none.toml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: sweep file") and err.count("\n") == 1
+
+
+def test_transient_levels_follow_the_microphone_distance(tmp_path):
+    """The transient columns: a short, coarse run (as tests/test_simulate.py) at twice the microphone distance
+    has 20 log10(2) dB less SPL from the same sound power (seed 004 eq 16), and equals the direct call."""
+    text = """
+[sweep]
+mode = "transient"
+cycles = 1
+rpm = 3500
+
+[set]
+grid = [10, 6]
+max_steps = 300
+out_deg = 0.5
+skip_deg = 0.0
+
+[grid]
+"structure.microphone_distance" = ["1 m", "2 m"]
+"""
+    res = sweep(_toml(tmp_path, text), engine=ENGINE, workers=0)
+    t = res.table
+    assert list(t["status"]) == ["ok", "ok"], t["error"].tolist()
+    assert t.loc[0, "spl_db"] - t.loc[1, "spl_db"] == pytest.approx(20 * math.log10(2.0), rel=1e-9)
+    assert t.loc[0, "spl_ts_db"] - t.loc[1, "spl_ts_db"] == pytest.approx(20 * math.log10(2.0), rel=1e-9)
+    direct = simulate(
+        ENGINE,
+        3500.0,
+        mode="transient",
+        cycles=1,
+        overrides={"structure.microphone_distance": 2.0},
+        settings={"grid": (10, 6), "max_steps": 300, "out_deg": 0.5, "skip_deg": 0.0},
+    )
+    ac = direct.summary["acoustics"]
+    assert t.loc[1, "spl_db"] == ac["combined_spl_energy_average_db"]
+    assert t.loc[1, "spl_ats_db"] == ac["ats"]["spl_energy_average_db"]
+    assert t.loc[1, "slap_method"] == "lateral-force reversal"
+    rev = direct.events[
+        (direct.events["method"] == "lateral-force reversal") & (direct.events["channel"] == "side_force_n")
+    ]
+    assert t.loc[1, "slaps_ts_per_cycle"] == (rev["side"] == "TS").sum()

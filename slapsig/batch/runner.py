@@ -143,9 +143,11 @@ def expand_inputs(patterns: Sequence[str | os.PathLike[str]]) -> list[tuple[str,
                 raise SlapsigError(
                     f"{text!r} matches no recording (files ending {', '.join(sorted(READERS))}); check the pattern"
                 )
+        elif Path(text).is_dir():
+            raise SlapsigError(f"{text!r} is a folder; give the recordings in it with a glob such as '{text}/*.tdms'")
+        elif not Path(text).is_file():
+            raise SlapsigError(f"{text!r}: no such file; give recordings or a glob such as 'runs/*.tdms'")
         else:
-            if not Path(text).is_file():
-                raise SlapsigError(f"{text!r}: no such file; give recordings or a glob such as 'runs/*.tdms'")
             hits = [text]
         for h in hits:
             found.setdefault(Path(h).resolve(), h)

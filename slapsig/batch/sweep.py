@@ -279,11 +279,14 @@ def write_sweep(result: SweepResult, out: str | os.PathLike[str]) -> SweepResult
     (atomically: all or nothing); the result with ``out`` and ``files``."""
     import dataclasses
 
+    from model.spec import engine_path
     from slapsig.analysis import _versions
+    from slapsig.io.raw import sha256_of
     from slapsig.output import atomic_dir, write_json
 
     spec = result.spec
-    inputs = [p for p in (spec.source, spec.pressure, spec.engine) if p and Path(p).is_file()]
+    inputs = [Path(p) for p in (spec.source, spec.pressure) if p and Path(p).is_file()]
+    inputs.append(engine_path(spec.engine).resolve())
     with atomic_dir(out, inputs=tuple(inputs)) as tmp:
         result.table.to_csv(tmp / "sweep.csv", index=False, float_format="%.10g")
         result.events.to_csv(tmp / "events.csv", index=False, float_format="%.10g")
@@ -293,6 +296,7 @@ def write_sweep(result: SweepResult, out: str | os.PathLike[str]) -> SweepResult
             tmp / "summary.json",
             {
                 "kind": "slapsig sweep",
+                "inputs": [{"file": str(p.resolve()), "sha256": sha256_of(p)} for p in inputs],
                 "definition": spec.as_dict(),
                 "counts": {s: result.count(s) for s in ("ok", "error")},
                 "columns": list(result.table.columns),

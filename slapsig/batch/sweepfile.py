@@ -141,8 +141,14 @@ class SweepSpec:
             "pressure": self.pressure,
             "swept": list(self.swept),
             "cases": [
-                {"case": c.case, "name": c.name, "rpm": c.rpm, "torque": c.torque, "overrides": c.overrides}
-                | {"settings": c.settings}
+                {
+                    "case": c.case,
+                    "name": c.name,
+                    "rpm": c.rpm,
+                    "torque": c.torque,
+                    "overrides": c.overrides,
+                    "settings": c.settings,
+                }
                 for c in self.cases
             ],
         }
