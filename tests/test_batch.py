@@ -268,6 +268,21 @@ def test_users_files_are_never_replaced(cluster, inputs, tmp_path):
     assert (out / "run_a" / "mine.txt").read_text() == "mine"
 
 
+def test_progress_across_the_batch(inputs, tmp_path, capsys):
+    """One bar over the recordings (slapsig.progress), shown when progress bars are on, none when off."""
+    from slapsig import progress
+
+    progress.set_enabled(True)
+    try:
+        run_batch([str(inputs / "short.tdms")], workers=0, out=tmp_path / "on")
+    finally:
+        progress.set_enabled(None)
+    err = capsys.readouterr().err
+    assert "batch:" in err and "/1 " in err  # tqdm, erased when done (leave=False)
+    run_batch([str(inputs / "short.tdms")], workers=0, out=tmp_path / "off")  # SLAPSIG_PROGRESS=0 (conftest)
+    assert "batch" not in capsys.readouterr().err
+
+
 def test_rerun_recomputes_only_the_changed_input(batches, cluster):
     """Last in the module: it changes the batch's inputs and outputs."""
     first = batches[0]

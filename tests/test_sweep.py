@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 from model.simulation import simulate
+from model.slap_events import REVERSAL_QS, REVERSAL_TRANSIENT, found_by
 from slapsig.batch import SWEEP_COLUMNS, SweepFileError, load_sweep, sweep
 from slapsig.cli import main
 
@@ -116,10 +117,10 @@ def test_lumped_grid_equals_direct_simulate(lumped):
         assert row["block_accel_db"] == pytest.approx(10 * math.log10(np.mean(acc**2) / 1e-12), abs=1e-9)
         assert row["block_accel_max_m_s2"] == pytest.approx(np.abs(acc).max(), rel=1e-12)
         assert row["impact_velocity_max_m_s"] == pytest.approx(r.impacts["impact_velocity_m_s"].abs().max())
-        imp = r.events[r.events["method"] == "impact"]
+        slaps = r.impacts[r.impacts["primary"].astype(bool)]  # the lumped model's own count of slaps
         assert row["slap_method"] == "impact"
-        assert row["slaps_ts_per_cycle"] == (imp["side"] == "TS").sum() > 0
-        assert row["slaps_ats_per_cycle"] == (imp["side"] == "ATS").sum() > 0
+        assert row["slaps_ts_per_cycle"] == (slaps["side"] == "TS").sum() > 0
+        assert row["slaps_ats_per_cycle"] == (slaps["side"] == "ATS").sum() > 0
         assert row["events_per_cycle"] == len(r.events)
         assert row["imep_net_pa"] == pytest.approx(np.mean(r.summary["pressure"]["imep_net_pa"]), rel=1e-12)
         assert np.isnan(row["spl_db"])  # lumped: no acoustics
@@ -169,7 +170,8 @@ def test_quasi_static_cases_and_pin_offset(tmp_path):
     r_crank = 0.0621 / 2
     shift = math.degrees(math.asin(0.5e-3 / r_crank))
     for k, expect in ((0, 0.0), (1, shift)):
-        rev = res.events[(res.events["case"] == k) & (res.events["method"] == "lateral-force reversal")]
+        ev = res.events[res.events["case"] == k]
+        rev = ev[found_by(ev, REVERSAL_QS)]
         ang = rev["crank_deg"].to_numpy()
         assert np.min(np.abs(ang - (180.0 + expect))) < 0.01
         assert np.min(np.abs(ang - (360.0 - expect))) < 0.01
@@ -209,42 +211,42 @@ def test_bad_sweep_files(tmp_path, text, message):
 
 
 def test_cli(cluster, lumped, tmp_path, capsys):
-    """The command line gives the base (engine, rpm, mode), the file what varies and where it runs; a case
-    that fails (720 deg is no multiple of its step) is its row's error and exit 1."""
+    """The command line gives the base (engine, rpm, mode), the file what varies and where it runs."""
     text = LUMPED.replace('engine = "honda-crf450r"\nmode = "lumped"\n', f'scheduler = "{cluster}"\n')
-    text += '\n[[case]]\nname = "fine"\n\n[[case]]\nname = "bad step"\nstep_deg = 7.0\n'
     f = _toml(tmp_path, text)
     out = tmp_path / "out"
     argv = ["simulate", "--engine", ENGINE, "--rpm", "3500", "--mode", "lumped", "--sweep", str(f), "--out", str(out)]
-    code = main(argv)
+    assert main(argv) == 0
     cap = capsys.readouterr()
-    assert code == 1
-    t = pd.read_csv(out / "sweep.csv", keep_default_na=False, na_values=[""])
-    assert list(t["name"].str.split(";").str[0]) == ["fine"] * 4 + ["bad step"] * 4
-    assert list(t["status"]) == ["ok"] * 4 + ["error"] * 4
-    assert t["error"].iloc[4:].str.contains("step_deg = 7.0: 720 must be a whole multiple").all()
-    assert cap.err.count("error: case ") == 4
-    assert "8 cases of honda-crf450r, lumped, 1 cycle(s) each" in cap.out
+    assert "4 cases of honda-crf450r, lumped, 1 cycle(s) each, sweeping piston.clearance, rpm: 4 ok" in cap.out
     assert (out / "sweep_piston_clearance.png").is_file() and (out / "sweep_rpm.png").is_file()
-    # the same cases as the API's sweep: identical rows
-    pd.testing.assert_frame_equal(
-        t.iloc[:4].drop(columns=["name", "case", "step_deg"]).reset_index(drop=True),
-        pd.read_csv(lumped.out / "sweep.csv", keep_default_na=False, na_values=[""]).drop(columns=["name", "case"]),
-        check_dtype=False,
+    pd.testing.assert_frame_equal(  # the same cases as the API's: the same file
+        pd.read_csv(out / "sweep.csv"), pd.read_csv(lumped.out / "sweep.csv"), check_exact=True
     )
+    # a setting the model refuses, in one case: the whole file is refused before anything runs
+    bad = _toml(
+        tmp_path, text + '\n[[case]]\nname = "fine"\n\n[[case]]\nname = "bad step"\nstep_deg = 7.0\n', "bad.toml"
+    )
+    assert main([*argv[:-3], str(bad), "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {bad}: case 4 (bad step; piston.clearance=30 um, rpm=3000): ")
+    assert "step_deg = 7.0" in err and err.count("\n") == 1
+    assert not (tmp_path / "bad").exists()
     assert main(["simulate", "--engine", ENGINE, "--rpm", "3500", "--sweep", str(tmp_path / "none.toml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: sweep file") and err.count("\n") == 1
 
 
-def test_transient_levels_follow_the_microphone_distance(tmp_path):
-    """The transient columns: a short, coarse run (as tests/test_simulate.py) at twice the microphone distance
-    has 20 log10(2) dB less SPL from the same sound power (seed 004 eq 16), and equals the direct call."""
+def test_transient_levels_and_a_failing_case(tmp_path, capsys):
+    """The transient columns, through the command line in this process: a short, coarse run (as
+    tests/test_simulate.py) at twice the microphone distance has 20 log10(2) dB less SPL from the same sound
+    power (seed 004 eq 16) and equals the direct call; a case whose film floor exceeds the clearance fails in
+    the solver (ModelError) and is its row's error, the others carry on (exit 1)."""
     text = """
 [sweep]
 mode = "transient"
 cycles = 1
-rpm = 3500
+workers = 0
 
 [set]
 grid = [10, 6]
@@ -254,12 +256,25 @@ skip_deg = 0.0
 
 [grid]
 "structure.microphone_distance" = ["1 m", "2 m"]
+
+[[case]]
+name = "film"
+
+[[case]]
+name = "contact"
+h_floor = 1e-3
 """
-    res = sweep(_toml(tmp_path, text), engine=ENGINE, workers=0)
-    t = res.table
-    assert list(t["status"]) == ["ok", "ok"], t["error"].tolist()
-    assert t.loc[0, "spl_db"] - t.loc[1, "spl_db"] == pytest.approx(20 * math.log10(2.0), rel=1e-9)
-    assert t.loc[0, "spl_ts_db"] - t.loc[1, "spl_ts_db"] == pytest.approx(20 * math.log10(2.0), rel=1e-9)
+    out = tmp_path / "out"
+    argv = ["simulate", "--engine", ENGINE, "--rpm", "3500", "--sweep", str(_toml(tmp_path, text)), "--out", str(out)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("error: case ") == 2 and "film thinner than h_floor" in err
+    t = pd.read_csv(out / "sweep.csv", keep_default_na=False, na_values=[""])
+    assert list(t["status"]) == ["ok", "ok", "error", "error"], t["error"].tolist()
+    assert t["error"].iloc[2:].str.contains("did not converge").all()
+    # sweep.csv holds 10 significant digits: 1e-7 dB of levels near 100 dB
+    assert t.loc[0, "spl_db"] - t.loc[1, "spl_db"] == pytest.approx(20 * math.log10(2.0), abs=1e-7)
+    assert t.loc[0, "spl_ts_db"] - t.loc[1, "spl_ts_db"] == pytest.approx(20 * math.log10(2.0), abs=1e-7)
     direct = simulate(
         ENGINE,
         3500.0,
@@ -269,10 +284,9 @@ skip_deg = 0.0
         settings={"grid": (10, 6), "max_steps": 300, "out_deg": 0.5, "skip_deg": 0.0},
     )
     ac = direct.summary["acoustics"]
-    assert t.loc[1, "spl_db"] == ac["combined_spl_energy_average_db"]
-    assert t.loc[1, "spl_ats_db"] == ac["ats"]["spl_energy_average_db"]
-    assert t.loc[1, "slap_method"] == "lateral-force reversal"
-    rev = direct.events[
-        (direct.events["method"] == "lateral-force reversal") & (direct.events["channel"] == "side_force_n")
-    ]
+    assert t.loc[1, "spl_db"] == pytest.approx(ac["combined_spl_energy_average_db"], abs=1e-7)
+    assert t.loc[1, "spl_ats_db"] == pytest.approx(ac["ats"]["spl_energy_average_db"], abs=1e-7)
+    assert t.loc[1, "slap_method"] == REVERSAL_TRANSIENT
+    rev = direct.events[found_by(direct.events, REVERSAL_TRANSIENT)]
     assert t.loc[1, "slaps_ts_per_cycle"] == (rev["side"] == "TS").sum()
+    assert t.loc[1, "slaps_ats_per_cycle"] == (rev["side"] == "ATS").sum()

@@ -34,11 +34,12 @@ sweep.csv columns (units in the names; NaN is an empty field):
   side_force_max_ts_n   N, largest quasi-static side force towards the TS
   side_force_max_ats_n  N, largest quasi-static side force towards the ATS
   slap_method           the method of the next two columns: impact (lumped),
-                        lateral-force reversal (quasi-static: of the quasi-static
-                        side force; transient: of the transient side force)
-  slaps_ts_per_cycle    slaps onto the TS per cycle by slap_method
-  slaps_ats_per_cycle   slaps onto the ATS per cycle by slap_method
-  events_per_cycle      predicted events of every method per cycle
+                        lateral-force reversal (quasi-static) or (transient)
+  slaps_ts_per_cycle    predicted events onto the TS per cycle that slap_method
+                        found (alone or merged with other methods' within 2 deg)
+  slaps_ats_per_cycle   the same onto the ATS
+  events_per_cycle      predicted events per cycle, every method (near-duplicates
+                        merged: model.slap_events)
   impact_velocity_max_m_s   m/s, largest impact speed (lumped)
   block_accel_max_m_s2  m/s^2, largest block acceleration magnitude (lumped)
   block_accel_db        dB re 1e-6 m/s^2, level of the block acceleration over
@@ -128,12 +129,18 @@ class SweepResult:
         return int((self.table["status"] == status).sum())
 
 
-def _slap_method(mode: str, events: pd.DataFrame) -> tuple[str, pd.DataFrame]:
-    if mode == "lumped":
-        return "impact", events[events["method"] == "impact"]
-    channel = "side_force_n" if mode == "transient" else "side_force_qs_n"
-    m = "lateral-force reversal"
-    return m, events[(events["method"] == m) & (events["channel"] == channel)]
+def _slap_method(mode: str) -> str:
+    """The method whose events count as slaps in ``mode`` (module docstring)."""
+    from model.slap_events import REVERSAL_QS, REVERSAL_TRANSIENT
+
+    return {"lumped": "impact", "transient": REVERSAL_TRANSIENT}.get(mode, REVERSAL_QS)
+
+
+def _slaps(events: pd.DataFrame, method: str) -> pd.DataFrame:
+    """The events ``method`` found, alone or merged with others (model.slap_events)."""
+    from model.slap_events import found_by
+
+    return events[found_by(events, method)] if len(events) else events
 
 
 def _result_values(result: Any, cycles: int) -> dict[str, Any]:
@@ -143,7 +150,8 @@ def _result_values(result: Any, cycles: int) -> dict[str, Any]:
     s, tr, ev = result.summary, result.traces, result.events
     p = s["pressure"]
     per = s["per_cycle"]
-    method, slaps = _slap_method(result.mode, ev)
+    method = _slap_method(result.mode)
+    slaps = _slaps(ev, method)
     v: dict[str, Any] = {
         "mode": result.mode,
         "cycles": cycles,
@@ -351,9 +359,7 @@ def write_sweep_figures(folder: Path, result: SweepResult) -> list[str]:
         method = str(t["slap_method"].iloc[0]) if len(t) else ""
         ok = ev[ev["case"].isin(t["case"])] if len(ev) else ev
         if len(ok):
-            sl = ok[ok["method"] == method]
-            if method == "lateral-force reversal":
-                sl = sl[sl["channel"] == ("side_force_n" if result.spec.mode == "transient" else "side_force_qs_n")]
+            sl = _slaps(ok, method)
             xv = dict(zip(t["case"], pd.to_numeric(t[key], errors="coerce"), strict=True))
             for side in ("TS", "ATS"):
                 s = sl[sl["side"] == side]

@@ -37,7 +37,9 @@ operating point); dotted engine-spec keys (``piston.clearance``,
 anything runs; speed and load are swept with ``rpm`` and ``torque``, not
 ``operating.speed_rpm`` / ``operating.torque_nm``); plain model settings
 (:data:`model.simulation.SETTINGS`, and in transient mode those of
-``model.transient.solve_transient``).  In ``[grid]`` every key takes a
+``model.transient.TransientSettings``), also checked for every case before
+anything runs.  A case that then fails (a solver that does not converge)
+is its row's error; the other cases carry on.  In ``[grid]`` every key takes a
 non-empty list of values (a list-valued setting, a list of lists).
 
 Precedence: the command line (or :func:`load_sweep`'s keywords) is the
@@ -260,6 +262,20 @@ def _check_key(where: str, table: str, key: str, mode: str) -> None:
         )
 
 
+def _check_settings(mode: str, settings: Mapping[str, Any]) -> None:
+    """A case's model settings checked as the model will check them (values
+    and ranges; the keys are checked by :func:`_check_key`)."""
+    from model.settings import from_mapping
+    from model.simulation import SETTINGS, SimulationSettings
+
+    from_mapping(SimulationSettings, {k: v for k, v in settings.items() if k in SETTINGS}, "simulation")
+    rest = {k: v for k, v in settings.items() if k not in SETTINGS}
+    if mode == "transient" and rest:
+        from model.transient import transient_settings
+
+        transient_settings(rest)
+
+
 def _value(where: str, what: str, key: str, v: Any) -> Any:
     """A value of one run: rpm/torque numbers, a setting's list as a tuple."""
     if isinstance(v, Mapping):
@@ -380,6 +396,7 @@ def sweep_spec(
             sets = {k: v for k, v in merged.items() if "." not in k and k not in OPERATING_KEYS}
             try:
                 spec = load_engine(b["engine"], over or None)
+                _check_settings(b["mode"], sets)
             except SlapsigError as exc:
                 raise _err(where, f"case {len(runs)} ({label}): {exc}") from None
             speed = merged.get("rpm", b["rpm"])
