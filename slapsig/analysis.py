@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,7 +35,7 @@ from slapsig.log import collect_warnings, logger, processing_note
 if TYPE_CHECKING:
     from model.spec import EngineSpec
     from slapsig.crank.timing import CrankAngle
-    from slapsig.events.detector import EventsResult
+    from slapsig.events import EventsResult
     from slapsig.io.recording import Recording
 
 __all__ = ["Analysis", "analyse", "write_analysis", "TABLES"]
@@ -122,6 +123,9 @@ def analyse(
     *,
     engine: str | None = None,
     band: tuple[float, float] = (450.0, 3500.0),
+    speed_rpm: float | None = None,
+    allow_truncated: bool = False,
+    step_bar: Callable[[int, str], Any] | None = None,
 ) -> Analysis:
     """Detect slap events in a recording and compute its levels (module docstring).
 
@@ -135,6 +139,14 @@ def analyse(
         Bundled engine name or engine TOML; default the map's.
     band : (float, float)
         Band in Hz (seed 004 section 7: 450-3500 Hz).
+    speed_rpm : float, optional
+        Nominal speed, where there is no encoder; default the map's.
+    allow_truncated : bool
+        Read what a truncated file holds instead of refusing it.
+    step_bar : callable, optional
+        ``step_bar(total, desc)`` makes the progress bar of the analysis's
+        steps (default :class:`slapsig.progress.StepBar`): a caller with more
+        steps to follow (``slapsig validate``) shows them on one bar.
 
     Returns
     -------
@@ -152,7 +164,7 @@ def analyse(
     band = (float(band[0]), float(band[1]))
     notes: list[str] = []
     with collect_warnings() as caught:
-        rec = slapsig.read(path, channels)
+        rec = slapsig.read(path, channels, allow_truncated=allow_truncated)
     notes += [str(w) for w in caught]
     event_chans = [c for c in rec if c.role in ("acceleration", "sound_pressure")]
     for c in event_chans:  # refuse a rate that cannot carry the band before any work
@@ -164,11 +176,11 @@ def analyse(
     # one progress bar: the crank angle, every step of the detection on each channel (so that it moves
     # within long channels) and the levels of each channel
     settings = DetectSettings(band=band)
-    bar = StepBar(1 + len(event_chans) * settings.progress_steps + len(level_channels(rec)), "analyse")
+    bar = (step_bar or StepBar)(1 + len(event_chans) * settings.progress_steps + len(level_channels(rec)), "analyse")
     history = list(rec.history)
     try:
         with collect_warnings() as caught:
-            ca = crank_angle(rec, spec=spec)
+            ca = crank_angle(rec, spec=spec, speed_rpm=speed_rpm)
         notes += [str(w) for w in caught]
         notes += [w for w in ca.warnings if w not in notes]
         history.append(processing_note("crank_angle", method=ca.method, tdc_source=ca.tdc_source))
@@ -176,14 +188,48 @@ def analyse(
             raise SignalError(f"{path}: no complete engine cycle (720 deg) in the recording; record at least one")
         bar()
         logger.info("crank angle from %s: %d complete cycles at %.0f rpm", ca.method, ca.n_cycles, ca.mean_rpm)
-        result = detect(rec, ca, spec=spec, band=band, settings=settings, on_step=bar)
-        history.append(processing_note("detect", **dataclasses.asdict(result.settings)))
-        logger.info("%d events on %s", len(result.events), ", ".join(result.channels))
+        if not event_chans:
+            notes.append(
+                f"{Path(path).name}: no vibration channel (role acceleration or sound_pressure), so no events to "
+                "detect: only cycles, pressure and IMEP are written"
+            )
+            result = no_events(settings, ca)
+        else:
+            result = detect(
+                rec, ca, spec=_valves_only_with_tdc(spec, ca, notes), band=band, settings=settings, on_step=bar
+            )
+            history.append(processing_note("detect", **dataclasses.asdict(result.settings)))
+        logger.info("%d events on %s", len(result.events), ", ".join(result.channels) or "no channel")
         levels_tab, levels = level_table(rec, ca, band, on_step=bar)
         history.append(processing_note("level_table", band_hz=list(band), window_deg=10.0, hop_deg=2.0))
     finally:
         bar.close()
     return Analysis(path, channels, rec, ca, spec, name, band, result, levels_tab, levels, tuple(notes), tuple(history))
+
+
+def _valves_only_with_tdc(spec: EngineSpec | None, ca: CrankAngle, notes: list[str]) -> EngineSpec | None:
+    """The engine for the detector, without its valve timing when firing TDC is
+    unknown: valve angles are relative to firing TDC, so labels against an
+    arbitrary angle 0 would be wrong (said once, here)."""
+    if spec is None or ca.tdc_source != "unknown":
+        return spec
+    notes.append("firing TDC unknown: events carry no valve labels (the valve timing is relative to firing TDC)")
+    return dataclasses.replace(spec, valves=None)  # type: ignore[arg-type]
+
+
+def no_events(settings: Any, ca: CrankAngle) -> EventsResult:
+    """An :class:`~slapsig.events.detector.EventsResult` without events, its
+    tables empty with their columns (a recording without vibration channels)."""
+    from slapsig.events.detector import CLUSTER_COLUMNS, DETECTION_COLUMNS, EVENT_COLUMNS, EventsResult
+
+    return EventsResult(
+        pd.DataFrame(columns=list(EVENT_COLUMNS)),
+        pd.DataFrame(columns=list(DETECTION_COLUMNS)),
+        pd.DataFrame(columns=list(CLUSTER_COLUMNS)),
+        {},
+        settings,
+        ca.n_cycles,
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -260,10 +306,15 @@ def _summary(a: Analysis) -> dict[str, Any]:
     }
 
 
-def write_analysis(a: Analysis, out: str | os.PathLike[str]) -> dict[str, Any]:
+def write_analysis(a: Analysis, out: str | os.PathLike[str], *, overwrite: bool | None = None) -> dict[str, Any]:
     """Write the tables, figures, ``summary.json`` and ``report.html`` of an
     :class:`Analysis` into ``out`` (atomically: all or nothing); returns the
-    summary with the files written."""
+    summary with the files written.
+
+    ``out`` follows :mod:`slapsig.output`'s protocol: files of an earlier run
+    there are replaced, nothing else; an existing folder slapsig did not
+    write is refused unless ``overwrite`` (then slapsig's files are added to
+    it)."""
     from slapsig.output import atomic_dir, write_float_table, write_json
     from slapsig.report.analysis import write_figures, write_report
 
@@ -271,13 +322,16 @@ def write_analysis(a: Analysis, out: str | os.PathLike[str]) -> dict[str, Any]:
     cycles = a.cycles_table()
     result = a.events
     file_inputs = [a.path] + ([a.channels] if a.channels is not None else [])
-    with atomic_dir(out, inputs=tuple(file_inputs)) as tmp:
+    with atomic_dir(out, inputs=tuple(file_inputs), overwrite=overwrite) as tmp:
         result.to_csv(tmp / "events.csv")
         result.detections.to_csv(tmp / "detections.csv", index=False)
         result.clusters.to_csv(tmp / "clusters.csv", index=False)
         cycles.to_csv(tmp / "cycles.csv", index=False)
         write_float_table(a.levels_table, tmp / "levels.csv")
-        summary["figures"] = write_figures(tmp, a.recording, a.crank, result, a.levels_table, a.band, a.title)
+        # the figures show the event channels (traces, scalograms, levels, events): none without one
+        summary["figures"] = (
+            write_figures(tmp, a.recording, a.crank, result, a.levels_table, a.band, a.title) if result.channels else []
+        )
         summary["tables"] = list(TABLES)
         summary["report"] = "report.html"
         write_json(tmp / "summary.json", summary)

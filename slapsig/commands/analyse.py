@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from slapsig.analysis import analyse, write_analysis
+from slapsig.commands import argtypes
 
 __all__ = ["add_arguments", "run"]
 
@@ -47,14 +48,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("LO", "HI"),
         help="band in Hz (default 450 3500, seed 004)",
     )
+    parser.add_argument(
+        "--rpm",
+        type=argtypes.rpm,
+        default=None,
+        help="nominal speed, rpm, where there is no encoder (default: the map's)",
+    )
+    parser.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="read what a truncated file (a crashed acquisition) holds instead of refusing it",
+    )
     parser.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
 
 
 def run(args: argparse.Namespace) -> int:
     from slapsig.datasets import recording_or_demo
+    from slapsig.output import check_output
 
     path, cmap = recording_or_demo(args.file, args.channels)
-    s = write_analysis(analyse(path, cmap, engine=args.engine, band=tuple(args.band)), args.out)
+    check_output(args.out, overwrite=args.overwrite, inputs=[f for f in (path, cmap) if f])  # before any work
+    s = write_analysis(
+        analyse(
+            path,
+            cmap,
+            engine=args.engine,
+            band=tuple(args.band),
+            speed_rpm=args.rpm,
+            allow_truncated=args.allow_truncated,
+        ),
+        args.out,
+        overwrite=args.overwrite,
+    )
     if not args.quiet:
         for w in s["warnings"]:
             print(f"warning: {w}", file=sys.stderr)
