@@ -28,6 +28,7 @@ import math
 import re
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import overload
 
 import numpy as np
 
@@ -406,8 +407,9 @@ class _Parser:
         if not self.tokens:
             return 1.0, _ZERO
         f, d = self.expr()
-        if self.peek() is not None:
-            raise _err(self.text, f"unexpected {self.peek()[1]!r}")  # type: ignore[index]
+        tok = self.peek()
+        if tok is not None:
+            raise _err(self.text, f"unexpected {tok[1]!r}")
         return f, d
 
     def expr(self) -> tuple[float, Dims]:
@@ -567,6 +569,10 @@ def dimension_of(unit: str, dimension: str | None = None) -> Unit:
     raise UnitError(f"unit {unit!r} is {u.si}, not {dimension} ({_canonical(want)}); give a unit of {dimension}")
 
 
+@overload
+def to_si(value: float, unit: str, dimension: str | None = None) -> float: ...
+@overload
+def to_si(value: np.ndarray, unit: str, dimension: str | None = None) -> np.ndarray: ...
 def to_si(value: float | np.ndarray, unit: str, dimension: str | None = None) -> float | np.ndarray:
     """Convert ``value`` in ``unit`` to SI.
 
