@@ -7,6 +7,7 @@ files get one-line errors."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -134,7 +135,8 @@ def test_outputs_and_figures(lumped):
     assert set(lumped.files) == {"sweep.csv", "events.csv", "sweep_piston_clearance.png", "sweep_rpm.png"} | {
         "summary.json"
     }
-    assert sorted(p.name for p in out.iterdir()) == sorted(lumped.files)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*lumped.files, ".slapsig-manifest.json"])
+    assert sorted(json.loads((out / ".slapsig-manifest.json").read_text())["files"]) == sorted(lumped.files)
     t = pd.read_csv(out / "sweep.csv", keep_default_na=False, na_values=[""])
     assert t["error"].isna().all() and (lumped.table["error"] == "").all()  # an empty field
     pd.testing.assert_frame_equal(t.drop(columns="error"), lumped.table.drop(columns="error"), check_dtype=False)

@@ -5,12 +5,12 @@
 present in at least half the cycles) against speed and load.  Load is the
 brake torque where every recording states one, else the net IMEP measured.
 ``index.html``: one self-contained page (figures embedded) with the table
-of the batch, each recording linked to its report.
+of the batch, each recording linked to its report (its validation's
+index.html).
 """
 
 from __future__ import annotations
 
-import html
 from pathlib import Path
 from typing import Any
 
@@ -92,37 +92,14 @@ def write_trends(folder: Path, table: pd.DataFrame, events: pd.DataFrame) -> lis
     return written
 
 
-class _IndexPage(Report):
-    """A :class:`~slapsig.report.Report` with a table whose first column links
-    to each recording's report."""
-
-    def add_link_table(self, df: pd.DataFrame, links: list[str | None], *, caption: str, float_format: str) -> None:
-        from slapsig.report.builder import _fmt
-
-        out = ["<table>", f"<caption>{html.escape(caption)}</caption>"]
-        out.append("<thead><tr>" + "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns) + "</tr></thead>")
-        out.append("<tbody>")
-        for href, row in zip(links, df.to_numpy(dtype=object).tolist(), strict=True):
-            cells = []
-            for j, v in enumerate(row):
-                text, is_text = _fmt(v, float_format)
-                cls = ' class="text"' if is_text else ""
-                body = html.escape(text)
-                if j == 0 and href:
-                    body = f'<a href="{html.escape(href)}">{body}</a>'
-                cells.append(f"<td{cls}>{body}</td>")
-            out.append("<tr>" + "".join(cells) + "</tr>")
-        out.append("</tbody></table>")
-        self._parts.append("".join(out))
-
-
 def write_index(folder: Path, table: pd.DataFrame, figures: list[str]) -> Path:
     """``index.html`` in ``folder``: counts, the linked table, the figures."""
     counts = {s: int((table["status"] == s).sum()) for s in ("ok", "skipped", "error")}
-    page = _IndexPage(f"slapsig batch: {len(table)} recordings")
+    page = Report(f"slapsig batch: {len(table)} recordings")
     page.add_text(
         f"{counts['ok']} analysed, {counts['skipped']} up to date (not recomputed), {counts['error']} failed. "
-        "Each recording links to its report; batch.csv holds every column, batch_events.csv the recurring events."
+        "Each recording links to its validation report; batch.csv holds every column, batch_events.csv the "
+        "recurring events."
     )
     shown = pd.DataFrame(
         {
@@ -133,18 +110,21 @@ def write_index(folder: Path, table: pd.DataFrame, figures: list[str]) -> Path:
             "net IMEP (bar)": table["imep_net_pa"] / 1e5,
             "events/cycle TS": table["events_per_cycle_ts"],
             "events/cycle ATS": table["events_per_cycle_ats"],
+            "verdict": table["verdict"],
             "F1": table["f1"],
+            "explained": table["explained"],
             "SPL TS (dB)": table["spl_ts_db"],
             "SPL ATS (dB)": table["spl_ats_db"],
-            "SPL predicted (dB)": table["spl_predicted_db"],
+            "predicted SPL TS (dB)": table["spl_predicted_ts_db"],
+            "predicted SPL ATS (dB)": table["spl_predicted_ats_db"],
             "error": table["error"],
         }
     )
-    links = [
-        f"{f}/report.html" if s != "error" else None for f, s in zip(table["folder"], table["status"], strict=True)
-    ]
+    links = [f"{f}/index.html" if s != "error" else None for f, s in zip(table["folder"], table["status"], strict=True)]
     page.add_heading("Recordings")
-    page.add_link_table(shown, links, caption="recordings, sorted by path", float_format="{:.4g}")
+    page.add_table(
+        shown, caption="recordings, sorted by path", float_format="{:.4g}", max_rows=None, links={"recording": links}
+    )
     captions: dict[str, Any] = {
         "spl_trend.png": "Measured SPL (band-passed energy average per side) against speed and load.",
         "event_angle_trend.png": "Crank angles of the recurring events (clusters in at least half the cycles) "

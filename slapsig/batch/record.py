@@ -2,12 +2,14 @@
 knows whether the folder is complete and up to date.
 
 ``batch_record.json`` holds the recording's resolved path, the settings it
-was processed with (task, channel map, engine, band, slapsig version), the
-sha256 of every input file (the recording, the channel map, the engine
-spec), the size of every file written, and the recording's row of
-``batch.csv`` with its recurring events (so that a skipped recording still
-has its row and its trend points without being read again).  The record is
-written last: a folder without one was not finished by a batch.
+was processed with (task, channel map, the validation's settings, slapsig
+version), the sha256 of every input file (the recording, the channel map,
+the engine spec, structure files), the size of every file written, and the
+recording's row of ``batch.csv`` with its recurring events (so that a
+skipped recording still has its row and its trend points without being
+read again).  The record is written last, after the folder's files moved
+into place (:mod:`slapsig.output`, whose manifest does not list it and
+leaves it alone): a folder without one was not finished by a batch.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 from slapsig.io.raw import sha256_of
 
-__all__ = ["RECORD", "current_record", "write_record", "foreign_files", "file_sizes"]
+__all__ = ["RECORD", "current_record", "write_record", "file_sizes"]
 
 #: File name of the record in each recording's folder.
 RECORD = "batch_record.json"
@@ -28,8 +30,13 @@ _FORMAT = 1
 
 
 def file_sizes(folder: Path) -> dict[str, int]:
-    """Size in bytes of every file in ``folder`` (not the record), by name."""
-    return {p.name: p.stat().st_size for p in sorted(folder.iterdir()) if p.is_file() and p.name != RECORD}
+    """Size in bytes of every file in ``folder`` but the record and slapsig.output's
+    bookkeeping (manifest, lock), by name."""
+    return {
+        p.name: p.stat().st_size
+        for p in sorted(folder.iterdir())
+        if p.is_file() and p.name != RECORD and not p.name.startswith(".slapsig")
+    }
 
 
 def _read(folder: Path) -> dict[str, Any] | None:
@@ -86,29 +93,3 @@ def write_record(
     tmp = folder / f".{RECORD}.{os.getpid()}.tmp"
     write_json(tmp, rec)
     os.replace(tmp, folder / RECORD)
-
-
-def foreign_files(folder: Path, recording: str) -> list[str]:
-    """Files in an existing recording folder that slapsig did not write for
-    ``recording`` (which a rerun must not delete by replacing the folder).
-
-    slapsig's own are those the record lists, or, without a record, those
-    of a ``summary.json`` that names ``recording`` as its input.
-    """
-    if not folder.exists():
-        return []
-    if not folder.is_dir():
-        return [folder.name]
-    present = {p.name for p in folder.iterdir()}
-    ours: set[str] = set()
-    rec = _read(folder)
-    if rec is not None and rec.get("recording") == recording:
-        ours = set(rec.get("files") or {}) | {RECORD}
-    else:
-        try:
-            s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-            if s.get("inputs", {}).get("file") == recording:
-                ours = set(s.get("tables", [])) | set(s.get("figures", [])) | {"summary.json", s.get("report", "")}
-        except (OSError, ValueError, AttributeError):
-            pass
-    return sorted(present - ours)

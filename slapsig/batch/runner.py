@@ -2,12 +2,12 @@
 
 Each recording is one task on a dask.distributed cluster
 (:mod:`slapsig.batch.cluster`: a local one sized to the machine, or the
-one at ``scheduler``), which reads it, analyses it and writes its report
-into its own folder under ``out`` (:mod:`slapsig.batch.task`).  The
-batch then writes, into ``out``:
+one at ``scheduler``), which reads it, validates the model against it
+(:func:`slapsig.validate`) and writes its report into its own folder under
+``out`` (:mod:`slapsig.batch.task`).  The batch then writes, into ``out``:
 
-  <name>/           each recording's report folder (``slapsig analyse``'s
-                    outputs, report.html) and its batch_record.json
+  <name>/           each recording's report folder (``slapsig validate``'s
+                    outputs, index.html) and its batch_record.json
   batch.csv         one row per recording, sorted by input path (columns below)
   batch_events.csv  the recurring events of every recording (columns below)
   spl_trend.png     measured SPL against speed and load
@@ -21,7 +21,11 @@ row; the others carry on.  A rerun skips (``status = skipped``, its
 previous row) every recording whose folder is complete and up to date (the
 inputs' sha256 and the settings in its batch_record.json), unless
 ``force``; recordings that failed are tried again.  batch.csv holds no
-times, so the same inputs give the same file.
+times, so the same inputs give the same file.  Folders follow
+:mod:`slapsig.output`'s protocol: the batch folder and each recording's
+are slapsig's (a manifest) or new; a folder slapsig did not write is
+refused (the whole batch for ``out``, that recording for its folder)
+unless ``overwrite``, and no file slapsig did not write is replaced.
 
 Folder names: each recording's path relative to the deepest folder holding
 all of them, ``/`` written ``__``, without its suffix (kept where two
@@ -45,13 +49,19 @@ batch.csv columns (units in the names; NaN is an empty field):
   events_per_cycle_ts  detected events on the thrust side per complete cycle
   events_per_cycle_ats detected events on the anti-thrust side per complete cycle
   events_per_cycle     all detected events (TS, ATS, no side) per complete cycle
-  f1                   F1 of detected against predicted events (empty until
-                       slapsig validate exists)
-  spl_ts_db            dB re 20 uPa, measured SPL: energy average of the
-                       band-passed level history of the TS microphone(s)
-  spl_ats_db           dB re 20 uPa, the same for the ATS microphone(s)
-  spl_predicted_db     dB re 20 uPa, the model's SPL (empty until validate exists)
-  n_warnings           warnings of the analysis (listed in its summary.json)
+  verdict              the validation's verdict: agrees | partly | disagrees | ...
+                       (slapsig.validate.verdict; its index.html says why)
+  f1                   F1 of the detected against the predicted events, matched
+                       one-to-one within the tolerance, side-aware
+  explained            share of the detected slaps that a predicted event explains
+  spl_ts_db            dB re 20 uPa, measured band-passed SPL at the TS
+                       microphone(s) (the validation's; energy mean of several)
+  spl_ats_db           dB re 20 uPa, the same at the ATS microphone(s)
+  spl_predicted_ts_db  dB re 20 uPa, the model's band-passed SPL at the TS
+                       microphone(s), uncalibrated (empty where the mode predicts
+                       no sound: quasi-static, lumped)
+  spl_predicted_ats_db dB re 20 uPa, the same at the ATS microphone(s)
+  n_warnings           warnings of the validation (listed in its summary.json)
 
 batch_events.csv columns: recording; cluster (number in the recording);
 side (TS, ATS, empty); label (slap, valve-coincident); mean_deg (deg,
@@ -78,7 +88,7 @@ __all__ = ["run_batch", "BatchResult", "expand_inputs", "folder_names", "resolve
 
 #: Files the batch writes into its folder besides the recordings' folders.
 BATCH_FILES = ("batch.csv", "batch_events.csv", "spl_trend.png", "event_angle_trend.png", "index.html", "batch.json")
-_MARK = "batch.json"
+_MARK = "batch.json"  # the batch's summary
 #: Float format of batch.csv: 10 significant digits keeps last-bit noise of
 #: other BLAS thread counts out of the file.
 FLOAT_FORMAT = "%.10g"
@@ -171,17 +181,13 @@ def folder_names(paths: Sequence[Path]) -> list[str]:
     ]
 
 
-def _check_out(out: Path, recordings: Sequence[Path]) -> None:
+def _check_out(out: Path, recordings: Sequence[Path], overwrite: bool) -> None:
+    from slapsig.output import check_output
+
     for p in recordings:
         if out == p or out in p.parents:
             raise SlapsigError(f"the recording {p} lies inside --out {out}; choose an --out outside the inputs")
-    if out.exists() and not out.is_dir():
-        raise SlapsigError(f"--out {out} exists and is not a folder; choose another")
-    if out.is_dir() and any(out.iterdir()) and not (out / _MARK).is_file():
-        raise SlapsigError(
-            f"--out {out} exists, is not empty and is not a slapsig batch folder (no {_MARK}); "
-            "choose a new or empty folder so that nothing of yours is overwritten"
-        )
+    check_output(out, overwrite=overwrite)
 
 
 def resolve_engine(engine: str) -> str:
@@ -199,16 +205,25 @@ def resolve_engine(engine: str) -> str:
     return str(p.resolve()) if Path(engine).suffix.lower() == ".toml" or Path(engine).exists() else engine
 
 
-def _check_settings(channels: str | os.PathLike[str] | None, engine: str | None) -> tuple[str | None, str | None]:
-    """Channel map and engine checked once, before any task: a bad one is the
-    whole batch's error.  Returns them resolved for the workers."""
-    from slapsig.io.channelmap import load_channel_map
+def _resolved(settings: Any, engine: str | None) -> Any:
+    """The validation's settings with the engine and structure files as a
+    worker elsewhere finds them."""
+    import dataclasses
+    from collections.abc import Mapping
 
-    cmap = None
-    if channels is not None:
-        load_channel_map(channels)
-        cmap = str(Path(channels).resolve())
-    return cmap, (None if engine is None else resolve_engine(engine))
+    from slapsig.validate import ValidateSettings
+
+    settings = settings if settings is not None else ValidateSettings()
+    if engine is not None:
+        settings = dataclasses.replace(settings, engine=engine)
+    if settings.engine is not None:
+        settings = dataclasses.replace(settings, engine=resolve_engine(settings.engine))
+    st = settings.structure
+    if isinstance(st, Mapping):
+        st = {k: str(Path(v).resolve()) for k, v in st.items()}
+    elif st is not None:
+        st = str(Path(st).resolve())
+    return dataclasses.replace(settings, structure=st)
 
 
 def run_batch(
@@ -221,9 +236,11 @@ def run_batch(
     out: str | os.PathLike[str] = "batch",
     force: bool = False,
     memory_limit: str | int | None = None,
-    band: tuple[float, float] = (450.0, 3500.0),
+    settings: Any = None,
+    overwrite: bool = False,
 ) -> BatchResult:
-    """Analyse many recordings on a cluster, one task each (module docstring).
+    """Validate the model against many recordings on a cluster, one task each
+    (module docstring).
 
     Parameters
     ----------
@@ -239,14 +256,17 @@ def run_batch(
         Worker processes of the local cluster (default: the CPUs usable);
         0 runs the recordings in this process, one after another.
     out : path
-        Batch folder: new, empty or an earlier batch's.
+        Batch folder: new, empty or written by slapsig.
     force : bool
         Recompute recordings that are up to date.
     memory_limit : str or int, optional
         Memory of each local worker (e.g. ``"2GiB"``); default the machine's
         memory divided between the workers.
-    band : (float, float)
-        Band in Hz (seed 004 section 7: 450-3500 Hz).
+    settings : slapsig.validate.ValidateSettings, optional
+        The validation of every recording (mode, tolerance, band, structure,
+        ...); ``engine`` replaces its engine.
+    overwrite : bool
+        Write into folders slapsig did not write (:mod:`slapsig.output`).
 
     Returns
     -------
@@ -255,19 +275,24 @@ def run_batch(
     Raises
     ------
     SlapsigError
-        No recordings match, a bad channel map or engine, an --out that is
-        not the batch's, an unreachable scheduler: before any recording runs.
+        No recordings match, a bad channel map, engine or setting, an --out
+        that may not be written, an unreachable scheduler: before any
+        recording runs.
     """
     from slapsig.batch.cluster import ClusterSettings, client, run_tasks
     from slapsig.batch.task import error_result, run_recording
+    from slapsig.io.channelmap import load_channel_map
 
     inputs = expand_inputs(paths)
-    cmap, engine = _check_settings(channels, engine)
+    cmap = None
+    if channels is not None:
+        load_channel_map(channels)  # a bad map is the whole batch's error, before any task
+        cmap = str(Path(channels).resolve())
+    vs = _resolved(settings, engine)
     cluster = ClusterSettings(scheduler=scheduler, workers=workers, memory_limit=memory_limit)
     out = Path(out).resolve()
     resolved = [p for _, p in inputs]
-    _check_out(out, resolved)
-    band = (float(band[0]), float(band[1]))
+    _check_out(out, resolved, overwrite)
     tasks = [
         RecordingTask(
             recording=str(p),
@@ -275,13 +300,14 @@ def run_batch(
             folder=str(out / name),
             folder_name=name,
             channels=cmap,
-            engine=engine,
-            band=band,
+            settings=vs,
             force=force,
+            overwrite=overwrite,
         )
         for (label, p), name in zip(inputs, folder_names(resolved), strict=True)
     ]
-    out.mkdir(parents=True, exist_ok=True)
+    record = {"channels": cmap, "validate": vs.summary(), "force": force, "overwrite": overwrite}
+    _start(out, [t.label for t in tasks], record, overwrite)
     with client(cluster) as c:
         results = run_tasks(c, run_recording, tasks, desc="batch", on_error=error_result)
     table = pd.DataFrame([r["row"] for r in results], columns=list(COLUMNS))
@@ -289,52 +315,51 @@ def run_batch(
         [{"recording": r["row"]["recording"], **cl} for r in results for cl in r["clusters"]],
         columns=["recording", *CLUSTER_COLUMNS],
     )
-    settings = {"channels": cmap, "engine": engine, "band_hz": list(band), "force": force}
-    files = _write_outputs(out, table, events, settings, cluster)
+    files = _write_outputs(out, table, events, record, cluster, overwrite)
     return BatchResult(out=out, table=table, events=events, files=files)
 
 
-def _write_outputs(
-    out: Path, table: pd.DataFrame, events: pd.DataFrame, settings: dict[str, Any], cluster: Any
-) -> tuple[str, ...]:
-    """The batch's own files, each written beside its place and renamed into
-    it (a reader never sees half a file)."""
-    import shutil
-    import tempfile
+def _start(out: Path, recordings: list[str], settings: dict[str, Any], overwrite: bool) -> None:
+    """Make ``out`` a slapsig folder before the recordings' folders appear in
+    it: batch.json, saying the batch is running (a batch folder that a run
+    left half done is still slapsig's, and the next run may write it)."""
+    from slapsig.output import atomic_dir, write_json
 
+    with atomic_dir(out, overwrite=overwrite) as tmp:
+        write_json(tmp / _MARK, {"kind": "slapsig batch", "state": "running", "recordings": recordings, **settings})
+
+
+def _write_outputs(
+    out: Path, table: pd.DataFrame, events: pd.DataFrame, settings: dict[str, Any], cluster: Any, overwrite: bool
+) -> tuple[str, ...]:
+    """The batch's own files, moved into ``out`` together when all are
+    written (:func:`slapsig.output.atomic_dir`: a figure this batch has no
+    data for does not stay behind from an earlier run)."""
     from slapsig._version import __version__
     from slapsig.analysis import _versions
     from slapsig.batch.index import write_index, write_trends
-    from slapsig.output import write_json
+    from slapsig.output import atomic_dir, write_json
 
-    tmp = Path(tempfile.mkdtemp(prefix=".batch.", suffix=".tmp", dir=out))
-    try:
+    with atomic_dir(out, overwrite=overwrite) as tmp:
         table.to_csv(tmp / "batch.csv", index=False, float_format=FLOAT_FORMAT)
         events.to_csv(tmp / "batch_events.csv", index=False, float_format=FLOAT_FORMAT)
         figures = write_trends(tmp, table, events)
         write_index(tmp, table, figures)
         counts = {s: int((table["status"] == s).sum()) for s in ("ok", "skipped", "error")}
+        written = ["batch.csv", "batch_events.csv", *figures, "index.html", _MARK]
         write_json(
             tmp / _MARK,
             {
                 "kind": "slapsig batch",
+                "state": "done",
                 "slapsig": __version__,
                 "recordings": table["recording"].tolist(),
-                "settings": settings,
+                **settings,
                 "cluster": {"scheduler": cluster.scheduler, "workers": cluster.workers},
                 "counts": counts,
                 "columns": list(table.columns),
-                "files": ["batch.csv", "batch_events.csv", *figures, "index.html"],
+                "files": written,
                 "versions": _versions(),
             },
         )
-        written = []
-        for name in BATCH_FILES:
-            if (tmp / name).exists():
-                os.replace(tmp / name, out / name)
-                written.append(name)
-            elif (out / name).is_file():  # a figure this batch has no data for: not an old one left behind
-                (out / name).unlink()
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return tuple(written)

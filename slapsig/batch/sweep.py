@@ -238,6 +238,7 @@ def sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     memory_limit: str | int | None = None,
+    overwrite: bool = False,
     **base: Any,
 ) -> SweepResult:
     """Run a sweep (module docstring).
@@ -252,6 +253,8 @@ def sweep(
         Where the cases run (:class:`~slapsig.batch.cluster.ClusterSettings`);
         default the definition's ``[sweep]`` scheduler/workers, else a
         local cluster sized to the machine.
+    overwrite : bool
+        Write into an ``out`` that slapsig did not write (:mod:`slapsig.output`).
     **base
         With a path: the base under the file (:func:`load_sweep`).
 
@@ -261,8 +264,11 @@ def sweep(
     """
     from model.slap_events import EVENT_COLUMNS
     from slapsig.batch.cluster import ClusterSettings, client, run_tasks
+    from slapsig.output import check_output
 
     spec = definition if isinstance(definition, SweepSpec) else load_sweep(definition, **base)
+    if out is not None:
+        check_output(out, overwrite=overwrite)  # before any work
     if scheduler is None and workers is None:
         scheduler, workers = spec.scheduler, spec.workers
     cluster = ClusterSettings(scheduler=scheduler, workers=workers, memory_limit=memory_limit)
@@ -274,7 +280,7 @@ def sweep(
     parts = [r["events"] for r in results if r["events"] is not None and len(r["events"])]
     events = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["case", *EVENT_COLUMNS])
     res = SweepResult(spec=spec, table=table, events=events)
-    return write_sweep(res, out) if out is not None else res
+    return write_sweep(res, out, overwrite=overwrite) if out is not None else res
 
 
 def figure_name(key: str) -> str:
@@ -282,9 +288,10 @@ def figure_name(key: str) -> str:
     return "sweep_" + re.sub(r"[^A-Za-z0-9]+", "_", key).strip("_") + ".png"
 
 
-def write_sweep(result: SweepResult, out: str | os.PathLike[str]) -> SweepResult:
+def write_sweep(result: SweepResult, out: str | os.PathLike[str], *, overwrite: bool = False) -> SweepResult:
     """Write a sweep's tables, figures and summary.json into ``out``
-    (atomically: all or nothing); the result with ``out`` and ``files``."""
+    (atomically: all or nothing, :mod:`slapsig.output`'s protocol); the
+    result with ``out`` and ``files``."""
     import dataclasses
 
     from model.spec import engine_path
@@ -295,7 +302,7 @@ def write_sweep(result: SweepResult, out: str | os.PathLike[str]) -> SweepResult
     spec = result.spec
     inputs = [Path(p) for p in (spec.source, spec.pressure) if p and Path(p).is_file()]
     inputs.append(engine_path(spec.engine).resolve())
-    with atomic_dir(out, inputs=tuple(inputs)) as tmp:
+    with atomic_dir(out, inputs=tuple(inputs), overwrite=overwrite) as tmp:
         result.table.to_csv(tmp / "sweep.csv", index=False, float_format="%.10g")
         result.events.to_csv(tmp / "events.csv", index=False, float_format="%.10g")
         figures = write_sweep_figures(tmp, result)

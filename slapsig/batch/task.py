@@ -1,11 +1,13 @@
 """One recording of a batch: the task a worker runs.
 
 :func:`run_recording` reads the recording in the worker (lazily: only the
-path travels), analyses it (:func:`slapsig.analysis.analyse`; ``validate``
-once it exists: :func:`_process` is the one place to switch), writes its
-report folder and record, and hands back only its row of ``batch.csv`` and
-its recurring events: a few hundred bytes, never samples.  A failure
-becomes the row's status and one-line error.
+path travels), validates the model against it (:func:`slapsig.validate`:
+the analysis of the recording, the model driven by its pressure and speed,
+the event match, signals and sound), writes its report folder (the
+validation's index.html, summary.json, tables and figures) and record, and
+hands back only its row of ``batch.csv`` and its recurring events: a few
+hundred bytes, never samples.  A failure becomes the row's status and
+one-line error.
 """
 
 from __future__ import annotations
@@ -13,14 +15,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from slapsig.validate import ValidateSettings
 
 __all__ = ["RecordingTask", "run_recording", "error_result", "COLUMNS", "CLUSTER_COLUMNS", "TASK"]
 
 #: What each recording gets (recorded in its settings: changing it recomputes).
-TASK = "analyse"
+TASK = "validate"
 
 #: Columns of ``batch.csv``, in order (column dictionary: slapsig.batch.runner).
 COLUMNS = (
@@ -40,10 +45,13 @@ COLUMNS = (
     "events_per_cycle_ts",
     "events_per_cycle_ats",
     "events_per_cycle",
+    "verdict",
     "f1",
+    "explained",
     "spl_ts_db",
     "spl_ats_db",
-    "spl_predicted_db",
+    "spl_predicted_ts_db",
+    "spl_predicted_ats_db",
     "n_warnings",
 )
 
@@ -66,12 +74,12 @@ class RecordingTask:
         Resolved report folder; ``folder_name`` is it relative to --out.
     channels : str or None
         Resolved channel map.
-    engine : str or None
-        Bundled engine name or resolved engine TOML (None: the map's).
-    band : (float, float)
-        Band in Hz.
+    settings : ValidateSettings
+        The validation's settings (engine, mode, tolerance, band, ...; files resolved).
     force : bool
         Recompute even when the folder is up to date.
+    overwrite : bool
+        Write into an existing folder slapsig did not write (slapsig.output).
     """
 
     recording: str
@@ -79,21 +87,18 @@ class RecordingTask:
     folder: str
     folder_name: str
     channels: str | None
-    engine: str | None
-    band: tuple[float, float]
+    settings: ValidateSettings
     force: bool = False
+    overwrite: bool = False
 
-    def settings(self) -> dict[str, Any]:
+    def record_settings(self) -> dict[str, Any]:
         """Everything besides the input files' contents that the outputs depend on."""
         from slapsig._version import __version__
+        from slapsig.output import to_jsonable
 
-        return {
-            "task": TASK,
-            "channels": self.channels,
-            "engine": self.engine,
-            "band_hz": [float(self.band[0]), float(self.band[1])],
-            "slapsig": __version__,
-        }
+        return to_jsonable(
+            {"task": TASK, "channels": self.channels, "validate": self.settings.summary(), "slapsig": __version__}
+        )
 
 
 #: Columns a row takes from its task and status, not from its results.
@@ -103,7 +108,7 @@ _OWN = ("recording", "folder", "status", "error")
 def _row(task: RecordingTask, status: str, error: str = "", **values: Any) -> dict[str, Any]:
     row: dict[str, Any] = dict.fromkeys(COLUMNS, math.nan)
     row.update(values, recording=task.label, folder=task.folder_name, status=status, error=error)
-    for k in ("sha256", "engine"):
+    for k in ("sha256", "engine", "verdict"):
         if row[k] is None or (isinstance(row[k], float) and math.isnan(row[k])):
             row[k] = ""
     return row
@@ -135,20 +140,17 @@ def _mean(df: Any, col: str) -> float:
     return float(v.mean()) if v.size else math.nan
 
 
-def _analysis_values(a: Any, summary: dict[str, Any]) -> dict[str, Any]:
-    """The row's values of an :class:`~slapsig.analysis.Analysis`."""
+def _values(res: Any, summary: dict[str, Any]) -> dict[str, Any]:
+    """The row's values of a :class:`~slapsig.validate.ValidationResult` and its summary."""
+    a = res.analysis
     cyc = a.cycles_table()
+    meta = a.recording.meta
+    sound = list((summary.get("sound") or {}).values())
     spl = {
-        side: _energy_mean_db(
-            [
-                v["filtered_energy_average_db"]
-                for v in a.levels.values()
-                if v["role"] == "sound_pressure" and v["side"] == side
-            ]
-        )
+        f"{k}_{side.lower()}": _energy_mean_db([s[f"{k}_spl_db"] for s in sound if s["side"] == side])
+        for k in ("measured", "predicted")
         for side in ("TS", "ATS")
     }
-    meta = a.recording.meta
     return {
         "sha256": summary["inputs"]["sha256"],
         "engine": a.spec.name if a.spec is not None else "",
@@ -162,32 +164,42 @@ def _analysis_values(a: Any, summary: dict[str, Any]) -> dict[str, Any]:
         "events_per_cycle_ts": _mean(cyc, "events_ts"),
         "events_per_cycle_ats": _mean(cyc, "events_ats"),
         "events_per_cycle": _mean(cyc, "events_total"),
-        "spl_ts_db": spl["TS"],
-        "spl_ats_db": spl["ATS"],
-        "n_warnings": len(a.warnings),
+        "verdict": summary["verdict"]["status"],
+        "f1": _number(summary["match"].get("f1")),
+        "explained": _number(res.explained.get("explained")),
+        "spl_ts_db": spl["measured_ts"],
+        "spl_ats_db": spl["measured_ats"],
+        "spl_predicted_ts_db": spl["predicted_ts"],
+        "spl_predicted_ats_db": spl["predicted_ats"],
+        "n_warnings": len(summary.get("warnings") or ()),
     }
 
 
+def _number(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
 def _inputs(summary: dict[str, Any]) -> list[dict[str, str]]:
-    """The input files of a summary with their sha256."""
+    """The input files of a summary with their sha256 (recording, channel map,
+    engine spec, structure files)."""
     inp = summary["inputs"]
-    out = [{"file": inp["file"], "sha256": inp["sha256"]}]
-    for key in ("channel_map", "engine_file"):
-        if key in inp:
-            out.append({"file": str(inp[key]), "sha256": inp[key.replace("_file", "") + "_sha256"]})
-    return out
+    pairs = [("file", "sha256"), ("channel_map", "channel_map_sha256"), ("engine_file", "engine_sha256")]
+    pairs += [(k, f"{k}_sha256") for k in inp if k.startswith("structure_") and not k.endswith("_sha256")]
+    return [{"file": str(inp[k]), "sha256": inp[h]} for k, h in pairs if k in inp and inp.get(h)]
 
 
 def _process(task: RecordingTask) -> tuple[dict[str, Any], list[dict[str, Any]], list[dict[str, str]]]:
-    """Analyse the recording and write its folder; its row's values, its
-    recurring events and its input files.  (The switch to ``validate``.)"""
-    from slapsig.analysis import analyse, write_analysis
+    """Validate the model against the recording and write its folder; its
+    row's values, its recurring events and its input files."""
+    from slapsig.output import check_output
+    from slapsig.validate import validate, write_validation
 
-    a = analyse(task.recording, task.channels, engine=task.engine, band=task.band)
-    summary = write_analysis(a, task.folder)
-    cl = a.events.clusters
+    check_output(task.folder, overwrite=task.overwrite, inputs=[task.recording])  # before any work
+    res = validate(task.recording, task.channels, settings=task.settings)
+    summary = write_validation(res, task.folder, overwrite=task.overwrite)
+    cl = res.analysis.events.clusters
     clusters = [{k: _plain(r[k]) for k in CLUSTER_COLUMNS} for r in cl.to_dict(orient="records")] if len(cl) else []
-    return _analysis_values(a, summary), clusters, _inputs(summary)
+    return _values(res, summary), clusters, _inputs(summary)
 
 
 def _plain(v: Any) -> Any:
@@ -203,31 +215,20 @@ def run_recording(task: RecordingTask) -> dict[str, Any]:
 
     Skips it (status ``skipped``, the recorded row) when its folder is
     complete and up to date, unless ``task.force``.  Never raises for a
-    failure of the recording: its row says ``error`` and why.
+    failure of the recording: its row says ``error`` and why (also a folder
+    holding files slapsig did not write, refused by :mod:`slapsig.output`).
     """
     from slapsig.batch.cluster import quiet_in_worker
-    from slapsig.batch.record import current_record, foreign_files, write_record
+    from slapsig.batch.record import current_record, write_record
 
     quiet_in_worker()
     folder = Path(task.folder)
-    settings = task.settings()
+    settings = task.record_settings()
     if not task.force:
         rec = current_record(folder, task.recording, settings)
         if rec is not None:
             values = {k: v for k, v in rec["row"].items() if k in COLUMNS and k not in _OWN}
             return {"row": _row(task, "skipped", "", **values), "clusters": rec["clusters"]}
-    foreign = foreign_files(folder, task.recording)
-    if foreign:
-        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-        return {
-            "row": _row(
-                task,
-                "error",
-                f"{folder} exists and holds files slapsig did not write for this recording ({shown}); "
-                "move them or choose another --out",
-            ),
-            "clusters": [],
-        }
     try:
         values, clusters, inputs = _process(task)
     except Exception as exc:  # a recording's failure is its row; the batch goes on

@@ -1,19 +1,21 @@
-"""Analyse many recordings at once, each one a task on a dask cluster.
+"""Validate the model against many recordings at once, each one a task on a dask cluster.
 
   slapsig batch 'runs/*.tdms' --channels runs/map.toml --out runs-batch
-  slapsig batch 'day1/**/*.tdms' day2/run07.tdms --channels map.toml --workers 4
+  slapsig batch 'day1/**/*.tdms' day2/run07.tdms --channels map.toml --workers 4 --mode lumped
   slapsig batch 'runs/*.tdms' --channels map.toml --scheduler tcp://10.0.0.5:8786 --out /shared/batch
 
 Globs are expanded by slapsig (quote them); without --scheduler a local
 cluster of --workers processes (default: one per CPU) runs on this machine,
 loopback only; --workers 0 runs the recordings here, one after another.
-Each recording's report goes into its own folder under --out; the batch
-writes batch.csv (one row per recording: operating point, events per cycle
-per side, F1 against the model, measured and predicted SPL, status and the
-one-line error of a failure), batch_events.csv, trend figures, index.html
-and batch.json (see slapsig.batch.runner).  A failed recording does not stop
-the others.  A rerun skips recordings whose folder is complete and up to
-date (their inputs' sha256 and the settings), unless --force.
+Each recording is validated as slapsig validate does (--mode, --tolerance,
+--peg as there) and its report goes into its own folder under --out; the
+batch writes batch.csv (one row per recording: operating point, events per
+cycle per side, the verdict, F1 against the model, measured and predicted
+SPL, status and the one-line error of a failure), batch_events.csv, trend
+figures, index.html and batch.json (see slapsig.batch.runner).  A failed
+recording does not stop the others.  A rerun skips recordings whose folder
+is complete and up to date (their inputs' sha256 and the settings), unless
+--force.
 Exit 0 when every recording succeeded or was up to date, 1 when some failed
 (see batch.csv), 2 on bad input before any recording ran.
 """
@@ -38,6 +40,11 @@ def _workers(text: str) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from model.result import MODES
+    from slapsig.commands.argtypes import positive_float
+    from slapsig.validate.match import DEFAULT_TOLERANCE_DEG
+    from slapsig.validate.model_input import PEG_METHODS
+
     parser.add_argument("globs", nargs="+", metavar="GLOB", help="recordings or quoted globs ('runs/**/*.tdms')")
     parser.add_argument("--channels", default=None, metavar="MAP", help="channel map (TOML) of every recording")
     parser.add_argument(
@@ -53,12 +60,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="worker processes of the local cluster (default: one per CPU; 0: in this process)",
     )
+    parser.add_argument(
+        "--mode", choices=sorted(MODES), default="transient", help="model of the reference cycle (default transient)"
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=DEFAULT_TOLERANCE_DEG,
+        metavar="DEG",
+        help=f"largest onset difference of a matched pair, deg CA (default {DEFAULT_TOLERANCE_DEG:g})",
+    )
+    parser.add_argument(
+        "--peg", choices=PEG_METHODS, default=None, help="peg unpegged cylinder pressure (default: refuse it)"
+    )
     parser.add_argument("--out", default="batch", metavar="DIR", help="batch folder (default ./batch)")
     parser.add_argument("--force", action="store_true", help="recompute recordings that are up to date")
 
 
 def run(args: argparse.Namespace) -> int:
     from slapsig.batch import run_batch
+    from slapsig.validate import ValidateSettings
 
     res = run_batch(
         args.globs,
@@ -68,12 +89,14 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         out=args.out,
         force=args.force,
+        settings=ValidateSettings(mode=args.mode, tolerance_deg=args.tolerance, peg=args.peg),
+        overwrite=args.overwrite,
     )
     for _, row in res.errors.iterrows():
         named = row["recording"] in row["error"] or str(res.out) in row["error"]
         print(f"error: {row['error'] if named else row['recording'] + ': ' + row['error']}", file=sys.stderr)
     print(
-        f"{len(res.table)} recordings: {res.count('ok')} analysed, {res.count('skipped')} up to date, "
+        f"{len(res.table)} recordings: {res.count('ok')} validated, {res.count('skipped')} up to date, "
         f"{res.count('error')} failed; written to {res.out}: {', '.join(res.files)} and one folder per recording"
     )
     return 1 if res.count("error") else 0
@@ -97,7 +120,7 @@ def run_sweep(args: argparse.Namespace, overrides: dict[str, Any], settings: dic
         overrides=overrides,
         settings=settings,
     )
-    res = sweep(spec, out=args.out)
+    res = sweep(spec, out=args.out, overwrite=args.overwrite)
     for _, row in res.table[res.table["status"] == "error"].iterrows():
         print(f"error: case {row['case']} ({row['name']}): {row['error']}", file=sys.stderr)
     print(

@@ -168,6 +168,7 @@ class Report:
         max_rows: int | None = 200,
         index: bool = False,
         collapsed: bool = False,
+        links: Mapping[str, Sequence[str | None]] | None = None,
     ) -> Report:
         """A table from a DataFrame, a mapping (two columns: key, value) or a
         sequence of mappings (one row each).
@@ -185,12 +186,19 @@ class Report:
         collapsed : bool
             Fold the table away under its caption (HTML ``<details>``): long
             tables stay out of the way until opened.
+        links : mapping of str to sequence, optional
+            Column name -> one address per row (None: no link), relative to
+            the page: the cells of that column link there.
         """
         columns, rows = self._table_rows(data, index=index)
         shown = rows if max_rows is None else rows[:max_rows]
         cells = [
             [{"value": t, "text": is_text} for t, is_text in (_fmt(v, float_format) for v in row)] for row in shown
         ]
+        for col, hrefs in (links or {}).items():
+            j = columns.index(col)
+            for row, href in zip(cells, hrefs, strict=False):
+                row[j]["href"] = href
         return self._add(
             {
                 "kind": "table",
