@@ -125,7 +125,7 @@ class BatchResult:
         return self.table[self.table["status"] == "error"]
 
 
-def expand_inputs(patterns: Sequence[str | os.PathLike[str]]) -> list[tuple[str, Path]]:
+def expand_inputs(patterns: Sequence[str | os.PathLike[str]] | str | os.PathLike[str]) -> list[tuple[str, Path]]:
     """Recordings named by ``patterns``: (path as matched, resolved path),
     sorted by resolved path, each once.
 
