@@ -34,6 +34,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("mobility", "slapsig.commands.mobility", "FRFs and dynamic mass/stiffness/damping from hammer or shaker data"),
     ("score", "slapsig.commands.score", "score detected events against reference events (one-to-one by crank angle)"),
     ("validate", "slapsig.commands.validate", "validate the model against a recording: events, signals, sound, report"),
+    ("batch", "slapsig.commands.batch", "validate many recordings on a dask cluster: reports, batch.csv, trends"),
 )
 
 EXIT_BAD_INPUT = 2
