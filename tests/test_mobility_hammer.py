@@ -369,3 +369,25 @@ def test_measure_frf_checks_channels():
     recs = [_rec(*hammer_test("sdof", n_hits=1, seed=s)[:2]) for s in range(3)]
     m3 = measure_frf(recs, force="hammer", response="acc")
     assert [h.record for h in m3.accepted] == [0, 1, 2] and m3.frf.n_averages == 3
+
+
+def test_zero_padded_force_between_hits_is_not_clipping():
+    """Issue 10: a force that is exactly zero between hits (a triggered, zero-padded record) is not
+    clipped at zero; a hit whose top is cut flat at the range still is."""
+    from slapsig.mobility.hits import clipped_runs, detect_hits
+    from slapsig.mobility.synthetic import half_sine_pulses
+
+    fs = 25600.0
+    times = [0.1, 0.6, 1.1, 1.6, 2.1]
+    force = half_sine_pulses(int(2.6 * fs), fs, times_s=times, width_s=0.3e-3, peaks_n=[40, 38, 42, 85, 39])
+    assert np.count_nonzero(force == 0.0) > 0.95 * force.size  # exactly zero between the hits
+    assert not clipped_runs(force).any()
+    det = detect_hits(force, fs)
+    assert len(det.accepted) == 5 and all(h.reason == "" for h in det.hits)
+    # the largest hit (85 N) cut flat at a 60 N rail: that one, and only that one, is an overload
+    cut = np.minimum(force, 60.0)
+    mask = clipped_runs(cut)
+    assert mask.any() and np.all(cut[mask] == 60.0)
+    assert np.all(np.abs(np.flatnonzero(mask) / fs - 1.6) < 1e-3)
+    rej = [h for h in detect_hits(cut, fs).hits if not h.accepted]
+    assert len(rej) == 1 and rej[0].reason.startswith("force overload") and abs(rej[0].time_s - 1.6) < 1e-3

@@ -29,7 +29,7 @@ import numpy as np
 from slapsig.io import raw as _raw
 from slapsig.io.recording import Channel
 
-__all__ = ["ChannelQuality", "quality", "MIN_RUN", "STEPPED_LEVELS", "STEPPED_FRACTION", "AWAY_FROM_ZERO"]
+__all__ = ["ChannelQuality", "quality", "rails", "MIN_RUN", "STEPPED_LEVELS", "STEPPED_FRACTION", "AWAY_FROM_ZERO"]
 
 MIN_RUN = 3
 
@@ -119,7 +119,7 @@ STEPPED_FRACTION = 0.5
 AWAY_FROM_ZERO = 0.5
 
 
-def _rails(lo: float, hi: float) -> tuple[bool, bool]:
+def rails(lo: float, hi: float) -> tuple[bool, bool]:
     """Whether a plateau at the record's minimum / maximum lies away from zero (module notes)."""
     big = max(abs(lo), abs(hi))
     return (lo != 0 and abs(lo) >= AWAY_FROM_ZERO * big), (hi != 0 and abs(hi) >= AWAY_FROM_ZERO * big)
@@ -161,7 +161,7 @@ def quality(channel: Channel, *, block: int | None = None) -> ChannelQuality:
         return ChannelQuality(float("nan"), float("nan"), n_bad, 0, 0.0, n, rng)
     if channel.role in ("encoder", "encoder_index") or (lo == hi and rng is None):
         return ChannelQuality(lo, hi, n_bad, 0, 0.0, n, rng)
-    low_rail, high_rail = _rails(lo, hi)
+    low_rail, high_rail = rails(lo, hi)
     # runs at the extremes or the range (rails), and at the range alone (for a stepped channel)
     top, bottom, top_rng, bottom_rng = _RunCounter(), _RunCounter(), _RunCounter(), _RunCounter()
     inner = inner_repeats = 0

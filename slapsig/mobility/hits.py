@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slapsig.errors import SignalError
+from slapsig.io.quality import rails
 
 __all__ = ["Hit", "HitDetection", "detect_hits", "clipped_runs"]
 
@@ -118,7 +119,10 @@ def clipped_runs(x: np.ndarray, *, level: float | None = None, min_run: int = 3,
     With ``level`` (the range of the channel in its SI unit) every sample with
     |x| >= level is clipped.  Without it, runs of at least ``min_run``
     consecutive samples within ``rel_tol`` of the channel's maximum or
-    minimum (a flat top at the rail) are.
+    minimum (a flat top at the rail) are, where that extreme lies away from
+    zero (:func:`slapsig.io.quality.rails`, the rule of the recording
+    quality check): a force that is exactly zero between hits (a zero-padded
+    or triggered record) is not clipped at zero.
     """
     x = np.asarray(x, dtype=np.float64)
     if x.size == 0:
@@ -129,7 +133,9 @@ def clipped_runs(x: np.ndarray, *, level: float | None = None, min_run: int = 3,
     if span == 0:
         return np.zeros(x.shape, dtype=bool)
     out = np.zeros(x.shape, dtype=bool)
-    for extreme in (np.max(x), np.min(x)):
+    lo, hi = float(np.min(x)), float(np.max(x))
+    low_rail, high_rail = rails(lo, hi)
+    for extreme in [v for v, rail in ((hi, high_rail), (lo, low_rail)) if rail]:
         near = np.abs(x - extreme) <= rel_tol * span
         s, e = _runs(near)
         for a, b in zip(s, e, strict=True):
