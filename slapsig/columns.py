@@ -700,8 +700,7 @@ unit and meaning. Conventions (docs/design.md):
   a dB without reference is a ratio of two levels.
 - TS is the thrust side, ATS the anti-thrust side; lateral forces and
   eccentricities are positive towards TS.
-- An empty field is NaN (or no text). Numbers are written with up to 10
-  significant digits.
+- An empty field is NaN (or no text).
 - *optional* columns are written only where their meaning says.
 - A name in angle brackets is one column per instance:
 """
