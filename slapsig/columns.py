@@ -312,37 +312,11 @@ _ANALYSE = {
 _VALIDATE_TRACES_ALWAYS = ("crank_deg", "time_s", "pressure_pa", "gas_force_n", "side_force_qs_n")
 
 
-#: Meanings of slapsig.validate.result.COLUMNS that the code no longer bears out: (table, column) ->
-#: (its text there, what the code does).  Each applies only while that text is unchanged; once it
-#: is fixed there, :func:`problems` asks for the entry to go.
-_VALIDATE_FIXES: dict[tuple[str, str], tuple[str, str]] = {
-    ("events.csv", "method"): (
-        "predicted: the model's primary method; detected: empty",
-        "detected: `class` or `free` (as analyse's events.csv); predicted: the model's primary method",
-    ),
-    ("events.csv", "duration_ms"): (
-        "detected: time above the trigger's off level; predicted: contact duration or empty",
-        "detected: as analyse's events.csv (onset until the band-passed envelope is 20 dB below its maximum); "
-        "predicted: contact duration (lumped) or empty",
-    ),
-}
-
-
 def _validate_table(name: str) -> list[Column]:
     out = []
     for n, u, m in VALIDATE_COLUMNS[name]:
-        old, new = _VALIDATE_FIXES.get((name, n), (m, m))
-        out.append(
-            Column(n, u, new if m == old else m, name == "model_traces.csv" and n not in _VALIDATE_TRACES_ALWAYS)
-        )
+        out.append(Column(n, u, m, name == "model_traces.csv" and n not in _VALIDATE_TRACES_ALWAYS))
     return out
-
-
-for (_table_name, _col), (_old, _) in _VALIDATE_FIXES.items():
-    if (_col, _old) not in {(n, m) for n, _, m in VALIDATE_COLUMNS.get(_table_name, [])}:
-        _PROBLEMS.append(
-            (f"validate/{_table_name}", f"column {_col!r}: slapsig.validate.result.COLUMNS changed; drop its fix")
-        )
 
 
 _VALIDATE_ROWS = {

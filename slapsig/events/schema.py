@@ -16,7 +16,7 @@ side           -      ``TS``, ``ATS``, ``both`` (a reference valve event heard o
 peak_freq_hz   Hz     frequency of the CWT power maximum (seed 004 eqs 18-19)
 power_db       dB     peak power; its reference is in ``power_ref``
 snr_db         dB     peak over the noise estimate of the channel
-duration_ms    ms     time above the trigger's off level
+duration_ms    ms     onset until the band-passed envelope is 20 dB below its maximum
 label          -      ``slap``, ``valve-coincident``, ...
 source         -      ``detected``, ``predicted`` or ``reference``
 method         -      how the event was found (predicted: the model's method)

@@ -261,10 +261,15 @@ COLUMNS: dict[str, list[tuple[str, str, str]]] = {
         ("peak_freq_hz", "Hz", "detected: frequency of the CWT power maximum; predicted: empty"),
         ("power_db", "dB", "peak power; reference in power_ref"),
         ("snr_db", "dB", "detected: peak over the channel's noise; predicted: empty"),
-        ("duration_ms", "ms", "detected: time above the trigger's off level; predicted: contact duration or empty"),
+        (
+            "duration_ms",
+            "ms",
+            "detected: as analyse's events.csv (onset until the band-passed envelope is 20 dB below its maximum); "
+            "predicted: contact duration (lumped) or empty",
+        ),
         ("label", "-", "slap, valve-coincident, ..."),
         ("source", "-", "detected or predicted"),
-        ("method", "-", "predicted: the model's primary method; detected: empty"),
+        ("method", "-", "detected: `class` or `free` (as analyse's events.csv); predicted: the model's primary method"),
         ("power_ref", "-", "what power_db is relative to"),
         ("crank_deg_unwrapped", "deg", "720 cycle + crank_deg"),
         ("methods", "-", "predicted: every method that found the event ('; '-joined)"),
